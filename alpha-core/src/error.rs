@@ -1,0 +1,80 @@
+//! The one error type of `alpha-core`.
+
+use crate::grid::Cell;
+
+/// Everything a caller can get wrong when calling into `alpha-core`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Error {
+    /// A grid was asked for with a zero side.
+    EmptyGrid,
+    /// `height × width` exceeds the grid's cell capacity.
+    GridTooLarge {
+        /// Requested cell count.
+        cells: usize,
+        /// Capacity of the grid type.
+        capacity: usize,
+    },
+    /// A cell lies outside the map.
+    CellOutOfMap(Cell),
+    /// A cell that must be free is an obstacle.
+    CellBlocked(Cell),
+    /// A caller buffer is shorter than required.
+    BufferTooSmall {
+        /// Length required.
+        needed: usize,
+        /// Length given.
+        got: usize,
+    },
+    /// Slices that describe the same agents have different lengths.
+    LengthMismatch {
+        /// Number of agent positions.
+        agents: usize,
+        /// Length of the offending slice.
+        got: usize,
+    },
+    /// More agents than the call supports.
+    TooManyAgents {
+        /// Agents given.
+        agents: usize,
+        /// Largest supported count.
+        capacity: usize,
+    },
+    /// Two agents start the step on the same cell.
+    DuplicatePosition {
+        /// Index of the first agent on the cell.
+        first: usize,
+        /// Index of the second agent on the cell.
+        second: usize,
+    },
+    /// A distance does not fit the `u16` distance type (only possible on a grid whose free
+    /// cells form a path of 65 535 or more steps).
+    DistanceOverflow,
+}
+
+impl core::fmt::Display for Error {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Error::EmptyGrid => write!(f, "grid has a zero side"),
+            Error::GridTooLarge { cells, capacity } => {
+                write!(f, "grid of {cells} cells exceeds the capacity of {capacity} cells")
+            }
+            Error::CellOutOfMap(c) => write!(f, "cell (row {}, col {}) is outside the map", c.row, c.col),
+            Error::CellBlocked(c) => write!(f, "cell (row {}, col {}) is an obstacle", c.row, c.col),
+            Error::BufferTooSmall { needed, got } => {
+                write!(f, "buffer holds {got} entries, {needed} needed")
+            }
+            Error::LengthMismatch { agents, got } => {
+                write!(f, "{agents} agents but a per-agent slice of length {got}")
+            }
+            Error::TooManyAgents { agents, capacity } => {
+                write!(f, "{agents} agents exceed the capacity of {capacity}")
+            }
+            Error::DuplicatePosition { first, second } => {
+                write!(f, "agents {first} and {second} occupy the same cell")
+            }
+            Error::DistanceOverflow => write!(f, "a distance exceeds the u16 range"),
+        }
+    }
+}
+
+impl core::error::Error for Error {}

@@ -1,0 +1,238 @@
+//! The obstacle map: a rectangular 4-connected grid with a fixed-capacity obstacle bitset.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::Error;
+
+/// Largest number of cells of any grid: a cell index always fits in `u16`
+/// (256 × 256 city maps fit exactly).
+pub const MAX_CELLS: usize = 1 << 16;
+
+/// Grid with room for [`MAX_CELLS`] cells; 8 KiB of obstacle bits. The host's grid.
+pub type HostGrid = Grid<{ MAX_CELLS / 64 }>;
+
+/// Grid with room for 64 × 64 = 4096 cells; 512 bytes of obstacle bits. The firmware's grid.
+pub type FirmwareGrid = Grid<64>;
+
+/// A cell of the grid, `(row, col)`, row 0 at the top.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct Cell {
+    /// Row, growing downwards.
+    pub row: u16,
+    /// Column, growing to the right.
+    pub col: u16,
+}
+
+impl Cell {
+    /// The cell at `(row, col)`.
+    pub const fn new(row: u16, col: u16) -> Self {
+        Cell { row, col }
+    }
+
+    /// Manhattan distance between two cells.
+    pub const fn manhattan(self, other: Cell) -> u32 {
+        (self.row.abs_diff(other.row) + self.col.abs_diff(other.col)) as u32
+    }
+}
+
+/// One of the five actions of an agent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Action {
+    /// Stay on the current cell.
+    Wait = 0,
+    /// Move to `row − 1`.
+    Up = 1,
+    /// Move to `row + 1`.
+    Down = 2,
+    /// Move to `col − 1`.
+    Left = 3,
+    /// Move to `col + 1`.
+    Right = 4,
+}
+
+impl Action {
+    /// All actions, in index order (the order of the policy's outputs).
+    pub const ALL: [Action; 5] = [Action::Wait, Action::Up, Action::Down, Action::Left, Action::Right];
+
+    /// The four moves, in index order.
+    pub const MOVES: [Action; 4] = [Action::Up, Action::Down, Action::Left, Action::Right];
+
+    /// The action with index `i` (0 = wait … 4 = right), `None` past 4.
+    pub const fn from_index(i: usize) -> Option<Action> {
+        match i {
+            0 => Some(Action::Wait),
+            1 => Some(Action::Up),
+            2 => Some(Action::Down),
+            3 => Some(Action::Left),
+            4 => Some(Action::Right),
+            _ => None,
+        }
+    }
+
+    /// Index of the action, 0 = wait … 4 = right.
+    pub const fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The move that undoes this one (wait for wait).
+    pub const fn reverse(self) -> Action {
+        match self {
+            Action::Wait => Action::Wait,
+            Action::Up => Action::Down,
+            Action::Down => Action::Up,
+            Action::Left => Action::Right,
+            Action::Right => Action::Left,
+        }
+    }
+
+    /// The action that leads from `from` to its 4-neighbour (or itself) `to`, if any.
+    pub fn between(from: Cell, to: Cell) -> Option<Action> {
+        Action::ALL.into_iter().find(|a| a.apply(from) == Some(to))
+    }
+
+    /// Where the action leads from `cell` on an unbounded grid; `None` below row or col 0.
+    /// Use [`Grid::step`] to also check the map's far edges.
+    pub const fn apply(self, cell: Cell) -> Option<Cell> {
+        let (row, col) = (cell.row, cell.col);
+        let (row, col) = match self {
+            Action::Wait => (Some(row), Some(col)),
+            Action::Up => (row.checked_sub(1), Some(col)),
+            Action::Down => (row.checked_add(1), Some(col)),
+            Action::Left => (Some(row), col.checked_sub(1)),
+            Action::Right => (Some(row), col.checked_add(1)),
+        };
+        match (row, col) {
+            (Some(row), Some(col)) => Some(Cell { row, col }),
+            _ => None,
+        }
+    }
+}
+
+/// A `height × width` grid of free cells and obstacles, with room for `64 × WORDS` cells.
+///
+/// Memory: `8 × WORDS + 4` bytes ([`HostGrid`]: 8 KiB, [`FirmwareGrid`]: 512 B). Cells are
+/// numbered row-major, `index = row × width + col`.
+#[derive(Clone, PartialEq, Eq)]
+pub struct Grid<const WORDS: usize> {
+    height: u16,
+    width: u16,
+    blocked: [u64; WORDS],
+}
+
+impl<const WORDS: usize> core::fmt::Debug for Grid<WORDS> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Grid")
+            .field("height", &self.height)
+            .field("width", &self.width)
+            .field("obstacles", &self.obstacle_count())
+            .finish()
+    }
+}
+
+impl<const WORDS: usize> Grid<WORDS> {
+    /// Cell capacity of this grid type (never more than [`MAX_CELLS`]).
+    pub const CAPACITY: usize = if 64 * WORDS < MAX_CELLS { 64 * WORDS } else { MAX_CELLS };
+
+    /// An all-free grid of `height` rows and `width` columns.
+    pub fn new(height: usize, width: usize) -> Result<Self, Error> {
+        if height == 0 || width == 0 {
+            return Err(Error::EmptyGrid);
+        }
+        let cells = height.saturating_mul(width);
+        if cells > Self::CAPACITY {
+            return Err(Error::GridTooLarge { cells, capacity: Self::CAPACITY });
+        }
+        // Both sides are at most CAPACITY ≤ 65 536 cells; a side of 65 536 needs the other to be 1.
+        let (Ok(height), Ok(width)) = (u16::try_from(height), u16::try_from(width)) else {
+            return Err(Error::GridTooLarge { cells, capacity: Self::CAPACITY });
+        };
+        Ok(Grid { height, width, blocked: [0; WORDS] })
+    }
+
+    /// Number of rows.
+    pub fn height(&self) -> usize {
+        usize::from(self.height)
+    }
+
+    /// Number of columns.
+    pub fn width(&self) -> usize {
+        usize::from(self.width)
+    }
+
+    /// Number of cells, `height × width`.
+    pub fn cell_count(&self) -> usize {
+        self.height() * self.width()
+    }
+
+    /// Whether `cell` lies on the map.
+    pub fn contains(&self, cell: Cell) -> bool {
+        cell.row < self.height && cell.col < self.width
+    }
+
+    /// Row-major index of `cell`, or [`Error::CellOutOfMap`].
+    pub fn index(&self, cell: Cell) -> Result<usize, Error> {
+        if self.contains(cell) {
+            Ok(usize::from(cell.row) * self.width() + usize::from(cell.col))
+        } else {
+            Err(Error::CellOutOfMap(cell))
+        }
+    }
+
+    /// The cell with row-major index `index`, or `None` past the last cell.
+    pub fn cell(&self, index: usize) -> Option<Cell> {
+        if index >= self.cell_count() {
+            return None;
+        }
+        // Both quotients are below 65 536 because index < cell_count ≤ MAX_CELLS.
+        let row = u16::try_from(index / self.width()).ok()?;
+        let col = u16::try_from(index % self.width()).ok()?;
+        Some(Cell { row, col })
+    }
+
+    /// Marks `cell` as an obstacle (`true`) or free (`false`).
+    pub fn set_blocked(&mut self, cell: Cell, blocked: bool) -> Result<(), Error> {
+        let i = self.index(cell)?;
+        let word = &mut self.blocked[i / 64];
+        if blocked {
+            *word |= 1 << (i % 64);
+        } else {
+            *word &= !(1 << (i % 64));
+        }
+        Ok(())
+    }
+
+    /// Whether `cell` is on the map and free.
+    pub fn is_free(&self, cell: Cell) -> bool {
+        match self.index(cell) {
+            Ok(i) => self.blocked[i / 64] & (1 << (i % 64)) == 0,
+            Err(_) => false,
+        }
+    }
+
+    /// Whether the cell with row-major index `index` is free (false past the last cell).
+    pub fn is_free_index(&self, index: usize) -> bool {
+        index < self.cell_count() && self.blocked[index / 64] & (1 << (index % 64)) == 0
+    }
+
+    /// Where `action` leads from `cell`: `None` when it leaves the map. Obstacles are not
+    /// checked; see [`Grid::is_free`].
+    pub fn step(&self, cell: Cell, action: Action) -> Option<Cell> {
+        action.apply(cell).filter(|c| self.contains(*c))
+    }
+
+    /// The free 4-neighbours of `cell`, in [`Action::MOVES`] order.
+    pub fn free_neighbours(&self, cell: Cell) -> impl Iterator<Item = Cell> + '_ {
+        Action::MOVES.into_iter().filter_map(move |a| self.step(cell, a)).filter(|c| self.is_free(*c))
+    }
+
+    /// Number of obstacle cells.
+    pub fn obstacle_count(&self) -> usize {
+        self.blocked.iter().map(|w| w.count_ones() as usize).sum()
+    }
+
+    /// Number of free cells.
+    pub fn free_count(&self) -> usize {
+        self.cell_count() - self.obstacle_count()
+    }
+}

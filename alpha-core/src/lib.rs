@@ -1,0 +1,27 @@
+//! `alpha-core`: the part of the ALPHA multi-agent pathfinding policy that runs onboard a robot.
+//!
+//! `#![no_std]`, no heap: every buffer is either a fixed-capacity value whose size is a documented
+//! constant or const generic, or a slice the caller provides. Every call that can fail on caller
+//! input returns [`Error`].
+//!
+//! # Coordinates
+//! A cell is `(row, col)`, row 0 at the top of the map, col 0 at the left. [`Action::Up`] moves to
+//! `row − 1`, [`Action::Down`] to `row + 1`, [`Action::Left`] to `col − 1`, [`Action::Right`] to
+//! `col + 1`. MovingAI files use `x = col`, `y = row`; the converters live host-side in `alpha-train`.
+//!
+//! # Modules
+//! - [`grid`]: the obstacle map, [`Cell`] and [`Action`].
+//! - [`distance_field`]: breadth-first distances from one cell into a caller buffer.
+//! - [`joint_move`]: the collision checker that turns a joint action into the next positions.
+#![no_std]
+#![forbid(unsafe_code)]
+
+pub mod distance_field;
+pub mod error;
+pub mod grid;
+pub mod joint_move;
+
+pub use distance_field::{UNREACHABLE, distance_field};
+pub use error::Error;
+pub use grid::{Action, Cell, FirmwareGrid, Grid, HostGrid, MAX_CELLS};
+pub use joint_move::{Blocked, CellSlot, Outcome, resolve_joint_move};

@@ -1,0 +1,38 @@
+//! Grid construction, indexing and the coordinate convention.
+
+use alpha_core::{Action, Cell, Error, FirmwareGrid, HostGrid};
+
+
+#[test]
+fn capacity_and_errors() {
+    assert_eq!(HostGrid::CAPACITY, 65_536);
+    assert_eq!(FirmwareGrid::CAPACITY, 4096);
+    assert!(HostGrid::new(256, 256).is_ok());
+    assert_eq!(HostGrid::new(257, 256), Err(Error::GridTooLarge { cells: 65_792, capacity: 65_536 }));
+    assert_eq!(FirmwareGrid::new(65, 64).map(|_| ()), Err(Error::GridTooLarge { cells: 4160, capacity: 4096 }));
+    assert_eq!(HostGrid::new(0, 3).map(|_| ()), Err(Error::EmptyGrid));
+}
+
+#[test]
+fn index_and_steps_follow_the_convention() {
+    let mut g = FirmwareGrid::new(3, 4).unwrap();
+    let c = Cell::new(1, 2);
+    assert_eq!(g.index(c), Ok(6));
+    assert_eq!(g.cell(6), Some(c));
+    assert_eq!(g.cell(12), None);
+    assert_eq!(g.step(c, Action::Up), Some(Cell::new(0, 2)));
+    assert_eq!(g.step(c, Action::Down), Some(Cell::new(2, 2)));
+    assert_eq!(g.step(c, Action::Left), Some(Cell::new(1, 1)));
+    assert_eq!(g.step(c, Action::Right), Some(Cell::new(1, 3)));
+    assert_eq!(g.step(Cell::new(0, 0), Action::Up), None);
+    assert_eq!(g.step(Cell::new(2, 3), Action::Right), None);
+    g.set_blocked(Cell::new(0, 2), true).unwrap();
+    assert!(!g.is_free(Cell::new(0, 2)));
+    assert_eq!(g.free_count(), 11);
+    assert_eq!(g.free_neighbours(c).count(), 3);
+    assert_eq!(g.set_blocked(Cell::new(3, 0), true), Err(Error::CellOutOfMap(Cell::new(3, 0))));
+    for a in Action::ALL {
+        assert_eq!(Action::from_index(a.index()), Some(a));
+        assert_eq!(Action::between(c, a.apply(c).unwrap()), Some(a));
+    }
+}

@@ -1,0 +1,9 @@
+//! `alpha-train`: the host side of alpha-rs.
+//!
+//! Map files and generators, instance sampling, the multi-agent simulator, pictures, and the
+//! `alpha` command. Every observation and every joint move goes through `alpha-core`.
+
+pub mod generate;
+pub mod instance;
+pub mod movingai;
+pub mod render;

@@ -1,0 +1,2 @@
+//! The `alpha` command.
+fn main() {}
