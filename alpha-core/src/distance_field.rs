@@ -23,7 +23,10 @@ pub fn distance_field<const W: usize>(
     let cells = grid.cell_count();
     for buffer in [&*dist, &*queue] {
         if buffer.len() < cells {
-            return Err(Error::BufferTooSmall { needed: cells, got: buffer.len() });
+            return Err(Error::BufferTooSmall {
+                needed: cells,
+                got: buffer.len(),
+            });
         }
     }
     let start = grid.index(source)?;
@@ -40,7 +43,10 @@ pub fn distance_field<const W: usize>(
     while head < tail {
         let i = usize::from(queue[head]);
         head += 1;
-        let next = dist[i].checked_add(1).filter(|d| *d != UNREACHABLE).ok_or(Error::DistanceOverflow)?;
+        let next = dist[i]
+            .checked_add(1)
+            .filter(|d| *d != UNREACHABLE)
+            .ok_or(Error::DistanceOverflow)?;
         let (row, col) = (i / width, i % width);
         let up = row.checked_sub(1).map(|_| i - width);
         let down = (row + 1 < grid.height()).then_some(i + width);

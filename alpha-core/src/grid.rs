@@ -141,13 +141,23 @@ impl<const WORDS: usize> Grid<WORDS> {
         }
         let cells = height.saturating_mul(width);
         if cells > Self::CAPACITY {
-            return Err(Error::GridTooLarge { cells, capacity: Self::CAPACITY });
+            return Err(Error::GridTooLarge {
+                cells,
+                capacity: Self::CAPACITY,
+            });
         }
         // Both sides are at most CAPACITY ≤ 65 536 cells; a side of 65 536 needs the other to be 1.
         let (Ok(height), Ok(width)) = (u16::try_from(height), u16::try_from(width)) else {
-            return Err(Error::GridTooLarge { cells, capacity: Self::CAPACITY });
+            return Err(Error::GridTooLarge {
+                cells,
+                capacity: Self::CAPACITY,
+            });
         };
-        Ok(Grid { height, width, blocked: [0; WORDS] })
+        Ok(Grid {
+            height,
+            width,
+            blocked: [0; WORDS],
+        })
     }
 
     /// Number of rows.
@@ -223,7 +233,10 @@ impl<const WORDS: usize> Grid<WORDS> {
 
     /// The free 4-neighbours of `cell`, in [`Action::MOVES`] order.
     pub fn free_neighbours(&self, cell: Cell) -> impl Iterator<Item = Cell> + '_ {
-        Action::MOVES.into_iter().filter_map(move |a| self.step(cell, a)).filter(|c| self.is_free(*c))
+        Action::MOVES
+            .into_iter()
+            .filter_map(move |a| self.step(cell, a))
+            .filter(|c| self.is_free(*c))
     }
 
     /// Number of obstacle cells.

@@ -70,7 +70,10 @@ pub struct CellSlot {
 
 impl CellSlot {
     /// An empty slot, to fill a new scratch buffer with.
-    pub const EMPTY: CellSlot = CellSlot { occupant: NONE, claims: 0 };
+    pub const EMPTY: CellSlot = CellSlot {
+        occupant: NONE,
+        claims: 0,
+    };
 }
 
 const NONE: u16 = u16::MAX;
@@ -106,10 +109,16 @@ pub fn resolve_joint_move<const W: usize>(
         }
     }
     if n > MAX_JOINT_AGENTS {
-        return Err(Error::TooManyAgents { agents: n, capacity: MAX_JOINT_AGENTS });
+        return Err(Error::TooManyAgents {
+            agents: n,
+            capacity: MAX_JOINT_AGENTS,
+        });
     }
     if scratch.len() < grid.cell_count() {
-        return Err(Error::BufferTooSmall { needed: grid.cell_count(), got: scratch.len() });
+        return Err(Error::BufferTooSmall {
+            needed: grid.cell_count(),
+            got: scratch.len(),
+        });
     }
 
     // Rule 1, and validation of the positions.
@@ -139,7 +148,10 @@ pub fn resolve_joint_move<const W: usize>(
     for i in 0..n {
         let slot = &mut scratch[grid.index(positions[i])?];
         if slot.occupant != NONE {
-            return Err(Error::DuplicatePosition { first: usize::from(slot.occupant), second: i });
+            return Err(Error::DuplicatePosition {
+                first: usize::from(slot.occupant),
+                second: i,
+            });
         }
         // i < MAX_JOINT_AGENTS = u16::MAX, checked above.
         slot.occupant = i as u16;

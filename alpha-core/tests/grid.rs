@@ -2,14 +2,25 @@
 
 use alpha_core::{Action, Cell, Error, FirmwareGrid, HostGrid};
 
-
 #[test]
 fn capacity_and_errors() {
     assert_eq!(HostGrid::CAPACITY, 65_536);
     assert_eq!(FirmwareGrid::CAPACITY, 4096);
     assert!(HostGrid::new(256, 256).is_ok());
-    assert_eq!(HostGrid::new(257, 256), Err(Error::GridTooLarge { cells: 65_792, capacity: 65_536 }));
-    assert_eq!(FirmwareGrid::new(65, 64).map(|_| ()), Err(Error::GridTooLarge { cells: 4160, capacity: 4096 }));
+    assert_eq!(
+        HostGrid::new(257, 256),
+        Err(Error::GridTooLarge {
+            cells: 65_792,
+            capacity: 65_536
+        })
+    );
+    assert_eq!(
+        FirmwareGrid::new(65, 64).map(|_| ()),
+        Err(Error::GridTooLarge {
+            cells: 4160,
+            capacity: 4096
+        })
+    );
     assert_eq!(HostGrid::new(0, 3).map(|_| ()), Err(Error::EmptyGrid));
 }
 
@@ -30,7 +41,10 @@ fn index_and_steps_follow_the_convention() {
     assert!(!g.is_free(Cell::new(0, 2)));
     assert_eq!(g.free_count(), 11);
     assert_eq!(g.free_neighbours(c).count(), 3);
-    assert_eq!(g.set_blocked(Cell::new(3, 0), true), Err(Error::CellOutOfMap(Cell::new(3, 0))));
+    assert_eq!(
+        g.set_blocked(Cell::new(3, 0), true),
+        Err(Error::CellOutOfMap(Cell::new(3, 0)))
+    );
     for a in Action::ALL {
         assert_eq!(Action::from_index(a.index()), Some(a));
         assert_eq!(Action::between(c, a.apply(c).unwrap()), Some(a));
