@@ -14,8 +14,9 @@ pub type HostGrid = Grid<{ MAX_CELLS / 64 }>;
 /// Grid with room for 64 × 64 = 4096 cells; 512 bytes of obstacle bits. The firmware's grid.
 pub type FirmwareGrid = Grid<64>;
 
-/// A cell of the grid, `(row, col)`, row 0 at the top.
+/// A cell of the grid, `(row, col)`, row 0 at the top. Serialized as the pair `[row, col]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(from = "(u16, u16)", into = "(u16, u16)")]
 pub struct Cell {
     /// Row, growing downwards.
     pub row: u16,
@@ -32,6 +33,18 @@ impl Cell {
     /// Manhattan distance between two cells.
     pub const fn manhattan(self, other: Cell) -> u32 {
         (self.row.abs_diff(other.row) + self.col.abs_diff(other.col)) as u32
+    }
+}
+
+impl From<(u16, u16)> for Cell {
+    fn from((row, col): (u16, u16)) -> Self {
+        Cell { row, col }
+    }
+}
+
+impl From<Cell> for (u16, u16) {
+    fn from(c: Cell) -> Self {
+        (c.row, c.col)
     }
 }
 

@@ -1,2 +1,336 @@
-//! The `alpha` command.
-fn main() {}
+//! The `alpha` command: maps, scenarios, simulation and pictures for the ALPHA MAPF planner.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use alpha_core::HostGrid;
+use alpha_train::episode::{EpisodeRecord, run_episode};
+use alpha_train::generate::{MapKind, generate};
+use alpha_train::instance::{Instance, sample_instance};
+use alpha_train::movingai::{MovingAiMap, Scenario};
+use alpha_train::policy::{GoalFields, Policy, ShortestPath};
+use alpha_train::sim::{EVALUATION_STEP_LIMIT, Summary};
+use anyhow::{Context, bail};
+use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// alpha: the ALPHA multi-agent pathfinding planner, host tools.
+///
+/// Maps are MovingAI `.map` files (x = column, y = row; `.` `G` `S` free, `@` `O` `T` `W`
+/// blocked), instances are MovingAI `.scen` files. Agents move on a 4-connected grid with five
+/// actions (wait, up, down, left, right) in synchronous joint steps; vertex and swap conflicts
+/// keep the agents involved in place.
+///
+/// A first session:
+///
+///   alpha map gen --kind room --size 40 --seed 1 -o room.map
+///   alpha map show room.map -o room.png
+///   alpha scen gen --map room.map --agents 32 --seed 1 -o room.scen
+///   alpha sim --map room.map --scen room.scen --agents 32 --record ep.json
+///   alpha render ep.json -o ep.gif
+#[derive(Parser, Debug)]
+#[command(name = "alpha", version, verbatim_doc_comment)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Generate, draw or describe maps.
+    #[command(subcommand)]
+    Map(MapCommand),
+    /// Generate scenario (instance) files.
+    #[command(subcommand)]
+    Scen(ScenCommand),
+    /// Run a policy on one or many instances and print MS, AR and SR as the paper defines them.
+    ///
+    /// MS: steps until all agents stand on their goals (the step limit for a failed episode);
+    /// AR: fraction of agents on their goal at the end; SR: fraction of episodes solved.
+    /// Instances come from `--scen` files (the first `--agents` lines of each) or, without one,
+    /// from `--instances K` random instances sampled with `--seed`.
+    ///
+    ///   alpha sim --map m.map --scen a.scen --scen b.scen --agents 64
+    ///   alpha sim --map m.map --instances 100 --seed 7 --agents 16 --json
+    #[command(verbatim_doc_comment)]
+    Sim(SimArgs),
+    /// Draw an episode record (from `alpha sim --record`) as an animated GIF or SVG, or its last
+    /// state as a PNG: agents as discs, goals as squares of the same colour, fading trails.
+    Render(RenderArgs),
+}
+
+#[derive(Subcommand, Debug)]
+enum MapCommand {
+    /// Generate a seeded map (the same seed always gives the same map) and write it as a
+    /// MovingAI `.map` file. All free cells of a generated map form one connected region.
+    Gen {
+        /// Map family: room (the paper's room-like maps), random (obstacle density 0.2),
+        /// warehouse (shelf blocks and aisles) or maze (corridors).
+        #[arg(long, value_parser = parse_kind)]
+        kind: MapKind,
+        /// Side of the square map, in cells.
+        #[arg(long)]
+        size: usize,
+        /// Seed of every random choice.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output `.map` file.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Draw a map as PNG or SVG (chosen by the output's extension).
+    Show {
+        /// The `.map` file.
+        map: PathBuf,
+        /// Output `.png` or `.svg` file.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Pixels per cell (default: about 800 pixels wide).
+        #[arg(long)]
+        cell_px: Option<u32>,
+    },
+    /// Print a map's size, free cells and obstacle density.
+    Info {
+        /// The `.map` file.
+        map: PathBuf,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum ScenCommand {
+    /// Sample a seeded instance (distinct starts, distinct goals, each goal reachable from its
+    /// start) and write it as a MovingAI `.scen` file; the optimal-length column holds the
+    /// 4-connected shortest-path length.
+    Gen {
+        /// The `.map` file the scenario is for.
+        #[arg(long)]
+        map: PathBuf,
+        /// Number of agents.
+        #[arg(long)]
+        agents: usize,
+        /// Seed of every random choice.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output `.scen` file.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum PolicyName {
+    /// Every agent follows its own shortest path and waits when blocked (the naive baseline).
+    ShortestPath,
+}
+
+#[derive(clap::Args, Debug)]
+struct SimArgs {
+    /// The `.map` file.
+    #[arg(long)]
+    map: PathBuf,
+    /// Scenario files; each gives one episode with its first `--agents` agents.
+    #[arg(long)]
+    scen: Vec<PathBuf>,
+    /// Without `--scen`: number of random instances to sample.
+    #[arg(long, default_value_t = 1)]
+    instances: usize,
+    /// Without `--scen`: seed of the first sampled instance (instance k uses seed + k).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Number of agents.
+    #[arg(long)]
+    agents: usize,
+    /// The policy that acts for every agent.
+    #[arg(long, value_enum, default_value_t = PolicyName::ShortestPath)]
+    policy: PolicyName,
+    /// Step limit of an episode.
+    #[arg(long, default_value_t = EVALUATION_STEP_LIMIT)]
+    max_steps: usize,
+    /// Write the episode record (JSON) here; needs exactly one episode.
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Print the summary and every episode's metrics as JSON instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct RenderArgs {
+    /// Episode record written by `alpha sim --record`.
+    episode: PathBuf,
+    /// Output file: `.gif` (animation), `.svg` (animation) or `.png` (last state).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Pixels per cell (default: about 800 pixels wide).
+    #[arg(long)]
+    cell_px: Option<u32>,
+    /// Milliseconds per frame.
+    #[arg(long, default_value_t = 150)]
+    delay_ms: u32,
+}
+
+fn parse_kind(s: &str) -> Result<MapKind, String> {
+    s.parse::<MapKind>().map_err(|e| e.to_string())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Map(MapCommand::Gen { kind, size, seed, output }) => {
+            let grid = generate(kind, size, seed)?;
+            MovingAiMap::from_grid(&grid).write(&output)?;
+            println!(
+                "wrote {} ({kind} {size}×{size}, seed {seed}, obstacle density {:.3})",
+                output.display(),
+                grid.obstacle_count() as f64 / grid.cell_count() as f64
+            );
+            Ok(())
+        }
+        Command::Map(MapCommand::Show { map, output, cell_px }) => {
+            let grid = read_grid(&map)?;
+            render_map(&grid, &output, cell_px)?;
+            println!("wrote {}", output.display());
+            Ok(())
+        }
+        Command::Map(MapCommand::Info { map }) => {
+            let grid = read_grid(&map)?;
+            println!(
+                "{}: {} rows × {} cols, {} free cells, obstacle density {:.3}, free space {}",
+                map.display(),
+                grid.height(),
+                grid.width(),
+                grid.free_count(),
+                grid.obstacle_count() as f64 / grid.cell_count() as f64,
+                if alpha_train::generate::is_connected(&grid) { "connected" } else { "split into several regions" }
+            );
+            Ok(())
+        }
+        Command::Scen(ScenCommand::Gen { map, agents, seed, output }) => {
+            let grid = read_grid(&map)?;
+            let instance = sample_instance(&grid, agents, seed)?;
+            let fields = GoalFields::new(&grid, &instance.goals)?;
+            let lengths: Vec<f64> =
+                instance.starts.iter().enumerate().map(|(i, s)| f64::from(fields.distance(i, *s))).collect();
+            let name = map.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+            Scenario::from_instance(&instance, &name, &grid, &lengths).write(&output)?;
+            println!("wrote {} ({agents} agents, seed {seed})", output.display());
+            Ok(())
+        }
+        Command::Sim(args) => simulate(args),
+        Command::Render(args) => {
+            let record = EpisodeRecord::read(&args.episode)?;
+            render_episode(&record, &args)?;
+            println!("wrote {} ({} steps, {} agents)", args.output.display(), record.steps.len(), record.starts.len());
+            Ok(())
+        }
+    }
+}
+
+fn read_grid(path: &Path) -> anyhow::Result<HostGrid> {
+    Ok(MovingAiMap::read(path)?.grid()?)
+}
+
+/// The episodes of a `sim` run, each with the label printed for it.
+fn instances(args: &SimArgs, grid: &HostGrid) -> anyhow::Result<Vec<(String, Instance)>> {
+    if args.scen.is_empty() {
+        return (0..args.instances as u64)
+            .map(|k| {
+                let seed = args.seed + k;
+                Ok((format!("seed {seed}"), sample_instance(grid, args.agents, seed)?))
+            })
+            .collect();
+    }
+    args.scen
+        .iter()
+        .map(|path| {
+            let scen = Scenario::read(path)?;
+            scen.validate(grid, path)?;
+            Ok((path.display().to_string(), scen.instance(args.agents).with_context(|| path.display().to_string())?))
+        })
+        .collect()
+}
+
+fn simulate(args: SimArgs) -> anyhow::Result<()> {
+    let grid = read_grid(&args.map)?;
+    let episodes = instances(&args, &grid)?;
+    if args.record.is_some() && episodes.len() != 1 {
+        bail!("--record writes one episode, but this run has {} (give one --scen or --instances 1)", episodes.len());
+    }
+    let bar = ProgressBar::new(episodes.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} episodes, {elapsed} elapsed, eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    if episodes.len() < 2 {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let mut metrics = Vec::new();
+    let mut times = Vec::new();
+    let mut labels = Vec::new();
+    for (label, instance) in &episodes {
+        let mut policy: Box<dyn Policy> = match args.policy {
+            PolicyName::ShortestPath => Box::new(ShortestPath::new(&grid, &instance.goals)?),
+        };
+        let episode = run_episode(&grid, instance, policy.as_mut(), args.max_steps, args.record.is_some())
+            .with_context(|| label.clone())?;
+        if let (Some(path), Some(steps)) = (&args.record, episode.steps) {
+            let record = EpisodeRecord {
+                map_name: args.map.display().to_string(),
+                map: MovingAiMap::from_grid(&grid).rows(),
+                starts: instance.starts.clone(),
+                goals: instance.goals.clone(),
+                policy: format!("{:?}", args.policy),
+                steps,
+                metrics: episode.metrics.clone(),
+            };
+            record.write(path)?;
+        }
+        metrics.push(episode.metrics);
+        times.push(episode.step_time_us);
+        labels.push(label.clone());
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let summary = Summary::of(&metrics, &times);
+    if args.json {
+        let episodes: Vec<_> = labels
+            .iter()
+            .zip(&metrics)
+            .map(|(l, m)| serde_json::json!({"instance": l, "metrics": m}))
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({"summary": summary, "episodes": episodes}))?);
+    } else {
+        println!(
+            "map {}  agents {}  policy {:?}  episodes {}  step limit {}",
+            args.map.display(),
+            args.agents,
+            args.policy,
+            summary.episodes,
+            args.max_steps
+        );
+        if metrics.len() > 1 {
+            println!("{:<40} {:>6} {:>6} {:>4}", "instance", "MS", "AR", "SR");
+            for (l, m) in labels.iter().zip(&metrics) {
+                println!("{:<40} {:>6} {:>6.3} {:>4}", l, m.makespan, m.arrival_rate, u8::from(m.success));
+            }
+        }
+        println!(
+            "MS {:.1}  AR {:.3}  SR {:.3}  executed collisions {}  wall time {:.1} µs/step",
+            summary.makespan, summary.arrival_rate, summary.success_rate, summary.executed_collisions, summary.step_time_us
+        );
+    }
+    if let Some(path) = &args.record {
+        eprintln!("recorded {}", path.display());
+    }
+    Ok(())
+}

@@ -1,1 +1,780 @@
-//! TODO
+//! MovingAI benchmark files: `.map` obstacle maps and `.scen` scenarios
+//! (<https://movingai.com/benchmarks/formats.html>).
+//!
+//! MovingAI writes `x` for the column and `y` for the row; [`Cell`] is `(row, col)`. Both file
+//! kinds read and write back byte-identical for the benchmark files (`\n` line endings, optimal
+//! lengths printed with 8 decimals). Reading also accepts `\r\n` line endings and a missing
+//! final newline; writing always uses `\n`. Every error names the file and, where it applies,
+//! the 1-based line.
+
+use std::collections::HashMap;
+use std::fs;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use alpha_core::{Cell, HostGrid};
+use thiserror::Error;
+
+use crate::instance::Instance;
+
+/// Path recorded for maps and scenarios built in memory rather than read from a file.
+pub const GENERATED: &str = "<generated>";
+
+/// Number of `\t`-separated fields of a scenario line.
+const SCEN_FIELDS: usize = 9;
+
+/// Everything that can be wrong with a MovingAI file, or with a request made of one.
+#[derive(Debug, Error)]
+pub enum FormatError {
+    /// Reading or writing the file failed.
+    #[error("{}: cannot {op}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What was being done: `read`, `write` or `rename`.
+        op: &'static str,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The map file ends before a header line.
+    #[error("{}:{line}: file ends before the `{expected}` header line", path.display())]
+    TruncatedHeader {
+        /// The file.
+        path: PathBuf,
+        /// The line where the header line should be.
+        line: usize,
+        /// The header line expected there.
+        expected: &'static str,
+    },
+    /// A map header line is not the one expected.
+    #[error("{}:{line}: expected `{expected}`, found `{found}`", path.display())]
+    BadHeader {
+        /// The file.
+        path: PathBuf,
+        /// The line.
+        line: usize,
+        /// What the line should look like.
+        expected: &'static str,
+        /// What it holds.
+        found: String,
+    },
+    /// A map row is longer or shorter than the header's width.
+    #[error("{}:{line}: row has {found} characters, the header says width {width}", path.display())]
+    RowWidth {
+        /// The file.
+        path: PathBuf,
+        /// The line.
+        line: usize,
+        /// Characters on the line.
+        found: usize,
+        /// The header's width.
+        width: usize,
+    },
+    /// The map file ends before the header's number of rows.
+    #[error("{}:{line}: file ends after {found} rows, the header says height {height}", path.display())]
+    TooFewRows {
+        /// The file.
+        path: PathBuf,
+        /// The line where the next row should be.
+        line: usize,
+        /// Rows found.
+        found: usize,
+        /// The header's height.
+        height: usize,
+    },
+    /// The map file holds more rows than the header says.
+    #[error("{}:{line}: row beyond the {height} rows of the header", path.display())]
+    TooManyRows {
+        /// The file.
+        path: PathBuf,
+        /// The first line past the last row.
+        line: usize,
+        /// The header's height.
+        height: usize,
+    },
+    /// A map row holds a character that is no MovingAI tile.
+    #[error("{}:{line}: column {column}: {tile:?} is not a MovingAI tile", path.display())]
+    UnknownTile {
+        /// The file.
+        path: PathBuf,
+        /// The line.
+        line: usize,
+        /// The 1-based column (in characters).
+        column: usize,
+        /// The character.
+        tile: char,
+    },
+    /// The map has more cells than a [`HostGrid`] holds.
+    #[error("{}: map of {height}x{width} cells exceeds the grid's {capacity} cells", path.display())]
+    MapTooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Rows of the map.
+        height: usize,
+        /// Columns of the map.
+        width: usize,
+        /// Cell capacity of the grid.
+        capacity: usize,
+    },
+    /// The first line of a scenario is not `version 1`.
+    #[error("{}:{line}: expected `version 1`, found `{found}`", path.display())]
+    BadVersion {
+        /// The file.
+        path: PathBuf,
+        /// The line (always 1).
+        line: usize,
+        /// What the line holds.
+        found: String,
+    },
+    /// A scenario line does not have 9 tab-separated fields.
+    #[error("{}:{line}: {found} tab-separated fields, expected {SCEN_FIELDS}", path.display())]
+    FieldCount {
+        /// The file.
+        path: PathBuf,
+        /// The line.
+        line: usize,
+        /// Fields found.
+        found: usize,
+    },
+    /// A numeric field of a scenario line does not parse (or is a negative or non-finite length).
+    #[error("{}:{line}: {field} `{found}` is not a valid number", path.display())]
+    BadNumber {
+        /// The file.
+        path: PathBuf,
+        /// The line.
+        line: usize,
+        /// Name of the field, as in the MovingAI documentation (`start-x`, `optimal-length`, …).
+        field: &'static str,
+        /// The field's text.
+        found: String,
+    },
+    /// A scenario line names a map of another size than the map it is checked against.
+    #[error(
+        "{}:{line}: agent {agent}: the scen names a {scen_width}x{scen_height} map, the map is {width}x{height} (width x height)",
+        path.display()
+    )]
+    MapSizeMismatch {
+        /// The file.
+        path: PathBuf,
+        /// The line.
+        line: usize,
+        /// The agent (0-based entry index).
+        agent: usize,
+        /// Map width written in the scenario.
+        scen_width: usize,
+        /// Map height written in the scenario.
+        scen_height: usize,
+        /// Width of the map.
+        width: usize,
+        /// Height of the map.
+        height: usize,
+    },
+    /// A start or goal lies off the map.
+    #[error(
+        "{}:{line}: agent {agent}: {which} (x {x}, y {y}) is off the {width}x{height} map",
+        path.display()
+    )]
+    CellOffMap {
+        /// The file.
+        path: PathBuf,
+        /// The line.
+        line: usize,
+        /// The agent (0-based entry index).
+        agent: usize,
+        /// `start` or `goal`.
+        which: &'static str,
+        /// Column.
+        x: u32,
+        /// Row.
+        y: u32,
+        /// Width of the map.
+        width: usize,
+        /// Height of the map.
+        height: usize,
+    },
+    /// A start or goal lies on an obstacle.
+    #[error("{}:{line}: agent {agent}: {which} (x {x}, y {y}) is an obstacle", path.display())]
+    CellBlocked {
+        /// The file.
+        path: PathBuf,
+        /// The line.
+        line: usize,
+        /// The agent (0-based entry index).
+        agent: usize,
+        /// `start` or `goal`.
+        which: &'static str,
+        /// Column.
+        x: u16,
+        /// Row.
+        y: u16,
+    },
+    /// More agents were asked of a scenario than it holds.
+    #[error("{}: scen holds {held} agents, {asked} asked", path.display())]
+    TooManyAgents {
+        /// The file.
+        path: PathBuf,
+        /// Agents in the scenario.
+        held: usize,
+        /// Agents asked.
+        asked: usize,
+    },
+    /// Two chosen agents share a start or a goal.
+    #[error("{}:{line}: agent {agent}: {which} (x {x}, y {y}) is also agent {other}'s {which}", path.display())]
+    DuplicateCell {
+        /// The file.
+        path: PathBuf,
+        /// The line of the later agent.
+        line: usize,
+        /// The later agent.
+        agent: usize,
+        /// The earlier agent on the same cell.
+        other: usize,
+        /// `start` or `goal`.
+        which: &'static str,
+        /// Column.
+        x: u16,
+        /// Row.
+        y: u16,
+    },
+    /// Starts, goals and optimal lengths given to [`Scenario::from_instance`] differ in number.
+    #[error("{}: {starts} starts, {goals} goals and {lengths} optimal lengths", path.display())]
+    LengthMismatch {
+        /// The file ([`GENERATED`]).
+        path: PathBuf,
+        /// Number of starts.
+        starts: usize,
+        /// Number of goals.
+        goals: usize,
+        /// Number of optimal lengths.
+        lengths: usize,
+    },
+}
+
+/// Whether a MovingAI tile character can be walked on (`.`, `G`, `S`).
+fn tile_passable(tile: u8) -> bool {
+    matches!(tile, b'.' | b'G' | b'S')
+}
+
+/// Whether `tile` is one of the MovingAI tile characters.
+fn tile_known(tile: char) -> bool {
+    matches!(tile, '.' | 'G' | 'S' | '@' | 'O' | 'T' | 'W')
+}
+
+/// Reads `path` to a string; the error names the file.
+fn read_text(path: &Path) -> Result<String, FormatError> {
+    fs::read_to_string(path).map_err(|source| FormatError::Io {
+        path: path.to_path_buf(),
+        op: "read",
+        source,
+    })
+}
+
+/// Writes `text` to a temporary file next to `path`, then renames it over `path`, so that a
+/// failed write leaves no half-written `path` behind.
+fn write_atomic(path: &Path, text: &str) -> Result<(), FormatError> {
+    let io = |op, source| FormatError::Io {
+        path: path.to_path_buf(),
+        op,
+        source,
+    };
+    let Some(name) = path.file_name() else {
+        let source = std::io::Error::new(std::io::ErrorKind::InvalidInput, "path names no file");
+        return Err(io("write", source));
+    };
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(".{}.tmp", std::process::id()));
+    let tmp = path.with_file_name(tmp_name);
+    let written = fs::File::create(&tmp).and_then(|mut file| {
+        file.write_all(text.as_bytes())?;
+        file.sync_all()
+    });
+    if let Err(source) = written {
+        let _ = fs::remove_file(&tmp);
+        return Err(io("write", source));
+    }
+    fs::rename(&tmp, path).map_err(|source| {
+        let _ = fs::remove_file(&tmp);
+        io("rename", source)
+    })
+}
+
+/// The lines of `text` without `\r\n`/`\n` endings and without trailing empty lines.
+fn content_lines(text: &str) -> Vec<&str> {
+    let mut lines: Vec<&str> = text.lines().collect();
+    while lines.last().is_some_and(|l| l.is_empty()) {
+        lines.pop();
+    }
+    lines
+}
+
+/// A MovingAI `.map`: a `height × width` array of tile characters, kept as written.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MovingAiMap {
+    path: PathBuf,
+    height: usize,
+    width: usize,
+    tiles: Vec<u8>,
+}
+
+impl MovingAiMap {
+    /// Parses the text of a map file; `path` names the file in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, FormatError> {
+        let lines = content_lines(text);
+        let header = |i: usize, expected: &'static str| {
+            lines.get(i).copied().ok_or_else(|| FormatError::TruncatedHeader {
+                path: path.to_path_buf(),
+                line: i + 1,
+                expected,
+            })
+        };
+        let bad = |i: usize, expected: &'static str, found: &str| FormatError::BadHeader {
+            path: path.to_path_buf(),
+            line: i + 1,
+            expected,
+            found: found.to_owned(),
+        };
+        let number = |i: usize, key: &str, expected: &'static str| {
+            let line = header(i, expected)?;
+            match line.split_whitespace().collect::<Vec<_>>()[..] {
+                [k, n] if k == key => n.parse::<usize>().ok().filter(|&n| n > 0),
+                _ => None,
+            }
+            .ok_or_else(|| bad(i, expected, line))
+        };
+
+        let kind = header(0, "type octile")?;
+        if kind.split_whitespace().ne(["type", "octile"]) {
+            return Err(bad(0, "type octile", kind));
+        }
+        let height = number(1, "height", "height N")?;
+        let width = number(2, "width", "width N")?;
+        let map = header(3, "map")?;
+        if map.trim() != "map" {
+            return Err(bad(3, "map", map));
+        }
+
+        let rows = &lines[4..];
+        let mut tiles = Vec::new();
+        for (i, row) in rows.iter().enumerate() {
+            let line = 5 + i;
+            if i >= height {
+                return Err(FormatError::TooManyRows {
+                    path: path.to_path_buf(),
+                    line,
+                    height,
+                });
+            }
+            let found = row.chars().count();
+            if found != width {
+                return Err(FormatError::RowWidth {
+                    path: path.to_path_buf(),
+                    line,
+                    found,
+                    width,
+                });
+            }
+            if let Some((column, tile)) = row.chars().enumerate().find(|&(_, c)| !tile_known(c)) {
+                return Err(FormatError::UnknownTile {
+                    path: path.to_path_buf(),
+                    line,
+                    column: column + 1,
+                    tile,
+                });
+            }
+            tiles.extend_from_slice(row.as_bytes());
+        }
+        if rows.len() < height {
+            return Err(FormatError::TooFewRows {
+                path: path.to_path_buf(),
+                line: 5 + rows.len(),
+                found: rows.len(),
+                height,
+            });
+        }
+        Ok(MovingAiMap {
+            path: path.to_path_buf(),
+            height,
+            width,
+            tiles,
+        })
+    }
+
+    /// Reads and parses the map file at `path`.
+    pub fn read(path: &Path) -> Result<Self, FormatError> {
+        Self::parse(&read_text(path)?, path)
+    }
+
+    /// The map as file text: the header, then one `\n`-terminated line per row.
+    pub fn to_text(&self) -> String {
+        let mut text = format!("type octile\nheight {}\nwidth {}\nmap\n", self.height, self.width);
+        for row in self.tiles.chunks(self.width.max(1)) {
+            text.extend(row.iter().map(|&t| char::from(t)));
+            text.push('\n');
+        }
+        text
+    }
+
+    /// Writes the map to `path` atomically (temporary file in the same folder, then rename).
+    pub fn write(&self, path: &Path) -> Result<(), FormatError> {
+        write_atomic(path, &self.to_text())
+    }
+
+    /// The obstacle grid: `.`, `G` and `S` free, every other tile blocked.
+    /// [`FormatError::MapTooLarge`] when the map exceeds [`HostGrid::CAPACITY`] cells.
+    pub fn grid(&self) -> Result<HostGrid, FormatError> {
+        let too_large = || FormatError::MapTooLarge {
+            path: self.path.clone(),
+            height: self.height,
+            width: self.width,
+            capacity: HostGrid::CAPACITY,
+        };
+        let mut grid = HostGrid::new(self.height, self.width).map_err(|_| too_large())?;
+        for (i, &tile) in self.tiles.iter().enumerate() {
+            if !tile_passable(tile) {
+                let cell = grid.cell(i).ok_or_else(too_large)?;
+                grid.set_blocked(cell, true).map_err(|_| too_large())?;
+            }
+        }
+        Ok(grid)
+    }
+
+    /// The map of `grid`: `.` for free cells, `@` for obstacles. Its path is [`GENERATED`].
+    pub fn from_grid(grid: &HostGrid) -> Self {
+        let tiles = (0..grid.cell_count())
+            .map(|i| if grid.is_free_index(i) { b'.' } else { b'@' })
+            .collect();
+        MovingAiMap {
+            path: PathBuf::from(GENERATED),
+            height: grid.height(),
+            width: grid.width(),
+            tiles,
+        }
+    }
+
+    /// The file the map was read from ([`GENERATED`] for [`MovingAiMap::from_grid`]).
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Number of rows.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Number of columns.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// The tile character at `(row, col)`, `None` off the map.
+    pub fn tile(&self, row: usize, col: usize) -> Option<u8> {
+        if row < self.height && col < self.width {
+            self.tiles.get(row * self.width + col).copied()
+        } else {
+            None
+        }
+    }
+
+    /// Whether `(row, col)` is on the map and passable (`.`, `G` or `S`).
+    pub fn is_passable(&self, row: usize, col: usize) -> bool {
+        self.tile(row, col).is_some_and(tile_passable)
+    }
+}
+
+/// One line of a `.scen` file: one agent's start and goal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenEntry {
+    /// Bucket: `floor(optimal_length / 4)` in the MovingAI files.
+    pub bucket: u32,
+    /// File name of the map, e.g. `room-32-32-4.map`.
+    pub map: String,
+    /// Width of the map.
+    pub map_width: u32,
+    /// Height of the map.
+    pub map_height: u32,
+    /// Start cell (file `x` = col, `y` = row).
+    pub start: Cell,
+    /// Goal cell.
+    pub goal: Cell,
+    /// Length of an optimal single-agent path (octile, in the MovingAI files).
+    pub optimal_length: f64,
+}
+
+impl ScenEntry {
+    /// The entry as a file line, without the newline.
+    fn to_line(&self) -> String {
+        format!(
+            "{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{:.8}",
+            self.bucket,
+            self.map,
+            self.map_width,
+            self.map_height,
+            self.start.col,
+            self.start.row,
+            self.goal.col,
+            self.goal.row,
+            self.optimal_length
+        )
+    }
+}
+
+/// A MovingAI `.scen` file: one [`ScenEntry`] per agent, in file order (agent `i` on line `i + 2`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// The file the scenario was read from, named in errors ([`GENERATED`] for
+    /// [`Scenario::from_instance`]).
+    pub path: PathBuf,
+    /// The agents.
+    pub entries: Vec<ScenEntry>,
+}
+
+/// Line number of agent `agent` in a scenario file.
+fn scen_line(agent: usize) -> usize {
+    agent + 2
+}
+
+impl Scenario {
+    /// Parses the text of a scenario file; `path` names the file in errors. Starts and goals
+    /// must lie on the map size each line gives.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, FormatError> {
+        let lines = content_lines(text);
+        let version = lines.first().copied().unwrap_or("");
+        if !matches!(version.trim(), "version 1" | "version 1.0") {
+            return Err(FormatError::BadVersion {
+                path: path.to_path_buf(),
+                line: 1,
+                found: version.to_owned(),
+            });
+        }
+        let entries = lines[1..]
+            .iter()
+            .enumerate()
+            .map(|(agent, text)| parse_entry(text, path, agent))
+            .collect::<Result<_, _>>()?;
+        Ok(Scenario {
+            path: path.to_path_buf(),
+            entries,
+        })
+    }
+
+    /// Reads and parses the scenario file at `path`.
+    pub fn read(path: &Path) -> Result<Self, FormatError> {
+        Self::parse(&read_text(path)?, path)
+    }
+
+    /// The scenario as file text: `version 1`, then one `\n`-terminated line per agent.
+    pub fn to_text(&self) -> String {
+        let mut text = String::from("version 1\n");
+        for entry in &self.entries {
+            text.push_str(&entry.to_line());
+            text.push('\n');
+        }
+        text
+    }
+
+    /// Writes the scenario to `path` atomically (temporary file in the same folder, then rename).
+    pub fn write(&self, path: &Path) -> Result<(), FormatError> {
+        write_atomic(path, &self.to_text())
+    }
+
+    /// Checks every entry against `grid`: the map size matches and each start and goal is on
+    /// the map and free.
+    pub fn validate(&self, grid: &HostGrid) -> Result<(), FormatError> {
+        for (agent, entry) in self.entries.iter().enumerate() {
+            let line = scen_line(agent);
+            let (scen_width, scen_height) = (entry.map_width as usize, entry.map_height as usize);
+            if (scen_width, scen_height) != (grid.width(), grid.height()) {
+                return Err(FormatError::MapSizeMismatch {
+                    path: self.path.clone(),
+                    line,
+                    agent,
+                    scen_width,
+                    scen_height,
+                    width: grid.width(),
+                    height: grid.height(),
+                });
+            }
+            for (which, cell) in [("start", entry.start), ("goal", entry.goal)] {
+                if !grid.contains(cell) {
+                    return Err(FormatError::CellOffMap {
+                        path: self.path.clone(),
+                        line,
+                        agent,
+                        which,
+                        x: cell.col.into(),
+                        y: cell.row.into(),
+                        width: grid.width(),
+                        height: grid.height(),
+                    });
+                }
+                if !grid.is_free(cell) {
+                    return Err(FormatError::CellBlocked {
+                        path: self.path.clone(),
+                        line,
+                        agent,
+                        which,
+                        x: cell.col,
+                        y: cell.row,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The instance of the first `agents` entries. Errors when the scenario holds fewer
+    /// entries, or when two of the chosen starts or two of the chosen goals coincide.
+    pub fn instance(&self, agents: usize) -> Result<Instance, FormatError> {
+        let chosen = self.entries.get(..agents).ok_or_else(|| FormatError::TooManyAgents {
+            path: self.path.clone(),
+            held: self.entries.len(),
+            asked: agents,
+        })?;
+        let starts: Vec<Cell> = chosen.iter().map(|e| e.start).collect();
+        let goals: Vec<Cell> = chosen.iter().map(|e| e.goal).collect();
+        for (which, cells) in [("start", &starts), ("goal", &goals)] {
+            let mut seen = HashMap::with_capacity(cells.len());
+            for (agent, &cell) in cells.iter().enumerate() {
+                if let Some(&other) = seen.get(&cell) {
+                    return Err(FormatError::DuplicateCell {
+                        path: self.path.clone(),
+                        line: scen_line(agent),
+                        agent,
+                        other,
+                        which,
+                        x: cell.col,
+                        y: cell.row,
+                    });
+                }
+                seen.insert(cell, agent);
+            }
+        }
+        Ok(Instance { starts, goals })
+    }
+
+    /// A scenario for `instance` on `grid`, whose map file is named `map_name`; agent `i` gets
+    /// `optimal_lengths[i]` and the bucket `floor(optimal_lengths[i] / 4)`, as MovingAI does.
+    /// The result is checked with [`Scenario::validate`] and [`Scenario::instance`]; its path is
+    /// [`GENERATED`]. `map_name` must not hold tabs or newlines.
+    pub fn from_instance(
+        instance: &Instance,
+        map_name: &str,
+        grid: &HostGrid,
+        optimal_lengths: &[f64],
+    ) -> Result<Self, FormatError> {
+        let path = PathBuf::from(GENERATED);
+        let agents = instance.starts.len();
+        if instance.goals.len() != agents || optimal_lengths.len() != agents {
+            return Err(FormatError::LengthMismatch {
+                path,
+                starts: agents,
+                goals: instance.goals.len(),
+                lengths: optimal_lengths.len(),
+            });
+        }
+        let map_width = u32::try_from(grid.width()).unwrap_or(u32::MAX);
+        let map_height = u32::try_from(grid.height()).unwrap_or(u32::MAX);
+        let mut entries = Vec::with_capacity(agents);
+        for (agent, ((&start, &goal), &optimal_length)) in instance
+            .starts
+            .iter()
+            .zip(&instance.goals)
+            .zip(optimal_lengths)
+            .enumerate()
+        {
+            if !(optimal_length.is_finite() && optimal_length >= 0.0) {
+                return Err(FormatError::BadNumber {
+                    path,
+                    line: scen_line(agent),
+                    field: "optimal-length",
+                    found: optimal_length.to_string(),
+                });
+            }
+            entries.push(ScenEntry {
+                // Saturating float-to-int conversion; lengths are far below u32::MAX.
+                bucket: (optimal_length / 4.0).floor() as u32,
+                map: map_name.to_owned(),
+                map_width,
+                map_height,
+                start,
+                goal,
+                optimal_length,
+            });
+        }
+        let scenario = Scenario { path, entries };
+        scenario.validate(grid)?;
+        scenario.instance(agents)?;
+        Ok(scenario)
+    }
+}
+
+/// Parses `text`, the field `field` of line `line`.
+fn number<T: FromStr>(path: &Path, line: usize, field: &'static str, text: &str) -> Result<T, FormatError> {
+    text.parse().map_err(|_| FormatError::BadNumber {
+        path: path.to_path_buf(),
+        line,
+        field,
+        found: text.to_owned(),
+    })
+}
+
+/// Parses the scenario line of agent `agent`.
+fn parse_entry(text: &str, path: &Path, agent: usize) -> Result<ScenEntry, FormatError> {
+    let line = scen_line(agent);
+    let fields: Vec<&str> = text.split('\t').collect();
+    let [bucket, map, width, height, sx, sy, gx, gy, length] = fields[..] else {
+        return Err(FormatError::FieldCount {
+            path: path.to_path_buf(),
+            line,
+            found: fields.len(),
+        });
+    };
+    let bucket = number(path, line, "bucket", bucket)?;
+    let map_width: u32 = number(path, line, "map-width", width)?;
+    let map_height: u32 = number(path, line, "map-height", height)?;
+    let cell = |which: &'static str, x: &str, y: &str| -> Result<Cell, FormatError> {
+        let (x_field, y_field) = if which == "start" {
+            ("start-x", "start-y")
+        } else {
+            ("goal-x", "goal-y")
+        };
+        let x: u32 = number(path, line, x_field, x)?;
+        let y: u32 = number(path, line, y_field, y)?;
+        match (u16::try_from(y), u16::try_from(x)) {
+            (Ok(row), Ok(col)) if x < map_width && y < map_height => Ok(Cell::new(row, col)),
+            _ => Err(FormatError::CellOffMap {
+                path: path.to_path_buf(),
+                line,
+                agent,
+                which,
+                x,
+                y,
+                width: map_width as usize,
+                height: map_height as usize,
+            }),
+        }
+    };
+    let start = cell("start", sx, sy)?;
+    let goal = cell("goal", gx, gy)?;
+    let optimal_length: f64 = number(path, line, "optimal-length", length)?;
+    if !(optimal_length.is_finite() && optimal_length >= 0.0) {
+        return Err(FormatError::BadNumber {
+            path: path.to_path_buf(),
+            line,
+            field: "optimal-length",
+            found: length.to_owned(),
+        });
+    }
+    Ok(ScenEntry {
+        bucket,
+        map: map.to_owned(),
+        map_width,
+        map_height,
+        start,
+        goal,
+        optimal_length,
+    })
+}

@@ -1,0 +1,119 @@
+//! Running an episode, and its record: a JSON file that replays to the same states.
+
+use std::path::Path;
+use std::time::Instant;
+
+use alpha_core::{Action, Cell, CellSlot, HostGrid, Outcome, resolve_joint_move};
+use anyhow::{Context, bail};
+use serde::{Deserialize, Serialize};
+
+use crate::instance::Instance;
+use crate::movingai::MovingAiMap;
+use crate::policy::Policy;
+use crate::sim::{EpisodeMetrics, Simulator};
+
+/// One joint step as recorded: what each agent chose and what happened.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordedStep {
+    /// Each agent's chosen action.
+    pub actions: Vec<Action>,
+    /// Each agent's outcome.
+    pub outcomes: Vec<Outcome>,
+}
+
+/// Everything needed to replay and draw an episode: the map itself (MovingAI rows), the
+/// instance, every joint action with its outcomes, and the metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// Name of the map (its file name when read from a file).
+    pub map_name: String,
+    /// The map's rows in MovingAI characters, row 0 first.
+    pub map: Vec<String>,
+    /// Start of each agent, `[row, col]`.
+    pub starts: Vec<Cell>,
+    /// Goal of each agent, `[row, col]`.
+    pub goals: Vec<Cell>,
+    /// Name of the policy that acted.
+    pub policy: String,
+    /// The joint steps, in order.
+    pub steps: Vec<RecordedStep>,
+    /// The episode's metrics.
+    pub metrics: EpisodeMetrics,
+}
+
+impl EpisodeRecord {
+    /// The map as a grid.
+    pub fn grid(&self) -> anyhow::Result<HostGrid> {
+        let text = format!("type octile\nheight {}\nwidth {}\nmap\n{}\n", self.map.len(), self.map.first().map_or(0, String::len), self.map.join("\n"));
+        Ok(MovingAiMap::parse(&text, Path::new(&self.map_name))?.grid()?)
+    }
+
+    /// Replays the recorded actions through the collision checker from the starts and returns
+    /// the states (`states[0]` = starts, one more per step); fails if an outcome differs from
+    /// the recorded one.
+    pub fn replay(&self) -> anyhow::Result<Vec<Vec<Cell>>> {
+        let grid = self.grid()?;
+        let n = self.starts.len();
+        let mut scratch = vec![CellSlot::EMPTY; grid.cell_count()];
+        let mut states = vec![self.starts.clone()];
+        let mut next = vec![Cell::new(0, 0); n];
+        let mut outcomes = vec![Outcome::Waited; n];
+        for (t, step) in self.steps.iter().enumerate() {
+            let here = states.last().map_or(&self.starts, |s| s);
+            resolve_joint_move(&grid, here, &self.goals, &step.actions, &mut scratch, &mut next, &mut outcomes)
+                .with_context(|| format!("step {t}"))?;
+            if outcomes != step.outcomes {
+                bail!("step {t}: replayed outcomes differ from the recorded ones");
+            }
+            states.push(next.clone());
+        }
+        Ok(states)
+    }
+
+    /// Reads a record from a JSON file.
+    pub fn read(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("{}: not an episode record", path.display()))
+    }
+
+    /// Writes the record as JSON (to a temporary file first, then renamed into place).
+    pub fn write(&self, path: &Path) -> anyhow::Result<()> {
+        let text = serde_json::to_string(self)?;
+        crate::write_atomically(path, text.as_bytes())
+    }
+}
+
+/// The result of [`run_episode`].
+#[derive(Debug, Clone)]
+pub struct Episode {
+    /// The metrics.
+    pub metrics: EpisodeMetrics,
+    /// Wall time per joint step, policy included, in microseconds.
+    pub step_time_us: f64,
+    /// The joint steps, when recording was asked for.
+    pub steps: Option<Vec<RecordedStep>>,
+}
+
+/// Runs `policy` in a fresh simulator until success or `limit` steps.
+pub fn run_episode(
+    grid: &HostGrid,
+    instance: &Instance,
+    policy: &mut dyn Policy,
+    limit: usize,
+    record: bool,
+) -> anyhow::Result<Episode> {
+    let mut sim = Simulator::new(grid.clone(), instance, Default::default())?;
+    let mut actions = vec![Action::Wait; instance.agents()];
+    let mut steps = record.then(Vec::new);
+    let start = Instant::now();
+    while !sim.solved() && sim.steps() < limit {
+        policy.act(&sim, &mut actions)?;
+        let report = sim.step(&actions)?;
+        if let Some(steps) = steps.as_mut() {
+            steps.push(RecordedStep { actions: actions.clone(), outcomes: report.outcomes.to_vec() });
+        }
+    }
+    let metrics = sim.metrics(limit);
+    let step_time_us = start.elapsed().as_secs_f64() * 1e6 / sim.steps().max(1) as f64;
+    Ok(Episode { metrics, step_time_us, steps })
+}

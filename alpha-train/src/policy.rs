@@ -1,0 +1,81 @@
+//! Policies: what every agent chooses to do at each step.
+
+use alpha_core::{Action, Cell, HostGrid, UNREACHABLE, distance_field};
+
+use crate::sim::Simulator;
+
+/// A decision rule for the whole team, called once per joint step.
+pub trait Policy {
+    /// Fills `actions[i]` with agent i's action for the simulator's current state.
+    fn act(&mut self, sim: &Simulator, actions: &mut [Action]) -> anyhow::Result<()>;
+}
+
+/// The distance field of every agent's goal: `fields[i][cell]` is the length of a shortest path
+/// from `cell` to agent i's goal. Computed once per episode, 2 bytes per cell per agent.
+#[derive(Debug, Clone)]
+pub struct GoalFields {
+    width: usize,
+    fields: Vec<Vec<u16>>,
+}
+
+impl GoalFields {
+    /// One BFS per goal.
+    pub fn new(grid: &HostGrid, goals: &[Cell]) -> Result<Self, alpha_core::Error> {
+        let cells = grid.cell_count();
+        let mut queue = vec![0; cells];
+        let mut fields = Vec::with_capacity(goals.len());
+        for goal in goals {
+            let mut field = vec![0; cells];
+            distance_field(grid, *goal, &mut field, &mut queue)?;
+            fields.push(field);
+        }
+        Ok(GoalFields { width: grid.width(), fields })
+    }
+
+    /// Distance from `cell` to agent `agent`'s goal ([`UNREACHABLE`] if none).
+    pub fn distance(&self, agent: usize, cell: Cell) -> u16 {
+        let i = usize::from(cell.row) * self.width + usize::from(cell.col);
+        self.fields.get(agent).and_then(|f| f.get(i)).copied().unwrap_or(UNREACHABLE)
+    }
+
+    /// Agent `agent`'s field, indexed by row-major cell index.
+    pub fn field(&self, agent: usize) -> Option<&[u16]> {
+        self.fields.get(agent).map(Vec::as_slice)
+    }
+}
+
+/// The first move of a shortest path from `cell` to the goal of `field`, ties broken in
+/// [`Action::MOVES`] order (up, down, left, right); wait on the goal or where no path exists.
+pub fn shortest_path_action(grid: &HostGrid, fields: &GoalFields, agent: usize, cell: Cell) -> Action {
+    let here = fields.distance(agent, cell);
+    if here == 0 || here == UNREACHABLE {
+        return Action::Wait;
+    }
+    Action::MOVES
+        .into_iter()
+        .find(|a| grid.step(cell, *a).is_some_and(|c| grid.is_free(c) && fields.distance(agent, c) < here))
+        .unwrap_or(Action::Wait)
+}
+
+/// The naive baseline: every agent steps along its own shortest path and ignores the others;
+/// when the collision checker blocks it, it simply stays that step.
+#[derive(Debug, Clone)]
+pub struct ShortestPath {
+    fields: GoalFields,
+}
+
+impl ShortestPath {
+    /// Precomputes every agent's goal field.
+    pub fn new(grid: &HostGrid, goals: &[Cell]) -> Result<Self, alpha_core::Error> {
+        Ok(ShortestPath { fields: GoalFields::new(grid, goals)? })
+    }
+}
+
+impl Policy for ShortestPath {
+    fn act(&mut self, sim: &Simulator, actions: &mut [Action]) -> anyhow::Result<()> {
+        for (i, (action, cell)) in actions.iter_mut().zip(sim.positions()).enumerate() {
+            *action = shortest_path_action(sim.grid(), &self.fields, i, *cell);
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,169 @@
+//! The simulator: metrics as the paper defines them, rewards, records that replay, and a
+//! shortest-path episode on every benchmark map and scenario.
+
+use std::path::PathBuf;
+
+use alpha_core::{Action, Cell, HostGrid, Outcome};
+use alpha_train::episode::{EpisodeRecord, run_episode};
+use alpha_train::instance::Instance;
+use alpha_train::movingai::{MovingAiMap, Scenario};
+use alpha_train::policy::ShortestPath;
+use alpha_train::sim::{EVALUATION_STEP_LIMIT, Rewards, Simulator, count_executed_collisions};
+
+fn maps_dir() -> PathBuf {
+    let dir = std::env::var("ALPHA_MAPS_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/maps")));
+    assert!(dir.is_dir(), "benchmark maps not found at {} (set ALPHA_MAPS_DIR)", dir.display());
+    dir
+}
+
+fn grid_from(rows: &[&str]) -> HostGrid {
+    let mut g = HostGrid::new(rows.len(), rows[0].len()).unwrap();
+    for (r, line) in rows.iter().enumerate() {
+        for (c, ch) in line.bytes().enumerate() {
+            g.set_blocked(Cell::new(r as u16, c as u16), ch == b'@').unwrap();
+        }
+    }
+    g
+}
+
+fn shortest_path_episode(grid: &HostGrid, instance: &Instance, limit: usize) -> alpha_train::episode::Episode {
+    let mut policy = ShortestPath::new(grid, &instance.goals).unwrap();
+    run_episode(grid, instance, &mut policy, limit, true).unwrap()
+}
+
+#[test]
+fn solved_episode_metrics() {
+    // Two agents in an open 3×5 room, paths of length 4 and 2 that never meet.
+    let grid = grid_from(&[".....", ".....", "....."]);
+    let instance = Instance {
+        starts: vec![Cell::new(0, 0), Cell::new(2, 0)],
+        goals: vec![Cell::new(0, 4), Cell::new(2, 2)],
+    };
+    let episode = shortest_path_episode(&grid, &instance, EVALUATION_STEP_LIMIT);
+    let m = &episode.metrics;
+    assert!(m.success);
+    assert_eq!(m.makespan, 4, "MS counts steps until all agents stand on their goals");
+    assert_eq!(m.steps, 4);
+    assert_eq!(m.arrival_rate, 1.0);
+    assert_eq!(m.executed_collisions, 0);
+}
+
+#[test]
+fn deadlocked_episode_metrics() {
+    // Two agents facing each other in a one-wide corridor: shortest-path following swaps into
+    // each other forever, the checker keeps them in place, the episode fails at the limit.
+    let grid = grid_from(&["....."]);
+    let instance = Instance { starts: vec![Cell::new(0, 1), Cell::new(0, 2)], goals: vec![Cell::new(0, 4), Cell::new(0, 0)] };
+    let episode = shortest_path_episode(&grid, &instance, 20);
+    let m = &episode.metrics;
+    assert!(!m.success);
+    assert_eq!(m.makespan, 20, "a failure counts as the step limit");
+    assert_eq!(m.arrival_rate, 0.0);
+    assert_eq!(m.attempted_collisions, 40);
+    assert_eq!(m.executed_collisions, 0);
+    let steps = episode.steps.unwrap();
+    assert!(steps.iter().all(|s| s.outcomes == [Outcome::Blocked(alpha_core::Blocked::Agent); 2]));
+}
+
+#[test]
+fn rewards_follow_table_one() {
+    let grid = grid_from(&["...", "..@"]);
+    let instance = Instance {
+        starts: vec![Cell::new(0, 0), Cell::new(0, 2), Cell::new(1, 0), Cell::new(1, 1)],
+        goals: vec![Cell::new(0, 1), Cell::new(0, 2), Cell::new(1, 1), Cell::new(0, 0)],
+    };
+    let mut sim = Simulator::new(grid, &instance, Rewards::default()).unwrap();
+    // 0 moves onto its goal, 1 waits on its goal, 2 waits off its goal, 3 walks into the wall.
+    let report = sim.step(&[Action::Right, Action::Wait, Action::Wait, Action::Right]).unwrap();
+    assert_eq!(report.rewards, &[-0.3, 0.0, -0.3, -2.0]);
+    assert_eq!(sim.arrived(), 2);
+}
+
+#[test]
+fn simulator_rejects_bad_instances() {
+    let grid = grid_from(&["..", ".@"]);
+    let on_wall = Instance { starts: vec![Cell::new(1, 1)], goals: vec![Cell::new(0, 0)] };
+    assert!(Simulator::new(grid.clone(), &on_wall, Rewards::default()).is_err());
+    let same_goal =
+        Instance { starts: vec![Cell::new(0, 0), Cell::new(0, 1)], goals: vec![Cell::new(1, 0), Cell::new(1, 0)] };
+    assert!(Simulator::new(grid, &same_goal, Rewards::default()).is_err());
+}
+
+#[test]
+fn the_collision_count_sees_vertex_and_swap_collisions() {
+    let (a, b, c) = (Cell::new(0, 0), Cell::new(0, 1), Cell::new(0, 2));
+    assert_eq!(count_executed_collisions(&[a, b], &[b, c]), 0);
+    assert_eq!(count_executed_collisions(&[a, c], &[b, b]), 1);
+    assert_eq!(count_executed_collisions(&[a, b], &[b, a]), 1);
+}
+
+#[test]
+fn records_replay_to_the_same_states_and_survive_json() {
+    let dir = maps_dir();
+    let path = dir.join("room-32-32-4.map");
+    let grid = MovingAiMap::read(&path).unwrap().grid().unwrap();
+    let instance = Scenario::read(&dir.join("room-32-32-4-random-1.scen")).unwrap().instance(40).unwrap();
+    let episode = shortest_path_episode(&grid, &instance, 100);
+    let record = EpisodeRecord {
+        map_name: "room-32-32-4.map".into(),
+        map: MovingAiMap::from_grid(&grid).rows(),
+        starts: instance.starts.clone(),
+        goals: instance.goals.clone(),
+        policy: "ShortestPath".into(),
+        steps: episode.steps.clone().unwrap(),
+        metrics: episode.metrics.clone(),
+    };
+    let states = record.replay().unwrap();
+    // Step the simulator by hand with the recorded actions: the same states.
+    let mut sim = Simulator::new(grid.clone(), &instance, Rewards::default()).unwrap();
+    for (t, step) in record.steps.iter().enumerate() {
+        assert_eq!(sim.positions(), states[t].as_slice());
+        sim.step(&step.actions).unwrap();
+    }
+    assert_eq!(sim.positions(), states.last().unwrap().as_slice());
+
+    let file = tempfile::NamedTempFile::new().unwrap();
+    record.write(file.path()).unwrap();
+    let back = EpisodeRecord::read(file.path()).unwrap();
+    assert_eq!(back, record);
+    assert_eq!(back.replay().unwrap(), states);
+
+    // A tampered record does not replay.
+    let mut tampered = record.clone();
+    tampered.steps[0].outcomes[0] = Outcome::Blocked(alpha_core::Blocked::Obstacle);
+    assert!(tampered.replay().is_err());
+}
+
+#[test]
+fn episodes_are_deterministic() {
+    let grid = alpha_train::generate::generate(alpha_train::generate::MapKind::Room, 20, 3).unwrap();
+    let instance = alpha_train::instance::sample_instance(&grid, 8, 3).unwrap();
+    let a = shortest_path_episode(&grid, &instance, 200);
+    let b = shortest_path_episode(&grid, &instance, 200);
+    assert_eq!(a.steps, b.steps);
+}
+
+#[test]
+fn shortest_path_runs_on_every_benchmark_scenario_without_collisions() {
+    let dir = maps_dir();
+    let mut scens: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "scen"))
+        .collect();
+    scens.sort();
+    assert!(scens.len() >= 8, "expected the benchmark scenarios in {}", dir.display());
+    for scen_path in scens {
+        let scen = Scenario::read(&scen_path).unwrap();
+        let grid = MovingAiMap::read(&dir.join(&scen.entries[0].map)).unwrap().grid().unwrap();
+        scen.validate(&grid, &scen_path).unwrap();
+        let instance = scen.instance(scen.entries.len()).unwrap();
+        let episode = shortest_path_episode(&grid, &instance, EVALUATION_STEP_LIMIT);
+        let m = &episode.metrics;
+        assert_eq!(m.executed_collisions, 0, "{}", scen_path.display());
+        assert!(m.steps >= 1 && m.steps <= EVALUATION_STEP_LIMIT);
+        assert!(m.arrival_rate > 0.0, "{}: nobody arrived", scen_path.display());
+    }
+}
