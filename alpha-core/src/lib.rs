@@ -15,6 +15,7 @@
 //! - [`joint_move`]: the collision checker that turns a joint action into the next positions.
 #![no_std]
 #![forbid(unsafe_code)]
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 pub mod distance_field;
 pub mod error;

@@ -84,8 +84,8 @@ proptest! {
     #[test]
     fn matches_reference(h in 1usize..12, w in 1usize..12, bits in proptest::collection::vec(0u8..10, 144), s in 0usize..144) {
         let mut g = FirmwareGrid::new(h, w).unwrap();
-        for i in 0..h * w {
-            g.set_blocked(g.cell(i).unwrap(), bits[i] < 3).unwrap();
+        for (i, bit) in bits.iter().enumerate().take(h * w) {
+            g.set_blocked(g.cell(i).unwrap(), *bit < 3).unwrap();
         }
         let source = g.cell(s % (h * w)).unwrap();
         g.set_blocked(source, false).unwrap();

@@ -138,9 +138,9 @@ fn state() -> impl Strategy<Value = (HostGrid, Vec<Cell>, Vec<Cell>, Vec<Action>
         .prop_map(|(h, w, bits, seed)| {
             let mut g = open(h, w);
             let mut free = Vec::new();
-            for i in 0..h * w {
+            for (i, bit) in bits.iter().enumerate().take(h * w) {
                 let c = g.cell(i).unwrap();
-                let blocked = bits[i] % 5 == 0;
+                let blocked = bit % 5 == 0;
                 g.set_blocked(c, blocked).unwrap();
                 if !blocked {
                     free.push(c);

@@ -10,7 +10,10 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
 fn first_free(grid: &HostGrid) -> Cell {
-    (0..grid.cell_count()).filter_map(|i| grid.cell(i)).find(|c| grid.is_free(*c)).unwrap_or(Cell::new(0, 0))
+    (0..grid.cell_count())
+        .filter_map(|i| grid.cell(i))
+        .find(|c| grid.is_free(*c))
+        .unwrap_or(Cell::new(0, 0))
 }
 
 fn bfs(c: &mut Criterion) {
@@ -63,8 +66,16 @@ fn joint_step(c: &mut Criterion) {
             for (i, (a, s)) in chosen.iter_mut().zip(&instance.starts).enumerate() {
                 *a = shortest_path_action(&grid, &fields, i, *s);
             }
-            resolve_joint_move(&grid, &instance.starts, &instance.goals, &chosen, &mut scratch, &mut next, &mut outcomes)
-                .unwrap()
+            resolve_joint_move(
+                &grid,
+                &instance.starts,
+                &instance.goals,
+                &chosen,
+                &mut scratch,
+                &mut next,
+                &mut outcomes,
+            )
+            .unwrap()
         })
     });
 }

@@ -44,7 +44,12 @@ pub struct EpisodeRecord {
 impl EpisodeRecord {
     /// The map as a grid.
     pub fn grid(&self) -> anyhow::Result<HostGrid> {
-        let text = format!("type octile\nheight {}\nwidth {}\nmap\n{}\n", self.map.len(), self.map.first().map_or(0, String::len), self.map.join("\n"));
+        let text = format!(
+            "type octile\nheight {}\nwidth {}\nmap\n{}\n",
+            self.map.len(),
+            self.map.first().map_or(0, String::len),
+            self.map.join("\n")
+        );
         Ok(MovingAiMap::parse(&text, Path::new(&self.map_name))?.grid()?)
     }
 
@@ -60,8 +65,16 @@ impl EpisodeRecord {
         let mut outcomes = vec![Outcome::Waited; n];
         for (t, step) in self.steps.iter().enumerate() {
             let here = states.last().map_or(&self.starts, |s| s);
-            resolve_joint_move(&grid, here, &self.goals, &step.actions, &mut scratch, &mut next, &mut outcomes)
-                .with_context(|| format!("step {t}"))?;
+            resolve_joint_move(
+                &grid,
+                here,
+                &self.goals,
+                &step.actions,
+                &mut scratch,
+                &mut next,
+                &mut outcomes,
+            )
+            .with_context(|| format!("step {t}"))?;
             if outcomes != step.outcomes {
                 bail!("step {t}: replayed outcomes differ from the recorded ones");
             }
@@ -110,10 +123,17 @@ pub fn run_episode(
         policy.act(&sim, &mut actions)?;
         let report = sim.step(&actions)?;
         if let Some(steps) = steps.as_mut() {
-            steps.push(RecordedStep { actions: actions.clone(), outcomes: report.outcomes.to_vec() });
+            steps.push(RecordedStep {
+                actions: actions.clone(),
+                outcomes: report.outcomes.to_vec(),
+            });
         }
     }
     let metrics = sim.metrics(limit);
     let step_time_us = start.elapsed().as_secs_f64() * 1e6 / sim.steps().max(1) as f64;
-    Ok(Episode { metrics, step_time_us, steps })
+    Ok(Episode {
+        metrics,
+        step_time_us,
+        steps,
+    })
 }

@@ -3,6 +3,8 @@
 //! Map files and generators, instance sampling, the multi-agent simulator, pictures, and the
 //! `alpha` command. Every observation and every joint move goes through `alpha-core`.
 
+#![deny(clippy::unwrap_used, clippy::expect_used)]
+
 pub mod episode;
 pub mod generate;
 pub mod instance;
@@ -23,7 +25,9 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    let name = path.file_name().with_context(|| format!("{}: not a file name", path.display()))?;
+    let name = path
+        .file_name()
+        .with_context(|| format!("{}: not a file name", path.display()))?;
     let tmp = folder.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
     let result = (|| {
         let mut file = std::fs::File::create(&tmp)?;

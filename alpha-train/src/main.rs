@@ -9,6 +9,7 @@ use alpha_train::generate::{MapKind, generate};
 use alpha_train::instance::{Instance, sample_instance};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{GoalFields, Policy, ShortestPath};
+use alpha_train::render::{AnimationOptions, Picture, Trajectory};
 use alpha_train::sim::{EVALUATION_STEP_LIMIT, Summary};
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -186,7 +187,12 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Map(MapCommand::Gen { kind, size, seed, output }) => {
+        Command::Map(MapCommand::Gen {
+            kind,
+            size,
+            seed,
+            output,
+        }) => {
             let grid = generate(kind, size, seed)?;
             MovingAiMap::from_grid(&grid).write(&output)?;
             println!(
@@ -211,18 +217,33 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 grid.width(),
                 grid.free_count(),
                 grid.obstacle_count() as f64 / grid.cell_count() as f64,
-                if alpha_train::generate::is_connected(&grid) { "connected" } else { "split into several regions" }
+                if alpha_train::generate::is_connected(&grid) {
+                    "connected"
+                } else {
+                    "split into several regions"
+                }
             );
             Ok(())
         }
-        Command::Scen(ScenCommand::Gen { map, agents, seed, output }) => {
+        Command::Scen(ScenCommand::Gen {
+            map,
+            agents,
+            seed,
+            output,
+        }) => {
             let grid = read_grid(&map)?;
             let instance = sample_instance(&grid, agents, seed)?;
             let fields = GoalFields::new(&grid, &instance.goals)?;
-            let lengths: Vec<f64> =
-                instance.starts.iter().enumerate().map(|(i, s)| f64::from(fields.distance(i, *s))).collect();
-            let name = map.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-            Scenario::from_instance(&instance, &name, &grid, &lengths).write(&output)?;
+            let lengths: Vec<f64> = instance
+                .starts
+                .iter()
+                .enumerate()
+                .map(|(i, s)| f64::from(fields.distance(i, *s)))
+                .collect();
+            let name = map
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+            Scenario::from_instance(&instance, &name, &grid, &lengths)?.write(&output)?;
             println!("wrote {} ({agents} agents, seed {seed})", output.display());
             Ok(())
         }
@@ -230,7 +251,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Render(args) => {
             let record = EpisodeRecord::read(&args.episode)?;
             render_episode(&record, &args)?;
-            println!("wrote {} ({} steps, {} agents)", args.output.display(), record.steps.len(), record.starts.len());
+            println!(
+                "wrote {} ({} steps, {} agents)",
+                args.output.display(),
+                record.steps.len(),
+                record.starts.len()
+            );
             Ok(())
         }
     }
@@ -254,8 +280,8 @@ fn instances(args: &SimArgs, grid: &HostGrid) -> anyhow::Result<Vec<(String, Ins
         .iter()
         .map(|path| {
             let scen = Scenario::read(path)?;
-            scen.validate(grid, path)?;
-            Ok((path.display().to_string(), scen.instance(args.agents).with_context(|| path.display().to_string())?))
+            scen.validate(grid)?;
+            Ok((path.display().to_string(), scen.instance(args.agents)?))
         })
         .collect()
 }
@@ -264,7 +290,10 @@ fn simulate(args: SimArgs) -> anyhow::Result<()> {
     let grid = read_grid(&args.map)?;
     let episodes = instances(&args, &grid)?;
     if args.record.is_some() && episodes.len() != 1 {
-        bail!("--record writes one episode, but this run has {} (give one --scen or --instances 1)", episodes.len());
+        bail!(
+            "--record writes one episode, but this run has {} (give one --scen or --instances 1)",
+            episodes.len()
+        );
     }
     let bar = ProgressBar::new(episodes.len() as u64);
     bar.set_style(
@@ -308,7 +337,10 @@ fn simulate(args: SimArgs) -> anyhow::Result<()> {
             .zip(&metrics)
             .map(|(l, m)| serde_json::json!({"instance": l, "metrics": m}))
             .collect();
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({"summary": summary, "episodes": episodes}))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({"summary": summary, "episodes": episodes}))?
+        );
     } else {
         println!(
             "map {}  agents {}  policy {:?}  episodes {}  step limit {}",
@@ -321,16 +353,52 @@ fn simulate(args: SimArgs) -> anyhow::Result<()> {
         if metrics.len() > 1 {
             println!("{:<40} {:>6} {:>6} {:>4}", "instance", "MS", "AR", "SR");
             for (l, m) in labels.iter().zip(&metrics) {
-                println!("{:<40} {:>6} {:>6.3} {:>4}", l, m.makespan, m.arrival_rate, u8::from(m.success));
+                println!(
+                    "{:<40} {:>6} {:>6.3} {:>4}",
+                    l,
+                    m.makespan,
+                    m.arrival_rate,
+                    u8::from(m.success)
+                );
             }
         }
         println!(
             "MS {:.1}  AR {:.3}  SR {:.3}  executed collisions {}  wall time {:.1} µs/step",
-            summary.makespan, summary.arrival_rate, summary.success_rate, summary.executed_collisions, summary.step_time_us
+            summary.makespan,
+            summary.arrival_rate,
+            summary.success_rate,
+            summary.executed_collisions,
+            summary.step_time_us
         );
     }
     if let Some(path) = &args.record {
         eprintln!("recorded {}", path.display());
     }
     Ok(())
+}
+
+fn render_map(grid: &HostGrid, output: &Path, cell_px: Option<u32>) -> anyhow::Result<()> {
+    let mut picture = Picture::new(grid);
+    if let Some(px) = cell_px {
+        picture = picture.with_cell_px(px);
+    }
+    Ok(picture.write(output)?)
+}
+
+fn render_episode(record: &EpisodeRecord, args: &RenderArgs) -> anyhow::Result<()> {
+    let grid = record.grid()?;
+    let states = record
+        .replay()
+        .with_context(|| format!("{}: the record does not replay", args.episode.display()))?;
+    let trajectory = Trajectory {
+        grid: &grid,
+        goals: &record.goals,
+        states: &states,
+    };
+    let options = AnimationOptions {
+        cell_px: args.cell_px,
+        frame_delay_ms: args.delay_ms,
+        ..Default::default()
+    };
+    Ok(trajectory.write(&args.output, &options)?)
 }

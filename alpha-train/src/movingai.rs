@@ -469,6 +469,14 @@ impl MovingAiMap {
         self.width
     }
 
+    /// The rows as strings of tile characters, row 0 first.
+    pub fn rows(&self) -> Vec<String> {
+        self.tiles
+            .chunks(self.width.max(1))
+            .map(|row| row.iter().map(|&t| char::from(t)).collect())
+            .collect()
+    }
+
     /// The tile character at `(row, col)`, `None` off the map.
     pub fn tile(&self, row: usize, col: usize) -> Option<u8> {
         if row < self.height && col < self.width {

@@ -29,13 +29,20 @@ impl GoalFields {
             distance_field(grid, *goal, &mut field, &mut queue)?;
             fields.push(field);
         }
-        Ok(GoalFields { width: grid.width(), fields })
+        Ok(GoalFields {
+            width: grid.width(),
+            fields,
+        })
     }
 
     /// Distance from `cell` to agent `agent`'s goal ([`UNREACHABLE`] if none).
     pub fn distance(&self, agent: usize, cell: Cell) -> u16 {
         let i = usize::from(cell.row) * self.width + usize::from(cell.col);
-        self.fields.get(agent).and_then(|f| f.get(i)).copied().unwrap_or(UNREACHABLE)
+        self.fields
+            .get(agent)
+            .and_then(|f| f.get(i))
+            .copied()
+            .unwrap_or(UNREACHABLE)
     }
 
     /// Agent `agent`'s field, indexed by row-major cell index.
@@ -53,7 +60,10 @@ pub fn shortest_path_action(grid: &HostGrid, fields: &GoalFields, agent: usize, 
     }
     Action::MOVES
         .into_iter()
-        .find(|a| grid.step(cell, *a).is_some_and(|c| grid.is_free(c) && fields.distance(agent, c) < here))
+        .find(|a| {
+            grid.step(cell, *a)
+                .is_some_and(|c| grid.is_free(c) && fields.distance(agent, c) < here)
+        })
         .unwrap_or(Action::Wait)
 }
 
@@ -67,7 +77,9 @@ pub struct ShortestPath {
 impl ShortestPath {
     /// Precomputes every agent's goal field.
     pub fn new(grid: &HostGrid, goals: &[Cell]) -> Result<Self, alpha_core::Error> {
-        Ok(ShortestPath { fields: GoalFields::new(grid, goals)? })
+        Ok(ShortestPath {
+            fields: GoalFields::new(grid, goals)?,
+        })
     }
 }
 

@@ -33,7 +33,12 @@ pub struct Rewards {
 
 impl Default for Rewards {
     fn default() -> Self {
-        Rewards { moved: -0.3, idle_off_goal: -0.3, idle_on_goal: 0.0, collision: -2.0 }
+        Rewards {
+            moved: -0.3,
+            idle_off_goal: -0.3,
+            idle_on_goal: 0.0,
+            collision: -2.0,
+        }
     }
 }
 
@@ -82,7 +87,10 @@ impl Simulator {
     pub fn new(grid: HostGrid, instance: &Instance, rewards: Rewards) -> Result<Self, alpha_core::Error> {
         let n = instance.agents();
         if instance.goals.len() != n {
-            return Err(alpha_core::Error::LengthMismatch { agents: n, got: instance.goals.len() });
+            return Err(alpha_core::Error::LengthMismatch {
+                agents: n,
+                got: instance.goals.len(),
+            });
         }
         for cells in [&instance.starts, &instance.goals] {
             for (i, c) in cells.iter().enumerate() {
@@ -169,7 +177,10 @@ impl Simulator {
         self.previous_actions.copy_from_slice(actions);
         self.steps += 1;
         self.elapsed += start.elapsed();
-        Ok(StepReport { outcomes: &self.outcomes, rewards: &self.step_rewards })
+        Ok(StepReport {
+            outcomes: &self.outcomes,
+            rewards: &self.step_rewards,
+        })
     }
 
     /// The metrics of the episode so far, with `limit` the episode's step limit.
@@ -199,9 +210,17 @@ pub fn count_executed_collisions(before: &[Cell], after: &[Cell]) -> usize {
     let mut cells: Vec<(Cell, usize)> = after.iter().copied().zip(0..).collect();
     cells.sort_unstable();
     let vertex = cells.windows(2).filter(|w| w[0].0 == w[1].0).count();
-    let mut moves: Vec<(Cell, Cell)> = before.iter().copied().zip(after.iter().copied()).filter(|(a, b)| a != b).collect();
+    let mut moves: Vec<(Cell, Cell)> = before
+        .iter()
+        .copied()
+        .zip(after.iter().copied())
+        .filter(|(a, b)| a != b)
+        .collect();
     moves.sort_unstable();
-    let swaps = moves.iter().filter(|(a, b)| a < b && moves.binary_search(&(*b, *a)).is_ok()).count();
+    let swaps = moves
+        .iter()
+        .filter(|(a, b)| a < b && moves.binary_search(&(*b, *a)).is_ok())
+        .count();
     vertex + swaps
 }
 

@@ -24,7 +24,11 @@ fn files(ext: &str) -> Vec<PathBuf> {
     let dir = maps_dir();
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .unwrap_or_else(|e| panic!("cannot list {}: {e}", dir.display()))
-        .map(|entry| entry.expect("directory entry").path())
+        .map(|entry| {
+            entry
+                .unwrap_or_else(|e| panic!("cannot list {}: {e}", dir.display()))
+                .path()
+        })
         .filter(|p| p.extension().is_some_and(|e| e == ext))
         .collect();
     files.sort();
@@ -83,7 +87,9 @@ fn every_scen_loads_writes_back_identically_and_validates() {
 const MAP: &str = "type octile\nheight 3\nwidth 4\nmap\n..@.\nG.TS\n....\n";
 
 fn map_err(text: &str) -> (FormatError, String) {
-    let err = MovingAiMap::parse(text, Path::new("maps/bad.map")).expect_err("parse must fail");
+    let Err(err) = MovingAiMap::parse(text, Path::new("maps/bad.map")) else {
+        panic!("parse must fail")
+    };
     let message = err.to_string();
     (err, message)
 }
@@ -95,6 +101,7 @@ fn small_map_parses_and_tolerates_line_endings() {
     assert!(map.is_passable(0, 0) && map.is_passable(1, 0) && map.is_passable(1, 3));
     assert!(!map.is_passable(0, 2) && !map.is_passable(1, 2) && !map.is_passable(3, 0));
     assert_eq!(map.tile(1, 2), Some(b'T'));
+    assert_eq!(map.rows(), ["..@.", "G.TS", "...."]);
     assert_eq!(map.to_text(), MAP);
     let crlf = MAP.replace('\n', "\r\n");
     assert_eq!(
@@ -214,11 +221,13 @@ const SCEN: &str = "version 1\n\
 fn small_grid() -> HostGrid {
     MovingAiMap::parse(MAP, Path::new("maps/small.map"))
         .and_then(|m| m.grid())
-        .expect("grid")
+        .unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn scen_err(text: &str) -> (FormatError, String) {
-    let err = Scenario::parse(text, Path::new("maps/bad.scen")).expect_err("parse must fail");
+    let Err(err) = Scenario::parse(text, Path::new("maps/bad.scen")) else {
+        panic!("parse must fail")
+    };
     let message = err.to_string();
     (err, message)
 }

@@ -14,7 +14,11 @@ fn maps_dir() -> PathBuf {
     let dir = std::env::var("ALPHA_MAPS_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|_| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/maps")));
-    assert!(dir.is_dir(), "benchmark maps not found at {} (set ALPHA_MAPS_DIR)", dir.display());
+    assert!(
+        dir.is_dir(),
+        "benchmark maps not found at {} (set ALPHA_MAPS_DIR)",
+        dir.display()
+    );
     dir
 }
 
@@ -55,7 +59,10 @@ fn deadlocked_episode_metrics() {
     // Two agents facing each other in a one-wide corridor: shortest-path following swaps into
     // each other forever, the checker keeps them in place, the episode fails at the limit.
     let grid = grid_from(&["....."]);
-    let instance = Instance { starts: vec![Cell::new(0, 1), Cell::new(0, 2)], goals: vec![Cell::new(0, 4), Cell::new(0, 0)] };
+    let instance = Instance {
+        starts: vec![Cell::new(0, 1), Cell::new(0, 2)],
+        goals: vec![Cell::new(0, 4), Cell::new(0, 0)],
+    };
     let episode = shortest_path_episode(&grid, &instance, 20);
     let m = &episode.metrics;
     assert!(!m.success);
@@ -64,7 +71,11 @@ fn deadlocked_episode_metrics() {
     assert_eq!(m.attempted_collisions, 40);
     assert_eq!(m.executed_collisions, 0);
     let steps = episode.steps.unwrap();
-    assert!(steps.iter().all(|s| s.outcomes == [Outcome::Blocked(alpha_core::Blocked::Agent); 2]));
+    assert!(
+        steps
+            .iter()
+            .all(|s| s.outcomes == [Outcome::Blocked(alpha_core::Blocked::Agent); 2])
+    );
 }
 
 #[test]
@@ -76,7 +87,9 @@ fn rewards_follow_table_one() {
     };
     let mut sim = Simulator::new(grid, &instance, Rewards::default()).unwrap();
     // 0 moves onto its goal, 1 waits on its goal, 2 waits off its goal, 3 walks into the wall.
-    let report = sim.step(&[Action::Right, Action::Wait, Action::Wait, Action::Right]).unwrap();
+    let report = sim
+        .step(&[Action::Right, Action::Wait, Action::Wait, Action::Right])
+        .unwrap();
     assert_eq!(report.rewards, &[-0.3, 0.0, -0.3, -2.0]);
     assert_eq!(sim.arrived(), 2);
 }
@@ -84,10 +97,15 @@ fn rewards_follow_table_one() {
 #[test]
 fn simulator_rejects_bad_instances() {
     let grid = grid_from(&["..", ".@"]);
-    let on_wall = Instance { starts: vec![Cell::new(1, 1)], goals: vec![Cell::new(0, 0)] };
+    let on_wall = Instance {
+        starts: vec![Cell::new(1, 1)],
+        goals: vec![Cell::new(0, 0)],
+    };
     assert!(Simulator::new(grid.clone(), &on_wall, Rewards::default()).is_err());
-    let same_goal =
-        Instance { starts: vec![Cell::new(0, 0), Cell::new(0, 1)], goals: vec![Cell::new(1, 0), Cell::new(1, 0)] };
+    let same_goal = Instance {
+        starts: vec![Cell::new(0, 0), Cell::new(0, 1)],
+        goals: vec![Cell::new(1, 0), Cell::new(1, 0)],
+    };
     assert!(Simulator::new(grid, &same_goal, Rewards::default()).is_err());
 }
 
@@ -104,7 +122,10 @@ fn records_replay_to_the_same_states_and_survive_json() {
     let dir = maps_dir();
     let path = dir.join("room-32-32-4.map");
     let grid = MovingAiMap::read(&path).unwrap().grid().unwrap();
-    let instance = Scenario::read(&dir.join("room-32-32-4-random-1.scen")).unwrap().instance(40).unwrap();
+    let instance = Scenario::read(&dir.join("room-32-32-4-random-1.scen"))
+        .unwrap()
+        .instance(40)
+        .unwrap();
     let episode = shortest_path_episode(&grid, &instance, 100);
     let record = EpisodeRecord {
         map_name: "room-32-32-4.map".into(),
@@ -154,16 +175,34 @@ fn shortest_path_runs_on_every_benchmark_scenario_without_collisions() {
         .filter(|p| p.extension().is_some_and(|e| e == "scen"))
         .collect();
     scens.sort();
-    assert!(scens.len() >= 8, "expected the benchmark scenarios in {}", dir.display());
+    assert!(
+        scens.len() >= 8,
+        "expected the benchmark scenarios in {}",
+        dir.display()
+    );
     for scen_path in scens {
         let scen = Scenario::read(&scen_path).unwrap();
-        let grid = MovingAiMap::read(&dir.join(&scen.entries[0].map)).unwrap().grid().unwrap();
-        scen.validate(&grid, &scen_path).unwrap();
+        let grid = MovingAiMap::read(&dir.join(&scen.entries[0].map))
+            .unwrap()
+            .grid()
+            .unwrap();
+        scen.validate(&grid).unwrap();
         let instance = scen.instance(scen.entries.len()).unwrap();
         let episode = shortest_path_episode(&grid, &instance, EVALUATION_STEP_LIMIT);
         let m = &episode.metrics;
         assert_eq!(m.executed_collisions, 0, "{}", scen_path.display());
         assert!(m.steps >= 1 && m.steps <= EVALUATION_STEP_LIMIT);
-        assert!(m.arrival_rate > 0.0, "{}: nobody arrived", scen_path.display());
+
+        // Alone, the first agent walks its shortest path: success in exactly its 4-connected
+        // distance, never shorter than the scen's 8-connected optimal length.
+        let alone = Instance {
+            starts: vec![instance.starts[0]],
+            goals: vec![instance.goals[0]],
+        };
+        let solo = shortest_path_episode(&grid, &alone, EVALUATION_STEP_LIMIT).metrics;
+        let fields = alpha_train::policy::GoalFields::new(&grid, &alone.goals).unwrap();
+        assert!(solo.success, "{}", scen_path.display());
+        assert_eq!(solo.makespan, usize::from(fields.distance(0, alone.starts[0])));
+        assert!(solo.makespan as f64 + 1e-6 >= scen.entries[0].optimal_length);
     }
 }

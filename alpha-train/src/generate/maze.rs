@@ -1,11 +1,4 @@
 //! Maze maps: corridors carved by a randomized depth-first search.
-//!
-//! Algorithm, on an `n × n` map that starts as all walls: a lattice of `m × m` rooms, each
-//! `corridor_width` cells square, one wall cell apart, `m = (n − 1) / (corridor_width + 1)`
-//! (rows and columns past the last lattice wall stay walls, so the border is one or two cells
-//! thick). A depth-first search from a random lattice room carves a passage to a random unvisited
-//! neighbour until every room is visited (a perfect maze, a spanning tree); then every wall still
-//! closed between two neighbouring rooms is opened with probability `loop_fraction`, adding loops.
 
 use alpha_core::HostGrid;
 use rand::Rng;
@@ -31,7 +24,14 @@ impl Default for MazeParams {
     }
 }
 
-/// A `size × size` maze (see the [module docs](self) for the algorithm).
+/// A `size × size` maze.
+///
+/// Algorithm, on an `n × n` map that starts as all walls: a lattice of `m × m` rooms, each
+/// `corridor_width` cells square, one wall cell apart, `m = (n − 1) / (corridor_width + 1)`
+/// (rows and columns past the last lattice wall stay walls, so the border is one or two cells
+/// thick). A depth-first search from a random lattice room carves a passage to a random unvisited
+/// neighbour until every room is visited (a perfect maze, a spanning tree); then every wall still
+/// closed between two neighbouring rooms is opened with probability `loop_fraction`, adding loops.
 ///
 /// Errors when a parameter is out of range or the map has room for fewer than 2 × 2 lattice
 /// rooms (`size < 2 × corridor_width + 3`).

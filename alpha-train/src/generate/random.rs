@@ -1,8 +1,4 @@
 //! PRIMAL-style random maps.
-//!
-//! Algorithm, on an `n × n` map with no border walls: every cell independently becomes an
-//! obstacle with probability `density`; then only the largest 4-connected free region is kept
-//! (the other regions are filled), so the final obstacle density is somewhat above `density`.
 
 use alpha_core::HostGrid;
 use rand::Rng;
@@ -23,12 +19,19 @@ impl Default for RandomParams {
     }
 }
 
-/// A `size × size` random map (see the [module docs](self) for the algorithm).
+/// A `size × size` random map.
+///
+/// Algorithm, on an `n × n` map with no border walls: every cell independently becomes an
+/// obstacle with probability `density`; then only the largest 4-connected free region is kept
+/// (the other regions are filled), so the final obstacle density is somewhat above `density`.
 pub fn random_map(size: usize, seed: u64, params: &RandomParams) -> Result<HostGrid, GenerateError> {
     let kind = MapKind::Random;
     check_size(kind, size)?;
     if !(0.0..1.0).contains(&params.density) {
-        return Err(invalid(kind, format!("density must be in 0..1, got {}", params.density)));
+        return Err(invalid(
+            kind,
+            format!("density must be in 0..1, got {}", params.density),
+        ));
     }
     let mut rng = seeded_rng(seed);
     let mut canvas = Canvas::filled(size, size, false);

@@ -1,20 +1,9 @@
 //! Room-like maps, after the ALPHA paper's generator: rooms of varying number, size and shape,
 //! corridors of varying width, one-cell doors.
-//!
-//! Algorithm, on an `n × n` map:
-//! 1. walls on the border;
-//! 2. `max(1, n / line_spacing)` horizontal and as many vertical wall lines, each running from
-//!    border to border, at random rows (columns) in `2..=n − 3`; no line is adjacent to the
-//!    border or to another line of the same direction (lines closer than that are skipped);
-//! 3. the lines cut each other and the border into *segments* (the wall cells between two
-//!    crossings); every segment shorter than `min_segment` cells is removed, every other one with
-//!    probability `segment_removal`; crossings left with no wall beside them are removed too;
-//! 4. doors: the wall cells that have free cells of two different regions on opposite sides are
-//!    visited in random order, and each one that still separates two regions is opened, until
-//!    all free space is one region (randomized Kruskal).
 
 use alpha_core::HostGrid;
 use rand::Rng;
+use rand_chacha::ChaCha8Rng;
 
 use super::canvas::{Canvas, NO_COMPONENT};
 use super::{GenerateError, MapKind, check_probability, check_size, invalid, seeded_rng, shuffle_prefix};
@@ -41,7 +30,19 @@ impl Default for RoomParams {
     }
 }
 
-/// A `size × size` room-like map (see the [module docs](self) for the algorithm).
+/// A `size × size` room-like map.
+///
+/// Algorithm, on an `n × n` map:
+/// 1. walls on the border;
+/// 2. `max(1, n / line_spacing)` horizontal and as many vertical wall lines, each running from
+///    border to border, at random rows (columns) in `2..=n − 3`; no line is adjacent to the
+///    border or to another line of the same direction (lines closer than that are skipped);
+/// 3. the lines cut each other and the border into *segments* (the wall cells between two
+///    crossings); every segment shorter than `min_segment` cells is removed, every other one with
+///    probability `segment_removal`; crossings left with no wall beside them are removed too;
+/// 4. doors: the wall cells that have free cells of two different regions on opposite sides are
+///    visited in random order, and each one that still separates two regions is opened, until
+///    all free space is one region (randomized Kruskal).
 ///
 /// Obstacle density with the default parameters is about 0.2–0.25 on 40 × 40 and 60 × 60 maps,
 /// higher on small maps, where the border weighs more.
@@ -97,7 +98,7 @@ pub fn room_map(size: usize, seed: u64, params: &RoomParams) -> Result<HostGrid,
 }
 
 /// Up to `count` distinct positions in `2..=n − 3`, sorted, no two adjacent.
-fn line_positions(rng: &mut rand_chacha::ChaCha8Rng, n: usize, count: usize) -> Vec<usize> {
+fn line_positions(rng: &mut ChaCha8Rng, n: usize, count: usize) -> Vec<usize> {
     let mut candidates: Vec<usize> = (2..n.saturating_sub(2)).collect();
     let len = candidates.len();
     shuffle_prefix(rng, &mut candidates, len);
@@ -116,7 +117,7 @@ fn line_positions(rng: &mut rand_chacha::ChaCha8Rng, n: usize, count: usize) -> 
 
 /// Opens one-cell doors in random order until all free cells form one region (or no wall cell
 /// separates two regions any more; [`Canvas::finish`] then keeps the largest).
-fn open_doors(canvas: &mut Canvas, rng: &mut rand_chacha::ChaCha8Rng) {
+fn open_doors(canvas: &mut Canvas, rng: &mut ChaCha8Rng) {
     let components = canvas.components();
     if components.count() <= 1 {
         return;
@@ -169,7 +170,9 @@ struct UnionFind {
 
 impl UnionFind {
     fn new(n: usize) -> Self {
-        UnionFind { parent: (0..n).collect() }
+        UnionFind {
+            parent: (0..n).collect(),
+        }
     }
 
     fn find(&mut self, mut x: usize) -> usize {

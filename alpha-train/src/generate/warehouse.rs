@@ -1,11 +1,4 @@
 //! Warehouse maps, like the MovingAI `warehouse-*` maps.
-//!
-//! Algorithm, on an `n × n` map with no border walls: a free `margin` runs around the block area;
-//! inside it, rows of shelf blocks `shelf_depth` cells deep are separated by horizontal aisles
-//! `aisle_width` wide. All block rows share one column layout (the cross aisles line up): shelves
-//! of random lengths in `min_shelf_length..=max_shelf_length`, separated by `aisle_width`-wide
-//! cross aisles, the last shelf cut to fit. The block area is centred. Every shelf cell touches an
-//! aisle or the margin when `shelf_depth ≤ 2`.
 
 use alpha_core::HostGrid;
 
@@ -39,7 +32,14 @@ impl Default for WarehouseParams {
     }
 }
 
-/// A `size × size` warehouse map (see the [module docs](self) for the algorithm).
+/// A `size × size` warehouse map.
+///
+/// Algorithm, on an `n × n` map with no border walls: a free `margin` runs around the block area;
+/// inside it, rows of shelf blocks `shelf_depth` cells deep are separated by horizontal aisles
+/// `aisle_width` wide. All block rows share one column layout (the cross aisles line up): shelves
+/// of random lengths in `min_shelf_length..=max_shelf_length`, separated by `aisle_width`-wide
+/// cross aisles, the last shelf cut to fit. The block area is centred. Every shelf cell touches an
+/// aisle or the margin when `shelf_depth ≤ 2`.
 ///
 /// Errors when a parameter is out of range or the area inside the margin cannot hold one shelf.
 pub fn warehouse_map(size: usize, seed: u64, params: &WarehouseParams) -> Result<HostGrid, GenerateError> {
@@ -55,14 +55,20 @@ pub fn warehouse_map(size: usize, seed: u64, params: &WarehouseParams) -> Result
     if p.max_shelf_length < p.min_shelf_length {
         return Err(invalid(
             kind,
-            format!("max_shelf_length {} is below min_shelf_length {}", p.max_shelf_length, p.min_shelf_length),
+            format!(
+                "max_shelf_length {} is below min_shelf_length {}",
+                p.max_shelf_length, p.min_shelf_length
+            ),
         ));
     }
     let inner = size.saturating_sub(2 * p.margin);
     if inner < p.shelf_depth.max(p.min_shelf_length) {
         return Err(invalid(
             kind,
-            format!("a {size} × {size} map with margin {} has no room for one shelf", p.margin),
+            format!(
+                "a {size} × {size} map with margin {} has no room for one shelf",
+                p.margin
+            ),
         ));
     }
     let mut rng = seeded_rng(seed);

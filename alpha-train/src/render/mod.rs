@@ -77,7 +77,11 @@ impl Rgb {
     /// `self` painted with opacity `alpha` (0 … 1) over `background`.
     pub fn over(self, background: Rgb, alpha: f32) -> Rgb {
         let mix = |f: u8, b: u8| (f32::from(f) * alpha + f32::from(b) * (1.0 - alpha)).round() as u8;
-        Rgb::new(mix(self.r, background.r), mix(self.g, background.g), mix(self.b, background.b))
+        Rgb::new(
+            mix(self.r, background.r),
+            mix(self.g, background.g),
+            mix(self.b, background.b),
+        )
     }
 
     /// `#rrggbb`.
@@ -331,7 +335,10 @@ impl Trajectory<'_> {
         }
         for (t, state) in self.states.iter().enumerate() {
             if state.len() != agents {
-                return Err(invalid(format!("state {t} has {} agents, expected {agents}", state.len())));
+                return Err(invalid(format!(
+                    "state {t} has {} agents, expected {agents}",
+                    state.len()
+                )));
             }
             if let Some(cell) = state.iter().find(|c| !self.grid.contains(**c)) {
                 return Err(invalid(format!("state {t}: cell {cell:?} lies off the map")));
@@ -403,7 +410,11 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RenderError> {
         _ => Path::new("."),
     };
     let unique = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let tmp = dir.join(format!(".{}.{}-{unique}.tmp", name.to_string_lossy(), std::process::id()));
+    let tmp = dir.join(format!(
+        ".{}.{}-{unique}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
     let result = fs::File::create_new(&tmp)
         .and_then(|mut file| {
             file.write_all(bytes)?;

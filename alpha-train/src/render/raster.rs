@@ -9,8 +9,8 @@ use std::path::Path;
 use alpha_core::{Cell, HostGrid};
 
 use super::{
-    AGENT_PALETTE, AnimationOptions, FREE_COLOUR, GRID_LINE_COLOUR, GRID_LINE_MIN_PX, OBSTACLE_COLOUR,
-    OUTLINE_COLOUR, Picture, RenderError, Rgb, Trajectory,
+    AGENT_PALETTE, AnimationOptions, FREE_COLOUR, GRID_LINE_COLOUR, GRID_LINE_MIN_PX, OBSTACLE_COLOUR, OUTLINE_COLOUR,
+    Picture, RenderError, Rgb, Trajectory,
 };
 
 /// A `width × height` image of pixels `T`, row-major.
@@ -266,7 +266,9 @@ pub(super) fn encode_gif(
     let palette: Vec<u8> = frames.palette.iter().flat_map(|c| [c.r, c.g, c.b]).collect();
     // Sides are checked against u16::MAX before drawing.
     let (width, height) = (frames.background.width as u16, frames.background.height as u16);
-    let delay = u16::try_from(options.frame_delay_ms.div_ceil(10)).unwrap_or(u16::MAX).max(1);
+    let delay = u16::try_from(options.frame_delay_ms.div_ceil(10))
+        .unwrap_or(u16::MAX)
+        .max(1);
     let mut bytes = Vec::new();
     let mut encoder = gif::Encoder::new(&mut bytes, width, height, &palette).map_err(error)?;
     encoder.set_repeat(gif::Repeat::Infinite).map_err(error)?;

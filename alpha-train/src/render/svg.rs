@@ -31,7 +31,11 @@ fn build_picture(picture: &Picture<'_>) -> Result<String, fmt::Error> {
     open_map(&mut out, grid, picture.cell_px)?;
     for (cell, colour) in picture.marks.iter().filter(|(c, _)| grid.contains(*c)) {
         let (x, y) = (cell.col, cell.row);
-        writeln!(out, r#"<rect x="{x}" y="{y}" width="1" height="1" fill="{}"/>"#, colour.hex())?;
+        writeln!(
+            out,
+            r#"<rect x="{x}" y="{y}" width="1" height="1" fill="{}"/>"#,
+            colour.hex()
+        )?;
     }
     writeln!(out, "</g>")?;
     for (cell, colour) in picture.nodes.iter().filter(|(c, _)| grid.contains(*c)) {

@@ -1,0 +1,242 @@
+//! The `alpha` command end to end: the happy path, and a clear error with a non-zero exit for
+//! every kind of malformed input.
+
+use std::path::Path;
+
+use assert_cmd::Command;
+
+fn alpha() -> Command {
+    Command::cargo_bin("alpha").unwrap()
+}
+
+const MAP: &str = "type octile\nheight 3\nwidth 4\nmap\n....\n.@@.\n....\n";
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
+}
+
+/// Runs `alpha args…`, expects failure, and returns stderr.
+fn fails(args: &[&str]) -> String {
+    let out = alpha().args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "alpha {args:?} should fail");
+    assert!(!stderr.contains("panicked"), "alpha {args:?} panicked: {stderr}");
+    stderr
+}
+
+#[test]
+fn a_first_session_works() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n).display().to_string();
+    for kind in ["room", "random", "warehouse", "maze"] {
+        alpha()
+            .args([
+                "map",
+                "gen",
+                "--kind",
+                kind,
+                "--size",
+                "24",
+                "--seed",
+                "3",
+                "-o",
+                &d("m.map"),
+            ])
+            .assert()
+            .success();
+    }
+    alpha()
+        .args([
+            "map",
+            "gen",
+            "--kind",
+            "room",
+            "--size",
+            "24",
+            "--seed",
+            "3",
+            "-o",
+            &d("m.map"),
+        ])
+        .assert()
+        .success();
+    let info = alpha().args(["map", "info", &d("m.map")]).output().unwrap();
+    assert!(info.status.success());
+    assert!(String::from_utf8_lossy(&info.stdout).contains("free space connected"));
+    alpha()
+        .args(["map", "show", &d("m.map"), "-o", &d("m.svg")])
+        .assert()
+        .success();
+    alpha()
+        .args([
+            "scen",
+            "gen",
+            "--map",
+            &d("m.map"),
+            "--agents",
+            "6",
+            "--seed",
+            "2",
+            "-o",
+            &d("m.scen"),
+        ])
+        .assert()
+        .success();
+    let out = alpha()
+        .args([
+            "sim",
+            "--map",
+            &d("m.map"),
+            "--scen",
+            &d("m.scen"),
+            "--agents",
+            "6",
+            "--record",
+            &d("ep.json"),
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("MS ") && stdout.contains("AR ") && stdout.contains("SR "),
+        "{stdout}"
+    );
+    assert!(stdout.contains("executed collisions 0"), "{stdout}");
+    alpha()
+        .args(["render", &d("ep.json"), "-o", &d("ep.gif")])
+        .assert()
+        .success();
+    assert!(std::fs::metadata(d("ep.gif")).unwrap().len() > 0);
+
+    // Many sampled instances, as JSON.
+    let out = alpha()
+        .args([
+            "sim",
+            "--map",
+            &d("m.map"),
+            "--instances",
+            "3",
+            "--seed",
+            "5",
+            "--agents",
+            "4",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(json["summary"]["episodes"], 3);
+    assert_eq!(json["episodes"].as_array().unwrap().len(), 3);
+}
+
+#[test]
+fn malformed_maps_name_the_file_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        ("truncated.map", "type octile\nheight 3\n", "truncated.map:"),
+        (
+            "width.map",
+            "type octile\nheight 3\nwidth 4\nmap\n....\n...\n....\n",
+            "width.map:6:",
+        ),
+        (
+            "char.map",
+            "type octile\nheight 3\nwidth 4\nmap\n....\n.x@.\n....\n",
+            "char.map:6:",
+        ),
+    ];
+    for (name, text, expected) in cases {
+        let path = write(dir.path(), name, text);
+        let stderr = fails(&["map", "info", &path]);
+        assert!(stderr.contains(expected), "{name}: {stderr}");
+    }
+    let stderr = fails(&["map", "info", &dir.path().join("missing.map").display().to_string()]);
+    assert!(stderr.contains("missing.map"), "{stderr}");
+}
+
+#[test]
+fn malformed_scenarios_name_the_file_line_and_agent() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = write(dir.path(), "m.map", MAP);
+    let line = |sx: u32, sy: u32, gx: u32, gy: u32| format!("0\tm.map\t4\t3\t{sx}\t{sy}\t{gx}\t{gy}\t3.00000000\n");
+    let off = write(
+        dir.path(),
+        "off.scen",
+        &format!("version 1\n{}{}", line(0, 0, 3, 0), line(9, 0, 0, 2)),
+    );
+    let wall = write(
+        dir.path(),
+        "wall.scen",
+        &format!("version 1\n{}{}", line(0, 0, 3, 0), line(1, 1, 0, 2)),
+    );
+    let good = write(
+        dir.path(),
+        "good.scen",
+        &format!("version 1\n{}{}", line(0, 0, 3, 0), line(0, 2, 3, 2)),
+    );
+
+    let stderr = fails(&["sim", "--map", &map, "--scen", &off, "--agents", "2"]);
+    assert!(stderr.contains("off.scen:3:"), "{stderr}");
+    let stderr = fails(&["sim", "--map", &map, "--scen", &wall, "--agents", "2"]);
+    assert!(
+        stderr.contains("wall.scen:3:") && stderr.contains("obstacle"),
+        "{stderr}"
+    );
+    let stderr = fails(&["sim", "--map", &map, "--scen", &good, "--agents", "3"]);
+    assert!(
+        stderr.contains("good.scen") && stderr.contains("2 agents, 3 asked"),
+        "{stderr}"
+    );
+    alpha()
+        .args(["sim", "--map", &map, "--scen", &good, "--agents", "2"])
+        .assert()
+        .success();
+}
+
+#[test]
+fn bad_flags_and_records_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = write(dir.path(), "m.map", MAP);
+    let out = dir.path().join("x.map").display().to_string();
+    let stderr = fails(&["map", "gen", "--kind", "castle", "--size", "20", "-o", &out]);
+    assert!(stderr.contains("castle"), "{stderr}");
+    assert!(!Path::new(&out).exists());
+    fails(&["map", "gen", "--kind", "room", "--size", "3", "-o", &out]);
+    assert!(!Path::new(&out).exists(), "nothing half-written");
+    let stderr = fails(&[
+        "map",
+        "show",
+        &map,
+        "-o",
+        &dir.path().join("m.bmp").display().to_string(),
+    ]);
+    assert!(stderr.contains("m.bmp"), "{stderr}");
+    let junk = write(dir.path(), "junk.json", "{not json");
+    let stderr = fails(&["render", &junk, "-o", &dir.path().join("x.gif").display().to_string()]);
+    assert!(stderr.contains("junk.json"), "{stderr}");
+    let stderr = fails(&[
+        "sim",
+        "--map",
+        &map,
+        "--agents",
+        "1",
+        "--instances",
+        "2",
+        "--record",
+        &dir.path().join("e.json").display().to_string(),
+    ]);
+    assert!(stderr.contains("--record"), "{stderr}");
+}
+
+#[test]
+fn help_teaches() {
+    let out = alpha().arg("--help").output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    for word in ["map gen", "scen gen", "sim", "render"] {
+        assert!(text.contains(word), "--help lacks {word}: {text}");
+    }
+}
