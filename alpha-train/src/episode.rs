@@ -92,7 +92,7 @@ impl EpisodeRecord {
     /// Writes the record as JSON (to a temporary file first, then renamed into place).
     pub fn write(&self, path: &Path) -> anyhow::Result<()> {
         let text = serde_json::to_string(self)?;
-        crate::write_atomically(path, text.as_bytes())
+        crate::atomic_file::write(path, text.as_bytes()).with_context(|| format!("{}: cannot write", path.display()))
     }
 }
 

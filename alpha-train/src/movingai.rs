@@ -9,7 +9,6 @@
 
 use std::collections::HashMap;
 use std::fs;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
@@ -32,7 +31,7 @@ pub enum FormatError {
     Io {
         /// The file.
         path: PathBuf,
-        /// What was being done: `read`, `write` or `rename`.
+        /// What was being done: `read` or `write`.
         op: &'static str,
         /// The underlying error.
         #[source]
@@ -271,33 +270,12 @@ fn read_text(path: &Path) -> Result<String, FormatError> {
     })
 }
 
-/// Writes `text` to a temporary file next to `path`, then renames it over `path`, so that a
-/// failed write leaves no half-written `path` behind.
+/// Writes `text` through [`crate::atomic_file::write`], naming `path` in the error.
 fn write_atomic(path: &Path, text: &str) -> Result<(), FormatError> {
-    let io = |op, source| FormatError::Io {
+    crate::atomic_file::write(path, text.as_bytes()).map_err(|source| FormatError::Io {
         path: path.to_path_buf(),
-        op,
+        op: "write",
         source,
-    };
-    let Some(name) = path.file_name() else {
-        let source = std::io::Error::new(std::io::ErrorKind::InvalidInput, "path names no file");
-        return Err(io("write", source));
-    };
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp = path.with_file_name(tmp_name);
-    let written = fs::File::create(&tmp).and_then(|mut file| {
-        file.write_all(text.as_bytes())?;
-        file.sync_all()
-    });
-    if let Err(source) = written {
-        let _ = fs::remove_file(&tmp);
-        return Err(io("write", source));
-    }
-    fs::rename(&tmp, path).map_err(|source| {
-        let _ = fs::remove_file(&tmp);
-        io("rename", source)
     })
 }
 

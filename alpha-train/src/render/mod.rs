@@ -17,10 +17,8 @@
 mod raster;
 mod svg;
 
-use std::fs;
-use std::io::{self, Write as _};
+use std::io;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use alpha_core::{Cell, HostGrid};
 
@@ -395,35 +393,10 @@ fn check_size(grid: &HostGrid, cell_px: u32, max: u32, path: &Path) -> Result<()
     Ok(())
 }
 
-/// Writes `bytes` to a temporary file beside `path`, then renames it over `path`.
+/// Writes `bytes` through [`crate::atomic_file::write`], naming `path` in the error.
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RenderError> {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let io_error = |source| RenderError::Io {
+    crate::atomic_file::write(path, bytes).map_err(|source| RenderError::Io {
         path: path.to_path_buf(),
         source,
-    };
-    let name = path
-        .file_name()
-        .ok_or_else(|| io_error(io::Error::new(io::ErrorKind::InvalidInput, "path has no file name")))?;
-    let dir = match path.parent() {
-        Some(dir) if !dir.as_os_str().is_empty() => dir,
-        _ => Path::new("."),
-    };
-    let unique = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let tmp = dir.join(format!(
-        ".{}.{}-{unique}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = fs::File::create_new(&tmp)
-        .and_then(|mut file| {
-            file.write_all(bytes)?;
-            file.sync_all()
-        })
-        .and_then(|()| fs::rename(&tmp, path));
-    if result.is_err() {
-        // Best effort: the temporary file may never have been created.
-        let _ = fs::remove_file(&tmp);
-    }
-    result.map_err(io_error)
+    })
 }
