@@ -2,7 +2,7 @@
 //! every cell of the map, written into a caller buffer. No heap.
 
 use crate::error::Error;
-use crate::grid::{Cell, Grid};
+use crate::grid::{Action, Cell, Grid};
 
 /// Distance of a cell that cannot be reached (obstacles included).
 pub const UNREACHABLE: u16 = u16::MAX;
@@ -62,4 +62,21 @@ pub fn distance_field<const W: usize>(
         }
     }
     Ok(())
+}
+
+/// The first move of a shortest path from `cell` to the source of `field` (a field from
+/// [`distance_field`] on the same grid): the first of up, down, left, right (the
+/// [`Action::MOVES`] order, the one tie-break used everywhere) whose cell is one step closer.
+/// [`Action::Wait`] on the source itself, where the source is unreachable, or when `field` is
+/// too short for the grid or `cell` is off the map.
+pub fn descend<const W: usize>(grid: &Grid<W>, field: &[u16], cell: Cell) -> Action {
+    let distance = |c: Cell| grid.index(c).ok().and_then(|i| field.get(i)).copied().unwrap_or(UNREACHABLE);
+    let here = distance(cell);
+    if here == 0 || here == UNREACHABLE {
+        return Action::Wait;
+    }
+    Action::MOVES
+        .into_iter()
+        .find(|a| grid.step(cell, *a).is_some_and(|c| grid.is_free(c) && distance(c) < here))
+        .unwrap_or(Action::Wait)
 }

@@ -17,12 +17,13 @@
 #![forbid(unsafe_code)]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+pub mod capacity;
 pub mod distance_field;
 pub mod error;
 pub mod grid;
 pub mod joint_move;
 
-pub use distance_field::{UNREACHABLE, distance_field};
+pub use distance_field::{UNREACHABLE, descend, distance_field};
 pub use error::Error;
 pub use grid::{Action, Cell, FirmwareGrid, Grid, HostGrid, MAX_CELLS};
 pub use joint_move::{Blocked, CellSlot, Outcome, resolve_joint_move};

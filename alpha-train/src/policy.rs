@@ -1,6 +1,6 @@
 //! Policies: what every agent chooses to do at each step.
 
-use alpha_core::{Action, Cell, HostGrid, UNREACHABLE, distance_field};
+use alpha_core::{Action, Cell, HostGrid, UNREACHABLE, descend, distance_field};
 
 use crate::sim::Simulator;
 
@@ -51,20 +51,10 @@ impl GoalFields {
     }
 }
 
-/// The first move of a shortest path from `cell` to the goal of `field`, ties broken in
-/// [`Action::MOVES`] order (up, down, left, right); wait on the goal or where no path exists.
+/// The first move of a shortest path from `cell` to agent `agent`'s goal (see
+/// [`alpha_core::descend`] for the tie-break); wait on the goal or where no path exists.
 pub fn shortest_path_action(grid: &HostGrid, fields: &GoalFields, agent: usize, cell: Cell) -> Action {
-    let here = fields.distance(agent, cell);
-    if here == 0 || here == UNREACHABLE {
-        return Action::Wait;
-    }
-    Action::MOVES
-        .into_iter()
-        .find(|a| {
-            grid.step(cell, *a)
-                .is_some_and(|c| grid.is_free(c) && fields.distance(agent, c) < here)
-        })
-        .unwrap_or(Action::Wait)
+    fields.field(agent).map_or(Action::Wait, |field| descend(grid, field, cell))
 }
 
 /// The naive baseline: every agent steps along its own shortest path and ignores the others;

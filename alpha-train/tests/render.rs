@@ -59,29 +59,98 @@ fn read_png(path: &Path) -> (u32, u32, Vec<Rgb>) {
     (info.width, info.height, px)
 }
 
-struct GifFrame {
+/// A decoded GIF, its frames composited.
+struct Gif {
+    /// Screen size.
     width: u16,
     height: u16,
-    delay: u16,
-    px: Vec<Rgb>,
+    loops: bool,
+    frames: Vec<GifFrame>,
 }
 
-/// The frames of a GIF, expanded to RGB, and whether it loops forever.
-fn read_gif(path: &Path) -> (Vec<GifFrame>, bool) {
+struct GifFrame {
+    /// The rectangle the frame draws: `(left, top, width, height)`.
+    rect: (u16, u16, u16, u16),
+    /// Centiseconds.
+    delay: u16,
+    /// The whole picture once this frame is drawn over the ones before it.
+    picture: Vec<Rgb>,
+}
+
+impl Gif {
+    /// Sum of the frame delays, in centiseconds.
+    fn duration(&self) -> u32 {
+        self.frames.iter().map(|f| u32::from(f.delay)).sum()
+    }
+
+    /// The picture shown `time` centiseconds into the animation.
+    fn at(&self, time: u32) -> &[Rgb] {
+        let mut end = 0;
+        for frame in &self.frames {
+            end += u32::from(frame.delay);
+            if time < end {
+                return &frame.picture;
+            }
+        }
+        panic!("the animation ends at {end} cs, before {time} cs");
+    }
+
+    /// The picture of each of `steps` steps shown `delay` centiseconds each.
+    fn steps(&self, steps: usize, delay: u32) -> Vec<&[Rgb]> {
+        (0..steps as u32).map(|t| self.at(t * delay)).collect()
+    }
+}
+
+/// Decodes a GIF and composites its frames: each frame's rectangle is drawn over the picture
+/// the frames before it left, skipping transparent pixels.
+fn read_gif(path: &Path) -> Gif {
     let mut options = gif::DecodeOptions::new();
     options.set_color_output(gif::ColorOutput::RGBA);
     let mut decoder = options.read_info(File::open(path).unwrap()).unwrap();
+    let (width, height) = (decoder.width(), decoder.height());
+    let mut canvas = vec![Rgb::new(0, 0, 0); usize::from(width) * usize::from(height)];
     let mut frames = Vec::new();
     while let Some(frame) = decoder.read_next_frame().unwrap() {
+        let rect = (frame.left, frame.top, frame.width, frame.height);
+        assert!(
+            frame.left + frame.width <= width && frame.top + frame.height <= height,
+            "frame {rect:?} off the {width} × {height} screen"
+        );
+        if frames.is_empty() {
+            assert_eq!(rect, (0, 0, width, height), "the first frame covers the screen");
+        }
+        assert_eq!(frame.dispose, gif::DisposalMethod::Keep);
+        for (i, c) in frame.buffer.chunks(4).enumerate() {
+            if c[3] != 0 {
+                let (x, y) = (i % usize::from(frame.width), i / usize::from(frame.width));
+                let at = (usize::from(frame.top) + y) * usize::from(width) + usize::from(frame.left) + x;
+                canvas[at] = Rgb::new(c[0], c[1], c[2]);
+            }
+        }
         frames.push(GifFrame {
-            width: frame.width,
-            height: frame.height,
+            rect,
             delay: frame.delay,
-            px: frame.buffer.chunks(4).map(|c| Rgb::new(c[0], c[1], c[2])).collect(),
+            picture: canvas.clone(),
         });
     }
-    let loops = decoder.repeat() == gif::Repeat::Infinite;
-    (frames, loops)
+    Gif {
+        width,
+        height,
+        loops: decoder.repeat() == gif::Repeat::Infinite,
+        frames,
+    }
+}
+
+/// Checks that step `t` of `pictures` (80 px wide, 10 px a cell) shows every agent of
+/// `states[t]` at its cell and the wall.
+fn assert_agents_shown(pictures: &[&[Rgb]], states: &[Vec<Cell>]) {
+    assert_eq!(pictures.len(), states.len());
+    for (t, (picture, state)) in pictures.iter().zip(states).enumerate() {
+        for (i, &cell) in state.iter().enumerate() {
+            assert_eq!(centre(picture, 80, 10, cell), agent_colour(i), "agent {i} at step {t}");
+        }
+        assert_eq!(centre(picture, 80, 10, Cell::new(2, 4)), OBSTACLE_COLOUR, "step {t}");
+    }
 }
 
 /// Pixel at the centre of `cell`.
@@ -188,7 +257,7 @@ fn auto_cell_size_gives_about_800_px() {
 }
 
 #[test]
-fn gif_has_one_frame_per_step_with_agents_at_their_cells() {
+fn gif_composites_to_every_step_with_agents_at_their_cells() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("episode.gif");
     let (grid, goals, states) = (walled_grid(), goals(), states());
@@ -198,25 +267,15 @@ fn gif_has_one_frame_per_step_with_agents_at_their_cells() {
         states: &states,
     };
     trajectory.write(&path, &options(10)).unwrap();
-    let (frames, loops) = read_gif(&path);
-    assert!(loops);
-    assert_eq!(frames.len(), states.len());
-    for (t, frame) in frames.iter().enumerate() {
-        assert_eq!((frame.width, frame.height, frame.delay), (80, 60, 30));
-        for (i, &cell) in states[t].iter().enumerate() {
-            assert_eq!(
-                centre(&frame.px, 80, 10, cell),
-                agent_colour(i),
-                "agent {i} at step {t}"
-            );
-        }
-        assert_eq!(centre(&frame.px, 80, 10, Cell::new(2, 4)), OBSTACLE_COLOUR);
-    }
+    let gif = read_gif(&path);
+    assert!(gif.loops);
+    assert_eq!((gif.width, gif.height), (80, 60));
+    assert!(gif.frames.len() <= states.len());
+    assert_eq!(gif.duration(), states.len() as u32 * 30);
+    let steps = gif.steps(states.len(), 30);
+    assert_agents_shown(&steps, &states);
     // At step 2 agent 0 left (0, 1) one step ago: a blend of its colour and the background.
-    assert!(is_trail_of(
-        centre(&frames[2].px, 80, 10, Cell::new(0, 1)),
-        agent_colour(0)
-    ));
+    assert!(is_trail_of(centre(steps[2], 80, 10, Cell::new(0, 1)), agent_colour(0)));
     // Without a trail the cell is free again.
     let no_trail = dir.path().join("no-trail.gif");
     let options = AnimationOptions {
@@ -224,8 +283,77 @@ fn gif_has_one_frame_per_step_with_agents_at_their_cells() {
         ..options(10)
     };
     trajectory.write(&no_trail, &options).unwrap();
-    let (frames, _) = read_gif(&no_trail);
-    assert_eq!(centre(&frames[2].px, 80, 10, Cell::new(0, 1)), FREE_COLOUR);
+    let gif = read_gif(&no_trail);
+    let steps = gif.steps(states.len(), 30);
+    assert_agents_shown(&steps, &states);
+    assert_eq!(centre(steps[2], 80, 10, Cell::new(0, 1)), FREE_COLOUR);
+}
+
+#[test]
+fn gif_merges_repeated_steps_and_draws_only_what_changed() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("episode.gif");
+    let grid = walled_grid();
+    let goals = goals();
+    // The agents stand still for 20 steps after the last move.
+    let mut states = states();
+    states.extend(std::iter::repeat_n(states[4].clone(), 20));
+    let trajectory = Trajectory {
+        grid: &grid,
+        goals: &goals,
+        states: &states,
+    };
+    trajectory.write(&path, &options(10)).unwrap();
+    let gif = read_gif(&path);
+    // Once the trails have faded (8 steps) every step looks the same.
+    assert!(gif.frames.len() < states.len(), "{} frames", gif.frames.len());
+    assert!(gif.frames.len() <= 3 + 8 + 1, "{} frames", gif.frames.len());
+    assert_eq!(gif.duration(), states.len() as u32 * 30);
+    assert_agents_shown(&gif.steps(states.len(), 30), &states);
+
+    // Without trails the frames are the moves, and step 3 only moves agent 0 from (0, 2) to
+    // its goal (0, 3): that frame covers those two cells at most.
+    let options = AnimationOptions {
+        trail: 0,
+        ..options(10)
+    };
+    trajectory.write(&path, &options).unwrap();
+    let gif = read_gif(&path);
+    assert_eq!(gif.frames.len(), 4);
+    assert_eq!(
+        gif.frames.iter().map(|f| f.delay).collect::<Vec<_>>(),
+        [30, 30, 30, 22 * 30]
+    );
+    assert_agents_shown(&gif.steps(states.len(), 30), &states);
+    let (left, top, width, height) = gif.frames[3].rect;
+    assert!(
+        left >= 20 && left + width <= 40 && top + height <= 10,
+        "{:?}",
+        gif.frames[3].rect
+    );
+}
+
+#[test]
+fn gif_splits_delays_too_long_for_one_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("episode.gif");
+    let (grid, goals, states) = (walled_grid(), goals(), states());
+    let trajectory = Trajectory {
+        grid: &grid,
+        goals: &goals,
+        states: &states,
+    };
+    // 400 s a step: the last two steps together exceed the 655.35 s a frame can hold.
+    let options = AnimationOptions {
+        frame_delay_ms: 400_000,
+        trail: 0,
+        ..options(10)
+    };
+    trajectory.write(&path, &options).unwrap();
+    let gif = read_gif(&path);
+    assert_eq!(gif.frames.len(), 5);
+    assert_eq!(gif.duration(), states.len() as u32 * 40_000);
+    assert_agents_shown(&gif.steps(states.len(), 40_000), &states);
 }
 
 #[test]
@@ -418,9 +546,10 @@ fn sample_scene_in_every_format() {
     for name in ["sample.gif", "sample.svg", "sample.png"] {
         trajectory.write(&dir.join(name), &options).unwrap();
     }
-    let (frames, _) = read_gif(&dir.join("sample.gif"));
-    assert_eq!(frames.len(), steps - 3);
-    assert_eq!((frames[0].width, frames[0].height), (780, 520));
+    let gif = read_gif(&dir.join("sample.gif"));
+    assert_eq!((gif.width, gif.height), (780, 520));
+    assert!(gif.frames.len() <= steps - 3);
+    assert_eq!(gif.duration(), (steps as u32 - 3) * 25);
 
     let mut picture = Picture::new(&grid);
     picture

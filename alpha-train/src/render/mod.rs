@@ -297,7 +297,10 @@ impl Trajectory<'_> {
         }
     }
 
-    /// Writes an animated GIF, one frame per step, looping forever.
+    /// Writes an animated GIF that shows each step for `frame_delay_ms`, looping forever.
+    ///
+    /// Steps that look alike share one frame, and each frame after the first holds only the
+    /// rectangle that changed, drawn over the frame before it.
     pub fn write_gif(&self, path: &Path, options: &AnimationOptions) -> Result<(), RenderError> {
         let cell_px = self.check(path, options, u32::from(u16::MAX).min(MAX_SIDE_PX))?;
         let bytes = raster::encode_gif(self, cell_px, options, path)?;

@@ -2,7 +2,7 @@
 //!
 //! Map pictures are drawn in RGB. Episode frames are drawn in indices of one fixed palette
 //! (map colours, then each agent colour with its trail blends), which the GIF uses as its
-//! global palette and the PNG still expands to RGB.
+//! global palette (with one more, transparent entry) and the PNG still expands to RGB.
 
 use std::path::Path;
 
@@ -251,7 +251,12 @@ pub(super) fn encode_png(canvas: &Canvas<Rgb>, path: &Path) -> Result<Vec<u8>, R
     Ok(bytes)
 }
 
-/// An animated GIF of the episode: one full frame per step, global palette, looping forever.
+/// An animated GIF of the episode, global palette, looping forever.
+///
+/// Runs of steps that look the same are merged into one frame shown for their total time. The
+/// first frame is the whole picture; every later one covers only the bounding box of the pixels
+/// that changed, drawn over the picture before it ([`gif::DisposalMethod::Keep`]), with the
+/// unchanged pixels inside the box transparent so that they compress to long runs.
 pub(super) fn encode_gif(
     trajectory: &Trajectory<'_>,
     cell_px: u32,
@@ -263,20 +268,106 @@ pub(super) fn encode_gif(
         source,
     };
     let frames = Frames::new(trajectory, cell_px, options.trail);
-    let palette: Vec<u8> = frames.palette.iter().flat_map(|c| [c.r, c.g, c.b]).collect();
+    // One entry past the picture's colours marks unchanged pixels; it is never shown.
+    let transparent = frames.palette.len() as u8;
+    let palette: Vec<u8> = frames
+        .palette
+        .iter()
+        .chain([&FREE_COLOUR])
+        .flat_map(|c| [c.r, c.g, c.b])
+        .collect();
     // Sides are checked against u16::MAX before drawing.
     let (width, height) = (frames.background.width as u16, frames.background.height as u16);
-    let delay = u16::try_from(options.frame_delay_ms.div_ceil(10))
-        .unwrap_or(u16::MAX)
-        .max(1);
-    let mut bytes = Vec::new();
-    let mut encoder = gif::Encoder::new(&mut bytes, width, height, &palette).map_err(error)?;
+    let step_delay = u64::from(options.frame_delay_ms.div_ceil(10).clamp(1, u32::from(u16::MAX)));
+    let mut encoder = gif::Encoder::new(Vec::new(), width, height, &palette).map_err(error)?;
     encoder.set_repeat(gif::Repeat::Infinite).map_err(error)?;
-    for t in 0..trajectory.states.len() {
-        let mut frame = gif::Frame::from_indexed_pixels(width, height, frames.frame(t).px, None);
-        frame.delay = delay;
-        encoder.write_frame(&frame).map_err(error)?;
+    let mut gif = GifFrames {
+        encoder,
+        transparent,
+        shown: None,
+    };
+    let mut run = (frames.frame(0), 1);
+    for t in 1..trajectory.states.len() {
+        let canvas = frames.frame(t);
+        if canvas.px == run.0.px {
+            run.1 += 1;
+        } else {
+            let (canvas, steps) = std::mem::replace(&mut run, (canvas, 1));
+            gif.show(canvas, steps * step_delay).map_err(error)?;
+        }
     }
-    encoder.into_inner().map_err(error)?;
-    Ok(bytes)
+    gif.show(run.0, run.1 * step_delay).map_err(error)?;
+    gif.encoder.into_inner().map_err(error)
+}
+
+/// Writes pictures as GIF frames, each one the change from the picture before.
+struct GifFrames<W: std::io::Write> {
+    encoder: gif::Encoder<W>,
+    /// Palette index of pixels left as they were.
+    transparent: u8,
+    /// The picture the frames written so far add up to.
+    shown: Option<Canvas<u8>>,
+}
+
+impl<W: std::io::Write> GifFrames<W> {
+    /// Shows `canvas` for `delay` (≥ 1) centiseconds: one frame, followed by empty ones while
+    /// the delay is longer than a frame can hold.
+    fn show(&mut self, canvas: Canvas<u8>, delay: u64) -> Result<(), gif::EncodingError> {
+        let mut frame = match &self.shown {
+            None => gif::Frame::from_indexed_pixels(canvas.width as u16, canvas.height as u16, &canvas.px[..], None),
+            Some(shown) => self.delta(shown, &canvas),
+        };
+        frame.dispose = gif::DisposalMethod::Keep;
+        let mut left = delay;
+        while left > 0 {
+            frame.delay = left.min(u64::from(u16::MAX)) as u16;
+            self.encoder.write_frame(&frame)?;
+            left -= u64::from(frame.delay);
+            frame = self.unchanged();
+        }
+        self.shown = Some(canvas);
+        Ok(())
+    }
+
+    /// The pixels of `after` inside the bounding box of those that differ from `before`, the
+    /// unchanged ones transparent; a single transparent pixel when none differ.
+    fn delta(&self, before: &Canvas<u8>, after: &Canvas<u8>) -> gif::Frame<'static> {
+        let Some((x0, y0, x1, y1)) = changed_box(before, after) else {
+            return self.unchanged();
+        };
+        let mut px = Vec::with_capacity((x1 - x0) * (y1 - y0));
+        for y in y0..y1 {
+            let row = y * after.width + x0..y * after.width + x1;
+            let pairs = before.px[row.clone()].iter().zip(&after.px[row]);
+            px.extend(pairs.map(|(&b, &a)| if a == b { self.transparent } else { a }));
+        }
+        // The box lies inside the canvas, whose sides fit in u16.
+        let mut frame = gif::Frame::from_indexed_pixels((x1 - x0) as u16, (y1 - y0) as u16, px, Some(self.transparent));
+        (frame.left, frame.top) = (x0 as u16, y0 as u16);
+        frame
+    }
+
+    /// A frame that leaves the picture as it is: one transparent pixel.
+    fn unchanged(&self) -> gif::Frame<'static> {
+        gif::Frame::from_indexed_pixels(1, 1, [self.transparent], Some(self.transparent))
+    }
+}
+
+/// The smallest `(x0, y0, x1, y1)` holding every pixel that differs between two canvases of the
+/// same size, or `None` when they are the same.
+fn changed_box(a: &Canvas<u8>, b: &Canvas<u8>) -> Option<(usize, usize, usize, usize)> {
+    let rows = |y: usize| {
+        let r = y * a.width..(y + 1) * a.width;
+        a.px[r.clone()].iter().zip(&b.px[r])
+    };
+    let y0 = (0..a.height).find(|&y| rows(y).any(|(p, q)| p != q))?;
+    let y1 = (0..a.height).rfind(|&y| rows(y).any(|(p, q)| p != q))? + 1;
+    let (mut x0, mut x1) = (a.width, 0);
+    for y in y0..y1 {
+        if let Some(first) = rows(y).position(|(p, q)| p != q) {
+            let last = rows(y).rposition(|(p, q)| p != q).unwrap_or(first);
+            (x0, x1) = (x0.min(first), x1.max(last + 1));
+        }
+    }
+    Some((x0, y0, x1, y1))
 }
