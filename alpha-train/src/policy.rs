@@ -54,7 +54,9 @@ impl GoalFields {
 /// The first move of a shortest path from `cell` to agent `agent`'s goal (see
 /// [`alpha_core::descend`] for the tie-break); wait on the goal or where no path exists.
 pub fn shortest_path_action(grid: &HostGrid, fields: &GoalFields, agent: usize, cell: Cell) -> Action {
-    fields.field(agent).map_or(Action::Wait, |field| descend(grid, field, cell))
+    fields
+        .field(agent)
+        .map_or(Action::Wait, |field| descend(grid, field, cell))
 }
 
 /// The naive baseline: every agent steps along its own shortest path and ignores the others;
