@@ -49,6 +49,24 @@ pub enum Error {
     /// A distance does not fit the `u16` distance type (only possible on a grid whose free
     /// cells form a path of 65 535 or more steps).
     DistanceOverflow,
+    /// A fixed-capacity collection is full (for example more skeleton nodes than
+    /// [`MAX_MAP_NODES`](crate::capacity::MAX_MAP_NODES)).
+    CapacityExceeded {
+        /// What overflowed.
+        what: &'static str,
+        /// Its capacity.
+        capacity: usize,
+    },
+    /// The source of a distance field cannot be reached from this cell by descending the field
+    /// (the cell is cut off from it, or the field was not computed on this grid).
+    Unreachable(Cell),
+    /// A shortest-path horizon outside `1..=max`.
+    HorizonOutOfRange {
+        /// Horizon asked for.
+        horizon: usize,
+        /// Largest supported horizon.
+        max: usize,
+    },
 }
 
 impl core::fmt::Display for Error {
@@ -73,6 +91,17 @@ impl core::fmt::Display for Error {
                 write!(f, "agents {first} and {second} occupy the same cell")
             }
             Error::DistanceOverflow => write!(f, "a distance exceeds the u16 range"),
+            Error::CapacityExceeded { what, capacity } => {
+                write!(f, "{what} exceed the capacity of {capacity}")
+            }
+            Error::Unreachable(c) => write!(
+                f,
+                "the distance field's source cannot be reached from cell (row {}, col {})",
+                c.row, c.col
+            ),
+            Error::HorizonOutOfRange { horizon, max } => {
+                write!(f, "horizon {horizon} is outside 1..={max}")
+            }
         }
     }
 }

@@ -11,7 +11,7 @@
 //!
 //! # Modules
 //! - [`grid`]: the obstacle map, [`Cell`] and [`Action`].
-//! - [`distance_field`]: breadth-first distances from one cell into a caller buffer.
+//! - [`mod@distance_field`]: breadth-first distances from one cell into a caller buffer.
 //! - [`joint_move`]: the collision checker that turns a joint action into the next positions.
 #![no_std]
 #![forbid(unsafe_code)]
@@ -20,10 +20,20 @@
 pub mod capacity;
 pub mod distance_field;
 pub mod error;
+pub mod fov;
 pub mod grid;
+pub mod intent;
 pub mod joint_move;
+pub mod map_graph;
+pub mod skeleton;
+pub mod valid_actions;
 
 pub use distance_field::{UNREACHABLE, descend, distance_field};
 pub use error::Error;
+pub use fov::{LocalView, local_view};
 pub use grid::{Action, Cell, FirmwareGrid, Grid, HostGrid, MAX_CELLS};
+pub use intent::{Intent, intent, path_ahead};
 pub use joint_move::{Blocked, CellSlot, Outcome, resolve_joint_move};
+pub use map_graph::MapGraph;
+pub use skeleton::{SkeletonScratch, Thinning, skeletonize};
+pub use valid_actions::{ValidActions, valid_actions};

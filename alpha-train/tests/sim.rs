@@ -148,7 +148,7 @@ fn records_replay_to_the_same_states_and_survive_json() {
     let file = tempfile::NamedTempFile::new().unwrap();
     record.write(file.path()).unwrap();
     let back = EpisodeRecord::read(file.path()).unwrap();
-    assert_eq!(back, record);
+    assert!(back == record, "the record changed through JSON");
     assert_eq!(back.replay().unwrap(), states);
 
     // A tampered record does not replay.
