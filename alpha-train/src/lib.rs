@@ -7,6 +7,7 @@
 
 pub mod atomic_file;
 pub mod episode;
+pub mod features;
 pub mod generate;
 pub mod instance;
 pub mod movingai;

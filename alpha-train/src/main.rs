@@ -3,13 +3,14 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use alpha_core::HostGrid;
+use alpha_core::{HostGrid, Thinning};
 use alpha_train::episode::{EpisodeRecord, run_episode};
+use alpha_train::features::MapFeatures;
 use alpha_train::generate::{MapKind, generate};
 use alpha_train::instance::{Instance, sample_instance};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{GoalFields, Policy, ShortestPath};
-use alpha_train::render::{AnimationOptions, Picture, Trajectory};
+use alpha_train::render::{AnimationOptions, Picture, Rgb, Trajectory};
 use alpha_train::sim::{EVALUATION_STEP_LIMIT, Summary};
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -89,6 +90,13 @@ enum MapCommand {
         /// Pixels per cell (default: about 800 pixels wide).
         #[arg(long)]
         cell_px: Option<u32>,
+        /// Draw the skeleton of the free space and the graph nodes over the map (the static
+        /// graph of the paper's Fig. "final graph").
+        #[arg(long)]
+        nodes: bool,
+        /// Thinning used for the skeleton with `--nodes`.
+        #[arg(long, value_enum, default_value_t = SkeletonArg::Medial)]
+        skeleton: SkeletonArg,
     },
     /// Print a map's size, free cells and obstacle density.
     Info {
@@ -117,6 +125,29 @@ enum ScenCommand {
         output: PathBuf,
     },
 }
+
+/// Skeleton thinning, as a flag value.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum SkeletonArg {
+    /// Medial axis (what the paper used): the ridge of the distance-to-obstacle map.
+    Medial,
+    /// Zhang–Suen thinning: fewer branches.
+    ZhangSuen,
+}
+
+impl From<SkeletonArg> for Thinning {
+    fn from(s: SkeletonArg) -> Thinning {
+        match s {
+            SkeletonArg::Medial => Thinning::MedialAxis,
+            SkeletonArg::ZhangSuen => Thinning::ZhangSuen,
+        }
+    }
+}
+
+/// Colour of skeleton cells in `map show --nodes`.
+const SKELETON_COLOUR: Rgb = Rgb::new(158, 202, 225);
+/// Colour of graph nodes in `map show --nodes`.
+const NODE_COLOUR: Rgb = Rgb::new(214, 39, 40);
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum PolicyName {
@@ -202,10 +233,25 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
             Ok(())
         }
-        Command::Map(MapCommand::Show { map, output, cell_px }) => {
+        Command::Map(MapCommand::Show {
+            map,
+            output,
+            cell_px,
+            nodes,
+            skeleton,
+        }) => {
             let grid = read_grid(&map)?;
-            render_map(&grid, &output, cell_px)?;
-            println!("wrote {}", output.display());
+            let graph = nodes.then(|| MapFeatures::build(&grid, skeleton.into())).transpose()?;
+            render_map(&grid, &output, cell_px, graph.as_ref())?;
+            match graph {
+                Some(g) => println!(
+                    "wrote {} ({} skeleton cells, {} nodes)",
+                    output.display(),
+                    g.skeleton_cells().count(),
+                    g.graph.len()
+                ),
+                None => println!("wrote {}", output.display()),
+            }
             Ok(())
         }
         Command::Map(MapCommand::Info { map }) => {
@@ -377,10 +423,16 @@ fn simulate(args: SimArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn render_map(grid: &HostGrid, output: &Path, cell_px: Option<u32>) -> anyhow::Result<()> {
+fn render_map(grid: &HostGrid, output: &Path, cell_px: Option<u32>, graph: Option<&MapFeatures>) -> anyhow::Result<()> {
     let mut picture = Picture::new(grid);
     if let Some(px) = cell_px {
         picture = picture.with_cell_px(px);
+    }
+    if let Some(graph) = graph {
+        picture.marks(graph.skeleton_cells(), SKELETON_COLOUR);
+        for node in graph.graph.nodes() {
+            picture.node(*node, NODE_COLOUR);
+        }
     }
     Ok(picture.write(output)?)
 }
