@@ -46,8 +46,10 @@ pub enum Error {
         /// Index of the second agent on the cell.
         second: usize,
     },
-    /// A distance does not fit the `u16` distance type (only possible on a grid whose free
-    /// cells form a path of 65 535 or more steps).
+    /// A distance, or a value computed from distances or offsets (a static-graph feature), does
+    /// not fit its integer type (only possible on a grid whose free cells form a path of 65 535
+    /// or more steps, or, for an off-route degree, 32 768 or more; or for an offset on a grid
+    /// taller or wider than 32 768 cells).
     DistanceOverflow,
     /// A fixed-capacity collection is full (for example more skeleton nodes than
     /// [`MAX_MAP_NODES`](crate::capacity::MAX_MAP_NODES)).
@@ -60,6 +62,11 @@ pub enum Error {
     /// The source of a distance field cannot be reached from this cell by descending the field
     /// (the cell is cut off from it, or the field was not computed on this grid).
     Unreachable(Cell),
+    /// A distance field given as some cell's field disagrees with the grid or the search from
+    /// the agent at this cell (for example the field of another goal or another map): the
+    /// source not at distance 0, a distance shorter than the Manhattan distance, or a cell the
+    /// agent reaches marked unreachable.
+    FieldMismatch(Cell),
     /// A shortest-path horizon outside `1..=max`.
     HorizonOutOfRange {
         /// Horizon asked for.
@@ -90,13 +97,18 @@ impl core::fmt::Display for Error {
             Error::DuplicatePosition { first, second } => {
                 write!(f, "agents {first} and {second} occupy the same cell")
             }
-            Error::DistanceOverflow => write!(f, "a distance exceeds the u16 range"),
+            Error::DistanceOverflow => write!(f, "a distance or offset exceeds its integer range"),
             Error::CapacityExceeded { what, capacity } => {
                 write!(f, "{what} exceed the capacity of {capacity}")
             }
             Error::Unreachable(c) => write!(
                 f,
                 "the distance field's source cannot be reached from cell (row {}, col {})",
+                c.row, c.col
+            ),
+            Error::FieldMismatch(c) => write!(
+                f,
+                "the distance field disagrees with the grid at cell (row {}, col {})",
                 c.row, c.col
             ),
             Error::HorizonOutOfRange { horizon, max } => {

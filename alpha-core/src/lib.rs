@@ -25,7 +25,9 @@ pub mod grid;
 pub mod intent;
 pub mod joint_move;
 pub mod map_graph;
+pub mod observation;
 pub mod skeleton;
+pub mod static_graph;
 pub mod valid_actions;
 
 pub use distance_field::{UNREACHABLE, descend, distance_field};
@@ -36,4 +38,5 @@ pub use intent::{Intent, intent, path_ahead};
 pub use joint_move::{Blocked, CellSlot, Outcome, resolve_joint_move};
 pub use map_graph::MapGraph;
 pub use skeleton::{SkeletonScratch, Thinning, skeletonize};
+pub use static_graph::{NodeFeature, StaticGraph, static_graph};
 pub use valid_actions::{ValidActions, valid_actions};

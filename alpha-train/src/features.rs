@@ -1,7 +1,13 @@
 //! Host-side wrappers around `alpha-core`'s observation code: heap scratch, the map graph of a
 //! whole map, every agent's observation in a running simulator, and the JSON feature dump.
 
-use alpha_core::{Cell, HostGrid, MapGraph, SkeletonScratch, Thinning};
+use alpha_core::capacity::{FOV_SIZE, MAX_AGENTS};
+use alpha_core::observation::{AgentState, Observation, ObservationScratch, observe};
+use alpha_core::{Action, Cell, HostGrid, Intent, MapGraph, SkeletonScratch, Thinning, intent};
+use serde_json::json;
+
+use crate::policy::GoalFields;
+use crate::sim::Simulator;
 
 /// The skeleton and graph nodes of one map, computed once.
 #[derive(Debug, Clone)]
@@ -38,4 +44,129 @@ impl MapFeatures {
             .filter(|(_, s)| **s != 0)
             .map(move |(i, _)| Cell::new((i / width) as u16, (i % width) as u16))
     }
+}
+
+/// Builds every agent's observation in a running simulator with `alpha-core`'s
+/// [`observe`]: the one observation code, shared with the robot.
+///
+/// Each agent computes its own intent record; the records it holds are its own plus the
+/// others' broadcasts, the nearest `MAX_AGENTS − 1` by Manhattan distance (ties by id) when the
+/// team is larger. The local view gets the agents inside the agent's field of view.
+#[derive(Debug, Clone)]
+pub struct TeamObserver {
+    /// The map's skeleton and nodes.
+    pub map: MapFeatures,
+    /// Every agent's goal field.
+    pub fields: GoalFields,
+    /// Cells of the path ahead summarised by each intent record.
+    pub horizon: usize,
+}
+
+impl TeamObserver {
+    /// Precomputes the map graph and every agent's goal field.
+    pub fn new(grid: &HostGrid, goals: &[Cell], thinning: Thinning, horizon: usize) -> Result<Self, alpha_core::Error> {
+        Ok(TeamObserver {
+            map: MapFeatures::build(grid, thinning)?,
+            fields: GoalFields::new(grid, goals)?,
+            horizon,
+        })
+    }
+
+    /// Every agent's intent record at the simulator's current state.
+    pub fn intents(&self, sim: &Simulator) -> Result<Vec<Intent>, alpha_core::Error> {
+        sim.positions()
+            .iter()
+            .enumerate()
+            .map(|(i, cell)| {
+                let field = self.fields.field(i).ok_or(alpha_core::Error::LengthMismatch {
+                    agents: sim.positions().len(),
+                    got: i,
+                })?;
+                let id = u16::try_from(i).map_err(|_| alpha_core::Error::TooManyAgents {
+                    agents: sim.positions().len(),
+                    capacity: usize::from(u16::MAX),
+                })?;
+                intent(sim.grid(), field, id, *cell, self.horizon)
+            })
+            .collect()
+    }
+
+    /// Agent `agent`'s raw observation, given every agent's intent record of this step.
+    pub fn observe(&self, sim: &Simulator, intents: &[Intent], agent: usize) -> anyhow::Result<Observation> {
+        let grid = sim.grid();
+        let (positions, goals) = (sim.positions(), sim.goals());
+        let (Some(cell), Some(goal), Some(own), Some(field)) = (
+            positions.get(agent),
+            goals.get(agent),
+            intents.get(agent),
+            self.fields.field(agent),
+        ) else {
+            anyhow::bail!("agent {agent} does not exist (the team has {} agents)", positions.len());
+        };
+        let mut others: Vec<&Intent> = intents.iter().filter(|r| usize::from(r.agent) != agent).collect();
+        others.sort_by_key(|r| (r.cell.manhattan(*cell), r.agent));
+        let received: Vec<Intent> = others.into_iter().take(MAX_AGENTS - 1).copied().collect();
+        let radius = (FOV_SIZE / 2) as u16;
+        let visible: Vec<(Cell, Cell)> = positions
+            .iter()
+            .zip(goals)
+            .enumerate()
+            .filter(|(j, (p, _))| {
+                *j != agent && p.row.abs_diff(cell.row) <= radius && p.col.abs_diff(cell.col) <= radius
+            })
+            .map(|(_, (p, g))| (*p, *g))
+            .collect();
+        let state = AgentState {
+            cell: *cell,
+            goal: *goal,
+            previous_action: sim.previous_actions().get(agent).copied().unwrap_or(Action::Wait),
+            previous_cell: sim.previous_cells().get(agent).copied().flatten(),
+        };
+        let cells = grid.cell_count();
+        let (mut agent_field, mut queue) = (vec![0u16; cells], vec![0u16; cells]);
+        let mut scratch = ObservationScratch {
+            agent_field: &mut agent_field,
+            queue: &mut queue,
+        };
+        Ok(observe(
+            grid,
+            self.map.graph.nodes(),
+            &state,
+            field,
+            own,
+            &received,
+            &visible,
+            &mut scratch,
+        )?)
+    }
+}
+
+/// The JSON feature dump of `alpha features`: node and intent positions in absolute map
+/// coordinates, raw (unscaled) distances, `fov[channel][row][col]` with the agent at `[4][4]`.
+pub fn features_json(obs: &Observation) -> serde_json::Value {
+    let nodes: Vec<_> = obs
+        .static_graph
+        .nodes()
+        .iter()
+        .map(|n| json!({"row": n.cell.row, "col": n.cell.col, "na": n.na, "dg": n.dg, "od": n.od}))
+        .collect();
+    let intents: Vec<_> = obs
+        .intents
+        .iter()
+        .map(|r| {
+            json!({"id": r.agent, "row": r.cell.row, "col": r.cell.col, "mean_row": r.mean_row,
+                "mean_col": r.mean_col, "var_row": r.var_row, "var_col": r.var_col,
+                "dir_row": r.dir_row, "dir_col": r.dir_col, "mag": r.mag})
+        })
+        .collect();
+    let valid: Vec<_> = obs.valid.iter().map(|a| json!(a)).collect();
+    json!({
+        "nodes": nodes,
+        "ego": obs.static_graph.ego(),
+        "goal": obs.static_graph.goal(),
+        "intents": intents,
+        "fov": obs.local.channels,
+        "vector": obs.local.vector,
+        "valid_actions": valid,
+    })
 }

@@ -6,6 +6,7 @@
 #![deny(clippy::unwrap_used, clippy::expect_used)]
 
 pub mod atomic_file;
+pub mod blocking;
 pub mod episode;
 pub mod features;
 pub mod generate;

@@ -5,13 +5,13 @@ use std::process::ExitCode;
 
 use alpha_core::{HostGrid, Thinning};
 use alpha_train::episode::{EpisodeRecord, run_episode};
-use alpha_train::features::MapFeatures;
+use alpha_train::features::{MapFeatures, TeamObserver, features_json};
 use alpha_train::generate::{MapKind, generate};
 use alpha_train::instance::{Instance, sample_instance};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{GoalFields, Policy, ShortestPath};
 use alpha_train::render::{AnimationOptions, Picture, Rgb, Trajectory};
-use alpha_train::sim::{EVALUATION_STEP_LIMIT, Summary};
+use alpha_train::sim::{EVALUATION_STEP_LIMIT, Simulator, Summary};
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -56,6 +56,14 @@ enum Command {
     ///   alpha sim --map m.map --instances 100 --seed 7 --agents 16 --json
     #[command(verbatim_doc_comment)]
     Sim(SimArgs),
+    /// Print one agent's observation: the static graph (nodes with node accessibility `na`,
+    /// detour-to-goal `dg` and off-route degree `od`, raw distances), the intent records it
+    /// holds, its 9×9 field of view (channels: agents, own goal, others' goals, obstacles) and
+    /// goal vector, and its valid actions. `--steps K` first runs K simulator steps.
+    ///
+    ///   alpha features --map m.map --scen m.scen --agents 8 --agent 0 --steps 5 --json
+    #[command(verbatim_doc_comment)]
+    Features(FeaturesArgs),
     /// Draw an episode record (from `alpha sim --record`) as an animated GIF or SVG, or its last
     /// state as a PNG: agents as discs, goals as squares of the same colour, fading trails.
     Render(RenderArgs),
@@ -187,6 +195,37 @@ struct SimArgs {
 }
 
 #[derive(clap::Args, Debug)]
+struct FeaturesArgs {
+    /// The `.map` file.
+    #[arg(long)]
+    map: PathBuf,
+    /// The `.scen` file; its first `--agents` agents form the team.
+    #[arg(long)]
+    scen: PathBuf,
+    /// Number of agents.
+    #[arg(long)]
+    agents: usize,
+    /// The agent whose observation is printed (0-based).
+    #[arg(long, default_value_t = 0)]
+    agent: usize,
+    /// Simulator steps to run first.
+    #[arg(long, default_value_t = 0)]
+    steps: usize,
+    /// The policy that acts during those steps.
+    #[arg(long, value_enum, default_value_t = PolicyName::ShortestPath)]
+    policy: PolicyName,
+    /// Thinning of the map's skeleton.
+    #[arg(long, value_enum, default_value_t = SkeletonArg::Medial)]
+    skeleton: SkeletonArg,
+    /// Path cells summarised by each intent record.
+    #[arg(long, default_value_t = alpha_core::capacity::DEFAULT_INTENT_HORIZON)]
+    horizon: usize,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args, Debug)]
 struct RenderArgs {
     /// Episode record written by `alpha sim --record`.
     episode: PathBuf,
@@ -294,6 +333,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Sim(args) => simulate(args),
+        Command::Features(args) => features(args),
         Command::Render(args) => {
             let record = EpisodeRecord::read(&args.episode)?;
             render_episode(&record, &args)?;
@@ -353,9 +393,7 @@ fn simulate(args: SimArgs) -> anyhow::Result<()> {
     let mut times = Vec::new();
     let mut labels = Vec::new();
     for (label, instance) in &episodes {
-        let mut policy: Box<dyn Policy> = match args.policy {
-            PolicyName::ShortestPath => Box::new(ShortestPath::new(&grid, &instance.goals)?),
-        };
+        let mut policy = make_policy(args.policy, &grid, instance)?;
         let episode = run_episode(&grid, instance, policy.as_mut(), args.max_steps, args.record.is_some())
             .with_context(|| label.clone())?;
         if let (Some(path), Some(steps)) = (&args.record, episode.steps) {
@@ -421,6 +459,84 @@ fn simulate(args: SimArgs) -> anyhow::Result<()> {
         eprintln!("recorded {}", path.display());
     }
     Ok(())
+}
+
+fn features(args: FeaturesArgs) -> anyhow::Result<()> {
+    let grid = read_grid(&args.map)?;
+    let scen = Scenario::read(&args.scen)?;
+    scen.validate(&grid)?;
+    let instance = scen.instance(args.agents)?;
+    if args.agent >= args.agents {
+        bail!(
+            "--agent {} does not exist: the team has agents 0 to {}",
+            args.agent,
+            args.agents.saturating_sub(1)
+        );
+    }
+    let observer = TeamObserver::new(&grid, &instance.goals, args.skeleton.into(), args.horizon)?;
+    let mut sim = Simulator::new(grid.clone(), &instance, Default::default())?;
+    let mut policy = make_policy(args.policy, &grid, &instance)?;
+    let mut actions = vec![alpha_core::Action::Wait; args.agents];
+    for _ in 0..args.steps {
+        policy.act(&sim, &mut actions)?;
+        sim.step(&actions)?;
+    }
+    let intents = observer.intents(&sim)?;
+    let obs = observer.observe(&sim, &intents, args.agent)?;
+    if args.json {
+        println!("{}", features_json(&obs));
+        return Ok(());
+    }
+    let cell = sim.positions()[args.agent];
+    println!(
+        "agent {} at (row {}, col {}), goal (row {}, col {}), after {} steps",
+        args.agent, cell.row, cell.col, instance.goals[args.agent].row, instance.goals[args.agent].col, args.steps
+    );
+    println!(
+        "static graph: {} tokens ({} map nodes)",
+        obs.static_graph.len(),
+        observer.map.graph.len()
+    );
+    println!(
+        "{:>5} {:>5} {:>5} {:>5} {:>5} {:>5}",
+        "token", "row", "col", "na", "dg", "od"
+    );
+    for (k, n) in obs.static_graph.nodes().iter().enumerate() {
+        let tag = if k == obs.static_graph.ego() {
+            " ego"
+        } else if k == obs.static_graph.goal() {
+            " goal"
+        } else {
+            ""
+        };
+        println!(
+            "{k:>5} {:>5} {:>5} {:>5} {:>5} {:>5}{tag}",
+            n.cell.row, n.cell.col, n.na, n.dg, n.od
+        );
+    }
+    println!("intent records held: {}", obs.intents.len());
+    let names = ["agents", "own goal", "others' goals", "obstacles"];
+    for (name, plane) in names.iter().zip(&obs.local.channels) {
+        println!("fov {name}:");
+        for row in plane {
+            println!(
+                "  {}",
+                row.iter().map(|v| if *v != 0 { '#' } else { '.' }).collect::<String>()
+            );
+        }
+    }
+    println!(
+        "goal vector [dx, dy, distance, previous action]: {:?}",
+        obs.local.vector
+    );
+    println!("valid actions: {:?}", obs.valid.iter().collect::<Vec<_>>());
+    Ok(())
+}
+
+fn make_policy(name: PolicyName, grid: &HostGrid, instance: &Instance) -> anyhow::Result<Box<dyn Policy>> {
+    Ok(match name {
+        PolicyName::ShortestPath => Box::new(ShortestPath::new(grid, &instance.goals)?),
+    })
 }
 
 fn render_map(grid: &HostGrid, output: &Path, cell_px: Option<u32>, graph: Option<&MapFeatures>) -> anyhow::Result<()> {

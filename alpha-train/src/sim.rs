@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 use alpha_core::{Action, Cell, CellSlot, HostGrid, Outcome, resolve_joint_move};
 use serde::{Deserialize, Serialize};
 
+use crate::blocking::BlockingDetector;
 use crate::instance::Instance;
 
 /// Step limit of a training episode (paper, appendix "Details & Settings").
@@ -17,9 +18,18 @@ pub const TRAINING_STEP_LIMIT: usize = 256;
 /// Step limit of an evaluation episode (DESIGN.md, evaluation protocol).
 pub const EVALUATION_STEP_LIMIT: usize = 512;
 
-/// Per-agent, per-step rewards of the paper's Table I. The blocking term (−1 × agents blocked,
-/// when idle) comes with the blocking detector.
+/// Per-agent, per-step rewards of the paper's Table I, with its blocking term: an agent that
+/// chose to wait ([`Outcome::Waited`], the appendix's "agents that choose to stay idle"; not an
+/// agent whose move failed) gets `blocking × η` on top, where `η` is the number of agents it
+/// blocks in the state after the step (see [`crate::blocking`]).
+///
+/// The blocking detector costs a component labelling of the map plus a few A* searches per step
+/// (≈ 0.1 ms for 128 agents on a 64 × 64 room map), so it runs only when
+/// [`Rewards::detect_blocking`] is on: off in [`Rewards::default`] (evaluation needs no
+/// rewards, and episodes of a thousand agents would pay for it), on in [`Rewards::training`].
+/// Fields missing from a serialized value take their default.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Rewards {
     /// Reward of a successful move.
     pub moved: f32,
@@ -29,6 +39,13 @@ pub struct Rewards {
     pub idle_on_goal: f32,
     /// Reward of a move that failed: into an obstacle, off the map, or into a conflict.
     pub collision: f32,
+    /// Reward per agent blocked, added when the agent waited (Table I: −1 × η).
+    pub blocking: f32,
+    /// Tolerance τ of the blocking rule, in steps ([`crate::blocking::DEFAULT_TAU`]).
+    pub blocking_tau: usize,
+    /// Whether the simulator runs the blocking detector each step: the blocking term and
+    /// [`Simulator::blocking`] (the label of the network's blocking head) need it. Off by default.
+    pub detect_blocking: bool,
 }
 
 impl Default for Rewards {
@@ -38,11 +55,32 @@ impl Default for Rewards {
             idle_off_goal: -0.3,
             idle_on_goal: 0.0,
             collision: -2.0,
+            blocking: -1.0,
+            blocking_tau: crate::blocking::DEFAULT_TAU,
+            detect_blocking: false,
         }
     }
 }
 
 impl Rewards {
+    /// Table I with the blocking detector on: the rewards of training.
+    pub fn training() -> Self {
+        Rewards {
+            detect_blocking: true,
+            ..Rewards::default()
+        }
+    }
+
+    /// The blocking term of an agent whose step ended with `outcome` and that blocks `blocked`
+    /// agents: `blocking × blocked` after a wait, else 0.
+    pub fn blocking_term(&self, outcome: Outcome, blocked: usize) -> f32 {
+        if outcome == Outcome::Waited && blocked > 0 {
+            self.blocking * blocked as f32
+        } else {
+            0.0
+        }
+    }
+
     /// The reward of one agent whose step ended with `outcome`, standing on `cell` with goal `goal`.
     pub fn of(&self, outcome: Outcome, cell: Cell, goal: Cell) -> f32 {
         match outcome {
@@ -70,11 +108,14 @@ pub struct Simulator {
     goals: Vec<Cell>,
     positions: Vec<Cell>,
     previous_actions: Vec<Action>,
+    previous_cells: Vec<Option<Cell>>,
     rewards: Rewards,
     scratch: Vec<CellSlot>,
     next: Vec<Cell>,
     outcomes: Vec<Outcome>,
     step_rewards: Vec<f32>,
+    blocking: Vec<usize>,
+    detector: BlockingDetector,
     steps: usize,
     executed_collisions: usize,
     attempted_collisions: usize,
@@ -109,11 +150,14 @@ impl Simulator {
             goals: instance.goals.clone(),
             positions: instance.starts.clone(),
             previous_actions: vec![Action::Wait; n],
+            previous_cells: vec![None; n],
             rewards,
             scratch: vec![CellSlot::EMPTY; cells],
             next: vec![Cell::new(0, 0); n],
             outcomes: vec![Outcome::Waited; n],
             step_rewards: vec![0.0; n],
+            blocking: vec![0; n],
+            detector: BlockingDetector::new(rewards.blocking_tau),
             steps: 0,
             executed_collisions: 0,
             attempted_collisions: 0,
@@ -139,6 +183,20 @@ impl Simulator {
     /// Action each agent chose in the previous step (wait before the first).
     pub fn previous_actions(&self) -> &[Action] {
         &self.previous_actions
+    }
+
+    /// The cell each agent left in the previous step; `None` at the start and for an agent that
+    /// did not move (the back-step rule of the valid actions).
+    pub fn previous_cells(&self) -> &[Option<Cell>] {
+        &self.previous_cells
+    }
+
+    /// For each agent, the number of agents it blocked after the last step, whatever its
+    /// action (all 0 before the first step and when [`Rewards::detect_blocking`] is off). The
+    /// training label of the network's blocking head is `blocking()[i] > 0`; a trainer that wants
+    /// it only where the penalty applies masks it with the outcomes ([`Outcome::Waited`]).
+    pub fn blocking(&self) -> &[usize] {
+        &self.blocking
     }
 
     /// Joint steps taken so far.
@@ -172,7 +230,18 @@ impl Simulator {
         for i in 0..self.positions.len() {
             self.step_rewards[i] = self.rewards.of(self.outcomes[i], self.next[i], self.goals[i]);
         }
+        if self.rewards.detect_blocking {
+            // Who blocks whom in the state after the step, where a waiting agent still stands.
+            self.detector
+                .count_all(&self.grid, &self.next, &self.goals, &mut self.blocking)?;
+            for i in 0..self.positions.len() {
+                self.step_rewards[i] += self.rewards.blocking_term(self.outcomes[i], self.blocking[i]);
+            }
+        }
         self.attempted_collisions += self.outcomes.iter().filter(|o| o.collided()).count();
+        for ((previous, before), after) in self.previous_cells.iter_mut().zip(&self.positions).zip(&self.next) {
+            *previous = (before != after).then_some(*before);
+        }
         std::mem::swap(&mut self.positions, &mut self.next);
         self.previous_actions.copy_from_slice(actions);
         self.steps += 1;

@@ -1,0 +1,218 @@
+//! One agent's complete observation at one step, raw and normalised: the one builder the
+//! simulator, the trainer and the robot all call.
+//!
+//! Raw ([`Observation`]): the static graph ([`StaticGraph`]: ego, goal and kept skeleton nodes
+//! with their integer features), the dynamic graph (the intent records the agent holds, its own
+//! included), the 9×9 local view with the goal vector, and the valid actions.
+//!
+//! Normalised ([`NetworkInput`]): what the network sees, every value divided by a scale of
+//! [`FeatureScales`] (stored in the weight blob so that trainer and robot agree):
+//!
+//! | input | values | scale |
+//! |---|---|---|
+//! | static token (5) | `[rel_col, rel_row, na, dg, od]` | all ÷ `distance` |
+//! | dynamic token (9) | `[col, row, mean_col, var_col, mean_row, var_row, dir_col, dir_row, mag]` | positions and means made relative to the ego, then ÷ `distance`; variances ÷ `variance`; the unit vector as is; `mag` ÷ `distance` |
+//! | FOV (4×9×9) | 0 or 1 | none |
+//! | goal vector (4) | `[dx, dy, distance, previous action]` | unit vector as is; distance ÷ `distance`; action index ÷ 4 |
+//!
+//! Each normalised value is one f32 subtraction of exactly representable integers (below 2²⁴)
+//! and one f32 division: correctly rounded, relative error ≤ 2⁻²⁴ beyond the raw value's own.
+
+use heapless::Vec;
+use serde::{Deserialize, Serialize};
+
+use crate::capacity::{FOV_CHANNELS, FOV_SIZE, MAX_AGENTS, MAX_NODES};
+use crate::error::Error;
+use crate::fov::{LocalView, local_view};
+use crate::grid::{Action, Cell, Grid};
+use crate::intent::Intent;
+use crate::static_graph::{StaticGraph, static_graph};
+use crate::valid_actions::{ValidActions, valid_actions};
+
+/// Width of a static-graph token.
+pub const STATIC_FEATURES: usize = 5;
+/// Width of a dynamic-graph token.
+pub const DYNAMIC_FEATURES: usize = 9;
+
+/// What one agent knows of itself and the world at one step.
+#[derive(Debug, Clone, Copy)]
+pub struct AgentState {
+    /// The agent's cell.
+    pub cell: Cell,
+    /// The agent's goal.
+    pub goal: Cell,
+    /// The action it chose at the previous step ([`Action::Wait`] at the start).
+    pub previous_action: Action,
+    /// The cell it stood on before its last move (`None` at the start or after a step in which
+    /// it did not move): the back-step rule of the valid actions.
+    pub previous_cell: Option<Cell>,
+}
+
+/// Caller scratch for one observation: one BFS from the agent (2 + 2 bytes a cell: 16 KiB for
+/// 64 × 64).
+#[derive(Debug)]
+pub struct ObservationScratch<'a> {
+    /// Distances from the agent, one entry per cell.
+    pub agent_field: &'a mut [u16],
+    /// BFS queue, one entry per cell.
+    pub queue: &'a mut [u16],
+}
+
+/// One agent's raw observation. About 6.4 KiB (`MAX_AGENTS` intent records of 40 bytes, 50 node
+/// features of 12 bytes, the 324-byte view).
+#[derive(Debug, Clone)]
+pub struct Observation {
+    /// The static graph: ego, goal and kept nodes.
+    pub static_graph: StaticGraph,
+    /// The dynamic graph: the records the agent holds, its own first.
+    pub intents: Vec<Intent, MAX_AGENTS>,
+    /// The local view and goal vector.
+    pub local: LocalView,
+    /// The valid actions.
+    pub valid: ValidActions,
+}
+
+/// Builds the raw observation of the agent in `state`.
+///
+/// `map_nodes`: the map's skeleton nodes ([`MapGraph::nodes`](crate::MapGraph::nodes));
+/// `goal_field`: the distance field of the agent's goal; `own`: the agent's own intent record
+/// for this step; `received`: the records broadcast by the others (any order; a record carrying
+/// the agent's own id is skipped); `visible`: the (cell, goal) of other agents as the agent
+/// senses and hears them, for the local view.
+///
+/// Errors: any error of the parts, and [`Error::TooManyAgents`] for more than [`MAX_AGENTS`]
+/// records.
+#[allow(clippy::too_many_arguments)]
+pub fn observe<const W: usize>(
+    grid: &Grid<W>,
+    map_nodes: &[Cell],
+    state: &AgentState,
+    goal_field: &[u16],
+    own: &Intent,
+    received: &[Intent],
+    visible: &[(Cell, Cell)],
+    scratch: &mut ObservationScratch<'_>,
+) -> Result<Observation, Error> {
+    let static_graph = static_graph(
+        grid,
+        map_nodes,
+        state.cell,
+        state.goal,
+        goal_field,
+        scratch.agent_field,
+        scratch.queue,
+    )?;
+    let mut intents = Vec::new();
+    let too_many = Error::TooManyAgents {
+        agents: received.len() + 1,
+        capacity: MAX_AGENTS,
+    };
+    intents.push(*own).map_err(|_| too_many)?;
+    for record in received.iter().filter(|r| r.agent != own.agent) {
+        intents.push(*record).map_err(|_| too_many)?;
+    }
+    let local = local_view(grid, state.cell, state.goal, state.previous_action, visible)?;
+    let valid = valid_actions(grid, state.cell, state.previous_cell)?;
+    Ok(Observation {
+        static_graph,
+        intents,
+        local,
+        valid,
+    })
+}
+
+/// The scales that turn raw features into network inputs; see the [module docs](self).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FeatureScales {
+    /// Cells per unit for positions, distances and path lengths.
+    pub distance: f32,
+    /// Squared cells per unit for path variances.
+    pub variance: f32,
+}
+
+impl Default for FeatureScales {
+    /// 32 cells and 16 squared cells: a 64 × 64 map spans about ±2, the variance of a
+    /// 10-cell straight path (8.25) is about 0.5.
+    fn default() -> Self {
+        FeatureScales {
+            distance: 32.0,
+            variance: 16.0,
+        }
+    }
+}
+
+/// The normalised network input of one agent, padded to the capacities; `static_len` and
+/// `dynamic_len` tokens are real, the rest zero. 7.2 KiB.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NetworkInput {
+    /// Static tokens, `[rel_col, rel_row, na, dg, od]` scaled.
+    pub static_tokens: [[f32; STATIC_FEATURES]; MAX_NODES],
+    /// Number of real static tokens.
+    pub static_len: usize,
+    /// Index of the ego token among the static tokens.
+    pub static_ego: usize,
+    /// Dynamic tokens (intent records relative to the ego), the ego's own first.
+    pub dynamic_tokens: [[f32; DYNAMIC_FEATURES]; MAX_AGENTS],
+    /// Number of real dynamic tokens.
+    pub dynamic_len: usize,
+    /// The local view as 0.0 / 1.0.
+    pub fov: [[[f32; FOV_SIZE]; FOV_SIZE]; FOV_CHANNELS],
+    /// The goal vector, scaled.
+    pub vector: [f32; 4],
+    /// Valid actions, indexed by [`Action::index`].
+    pub valid: [bool; 5],
+}
+
+impl Observation {
+    /// The normalised network input.
+    pub fn normalise(&self, scales: &FeatureScales) -> NetworkInput {
+        let d = scales.distance;
+        let mut static_tokens = [[0.0; STATIC_FEATURES]; MAX_NODES];
+        for (token, node) in static_tokens.iter_mut().zip(self.static_graph.nodes()) {
+            *token = [
+                f32::from(node.rel_col) / d,
+                f32::from(node.rel_row) / d,
+                f32::from(node.na) / d,
+                f32::from(node.dg) / d,
+                f32::from(node.od) / d,
+            ];
+        }
+        let mut dynamic_tokens = [[0.0; DYNAMIC_FEATURES]; MAX_AGENTS];
+        let (ego_row, ego_col) = self
+            .intents
+            .first()
+            .map_or((0.0, 0.0), |own| (f32::from(own.cell.row), f32::from(own.cell.col)));
+        for (token, r) in dynamic_tokens.iter_mut().zip(&self.intents) {
+            *token = [
+                (f32::from(r.cell.col) - ego_col) / d,
+                (f32::from(r.cell.row) - ego_row) / d,
+                (r.mean_col - ego_col) / d,
+                r.var_col / scales.variance,
+                (r.mean_row - ego_row) / d,
+                r.var_row / scales.variance,
+                r.dir_col,
+                r.dir_row,
+                r.mag / d,
+            ];
+        }
+        let mut fov = [[[0.0; FOV_SIZE]; FOV_SIZE]; FOV_CHANNELS];
+        for (plane, raw) in fov.iter_mut().zip(&self.local.channels) {
+            for (row, raw_row) in plane.iter_mut().zip(raw) {
+                for (v, r) in row.iter_mut().zip(raw_row) {
+                    *v = f32::from(*r);
+                }
+            }
+        }
+        let [dx, dy, distance, previous] = self.local.vector;
+        NetworkInput {
+            static_tokens,
+            static_len: self.static_graph.nodes().len(),
+            static_ego: self.static_graph.ego(),
+            dynamic_tokens,
+            dynamic_len: self.intents.len(),
+            fov,
+            vector: [dx, dy, distance / d, previous / 4.0],
+            valid: self.valid.to_array(),
+        }
+    }
+}
