@@ -15,6 +15,21 @@
 //! | FOV (4×9×9) | 0 or 1 | none |
 //! | goal vector (4) | `[dx, dy, distance, previous action]` | unit vector as is; distance ÷ `distance`; action index ÷ 4 |
 //!
+//! # Memory for one robot (64 × 64 map, `MAX_NODES` = 50, `MAX_AGENTS` = 128)
+//!
+//! | what | bytes | when |
+//! |---|---|---|
+//! | [`FirmwareGrid`](crate::FirmwareGrid) | 516 | always |
+//! | [`MapGraph`](crate::MapGraph) | 4 104 | always (built once per map) |
+//! | skeleton scratch + skeleton | 5 a cell = 20 480 | once per map, then free |
+//! | own goal field | 2 a cell = 8 192 | always |
+//! | [`ObservationScratch`] (one BFS) | 4 a cell = 16 384 | each step |
+//! | [`Observation`] | 5 800 | each step |
+//! | [`NetworkInput`] | 6 952 | each step |
+//!
+//! Static state: 12.8 KiB; per-step working memory: 29.2 KiB (the sizes are checked by
+//! `tests/observation.rs`).
+//!
 //! Each normalised value is one f32 subtraction of exactly representable integers (below 2²⁴)
 //! and one f32 division: correctly rounded, relative error ≤ 2⁻²⁴ beyond the raw value's own.
 
@@ -58,8 +73,8 @@ pub struct ObservationScratch<'a> {
     pub queue: &'a mut [u16],
 }
 
-/// One agent's raw observation. About 6.4 KiB (`MAX_AGENTS` intent records of 40 bytes, 50 node
-/// features of 12 bytes, the 324-byte view).
+/// One agent's raw observation: 5 800 bytes on x86-64 (`MAX_AGENTS` intent records of 36
+/// bytes, `MAX_NODES` node features of 16 bytes, the 340-byte local view).
 #[derive(Debug, Clone)]
 pub struct Observation {
     /// The static graph: ego, goal and kept nodes.
@@ -142,7 +157,7 @@ impl Default for FeatureScales {
 }
 
 /// The normalised network input of one agent, padded to the capacities; `static_len` and
-/// `dynamic_len` tokens are real, the rest zero. 7.2 KiB.
+/// `dynamic_len` tokens are real, the rest zero. 6 952 bytes on x86-64.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NetworkInput {
     /// Static tokens, `[rel_col, rel_row, na, dg, od]` scaled.

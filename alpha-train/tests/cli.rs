@@ -240,3 +240,100 @@ fn help_teaches() {
         assert!(text.contains(word), "--help lacks {word}: {text}");
     }
 }
+
+#[test]
+fn features_dump_has_every_documented_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n).display().to_string();
+    alpha()
+        .args([
+            "map",
+            "gen",
+            "--kind",
+            "room",
+            "--size",
+            "20",
+            "--seed",
+            "4",
+            "-o",
+            &d("m.map"),
+        ])
+        .assert()
+        .success();
+    alpha()
+        .args([
+            "scen",
+            "gen",
+            "--map",
+            &d("m.map"),
+            "--agents",
+            "5",
+            "--seed",
+            "1",
+            "-o",
+            &d("m.scen"),
+        ])
+        .assert()
+        .success();
+    for skeleton in ["medial", "zhang-suen"] {
+        let out = alpha()
+            .args([
+                "features",
+                "--map",
+                &d("m.map"),
+                "--scen",
+                &d("m.scen"),
+                "--agents",
+                "5",
+                "--agent",
+                "2",
+            ])
+            .args(["--steps", "3", "--skeleton", skeleton, "--json"])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let nodes = json["nodes"].as_array().unwrap();
+        assert!(nodes.len() >= 2);
+        for key in ["row", "col", "na", "dg", "od"] {
+            assert!(nodes.iter().all(|n| n[key].is_u64()), "node field {key}");
+        }
+        assert!(json["ego"].as_u64().unwrap() < nodes.len() as u64);
+        assert!(json["goal"].as_u64().unwrap() < nodes.len() as u64);
+        let intents = json["intents"].as_array().unwrap();
+        assert_eq!(intents.len(), 5);
+        assert_eq!(intents[0]["id"], 2, "the agent's own record first");
+        for key in [
+            "row", "col", "mean_row", "mean_col", "var_row", "var_col", "dir_row", "dir_col", "mag",
+        ] {
+            assert!(intents.iter().all(|r| r[key].is_number()), "intent field {key}");
+        }
+        let fov = json["fov"].as_array().unwrap();
+        assert_eq!(fov.len(), 4);
+        assert!(
+            fov.iter()
+                .all(|c| c.as_array().unwrap().len() == 9 && c[0].as_array().unwrap().len() == 9)
+        );
+        assert_eq!(fov[0][4][4], 1, "the agent itself at the centre");
+        assert_eq!(json["vector"].as_array().unwrap().len(), 4);
+        assert!(json["valid_actions"].as_array().unwrap().iter().any(|a| a == "wait"));
+    }
+    let stderr = fails(&[
+        "features",
+        "--map",
+        &d("m.map"),
+        "--scen",
+        &d("m.scen"),
+        "--agents",
+        "5",
+        "--agent",
+        "5",
+    ]);
+    assert!(stderr.contains("--agent 5"), "{stderr}");
+    let out = alpha()
+        .args(["map", "show", &d("m.map"), "--nodes", "-o", &d("nodes.png")])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("nodes)"));
+}
