@@ -1,5 +1,6 @@
 //! The `alpha` command: maps, scenarios, simulation and pictures for the ALPHA MAPF planner.
 
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -244,9 +245,27 @@ fn parse_kind(s: &str) -> Result<MapKind, String> {
     s.parse::<MapKind>().map_err(|e| e.to_string())
 }
 
+/// Appends one line to the command's output text (writing to a `String` cannot fail).
+macro_rules! outln {
+    ($out:expr, $($arg:tt)*) => {{
+        use std::fmt::Write as _;
+        let _ = writeln!($out, $($arg)*);
+    }};
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match run(cli) {
+    let mut out = String::new();
+    let result = run(cli, &mut out);
+    // The output is written once, at the end; a closed pipe (`alpha … | head`) is not an error.
+    match std::io::stdout().lock().write_all(out.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            eprintln!("error: cannot write the output: {e}");
+            return ExitCode::FAILURE;
+        }
+        _ => {}
+    }
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
@@ -255,7 +274,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
+fn run(cli: Cli, out: &mut String) -> anyhow::Result<()> {
     match cli.command {
         Command::Map(MapCommand::Gen {
             kind,
@@ -265,7 +284,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }) => {
             let grid = generate(kind, size, seed)?;
             MovingAiMap::from_grid(&grid).write(&output)?;
-            println!(
+            outln!(
+                out,
                 "wrote {} ({kind} {size}×{size}, seed {seed}, obstacle density {:.3})",
                 output.display(),
                 grid.obstacle_count() as f64 / grid.cell_count() as f64
@@ -283,19 +303,21 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let graph = nodes.then(|| MapFeatures::build(&grid, skeleton.into())).transpose()?;
             render_map(&grid, &output, cell_px, graph.as_ref())?;
             match graph {
-                Some(g) => println!(
+                Some(g) => outln!(
+                    out,
                     "wrote {} ({} skeleton cells, {} nodes)",
                     output.display(),
                     g.skeleton_cells().count(),
                     g.graph.len()
                 ),
-                None => println!("wrote {}", output.display()),
+                None => outln!(out, "wrote {}", output.display()),
             }
             Ok(())
         }
         Command::Map(MapCommand::Info { map }) => {
             let grid = read_grid(&map)?;
-            println!(
+            outln!(
+                out,
                 "{}: {} rows × {} cols, {} free cells, obstacle density {:.3}, free space {}",
                 map.display(),
                 grid.height(),
@@ -329,15 +351,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 .file_name()
                 .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
             Scenario::from_instance(&instance, &name, &grid, &lengths)?.write(&output)?;
-            println!("wrote {} ({agents} agents, seed {seed})", output.display());
+            outln!(out, "wrote {} ({agents} agents, seed {seed})", output.display());
             Ok(())
         }
-        Command::Sim(args) => simulate(args),
-        Command::Features(args) => features(args),
+        Command::Sim(args) => simulate(args, out),
+        Command::Features(args) => features(args, out),
         Command::Render(args) => {
             let record = EpisodeRecord::read(&args.episode)?;
             render_episode(&record, &args)?;
-            println!(
+            outln!(
+                out,
                 "wrote {} ({} steps, {} agents)",
                 args.output.display(),
                 record.steps.len(),
@@ -372,7 +395,7 @@ fn instances(args: &SimArgs, grid: &HostGrid) -> anyhow::Result<Vec<(String, Ins
         .collect()
 }
 
-fn simulate(args: SimArgs) -> anyhow::Result<()> {
+fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
     let grid = read_grid(&args.map)?;
     let episodes = instances(&args, &grid)?;
     if args.record.is_some() && episodes.len() != 1 {
@@ -421,12 +444,14 @@ fn simulate(args: SimArgs) -> anyhow::Result<()> {
             .zip(&metrics)
             .map(|(l, m)| serde_json::json!({"instance": l, "metrics": m}))
             .collect();
-        println!(
+        outln!(
+            out,
             "{}",
             serde_json::to_string_pretty(&serde_json::json!({"summary": summary, "episodes": episodes}))?
         );
     } else {
-        println!(
+        outln!(
+            out,
             "map {}  agents {}  policy {:?}  episodes {}  step limit {}",
             args.map.display(),
             args.agents,
@@ -435,9 +460,10 @@ fn simulate(args: SimArgs) -> anyhow::Result<()> {
             args.max_steps
         );
         if metrics.len() > 1 {
-            println!("{:<40} {:>6} {:>6} {:>4}", "instance", "MS", "AR", "SR");
+            outln!(out, "{:<40} {:>6} {:>6} {:>4}", "instance", "MS", "AR", "SR");
             for (l, m) in labels.iter().zip(&metrics) {
-                println!(
+                outln!(
+                    out,
                     "{:<40} {:>6} {:>6.3} {:>4}",
                     l,
                     m.makespan,
@@ -446,7 +472,8 @@ fn simulate(args: SimArgs) -> anyhow::Result<()> {
                 );
             }
         }
-        println!(
+        outln!(
+            out,
             "MS {:.1}  AR {:.3}  SR {:.3}  executed collisions {}  wall time {:.1} µs/step",
             summary.makespan,
             summary.arrival_rate,
@@ -461,7 +488,7 @@ fn simulate(args: SimArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn features(args: FeaturesArgs) -> anyhow::Result<()> {
+fn features(args: FeaturesArgs, out: &mut String) -> anyhow::Result<()> {
     let grid = read_grid(&args.map)?;
     let scen = Scenario::read(&args.scen)?;
     scen.validate(&grid)?;
@@ -484,22 +511,35 @@ fn features(args: FeaturesArgs) -> anyhow::Result<()> {
     let intents = observer.intents(&sim)?;
     let obs = observer.observe(&sim, &intents, args.agent)?;
     if args.json {
-        println!("{}", features_json(&obs));
+        outln!(out, "{}", features_json(&obs));
         return Ok(());
     }
     let cell = sim.positions()[args.agent];
-    println!(
+    outln!(
+        out,
         "agent {} at (row {}, col {}), goal (row {}, col {}), after {} steps",
-        args.agent, cell.row, cell.col, instance.goals[args.agent].row, instance.goals[args.agent].col, args.steps
+        args.agent,
+        cell.row,
+        cell.col,
+        instance.goals[args.agent].row,
+        instance.goals[args.agent].col,
+        args.steps
     );
-    println!(
+    outln!(
+        out,
         "static graph: {} tokens ({} map nodes)",
         obs.static_graph.len(),
         observer.map.graph.len()
     );
-    println!(
+    outln!(
+        out,
         "{:>5} {:>5} {:>5} {:>5} {:>5} {:>5}",
-        "token", "row", "col", "na", "dg", "od"
+        "token",
+        "row",
+        "col",
+        "na",
+        "dg",
+        "od"
     );
     for (k, n) in obs.static_graph.nodes().iter().enumerate() {
         let tag = if k == obs.static_graph.ego() {
@@ -509,27 +549,34 @@ fn features(args: FeaturesArgs) -> anyhow::Result<()> {
         } else {
             ""
         };
-        println!(
+        outln!(
+            out,
             "{k:>5} {:>5} {:>5} {:>5} {:>5} {:>5}{tag}",
-            n.cell.row, n.cell.col, n.na, n.dg, n.od
+            n.cell.row,
+            n.cell.col,
+            n.na,
+            n.dg,
+            n.od
         );
     }
-    println!("intent records held: {}", obs.intents.len());
+    outln!(out, "intent records held: {}", obs.intents.len());
     let names = ["agents", "own goal", "others' goals", "obstacles"];
     for (name, plane) in names.iter().zip(&obs.local.channels) {
-        println!("fov {name}:");
+        outln!(out, "fov {name}:");
         for row in plane {
-            println!(
+            outln!(
+                out,
                 "  {}",
                 row.iter().map(|v| if *v != 0 { '#' } else { '.' }).collect::<String>()
             );
         }
     }
-    println!(
+    outln!(
+        out,
         "goal vector [dx, dy, distance, previous action]: {:?}",
         obs.local.vector
     );
-    println!("valid actions: {:?}", obs.valid.iter().collect::<Vec<_>>());
+    outln!(out, "valid actions: {:?}", obs.valid.iter().collect::<Vec<_>>());
     Ok(())
 }
 
