@@ -8,6 +8,7 @@
 pub mod atomic_file;
 pub mod blocking;
 pub mod episode;
+pub mod expert;
 pub mod features;
 pub mod generate;
 pub mod instance;

@@ -1,0 +1,1 @@
+//! LaCAM and LaCAM*.
