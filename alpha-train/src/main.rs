@@ -3,14 +3,18 @@
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Duration;
 
 use alpha_core::{HostGrid, Thinning};
 use alpha_train::episode::{EpisodeRecord, run_episode};
+use alpha_train::expert::plan_policy::PlanPolicy;
+use alpha_train::expert::validate::{metrics, validate};
+use alpha_train::expert::{SolveOutcome, SolveReport, lacam, odrm};
 use alpha_train::features::{MapFeatures, TeamObserver, features_json};
 use alpha_train::generate::{MapKind, generate};
 use alpha_train::instance::{Instance, sample_instance};
 use alpha_train::movingai::{MovingAiMap, Scenario};
-use alpha_train::policy::{GoalFields, Policy, ShortestPath};
+use alpha_train::policy::{GoalFields, Policy, ShortestPath, Stay};
 use alpha_train::render::{AnimationOptions, Picture, Rgb, Trajectory};
 use alpha_train::sim::{EVALUATION_STEP_LIMIT, Simulator, Summary};
 use anyhow::{Context, bail};
@@ -57,6 +61,14 @@ enum Command {
     ///   alpha sim --map m.map --instances 100 --seed 7 --agents 16 --json
     #[command(verbatim_doc_comment)]
     Sim(SimArgs),
+    /// Solve an instance with an expert planner and print solved, time, sum of costs, makespan
+    /// and their lower bounds (sum and max of single-agent distances). Every plan is checked by
+    /// the validator before it is reported.
+    ///
+    ///   alpha solve --map m.map --scen m.scen --agents 64 --solver lacam-star --time-limit 1s
+    ///   alpha solve --map m.map --scen m.scen --agents 8 --solver odrm --eps 2.0 --json plan.json
+    #[command(verbatim_doc_comment)]
+    Solve(SolveArgs),
     /// Print one agent's observation: the static graph (nodes with node accessibility `na`,
     /// detour-to-goal `dg` and off-route degree `od`, raw distances), the intent records it
     /// holds, its 9×9 field of view (channels: agents, own goal, others' goals, obstacles) and
@@ -162,6 +174,15 @@ const NODE_COLOUR: Rgb = Rgb::new(214, 39, 40);
 enum PolicyName {
     /// Every agent follows its own shortest path and waits when blocked (the naive baseline).
     ShortestPath,
+    /// Execute a LaCAM* plan (the instance is solved first, within `--time-limit`).
+    #[value(name = "expert:lacam-star")]
+    ExpertLacamStar,
+    /// Execute a LaCAM plan.
+    #[value(name = "expert:lacam")]
+    ExpertLacam,
+    /// Execute an ODrM* plan (eps 2.0).
+    #[value(name = "expert:odrm")]
+    ExpertOdrm,
 }
 
 #[derive(clap::Args, Debug)]
@@ -187,12 +208,72 @@ struct SimArgs {
     /// Step limit of an episode.
     #[arg(long, default_value_t = EVALUATION_STEP_LIMIT)]
     max_steps: usize,
+    /// Planning time limit of an `expert:` policy, per instance.
+    #[arg(long, default_value = "10s", value_parser = parse_duration)]
+    time_limit: Duration,
     /// Write the episode record (JSON) here; needs exactly one episode.
     #[arg(long)]
     record: Option<PathBuf>,
     /// Print the summary and every episode's metrics as JSON instead of text.
     #[arg(long)]
     json: bool,
+}
+
+/// Expert planners, as a flag value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum SolverName {
+    /// ODrM*: M* with operator decomposition and recursive collision sets, inflated by `--eps`.
+    Odrm,
+    /// LaCAM: fast, complete configuration search over PIBT successors.
+    Lacam,
+    /// LaCAM*: LaCAM, then anytime refinement of the sum of costs until the time limit.
+    LacamStar,
+}
+
+#[derive(clap::Args, Debug)]
+struct SolveArgs {
+    /// The `.map` file.
+    #[arg(long)]
+    map: PathBuf,
+    /// The `.scen` file; its first `--agents` agents form the team.
+    #[arg(long)]
+    scen: PathBuf,
+    /// Number of agents.
+    #[arg(long)]
+    agents: usize,
+    /// The planner.
+    #[arg(long, value_enum, default_value_t = SolverName::LacamStar)]
+    solver: SolverName,
+    /// Inflation of ODrM*'s heuristic (1.0 = optimal).
+    #[arg(long, default_value_t = 2.0)]
+    eps: f64,
+    /// Time limit, e.g. `10s`, `500ms`, `2m` (plain numbers are seconds).
+    #[arg(long, default_value = "10s", value_parser = parse_duration)]
+    time_limit: Duration,
+    /// Seed of the planner's random tie-breaks (LaCAM).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write `{"solved": bool, "paths": [[[row, col], ...], ...]}` and the metrics here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+fn parse_duration(s: &str) -> Result<Duration, String> {
+    let (number, unit) = match s.find(|c: char| c.is_ascii_alphabetic()) {
+        Some(i) => s.split_at(i),
+        None => (s, "s"),
+    };
+    let value: f64 = number
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a duration like 10s, 500ms or 2m"))?;
+    let seconds = match unit {
+        "ms" => value / 1000.0,
+        "s" => value,
+        "m" | "min" => value * 60.0,
+        _ => return Err(format!("'{s}': unknown unit '{unit}' (use ms, s or m)")),
+    };
+    Duration::try_from_secs_f64(seconds).map_err(|_| format!("'{s}' is not a valid duration"))
 }
 
 #[derive(clap::Args, Debug)]
@@ -215,6 +296,9 @@ struct FeaturesArgs {
     /// The policy that acts during those steps.
     #[arg(long, value_enum, default_value_t = PolicyName::ShortestPath)]
     policy: PolicyName,
+    /// Planning time limit of an `expert:` policy.
+    #[arg(long, default_value = "10s", value_parser = parse_duration)]
+    time_limit: Duration,
     /// Thinning of the map's skeleton.
     #[arg(long, value_enum, default_value_t = SkeletonArg::Medial)]
     skeleton: SkeletonArg,
@@ -356,6 +440,7 @@ fn run(cli: Cli, out: &mut String) -> anyhow::Result<()> {
         }
         Command::Sim(args) => simulate(args, out),
         Command::Features(args) => features(args, out),
+        Command::Solve(args) => solve(args, out),
         Command::Render(args) => {
             let record = EpisodeRecord::read(&args.episode)?;
             render_episode(&record, &args)?;
@@ -416,7 +501,7 @@ fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
     let mut times = Vec::new();
     let mut labels = Vec::new();
     for (label, instance) in &episodes {
-        let mut policy = make_policy(args.policy, &grid, instance)?;
+        let mut policy = make_policy(args.policy, &grid, instance, args.time_limit)?;
         let episode = run_episode(&grid, instance, policy.as_mut(), args.max_steps, args.record.is_some())
             .with_context(|| label.clone())?;
         if let (Some(path), Some(steps)) = (&args.record, episode.steps) {
@@ -425,7 +510,7 @@ fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
                 map: MovingAiMap::from_grid(&grid).rows(),
                 starts: instance.starts.clone(),
                 goals: instance.goals.clone(),
-                policy: format!("{:?}", args.policy),
+                policy: policy_name(args.policy),
                 steps,
                 metrics: episode.metrics.clone(),
             };
@@ -452,10 +537,10 @@ fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
     } else {
         outln!(
             out,
-            "map {}  agents {}  policy {:?}  episodes {}  step limit {}",
+            "map {}  agents {}  policy {}  episodes {}  step limit {}",
             args.map.display(),
             args.agents,
-            args.policy,
+            policy_name(args.policy),
             summary.episodes,
             args.max_steps
         );
@@ -502,7 +587,7 @@ fn features(args: FeaturesArgs, out: &mut String) -> anyhow::Result<()> {
     }
     let observer = TeamObserver::new(&grid, &instance.goals, args.skeleton.into(), args.horizon)?;
     let mut sim = Simulator::new(grid.clone(), &instance, Default::default())?;
-    let mut policy = make_policy(args.policy, &grid, &instance)?;
+    let mut policy = make_policy(args.policy, &grid, &instance, args.time_limit)?;
     let mut actions = vec![alpha_core::Action::Wait; args.agents];
     for _ in 0..args.steps {
         policy.act(&sim, &mut actions)?;
@@ -580,9 +665,104 @@ fn features(args: FeaturesArgs, out: &mut String) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn make_policy(name: PolicyName, grid: &HostGrid, instance: &Instance) -> anyhow::Result<Box<dyn Policy>> {
-    Ok(match name {
-        PolicyName::ShortestPath => Box::new(ShortestPath::new(grid, &instance.goals)?),
+/// Runs the chosen planner; a returned plan has passed the validator.
+fn run_solver(
+    solver: SolverName,
+    grid: &HostGrid,
+    instance: &Instance,
+    eps: f64,
+    time_limit: Duration,
+    seed: u64,
+) -> anyhow::Result<SolveReport> {
+    let report = match solver {
+        SolverName::Odrm => odrm::solve(grid, instance, &odrm::OdrmConfig { eps, time_limit }),
+        SolverName::Lacam | SolverName::LacamStar => {
+            let config = lacam::LacamConfig {
+                star: solver == SolverName::LacamStar,
+                time_limit,
+                seed,
+            };
+            lacam::solve(grid, instance, &config)
+        }
+    };
+    if let SolveOutcome::Solved(plan) = &report.outcome {
+        validate(grid, instance, plan).context("the planner returned an invalid plan")?;
+    }
+    Ok(report)
+}
+
+fn solve(args: SolveArgs, out: &mut String) -> anyhow::Result<()> {
+    let grid = read_grid(&args.map)?;
+    let scen = Scenario::read(&args.scen)?;
+    scen.validate(&grid)?;
+    let instance = scen.instance(args.agents)?;
+    let report = run_solver(args.solver, &grid, &instance, args.eps, args.time_limit, args.seed)?;
+    let time = report.elapsed.as_secs_f64();
+    let (solved, paths, metrics) = match &report.outcome {
+        SolveOutcome::Solved(plan) => (true, plan.paths.clone(), Some(metrics(&grid, &instance, plan)?)),
+        SolveOutcome::NoSolution | SolveOutcome::Timeout => (false, Vec::new(), None),
+    };
+    outln!(
+        out,
+        "map {}  agents {}  solver {:?}",
+        args.map.display(),
+        args.agents,
+        args.solver
+    );
+    match (&report.outcome, &metrics) {
+        (SolveOutcome::Solved(_), Some(m)) => outln!(
+            out,
+            "solved in {time:.3} s  sum of costs {} (lower bound {}, ratio {:.3})  makespan {} (lower bound {})  expanded {}",
+            m.sum_of_costs,
+            m.soc_lower_bound,
+            m.sum_of_costs as f64 / m.soc_lower_bound.max(1) as f64,
+            m.makespan,
+            m.makespan_lower_bound,
+            report.expanded
+        ),
+        (SolveOutcome::NoSolution, _) => outln!(out, "no solution exists (search space exhausted in {time:.3} s)"),
+        _ => outln!(out, "not solved: time limit of {:?} reached", args.time_limit),
+    }
+    if let Some(path) = &args.json {
+        let json = serde_json::json!({
+            "solved": solved,
+            "paths": paths,
+            "time_s": time,
+            "sum_of_costs": metrics.map(|m| m.sum_of_costs),
+            "makespan": metrics.map(|m| m.makespan),
+            "soc_lower_bound": metrics.map(|m| m.soc_lower_bound),
+            "makespan_lower_bound": metrics.map(|m| m.makespan_lower_bound),
+        });
+        alpha_train::atomic_file::write(path, json.to_string().as_bytes())
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    Ok(())
+}
+
+/// The policy of `--policy`; an expert that finds no plan within `time_limit` leaves every agent
+/// waiting, so the episode counts as a failure.
+/// The flag spelling of a policy (`shortest-path`, `expert:lacam-star`, …).
+fn policy_name(name: PolicyName) -> String {
+    name.to_possible_value()
+        .map_or_else(|| format!("{name:?}"), |v| v.get_name().to_owned())
+}
+
+fn make_policy(
+    name: PolicyName,
+    grid: &HostGrid,
+    instance: &Instance,
+    time_limit: Duration,
+) -> anyhow::Result<Box<dyn Policy>> {
+    let solver = match name {
+        PolicyName::ShortestPath => return Ok(Box::new(ShortestPath::new(grid, &instance.goals)?)),
+        PolicyName::ExpertLacamStar => SolverName::LacamStar,
+        PolicyName::ExpertLacam => SolverName::Lacam,
+        PolicyName::ExpertOdrm => SolverName::Odrm,
+    };
+    let report = run_solver(solver, grid, instance, 2.0, time_limit, 0)?;
+    Ok(match report.outcome {
+        SolveOutcome::Solved(plan) => Box::new(PlanPolicy::new(grid, instance, plan)?),
+        SolveOutcome::NoSolution | SolveOutcome::Timeout => Box::new(Stay),
     })
 }
 

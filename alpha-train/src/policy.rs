@@ -83,3 +83,15 @@ impl Policy for ShortestPath {
         Ok(())
     }
 }
+
+/// Every agent waits, always: what a plan-executing policy falls back to when its planner found
+/// no plan, so that the episode is reported as the failure it is.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Stay;
+
+impl Policy for Stay {
+    fn act(&mut self, _sim: &Simulator, actions: &mut [Action]) -> anyhow::Result<()> {
+        actions.fill(Action::Wait);
+        Ok(())
+    }
+}

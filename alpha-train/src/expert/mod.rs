@@ -12,6 +12,7 @@
 
 pub mod lacam;
 pub mod odrm;
+pub mod plan_policy;
 pub mod validate;
 
 use std::time::Duration;
