@@ -1,0 +1,265 @@
+//! LaCAM / LaCAM* tests: every plan goes through an independent validator written here.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use alpha_core::{Cell, HostGrid};
+use alpha_train::expert::lacam::{LacamConfig, solve};
+use alpha_train::expert::{Plan, SolveOutcome};
+use alpha_train::instance::Instance;
+use alpha_train::movingai::{MovingAiMap, Scenario};
+
+/// Panics unless `plan` is a valid solution of `instance` on `grid`.
+fn validate(grid: &HostGrid, instance: &Instance, plan: &Plan) {
+    let n = instance.agents();
+    assert_eq!(plan.paths.len(), n, "one path per agent");
+    let len = plan.paths.first().map_or(1, Vec::len);
+    assert!(len >= 1, "empty path");
+    for (i, path) in plan.paths.iter().enumerate() {
+        assert_eq!(path.len(), len, "agent {i}: paths of unequal length");
+        assert_eq!(path[0], instance.starts[i], "agent {i}: wrong start");
+        assert_eq!(path[len - 1], instance.goals[i], "agent {i}: wrong goal");
+        for (t, &c) in path.iter().enumerate() {
+            assert!(grid.is_free(c), "agent {i} at t={t} on a blocked cell {c:?}");
+        }
+        for (t, w) in path.windows(2).enumerate() {
+            assert!(w[0].manhattan(w[1]) <= 1, "agent {i}: jump at t={t}");
+        }
+    }
+    for t in 0..len {
+        let mut seen = std::collections::HashMap::new();
+        for (i, path) in plan.paths.iter().enumerate() {
+            if let Some(j) = seen.insert(path[t], i) {
+                panic!("vertex conflict between {j} and {i} at t={t}");
+            }
+        }
+        if t + 1 < len {
+            for (i, a) in plan.paths.iter().enumerate() {
+                for (j, b) in plan.paths.iter().enumerate().skip(i + 1) {
+                    assert!(
+                        !(a[t] == b[t + 1] && a[t + 1] == b[t]),
+                        "swap conflict between {i} and {j} at t={t}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Sum of costs: each agent pays the time it last arrives at its goal.
+fn sum_of_costs(plan: &Plan) -> usize {
+    plan.paths
+        .iter()
+        .map(|p| {
+            let goal = p[p.len() - 1];
+            p.iter().rposition(|&c| c != goal).map_or(0, |t| t + 1)
+        })
+        .sum()
+}
+
+fn config(star: bool, ms: u64, seed: u64) -> LacamConfig {
+    LacamConfig {
+        star,
+        time_limit: Duration::from_millis(ms),
+        seed,
+    }
+}
+
+fn maps_dir() -> PathBuf {
+    let dir = std::env::var_os("ALPHA_MAPS_DIR").map_or_else(
+        || PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/maps")),
+        PathBuf::from,
+    );
+    assert!(
+        dir.is_dir(),
+        "maps folder {} missing (set ALPHA_MAPS_DIR)",
+        dir.display()
+    );
+    dir
+}
+
+fn load(map: &str, scen: u32, agents: usize) -> (HostGrid, Instance) {
+    let dir = maps_dir();
+    let grid = MovingAiMap::read(&dir.join(format!("{map}.map")))
+        .unwrap()
+        .grid()
+        .unwrap();
+    let instance = Scenario::read(&dir.join(format!("{map}-random-{scen}.scen")))
+        .unwrap()
+        .instance(agents)
+        .unwrap();
+    (grid, instance)
+}
+
+/// A grid with every cell blocked except `free`.
+fn grid_with(height: usize, width: usize, free: &[Cell]) -> HostGrid {
+    let mut grid = HostGrid::new(height, width).unwrap();
+    for r in 0..height {
+        for c in 0..width {
+            let cell = Cell::new(r as u16, c as u16);
+            grid.set_blocked(cell, !free.contains(&cell)).unwrap();
+        }
+    }
+    grid
+}
+
+#[test]
+fn swap_in_dead_end_corridor_has_no_solution() {
+    let corridor: Vec<Cell> = (0..4).map(|c| Cell::new(0, c)).collect();
+    let grid = grid_with(1, 4, &corridor);
+    let instance = Instance {
+        starts: vec![Cell::new(0, 1), Cell::new(0, 2)],
+        goals: vec![Cell::new(0, 2), Cell::new(0, 1)],
+    };
+    for star in [false, true] {
+        let report = solve(&grid, &instance, &config(star, 5_000, 1));
+        assert_eq!(report.outcome, SolveOutcome::NoSolution, "star={star}");
+    }
+}
+
+#[test]
+fn swap_with_side_pocket_is_solved() {
+    let mut free: Vec<Cell> = (0..5).map(|c| Cell::new(0, c)).collect();
+    free.push(Cell::new(1, 2));
+    let grid = grid_with(2, 5, &free);
+    let instance = Instance {
+        starts: vec![Cell::new(0, 0), Cell::new(0, 4)],
+        goals: vec![Cell::new(0, 4), Cell::new(0, 0)],
+    };
+    for star in [false, true] {
+        let report = solve(&grid, &instance, &config(star, 2_000, 3));
+        let SolveOutcome::Solved(plan) = report.outcome else {
+            panic!("star={star}: {:?}", report.outcome);
+        };
+        validate(&grid, &instance, &plan);
+        if star {
+            // Optimal: one agent waits in the pocket; 4 + 6 = 10 or thereabouts, never above 12.
+            assert!(sum_of_costs(&plan) <= 12, "soc {}", sum_of_costs(&plan));
+        }
+    }
+}
+
+#[test]
+fn trivial_instances() {
+    let grid = HostGrid::new(3, 3).unwrap();
+    let at_goal = Instance {
+        starts: vec![Cell::new(0, 0)],
+        goals: vec![Cell::new(0, 0)],
+    };
+    let report = solve(&grid, &at_goal, &config(true, 500, 0));
+    assert_eq!(
+        report.outcome,
+        SolveOutcome::Solved(Plan {
+            paths: vec![vec![Cell::new(0, 0)]]
+        })
+    );
+    let mut walled = grid.clone();
+    for c in [Cell::new(0, 1), Cell::new(1, 0), Cell::new(1, 1)] {
+        walled.set_blocked(c, true).unwrap();
+    }
+    let unreachable = Instance {
+        starts: vec![Cell::new(0, 0)],
+        goals: vec![Cell::new(2, 2)],
+    };
+    let report = solve(&walled, &unreachable, &config(false, 500, 0));
+    assert_eq!(report.outcome, SolveOutcome::NoSolution);
+}
+
+#[test]
+fn every_map_valid_plan_or_timeout() {
+    let mut maps: Vec<String> = std::fs::read_dir(maps_dir())
+        .unwrap()
+        .filter_map(|e| {
+            let name = e.unwrap().file_name().into_string().unwrap();
+            name.strip_suffix(".map").map(str::to_owned)
+        })
+        .collect();
+    maps.sort();
+    assert!(!maps.is_empty(), "no maps");
+    let mut solved = 0;
+    let mut total = 0;
+    for map in &maps {
+        for scen in 1..=3 {
+            for agents in [10, 50] {
+                let (grid, instance) = load(map, scen, agents);
+                let report = solve(&grid, &instance, &config(false, 1_000, scen.into()));
+                total += 1;
+                match report.outcome {
+                    SolveOutcome::Solved(plan) => {
+                        validate(&grid, &instance, &plan);
+                        solved += 1;
+                    }
+                    SolveOutcome::Timeout => {
+                        assert!(report.elapsed >= Duration::from_millis(1_000));
+                        eprintln!("{map} scen {scen} {agents} agents: timeout");
+                    }
+                    SolveOutcome::NoSolution => panic!("{map} scen {scen}: NoSolution"),
+                }
+            }
+        }
+    }
+    eprintln!("solved {solved}/{total}");
+    assert!(solved * 10 >= total * 9, "solved only {solved}/{total}");
+}
+
+#[test]
+fn time_limit_respected() {
+    let (grid, instance) = load("room-64-64-8", 1, 1000);
+    for star in [false, true] {
+        let limit = Duration::from_millis(20);
+        let report = solve(
+            &grid,
+            &instance,
+            &LacamConfig {
+                star,
+                time_limit: limit,
+                seed: 0,
+            },
+        );
+        assert!(
+            report.elapsed <= limit + Duration::from_millis(100),
+            "elapsed {:?}",
+            report.elapsed
+        );
+        if let SolveOutcome::Solved(plan) = &report.outcome {
+            validate(&grid, &instance, plan);
+        } else {
+            assert_eq!(report.outcome, SolveOutcome::Timeout);
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_plan() {
+    let (grid, instance) = load("random-32-32-20", 2, 50);
+    let a = solve(&grid, &instance, &config(false, 5_000, 7));
+    let b = solve(&grid, &instance, &config(false, 5_000, 7));
+    assert!(matches!(a.outcome, SolveOutcome::Solved(_)));
+    assert_eq!(a.outcome, b.outcome);
+    assert_eq!(a.expanded, b.expanded);
+    let c = solve(&grid, &instance, &config(false, 5_000, 8));
+    if let SolveOutcome::Solved(plan) = &c.outcome {
+        validate(&grid, &instance, plan);
+    }
+}
+
+#[test]
+fn star_no_worse_than_plain() {
+    for (map, scen, agents) in [
+        ("random-32-32-10", 1, 20),
+        ("room-32-32-4", 1, 20),
+        ("empty-32-32", 2, 30),
+    ] {
+        let (grid, instance) = load(map, scen, agents);
+        let plain = solve(&grid, &instance, &config(false, 2_000, 1));
+        let star = solve(&grid, &instance, &config(true, 300, 1));
+        let (SolveOutcome::Solved(p), SolveOutcome::Solved(s)) = (&plain.outcome, &star.outcome) else {
+            panic!("{map}: {:?} / {:?}", plain.outcome, star.outcome);
+        };
+        validate(&grid, &instance, p);
+        validate(&grid, &instance, s);
+        let (cp, cs) = (sum_of_costs(p), sum_of_costs(s));
+        eprintln!("{map} scen {scen} {agents}: LaCAM {cp}, LaCAM* {cs}");
+        assert!(cs <= cp, "{map}: LaCAM* {cs} > LaCAM {cp}");
+    }
+}

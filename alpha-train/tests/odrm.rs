@@ -1,0 +1,282 @@
+//! ODM* (`alpha_train::expert::odrm`): hand-drawn instances with known optimal sum of costs,
+//! inflation bound, time limit, and MovingAI benchmark maps. Every plan goes through the
+//! independent validator below.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use alpha_core::{Cell, HostGrid};
+use alpha_train::expert::odrm::{OdrmConfig, solve};
+use alpha_train::expert::{Plan, SolveOutcome};
+use alpha_train::generate::{MapKind, generate};
+use alpha_train::instance::{Instance, sample_instance};
+use alpha_train::movingai::{MovingAiMap, Scenario};
+
+/// A grid from rows of `.` (free) and `#` (blocked).
+fn grid(rows: &[&str]) -> HostGrid {
+    let mut g = HostGrid::new(rows.len(), rows[0].len()).unwrap();
+    for (r, row) in rows.iter().enumerate() {
+        for (c, ch) in row.chars().enumerate() {
+            g.set_blocked(Cell::new(r as u16, c as u16), ch == '#').unwrap();
+        }
+    }
+    g
+}
+
+/// `(row, col)` of a start or goal.
+type At = (u16, u16);
+
+fn instance(pairs: &[(At, At)]) -> Instance {
+    Instance {
+        starts: pairs.iter().map(|p| Cell::from(p.0)).collect(),
+        goals: pairs.iter().map(|p| Cell::from(p.1)).collect(),
+    }
+}
+
+/// Independent validator: panics on any violation; returns the sum of costs (an agent's cost is
+/// the time it last arrives at its goal).
+fn validate(grid: &HostGrid, inst: &Instance, plan: &Plan) -> u64 {
+    let n = inst.agents();
+    assert_eq!(plan.paths.len(), n, "one path per agent");
+    if n == 0 {
+        return 0;
+    }
+    let len = plan.paths[0].len();
+    assert!(len >= 1);
+    for (i, path) in plan.paths.iter().enumerate() {
+        assert_eq!(path.len(), len, "agent {i}: paths of unequal length");
+        assert_eq!(path[0], inst.starts[i], "agent {i}: wrong start");
+        assert_eq!(path[len - 1], inst.goals[i], "agent {i}: does not end on its goal");
+        for (t, c) in path.iter().enumerate() {
+            assert!(
+                grid.contains(*c) && grid.is_free(*c),
+                "agent {i} at t={t} on {c:?}: blocked"
+            );
+        }
+        for t in 1..len {
+            assert!(
+                path[t - 1].manhattan(path[t]) <= 1,
+                "agent {i} t={t}: jump {:?} -> {:?}",
+                path[t - 1],
+                path[t]
+            );
+        }
+    }
+    for t in 0..len {
+        for i in 0..n {
+            for j in i + 1..n {
+                let (a, b) = (&plan.paths[i], &plan.paths[j]);
+                assert_ne!(a[t], b[t], "vertex conflict agents {i},{j} at t={t}");
+                if t > 0 {
+                    assert!(
+                        !(a[t] == b[t - 1] && b[t] == a[t - 1]),
+                        "swap conflict agents {i},{j} at t={t}"
+                    );
+                }
+            }
+        }
+    }
+    plan.paths
+        .iter()
+        .zip(&inst.goals)
+        .map(|(path, goal)| {
+            let off = path.iter().rposition(|c| c != goal);
+            off.map_or(0, |t| t as u64 + 1)
+        })
+        .sum()
+}
+
+fn config(eps: f64, secs: u64) -> OdrmConfig {
+    OdrmConfig {
+        eps,
+        time_limit: Duration::from_secs(secs),
+    }
+}
+
+/// Solves, validates, returns the sum of costs; panics if not solved.
+fn solved_cost(grid: &HostGrid, inst: &Instance, eps: f64) -> u64 {
+    let report = solve(grid, inst, &config(eps, 10));
+    match report.outcome {
+        SolveOutcome::Solved(plan) => validate(grid, inst, &plan),
+        other => panic!("not solved: {other:?}"),
+    }
+}
+
+/// Two agents swap ends of a corridor with a one-cell side pocket above its middle.
+///
+/// ```text
+/// ##.##     A: (1,0) -> (1,4), B: (1,4) -> (1,0); individual distances 4 + 4 = 8.
+/// .....
+/// ```
+/// On a line they cannot swap, so one agent (say A) must enter the pocket (0,2) and come back:
+/// +2 moves, cost ≥ 6. A reaches (1,2) at t ≥ 2, so it is in the pocket at t ≥ 3; B cannot be
+/// on (1,2) while A is there or before A has reached it (they would meet in the left half), so
+/// B is on (1,2) at t ≥ 3 (following A out of it) and on its goal at t ≥ 5. Optimum ≥ 6 + 5 = 11,
+/// reached by: A (1,0)(1,1)(1,2)(0,2)(1,2)(1,3)(1,4), B (1,4)(1,3)(1,3)(1,2)(1,1)(1,0).
+/// Optimum 11 (also confirmed by a brute-force joint Dijkstra).
+#[test]
+fn side_pocket_swap_is_optimal() {
+    let g = grid(&["##.##", "....."]);
+    let inst = instance(&[((1, 0), (1, 4)), ((1, 4), (1, 0))]);
+    assert_eq!(solved_cost(&g, &inst, 1.0), 11);
+    assert!(solved_cost(&g, &inst, 2.0) <= 22);
+}
+
+/// A corridor with a two-cell passing place above its middle.
+///
+/// ```text
+/// ##..##    A: (1,0) -> (1,5), B: (1,5) -> (1,0); distances 5 + 5 = 10.
+/// ......
+/// ```
+/// One agent must leave row 1 to let the other pass: going up and coming back down is +2 moves,
+/// so that agent costs ≥ 7 and the other ≥ 5: optimum ≥ 12. Reached without any wait:
+/// A (1,0)(1,1)(1,2)(0,2)(0,3)(1,3)(1,4)(1,5), B (1,5)(1,4)(1,3)(1,2)(1,1)(1,0) — B enters (1,2)
+/// at t=3 as A leaves it (following), and A comes down to (1,3) at t=5 after B left it at t=3.
+/// Optimum 12 (confirmed by brute force).
+#[test]
+fn corridor_with_passing_place_is_optimal() {
+    let g = grid(&["##..##", "......"]);
+    let inst = instance(&[((1, 0), (1, 5)), ((1, 5), (1, 0))]);
+    assert_eq!(solved_cost(&g, &inst, 1.0), 12);
+    assert!(solved_cost(&g, &inst, 2.0) <= 24);
+}
+
+/// Four agents cross a plus with arms of length 3, centre (3,3): two go down the vertical arm,
+/// two right along the horizontal arm, one behind the other.
+///
+/// ```text
+/// ###.###   n1: (2,3) -> (6,3)  n2: (1,3) -> (5,3)
+/// ###.###   w1: (3,2) -> (3,6)  w2: (3,1) -> (3,5)
+/// ###.###   every distance is 4: lower bound 16.
+/// .......
+/// ###.###
+/// ###.###
+/// ###.###
+/// ```
+/// Every agent passes the centre C, one agent at a time. If agent i is on C at time τ_i, its cost
+/// is ≥ τ_i + d(C, goal_i) with d = 3 for n1, w1 and 2 for n2, w2: cost ≥ Σ τ_i + 10. The τ_i
+/// are distinct and ≥ 1, so Σ τ_i ≥ 1 + 2 + 3 + 4 = 10: optimum ≥ 20. Reached by n1 on C at
+/// t=1, n2 following at t=2 (both then go straight: cost 4 + 4), w1 waiting two steps and on C
+/// at t=3 (cost 6), w2 waiting two steps, following w1 (cost 6): 20. Optimum 20 (confirmed by
+/// brute force).
+#[test]
+fn four_agents_crossing_a_plus_is_optimal() {
+    let g = grid(&[
+        "###.###", "###.###", "###.###", ".......", "###.###", "###.###", "###.###",
+    ]);
+    let inst = instance(&[((2, 3), (6, 3)), ((1, 3), (5, 3)), ((3, 2), (3, 6)), ((3, 1), (3, 5))]);
+    assert_eq!(solved_cost(&g, &inst, 1.0), 20);
+    assert!(solved_cost(&g, &inst, 2.0) <= 40);
+}
+
+/// An agent already on its goal that must step aside pays for its waits there: B sits on its
+/// goal (1,1) and must let A through the 1-wide corridor by using the pocket (0,1).
+///
+/// ```text
+/// #.#      A: (1,0) -> (1,2), B: (1,1) -> (1,1).
+/// ...
+/// ```
+/// B steps up at t=1 (cost 1 for leaving), A passes to (1,1) at t=1 and (1,2) at t=2, B returns
+/// at t=2: B's last arrival is t=2, A's t=2: optimum 4.
+#[test]
+fn leaving_the_goal_is_paid() {
+    let g = grid(&["#.#", "..."]);
+    let inst = instance(&[((1, 0), (1, 2)), ((1, 1), (1, 1))]);
+    assert_eq!(solved_cost(&g, &inst, 1.0), 4);
+}
+
+#[test]
+fn trivial_and_unreachable() {
+    let g = grid(&["...", "###", "..."]);
+    let inst = instance(&[((0, 0), (0, 0))]);
+    assert_eq!(solved_cost(&g, &inst, 1.0), 0);
+    let inst = instance(&[((0, 0), (2, 0))]);
+    let report = solve(&g, &inst, &config(1.0, 1));
+    assert_eq!(report.outcome, SolveOutcome::NoSolution);
+    let empty = Instance {
+        starts: vec![],
+        goals: vec![],
+    };
+    assert!(matches!(
+        solve(&g, &empty, &config(1.0, 1)).outcome,
+        SolveOutcome::Solved(_)
+    ));
+}
+
+#[test]
+fn time_limit_is_respected() {
+    let g = generate(MapKind::Room, 32, 3).unwrap();
+    let inst = sample_instance(&g, 60, 3).unwrap();
+    let limit = Duration::from_millis(300);
+    let cfg = OdrmConfig {
+        eps: 1.0,
+        time_limit: limit,
+    };
+    let t = Instant::now();
+    let report = solve(&g, &inst, &cfg);
+    let wall = t.elapsed();
+    eprintln!(
+        "hard instance: {:?} after {wall:?}, {} expanded",
+        matches!(report.outcome, SolveOutcome::Timeout),
+        report.expanded
+    );
+    assert!(
+        report.elapsed <= limit + Duration::from_millis(100),
+        "{:?}",
+        report.elapsed
+    );
+    assert!(wall <= limit + Duration::from_millis(100), "{wall:?}");
+    match report.outcome {
+        SolveOutcome::Solved(plan) => {
+            validate(&g, &inst, &plan);
+        }
+        SolveOutcome::Timeout => {}
+        SolveOutcome::NoSolution => panic!("sampled instances are solvable"),
+    }
+}
+
+fn maps_dir() -> PathBuf {
+    let dir = std::env::var_os("ALPHA_MAPS_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/maps")));
+    assert!(
+        dir.is_dir(),
+        "MovingAI maps folder missing: {} (set ALPHA_MAPS_DIR)",
+        dir.display()
+    );
+    dir
+}
+
+fn benchmark_map(name: &str) {
+    let dir = maps_dir();
+    let g = MovingAiMap::read(&dir.join(format!("{name}.map")))
+        .unwrap()
+        .grid()
+        .unwrap();
+    let cfg = config(2.0, 2);
+    for scen in 1..=3 {
+        let s = Scenario::read(&dir.join(format!("{name}-random-{scen}.scen"))).unwrap();
+        for agents in [4, 8] {
+            let inst = s.instance(agents).unwrap();
+            let report = solve(&g, &inst, &cfg);
+            assert!(report.elapsed <= cfg.time_limit + Duration::from_millis(100));
+            match report.outcome {
+                SolveOutcome::Solved(plan) => {
+                    validate(&g, &inst, &plan);
+                }
+                SolveOutcome::Timeout => eprintln!("{name} scen {scen}, {agents} agents: timeout"),
+                SolveOutcome::NoSolution => panic!("{name} scen {scen}, {agents} agents: no solution"),
+            }
+        }
+    }
+}
+
+#[test]
+fn room_32_32_4() {
+    benchmark_map("room-32-32-4");
+}
+
+#[test]
+fn random_32_32_10() {
+    benchmark_map("random-32-32-10");
+}
