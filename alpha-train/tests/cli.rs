@@ -337,3 +337,108 @@ fn features_dump_has_every_documented_field() {
     assert!(out.status.success());
     assert!(String::from_utf8_lossy(&out.stdout).contains("nodes)"));
 }
+
+#[test]
+fn solve_writes_a_plan_that_the_simulator_executes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n).display().to_string();
+    alpha()
+        .args([
+            "map",
+            "gen",
+            "--kind",
+            "room",
+            "--size",
+            "20",
+            "--seed",
+            "2",
+            "-o",
+            &d("m.map"),
+        ])
+        .assert()
+        .success();
+    alpha()
+        .args([
+            "scen",
+            "gen",
+            "--map",
+            &d("m.map"),
+            "--agents",
+            "6",
+            "--seed",
+            "3",
+            "-o",
+            &d("m.scen"),
+        ])
+        .assert()
+        .success();
+    for solver in ["lacam", "lacam-star", "odrm"] {
+        let out = alpha()
+            .args([
+                "solve",
+                "--map",
+                &d("m.map"),
+                "--scen",
+                &d("m.scen"),
+                "--agents",
+                "6",
+                "--solver",
+                solver,
+            ])
+            .args(["--time-limit", "300ms", "--json", &d("plan.json")])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{solver}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains("sum of costs"),
+            "{solver}"
+        );
+        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d("plan.json")).unwrap()).unwrap();
+        assert_eq!(json["solved"], true);
+        let paths = json["paths"].as_array().unwrap();
+        assert_eq!(paths.len(), 6);
+        let len = paths[0].as_array().unwrap().len();
+        assert!(
+            paths.iter().all(|p| p.as_array().unwrap().len() == len),
+            "padded to the makespan"
+        );
+        assert_eq!(paths[0][0].as_array().unwrap().len(), 2, "cells as [row, col]");
+    }
+    let out = alpha()
+        .args([
+            "sim",
+            "--map",
+            &d("m.map"),
+            "--scen",
+            &d("m.scen"),
+            "--agents",
+            "6",
+            "--policy",
+            "expert:lacam-star",
+        ])
+        .args(["--time-limit", "200ms"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("SR 1.000"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let stderr = fails(&[
+        "solve",
+        "--map",
+        &d("m.map"),
+        "--scen",
+        &d("m.scen"),
+        "--agents",
+        "6",
+        "--time-limit",
+        "ten",
+    ]);
+    assert!(stderr.contains("ten"), "{stderr}");
+}
