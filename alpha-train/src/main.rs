@@ -69,6 +69,13 @@ enum Command {
     ///   alpha solve --map m.map --scen m.scen --agents 8 --solver odrm --eps 2.0 --json plan.json
     #[command(verbatim_doc_comment)]
     Solve(SolveArgs),
+    /// Sweep an expert planner over benchmark maps, scenarios and team sizes and print a table
+    /// per map and team size: solved %, median time, median sum of costs over its lower bound.
+    /// Maps are the `NAME.map` files of `--maps-dir` with scenarios `NAME-random-K.scen`.
+    ///
+    ///   alpha sweep --maps-dir ../shared/maps --solver lacam --agents 10,50,100 --scens 1,2,3
+    #[command(verbatim_doc_comment)]
+    Sweep(SweepArgs),
     /// Print one agent's observation: the static graph (nodes with node accessibility `na`,
     /// detour-to-goal `dg` and off-route degree `od`, raw distances), the intent records it
     /// holds, its 9×9 field of view (channels: agents, own goal, others' goals, obstacles) and
@@ -258,6 +265,34 @@ struct SolveArgs {
     json: Option<PathBuf>,
 }
 
+#[derive(clap::Args, Debug)]
+struct SweepArgs {
+    /// Folder of MovingAI maps and their `NAME-random-K.scen` scenarios.
+    #[arg(long)]
+    maps_dir: PathBuf,
+    /// Only these maps (names without `.map`); all maps of the folder by default.
+    #[arg(long, value_delimiter = ',')]
+    maps: Vec<String>,
+    /// Scenario numbers K of `NAME-random-K.scen`.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,3")]
+    scens: Vec<u32>,
+    /// Team sizes.
+    #[arg(long, value_delimiter = ',', default_value = "10,50")]
+    agents: Vec<usize>,
+    /// The planner.
+    #[arg(long, value_enum, default_value_t = SolverName::Lacam)]
+    solver: SolverName,
+    /// Inflation of ODrM*'s heuristic.
+    #[arg(long, default_value_t = 2.0)]
+    eps: f64,
+    /// Time limit of each solve.
+    #[arg(long, default_value = "2s", value_parser = parse_duration)]
+    time_limit: Duration,
+    /// Seed of the planner's random tie-breaks.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
 fn parse_duration(s: &str) -> Result<Duration, String> {
     let (number, unit) = match s.find(|c: char| c.is_ascii_alphabetic()) {
         Some(i) => s.split_at(i),
@@ -441,6 +476,7 @@ fn run(cli: Cli, out: &mut String) -> anyhow::Result<()> {
         Command::Sim(args) => simulate(args, out),
         Command::Features(args) => features(args, out),
         Command::Solve(args) => solve(args, out),
+        Command::Sweep(args) => sweep(args, out),
         Command::Render(args) => {
             let record = EpisodeRecord::read(&args.episode)?;
             render_episode(&record, &args)?;
@@ -745,6 +781,80 @@ fn solve(args: SolveArgs, out: &mut String) -> anyhow::Result<()> {
 fn policy_name(name: PolicyName) -> String {
     name.to_possible_value()
         .map_or_else(|| format!("{name:?}"), |v| v.get_name().to_owned())
+}
+
+fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
+    let mut maps = args.maps.clone();
+    if maps.is_empty() {
+        for entry in std::fs::read_dir(&args.maps_dir).with_context(|| format!("{}", args.maps_dir.display()))? {
+            let path = entry?.path();
+            if path.extension().is_some_and(|e| e == "map")
+                && let Some(stem) = path.file_stem()
+            {
+                maps.push(stem.to_string_lossy().into_owned());
+            }
+        }
+        maps.sort();
+    }
+    let runs = (maps.len() * args.agents.len() * args.scens.len()) as u64;
+    let bar = ProgressBar::new(runs);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} solves, {elapsed} elapsed, eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    outln!(
+        out,
+        "solver {}  time limit {:?}",
+        solver_name(args.solver),
+        args.time_limit
+    );
+    outln!(out, "| map | agents | solved | median time (s) | median SoC / LB |");
+    outln!(out, "|---|---|---|---|---|");
+    for name in &maps {
+        let grid = read_grid(&args.maps_dir.join(format!("{name}.map")))?;
+        for &agents in &args.agents {
+            let (mut times, mut ratios) = (Vec::new(), Vec::new());
+            for k in &args.scens {
+                let scen = Scenario::read(&args.maps_dir.join(format!("{name}-random-{k}.scen")))?;
+                scen.validate(&grid)?;
+                let instance = scen.instance(agents)?;
+                let report = run_solver(args.solver, &grid, &instance, args.eps, args.time_limit, args.seed)?;
+                times.push(report.elapsed.as_secs_f64());
+                if let SolveOutcome::Solved(plan) = &report.outcome {
+                    let m = metrics(&grid, &instance, plan)?;
+                    ratios.push(m.sum_of_costs as f64 / m.soc_lower_bound.max(1) as f64);
+                }
+                bar.inc(1);
+            }
+            let ratio = median(&mut ratios).map_or_else(|| "–".to_owned(), |r| format!("{r:.3}"));
+            outln!(
+                out,
+                "| {name} | {agents} | {:.0}% | {:.3} | {ratio} |",
+                100.0 * ratios.len() as f64 / times.len().max(1) as f64,
+                median(&mut times).unwrap_or(0.0)
+            );
+        }
+    }
+    bar.finish_and_clear();
+    Ok(())
+}
+
+/// The median of `values` (mean of the middle two for an even count), `None` when empty.
+fn median(values: &mut [f64]) -> Option<f64> {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(values[n / 2]),
+        _ => Some((values[n / 2 - 1] + values[n / 2]) / 2.0),
+    }
+}
+
+/// The flag spelling of a solver.
+fn solver_name(solver: SolverName) -> String {
+    solver
+        .to_possible_value()
+        .map_or_else(|| format!("{solver:?}"), |v| v.get_name().to_owned())
 }
 
 fn make_policy(

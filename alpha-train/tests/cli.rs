@@ -442,3 +442,30 @@ fn solve_writes_a_plan_that_the_simulator_executes() {
     ]);
     assert!(stderr.contains("ten"), "{stderr}");
 }
+
+#[test]
+fn sweep_prints_one_row_per_map_and_team_size() {
+    let fixtures = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures");
+    let out = alpha()
+        .args([
+            "sweep",
+            "--maps-dir",
+            fixtures,
+            "--solver",
+            "lacam",
+            "--agents",
+            "4,8",
+            "--scens",
+            "1",
+        ])
+        .args(["--time-limit", "1s"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("| room-32-32-4 |")).collect();
+    assert_eq!(rows.len(), 2, "{text}");
+    assert!(rows.iter().all(|r| r.contains("| 100% |")), "{text}");
+    let stderr = fails(&["sweep", "--maps-dir", fixtures, "--maps", "nowhere", "--scens", "1"]);
+    assert!(stderr.contains("nowhere.map"), "{stderr}");
+}
