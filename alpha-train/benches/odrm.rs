@@ -1,4 +1,4 @@
-//! Criterion benchmark of ODM* (`alpha_train::expert::odrm`, inflated, eps = 2) on a 40 × 40
+//! Criterion benchmark of ODrM* (`alpha_train::expert::odrm`, inflated, eps = 2) on a 40 × 40
 //! room map with 8 agents, and a printed sweep over team sizes (8 … 64 agents, 10 s limit, one
 //! instance each, stopping at the first size not solved in time).
 //!

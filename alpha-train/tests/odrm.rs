@@ -1,5 +1,5 @@
-//! ODM* (`alpha_train::expert::odrm`): hand-drawn instances with known optimal sum of costs,
-//! inflation bound, time limit, and MovingAI benchmark maps. Every plan goes through the
+//! ODrM* (`alpha_train::expert::odrm`): hand-drawn instances with known optimal sum of costs,
+//! inflation bound, recursive collision sets, time limit, and MovingAI benchmark maps. Every plan goes through the
 //! independent validator below.
 
 use std::path::PathBuf;
@@ -185,6 +185,48 @@ fn leaving_the_goal_is_paid() {
     assert_eq!(solved_cost(&g, &inst, 1.0), 4);
 }
 
+/// Four copies of the side-pocket swap (optimum 11 each), in separate pockets of one map.
+///
+/// ```text
+/// ##.##
+/// .....    A_k: (r,0) -> (r,4), B_k: (r,4) -> (r,0), r = 3k + 1
+/// #####
+/// ##.##
+/// .....
+/// ...
+/// ```
+/// The four pairs never interact, so the optimum is 4 · 11 = 44. With recursive collision sets
+/// the set becomes four disjoint pairs, each planned by a small two-agent sub-search; ODM\* with
+/// one global set would branch all eight agents jointly.
+#[test]
+fn independent_pairs_are_split() {
+    let rows = [
+        "##.##", ".....", "#####", "##.##", ".....", "#####", "##.##", ".....", "#####", "##.##", ".....",
+    ];
+    let g = grid(&rows);
+    let mut pairs = Vec::new();
+    for k in 0..4u16 {
+        let r = 3 * k + 1;
+        pairs.push(((r, 0), (r, 4)));
+        pairs.push(((r, 4), (r, 0)));
+    }
+    let inst = instance(&pairs);
+    for eps in [1.0, 2.0] {
+        let report = solve(&g, &inst, &config(eps, 10));
+        eprintln!("independent pairs, eps {eps}: {} expanded", report.expanded);
+        let cost = match report.outcome {
+            SolveOutcome::Solved(plan) => validate(&g, &inst, &plan),
+            other => panic!("not solved: {other:?}"),
+        };
+        if eps == 1.0 {
+            assert_eq!(cost, 44);
+        } else {
+            assert!(cost <= 88);
+        }
+        assert!(report.expanded <= 2_000, "{} expanded", report.expanded);
+    }
+}
+
 #[test]
 fn trivial_and_unreachable() {
     let g = grid(&["...", "###", "..."]);
@@ -247,36 +289,60 @@ fn maps_dir() -> PathBuf {
     dir
 }
 
+/// The eight MovingAI maps of the shared folder.
+const MAPS: [&str; 8] = [
+    "den312d",
+    "empty-32-32",
+    "maze-32-32-4",
+    "random-32-32-10",
+    "random-32-32-20",
+    "room-32-32-4",
+    "room-64-64-8",
+    "warehouse-10-20-10-2-1",
+];
+
+/// Scenarios 1–3, 4 and 8 agents, eps = 2, 0.5 s: a valid plan or an honest timeout.
 fn benchmark_map(name: &str) {
     let dir = maps_dir();
     let g = MovingAiMap::read(&dir.join(format!("{name}.map")))
         .unwrap()
         .grid()
         .unwrap();
-    let cfg = config(2.0, 2);
+    let cfg = OdrmConfig {
+        eps: 2.0,
+        time_limit: Duration::from_millis(500),
+    };
+    let (mut solved, mut timeouts) = (0, 0);
     for scen in 1..=3 {
         let s = Scenario::read(&dir.join(format!("{name}-random-{scen}.scen"))).unwrap();
         for agents in [4, 8] {
             let inst = s.instance(agents).unwrap();
             let report = solve(&g, &inst, &cfg);
-            assert!(report.elapsed <= cfg.time_limit + Duration::from_millis(100));
+            assert!(
+                report.elapsed <= cfg.time_limit + Duration::from_millis(100),
+                "{name} scen {scen}, {agents} agents: {:?}",
+                report.elapsed
+            );
             match report.outcome {
                 SolveOutcome::Solved(plan) => {
                     validate(&g, &inst, &plan);
+                    solved += 1;
                 }
-                SolveOutcome::Timeout => eprintln!("{name} scen {scen}, {agents} agents: timeout"),
+                SolveOutcome::Timeout => {
+                    eprintln!("{name} scen {scen}, {agents} agents: timeout");
+                    timeouts += 1;
+                }
                 SolveOutcome::NoSolution => panic!("{name} scen {scen}, {agents} agents: no solution"),
             }
         }
     }
+    eprintln!("{name}: {solved} solved, {timeouts} timeouts");
+    assert_eq!(solved + timeouts, 6);
 }
 
 #[test]
-fn room_32_32_4() {
-    benchmark_map("room-32-32-4");
-}
-
-#[test]
-fn random_32_32_10() {
-    benchmark_map("random-32-32-10");
+fn every_shared_map() {
+    for name in MAPS {
+        benchmark_map(name);
+    }
 }

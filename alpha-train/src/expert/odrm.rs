@@ -1,30 +1,58 @@
-//! ODM\*: M\* with operator decomposition (Wagner & Choset, "Subdimensional expansion for
-//! multirobot path planning", AIJ 2015; Ferner, Wagner & Choset, ICRA 2013), inflated.
+//! ODrM\*: recursive M\* with operator decomposition (Wagner & Choset, "Subdimensional
+//! expansion for multirobot path planning", AIJ 2015; Ferner, Wagner & Choset, ICRA 2013),
+//! inflated.
 //!
 //! # What is implemented
 //!
 //! - **M\***: every agent outside the node's *collision set* follows its individual optimal
-//!   policy ([`alpha_core::descend`] on its goal's distance field; on the goal it waits); agents
-//!   in the collision set branch over all five actions. A collision (vertex or swap; following is
-//!   allowed, the simulator's semantics) found while generating a successor adds the colliding
-//!   agents to the collision set of the node being expanded, and the grown set is
-//!   back-propagated along the *back-propagation sets* (every node a node was generated from)
-//!   to all ancestors, re-opening each node whose set grew.
-//! - **Operator decomposition (OD)**: the agents of the collision set are assigned their moves
-//!   one at a time, in agent order; each partial assignment is an *intermediate* node with its own
-//!   `f = g + eps · h` in the open list, so unpromising branches are pruned before the full
-//!   `5^|C|` product is formed. Intermediate nodes are not shared between different standard
+//!   policy ([`alpha_core::descend`] on its goal's distance field; on the goal it waits). A
+//!   collision (vertex or swap; following is allowed, the simulator's semantics) found while
+//!   generating a successor adds the colliding agents to the collision set of the node being
+//!   expanded, and the grown set is back-propagated along the *back-propagation sets* (every
+//!   node a node was generated from) to all ancestors, re-opening each node whose set grew.
+//! - **Recursive collision sets (the "r" of rM\*)**: a collision set is a partition into
+//!   disjoint *groups*, kept as a sorted `Vec` of sorted agent lists. A collision between agents
+//!   `a` and `b` merges the group of `a`, the group of `b` and the two agents into one group;
+//!   groups whose agents never collided with each other stay apart (also when sets are merged
+//!   during back-propagation). When expanding a node:
+//!   - if its set is one group holding *every* agent of the search, the search branches jointly
+//!     over all of them (with operator decomposition, below);
+//!   - otherwise the node has exactly one successor: agents outside the set follow their
+//!     individual policies and each group follows the **optimal policy of its own subproblem**,
+//!     found by a recursive ODrM\* search over just that group's agents (from the group's current
+//!     cells and goal-wait counters to the group's goals, same `eps`, same cost rule, same
+//!     deadline). The recursion ends because every group is smaller than the search it is in.
+//!
+//!   Sub-search results are **memoised for the whole call of [`solve`]**: when a sub-search for
+//!   group `G` succeeds, every state `(G, cells of G, wait counters of G)` along its plan is
+//!   stored with the next cells of that plan, so a later lookup from any of these states (from
+//!   any node, at any recursion level) costs one hash lookup. An entry that is already stored is
+//!   never overwritten, which keeps the policy of each group consistent (with `eps = 1` each
+//!   stored step is the first step of an optimal plan from that state, and following stored steps
+//!   stays optimal). `k` independent pairwise conflicts thus cost `k` small two-agent searches
+//!   instead of one joint search over `2k` agents.
+//! - **Operator decomposition (OD)**, used in the joint case: the agents are assigned their
+//!   moves one at a time, in agent order; each partial assignment is an *intermediate* node with
+//!   its own `f = g + eps · h` in the open list, so unpromising branches are pruned before the
+//!   full `5^n` product is formed. Intermediate nodes are not shared between different standard
 //!   parents (they are identified by their parent), which is correct but merges fewer duplicates
 //!   than Standley's OD.
 //! - **Inflation**: `h` is the sum of the agents' BFS distances to their goals, multiplied by
-//!   [`OdrmConfig::eps`]; `eps = 1` gives an optimal plan, `eps ≥ 1` a plan of cost at most
-//!   `eps` times the optimum.
+//!   [`OdrmConfig::eps`]; `eps = 1` gives an optimal plan.
 //!
-//! **Not implemented: the recursive split of rM\* / ODrM\*.** The collision set is one global
-//! set: disjoint groups of colliding agents are *not* solved as independent subproblems, so a
-//! node whose set is `{a, b} ∪ {c, d}` branches over all four agents jointly. This is ODM\*,
-//! correct and (with `eps = 1`) optimal, but slower than ODrM\* on instances with many small
-//! independent conflicts.
+//! # Simplifications and limits
+//!
+//! - With `eps > 1` the sub-searches are inflated too, and a stored step is only the first step
+//!   of *some* bounded-suboptimal plan from its state, not of an optimal one; the `eps` bound on
+//!   the cost is the one claimed for inflated rM\* in the paper and is not proven for this code.
+//!   With `eps = 1` every level is exact and the plan is optimal.
+//! - A subproblem that a sub-search finds unsolvable (its open list empties) makes the node that
+//!   asked for it a dead end; this is not cached. A sub-search that runs out of time ends the
+//!   whole search with [`SolveOutcome::Timeout`].
+//! - The memo is not shared between calls of [`solve`], and a sub-search's own nodes are freed
+//!   when it ends (only the steps along its plan are kept).
+//! - [`SolveReport::expanded`] counts the expansions (standard and intermediate nodes) of all
+//!   searches, the sub-searches included.
 //!
 //! # Cost
 //!
@@ -71,24 +99,48 @@ impl Default for OdrmConfig {
 /// Pops between two looks at the clock.
 const CLOCK_EVERY: u64 = 64;
 
-/// Solves `instance` on `grid` with inflated ODM\* (see the module docs: the recursive split of
-/// ODrM\* is not done). The plan, when found, has every path of the same length, padded with
-/// the goals. [`SolveReport::elapsed`] is the search time, taken before the search's memory is
-/// freed (after a search of millions of nodes, freeing it adds up to a few tenths of a second).
+/// Solves `instance` on `grid` with inflated ODrM\* (see the module docs). The plan, when found,
+/// has every path of the same length, padded with the goals. [`SolveReport::elapsed`] is the
+/// search time, taken before the search's memory is freed (after a search of millions of nodes,
+/// freeing it adds up to a few tenths of a second).
 pub fn solve(grid: &HostGrid, instance: &Instance, config: &OdrmConfig) -> SolveReport {
     let started = Instant::now();
-    let Some(mut search) = Search::new(grid, instance, config) else {
+    let Some(Prepared { fields, goals, starts }) = prepare(grid, instance) else {
         return SolveReport {
             outcome: SolveOutcome::NoSolution,
             elapsed: started.elapsed(),
             expanded: 0,
         };
     };
-    let (outcome, expanded) = search.run(started);
+    let mut memo = Memo {
+        steps: HashMap::new(),
+        expanded: 0,
+        pops: 0,
+        started,
+        limit: config.time_limit,
+    };
+    let agents = starts.len();
+    let pending = vec![0; agents];
+    let mut search = Search::new(
+        grid,
+        config.eps.max(1.0),
+        &fields,
+        &goals,
+        (0..agents).collect(),
+        starts,
+        pending,
+    );
+    let outcome = match search.run(&mut memo) {
+        Found::Goal(node) => SolveOutcome::Solved(search.plan(node)),
+        Found::Exhausted => SolveOutcome::NoSolution,
+        Found::Timeout => SolveOutcome::Timeout,
+    };
     // Measured before the search's memory is freed: after a long search, freeing millions of
     // nodes takes a further fraction of a second of the caller's time.
     let elapsed = started.elapsed();
+    let expanded = memo.expanded;
     drop(search);
+    drop(memo);
     SolveReport {
         outcome,
         elapsed,
@@ -96,38 +148,96 @@ pub fn solve(grid: &HostGrid, instance: &Instance, config: &OdrmConfig) -> Solve
     }
 }
 
-/// A set of agents as a bitset.
-#[derive(Debug, Clone, PartialEq, Eq)]
-struct AgentSet(Vec<u64>);
+/// Per agent: its goal's distance field, its goal cell, its start cell (cell indices).
+struct Prepared {
+    fields: Vec<Vec<u16>>,
+    goals: Vec<u16>,
+    starts: Vec<u16>,
+}
 
-impl AgentSet {
-    fn empty(agents: usize) -> Self {
-        AgentSet(vec![0; agents.div_ceil(64)])
-    }
-
-    fn insert(&mut self, agent: usize) {
-        if let Some(word) = self.0.get_mut(agent / 64) {
-            *word |= 1 << (agent % 64);
+/// The [`Prepared`] data of every agent; `None` when some agent's goal is unreachable from its
+/// start (or a cell is off the map).
+fn prepare(grid: &HostGrid, instance: &Instance) -> Option<Prepared> {
+    let agents = instance.agents();
+    let cells = grid.cell_count();
+    let mut queue = vec![0u16; cells];
+    let mut fields = Vec::with_capacity(agents);
+    let mut goals = Vec::with_capacity(agents);
+    let mut starts = Vec::with_capacity(agents);
+    for (&start, &goal) in instance.starts.iter().zip(&instance.goals) {
+        let mut field = vec![0u16; cells];
+        distance_field(grid, goal, &mut field, &mut queue).ok()?;
+        let s = u16::try_from(grid.index(start).ok()?).ok()?;
+        let g = u16::try_from(grid.index(goal).ok()?).ok()?;
+        if !grid.is_free(start) || field.get(usize::from(s)).is_none_or(|d| *d == UNREACHABLE) {
+            return None;
         }
+        fields.push(field);
+        goals.push(g);
+        starts.push(s);
     }
+    Some(Prepared { fields, goals, starts })
+}
 
-    fn contains(&self, agent: usize) -> bool {
-        self.0.get(agent / 64).is_some_and(|w| w >> (agent % 64) & 1 == 1)
+/// State shared by the top-level search and all its recursive sub-searches.
+struct Memo {
+    /// `(global agent ids of a group, key(cells, wait counters) of the group)` → the group's
+    /// next cells under its subproblem's plan.
+    steps: HashMap<(Vec<usize>, Vec<u16>), Vec<u16>>,
+    /// Expansions of all searches.
+    expanded: u64,
+    /// Pops of all searches (for the clock).
+    pops: u64,
+    started: Instant,
+    limit: Duration,
+}
+
+impl Memo {
+    /// Counts a pop; true when the time limit has run out.
+    fn tick(&mut self) -> bool {
+        self.pops += 1;
+        self.pops % CLOCK_EVERY == 0 && self.started.elapsed() > self.limit
     }
+}
 
-    fn is_empty(&self) -> bool {
-        self.0.iter().all(|w| *w == 0)
-    }
+/// The time limit ran out inside a sub-search.
+struct TimedOut;
 
-    /// Adds `other`; true when the set grew.
-    fn union_with(&mut self, other: &AgentSet) -> bool {
-        let mut grew = false;
-        for (a, b) in self.0.iter_mut().zip(&other.0) {
-            grew |= *b & !*a != 0;
-            *a |= *b;
+/// How a search ended.
+enum Found {
+    Goal(usize),
+    Exhausted,
+    Timeout,
+}
+
+/// A collision set: disjoint groups of agents, each sorted, the groups sorted by first agent.
+type Groups = Vec<Vec<usize>>;
+
+/// Merges `group` into `groups`: every group sharing an agent with it, and `group` itself,
+/// become one group.
+fn merge_group(groups: &mut Groups, group: &[usize]) {
+    let mut merged = group.to_vec();
+    groups.retain(|g| {
+        if g.iter().any(|a| group.contains(a)) {
+            merged.extend_from_slice(g);
+            false
+        } else {
+            true
         }
-        grew
+    });
+    merged.sort_unstable();
+    merged.dedup();
+    groups.push(merged);
+    groups.sort_unstable_by_key(|g| g.first().copied());
+}
+
+/// Merges every group of `other` into `groups`; true when `groups` changed.
+fn merge_groups(groups: &mut Groups, other: &Groups) -> bool {
+    let before = groups.clone();
+    for group in other {
+        merge_group(groups, group);
     }
+    *groups != before
 }
 
 /// A joint configuration of the search (a standard node of M\*).
@@ -143,19 +253,19 @@ struct Node {
     /// The node this one was best reached from.
     parent: Option<usize>,
     /// The collision set.
-    collisions: AgentSet,
+    collisions: Groups,
     /// Nodes this one was generated from (the back-propagation set).
     back: Vec<usize>,
     /// Bumped whenever `g` or the collision set changes; older open entries are stale.
     version: u32,
 }
 
-/// A partial joint move of the agents of a node's collision set: the first `assigned` of them
-/// (and every agent outside the set) already have their next cell.
+/// A partial joint move of a node whose collision set is the whole team: the first `assigned`
+/// agents already have their next cell.
 struct Intermediate {
     base: usize,
     base_version: u32,
-    /// Agents of the collision set (in order) whose move is assigned.
+    /// Agents (in order) whose move is assigned.
     assigned: usize,
     positions: Vec<u16>,
     pending: Vec<u16>,
@@ -195,13 +305,18 @@ impl Ord for Open {
     }
 }
 
+/// One (sub-)search over the agents `ids`; its agents are numbered `0..ids.len()` locally.
 struct Search<'a> {
     grid: &'a HostGrid,
-    config: &'a OdrmConfig,
     eps: f64,
-    agents: usize,
+    /// Distance fields of all agents of the instance, by global id.
+    all_fields: &'a [Vec<u16>],
+    /// Goals of all agents of the instance, by global id.
+    all_goals: &'a [u16],
+    /// Global id of each local agent, ascending.
+    ids: Vec<usize>,
+    /// Goal of each local agent.
     goals: Vec<u16>,
-    fields: Vec<Vec<u16>>,
     nodes: Vec<Node>,
     index: HashMap<Vec<u16>, usize>,
     open: BinaryHeap<Open>,
@@ -218,40 +333,34 @@ fn step_cost(goal: u16, from: u16, pending: u16, to: u16) -> (u64, u16) {
     }
 }
 
+/// Whether moves `a: from → to` and `b: from → to` collide: same new cell, or a swap.
+fn collide(a_from: u16, a_to: u16, b_from: u16, b_to: u16) -> bool {
+    a_to == b_to || (a_to == b_from && b_to == a_from)
+}
+
 impl<'a> Search<'a> {
-    /// `None` when some agent's goal is unreachable from its start (or a cell is off the map).
-    fn new(grid: &'a HostGrid, instance: &Instance, config: &'a OdrmConfig) -> Option<Self> {
-        let agents = instance.agents();
-        let cells = grid.cell_count();
-        let mut queue = vec![0u16; cells];
-        let mut fields = Vec::with_capacity(agents);
-        let mut goals = Vec::with_capacity(agents);
-        let mut starts = Vec::with_capacity(agents);
-        for (&start, &goal) in instance.starts.iter().zip(&instance.goals) {
-            let mut field = vec![0u16; cells];
-            distance_field(grid, goal, &mut field, &mut queue).ok()?;
-            let s = u16::try_from(grid.index(start).ok()?).ok()?;
-            let g = u16::try_from(grid.index(goal).ok()?).ok()?;
-            if !grid.is_free(start) || field.get(usize::from(s)).is_none_or(|d| *d == UNREACHABLE) {
-                return None;
-            }
-            fields.push(field);
-            goals.push(g);
-            starts.push(s);
-        }
+    fn new(
+        grid: &'a HostGrid,
+        eps: f64,
+        all_fields: &'a [Vec<u16>],
+        all_goals: &'a [u16],
+        ids: Vec<usize>,
+        starts: Vec<u16>,
+        pending: Vec<u16>,
+    ) -> Self {
+        let goals = ids.iter().map(|&id| all_goals.get(id).copied().unwrap_or(0)).collect();
         let mut search = Search {
             grid,
-            config,
-            eps: config.eps.max(1.0),
-            agents,
+            eps,
+            all_fields,
+            all_goals,
+            ids,
             goals,
-            fields,
             nodes: Vec::new(),
             index: HashMap::new(),
             open: BinaryHeap::new(),
         };
         let h = search.heuristic(&starts);
-        let pending = vec![0; agents];
         search.index.insert(key(&starts, &pending), 0);
         search.nodes.push(Node {
             positions: starts,
@@ -259,17 +368,24 @@ impl<'a> Search<'a> {
             g: 0,
             h,
             parent: None,
-            collisions: AgentSet::empty(agents),
+            collisions: Groups::new(),
             back: Vec::new(),
             version: 0,
         });
         search.push_standard(0);
-        Some(search)
+        search
+    }
+
+    fn agents(&self) -> usize {
+        self.ids.len()
+    }
+
+    fn field(&self, agent: usize) -> Option<&'a Vec<u16>> {
+        self.ids.get(agent).and_then(|&id| self.all_fields.get(id))
     }
 
     fn distance(&self, agent: usize, cell: u16) -> u64 {
-        self.fields
-            .get(agent)
+        self.field(agent)
             .and_then(|f| f.get(usize::from(cell)))
             .map_or(u64::from(UNREACHABLE), |d| u64::from(*d))
     }
@@ -280,6 +396,11 @@ impl<'a> Search<'a> {
 
     fn f(&self, g: u64, h: u64) -> f64 {
         g as f64 + self.eps * h as f64
+    }
+
+    /// Whether a collision set is one group holding every agent of this search.
+    fn is_joint(&self, groups: &Groups) -> bool {
+        matches!(groups.as_slice(), [only] if only.len() == self.agents())
     }
 
     fn push_standard(&mut self, node: usize) {
@@ -295,13 +416,10 @@ impl<'a> Search<'a> {
         }
     }
 
-    fn run(&mut self, started: Instant) -> (SolveOutcome, u64) {
-        let mut expanded = 0u64;
-        let mut pops = 0u64;
+    fn run(&mut self, memo: &mut Memo) -> Found {
         while let Some(Open { entry, .. }) = self.open.pop() {
-            pops += 1;
-            if pops % CLOCK_EVERY == 0 && started.elapsed() > self.config.time_limit {
-                return (SolveOutcome::Timeout, expanded);
+            if memo.tick() {
+                return Found::Timeout;
             }
             match entry {
                 Entry::Standard { node, version } => {
@@ -309,93 +427,159 @@ impl<'a> Search<'a> {
                     if n.version != version {
                         continue;
                     }
-                    expanded += 1;
+                    memo.expanded += 1;
                     if n.positions == self.goals {
-                        return (SolveOutcome::Solved(self.plan(node)), expanded);
+                        return Found::Goal(node);
                     }
-                    self.expand_standard(node);
+                    if self.expand_standard(node, memo).is_err() {
+                        return Found::Timeout;
+                    }
                 }
                 Entry::Intermediate(inter) => {
                     let current = self.nodes.get(inter.base).map(|n| n.version);
                     if current != Some(inter.base_version) {
                         continue;
                     }
-                    expanded += 1;
+                    memo.expanded += 1;
                     self.expand_intermediate(inter);
                 }
             }
         }
-        (SolveOutcome::NoSolution, expanded)
+        Found::Exhausted
     }
 
-    /// The agents of `node`'s collision set, in order.
-    fn members(&self, node: usize) -> Vec<usize> {
-        self.nodes.get(node).map_or_else(Vec::new, |n| {
-            (0..self.agents).filter(|&a| n.collisions.contains(a)).collect()
-        })
-    }
-
-    /// Moves every agent outside the collision set along its individual policy, then starts
-    /// the one-agent-at-a-time expansion of the collision set.
-    fn expand_standard(&mut self, node: usize) {
-        let Some(n) = self.nodes.get(node) else { return };
-        let base_positions = n.positions.clone();
-        let mut positions = n.positions.clone();
-        let mut pending = n.pending.clone();
-        let (mut g, mut h, version) = (n.g, n.h, n.version);
-        let mut moved: Vec<usize> = Vec::with_capacity(self.agents);
-        let mut conflicts = AgentSet::empty(self.agents);
-        for agent in (0..self.agents).filter(|&a| !n.collisions.contains(a)) {
-            let (Some(&from), Some(&goal)) = (base_positions.get(agent), self.goals.get(agent)) else {
-                return;
+    /// Joint node: starts the one-agent-at-a-time expansion. Otherwise: the single successor in
+    /// which agents outside the collision set follow their individual policies and each group
+    /// follows its subproblem's plan.
+    fn expand_standard(&mut self, node: usize, memo: &mut Memo) -> Result<(), TimedOut> {
+        let Some(n) = self.nodes.get(node) else { return Ok(()) };
+        let base = n.positions.clone();
+        let pending = n.pending.clone();
+        let (g, version) = (n.g, n.version);
+        if self.is_joint(&n.collisions) {
+            let inter = Intermediate {
+                base: node,
+                base_version: version,
+                assigned: 0,
+                positions: base,
+                pending,
+                g,
+                h: n.h,
             };
-            let to = self.policy(agent, from);
-            for other in self.conflicts(&base_positions, &positions, &moved, from, to) {
-                conflicts.insert(agent);
-                conflicts.insert(other);
-            }
-            let (cost, wait) = step_cost(goal, from, pending.get(agent).copied().unwrap_or(0), to);
-            g += cost;
-            h = h + self.distance(agent, to) - self.distance(agent, from);
-            if let (Some(p), Some(w)) = (positions.get_mut(agent), pending.get_mut(agent)) {
-                *p = to;
-                *w = wait;
-            }
-            moved.push(agent);
+            self.expand_intermediate(inter);
+            return Ok(());
         }
-        if !conflicts.is_empty() {
-            // Every successor of this node collides: grow its set and retry later.
-            self.back_propagate(node, conflicts);
-            return;
+        let groups = n.collisions.clone();
+        let mut next = base.clone();
+        for (agent, cell) in next.iter_mut().enumerate() {
+            if !groups.iter().any(|group| group.contains(&agent)) {
+                *cell = self.policy(agent, *cell);
+            }
         }
-        let inter = Intermediate {
+        for group in &groups {
+            // An unsolvable subproblem makes this node a dead end.
+            let Some(cells) = self.group_step(memo, group, &base, &pending)? else {
+                return Ok(());
+            };
+            for (&agent, cell) in group.iter().zip(cells) {
+                if let Some(c) = next.get_mut(agent) {
+                    *c = cell;
+                }
+            }
+        }
+        let mut hits = Groups::new();
+        for (a, (&a_from, &a_to)) in base.iter().zip(&next).enumerate() {
+            for (b, (&b_from, &b_to)) in base.iter().zip(&next).enumerate().skip(a + 1) {
+                if collide(a_from, a_to, b_from, b_to) {
+                    hits.push(vec![a, b]);
+                }
+            }
+        }
+        if !hits.is_empty() {
+            // The only successor collides: grow the set (merging groups) and retry later.
+            self.back_propagate(node, hits);
+            return Ok(());
+        }
+        let mut cost = g;
+        let mut new_pending = pending.clone();
+        for (agent, w) in new_pending.iter_mut().enumerate() {
+            let (Some(&goal), Some(&from), Some(&to)) = (self.goals.get(agent), base.get(agent), next.get(agent))
+            else {
+                return Ok(());
+            };
+            let (c, wait) = step_cost(goal, from, *w, to);
+            cost += c;
+            *w = wait;
+        }
+        let h = self.heuristic(&next);
+        self.finish(Intermediate {
             base: node,
             base_version: version,
             assigned: 0,
-            positions,
-            pending,
-            g,
+            positions: next,
+            pending: new_pending,
+            g: cost,
             h,
-        };
-        if self.members(node).is_empty() {
-            self.finish(inter);
-        } else {
-            self.expand_intermediate(inter);
+        });
+        Ok(())
+    }
+
+    /// The next cells of `group` (local agents) from `positions` / `pending`, following the plan
+    /// of the group's own subproblem: from the memo, or from a recursive sub-search whose plan is
+    /// then stored. `Ok(None)` when the subproblem has no solution.
+    fn group_step(
+        &self,
+        memo: &mut Memo,
+        group: &[usize],
+        positions: &[u16],
+        pending: &[u16],
+    ) -> Result<Option<Vec<u16>>, TimedOut> {
+        let ids: Vec<usize> = group.iter().filter_map(|&a| self.ids.get(a).copied()).collect();
+        let cells: Vec<u16> = group.iter().filter_map(|&a| positions.get(a).copied()).collect();
+        let waits: Vec<u16> = group.iter().filter_map(|&a| pending.get(a).copied()).collect();
+        let goals: Vec<u16> = group.iter().filter_map(|&a| self.goals.get(a).copied()).collect();
+        if cells == goals {
+            return Ok(Some(cells));
+        }
+        let state = (ids, key(&cells, &waits));
+        if let Some(step) = memo.steps.get(&state) {
+            return Ok(Some(step.clone()));
+        }
+        let mut sub = Search::new(
+            self.grid,
+            self.eps,
+            self.all_fields,
+            self.all_goals,
+            state.0.clone(),
+            cells,
+            waits,
+        );
+        match sub.run(memo) {
+            Found::Timeout => Err(TimedOut),
+            Found::Exhausted => Ok(None),
+            Found::Goal(end) => {
+                let chain = sub.chain(end);
+                for pair in chain.windows(2) {
+                    let (Some(from), Some(to)) = (
+                        pair.first().and_then(|&i| sub.nodes.get(i)),
+                        pair.get(1).and_then(|&i| sub.nodes.get(i)),
+                    ) else {
+                        continue;
+                    };
+                    memo.steps
+                        .entry((state.0.clone(), key(&from.positions, &from.pending)))
+                        .or_insert_with(|| to.positions.clone());
+                }
+                Ok(memo.steps.get(&state).cloned())
+            }
         }
     }
 
-    /// Branches the next agent of the collision set over its five actions.
+    /// Branches the next agent over its five actions (joint case: every agent is in the set).
     fn expand_intermediate(&mut self, inter: Intermediate) {
-        let members = self.members(inter.base);
-        let Some(&agent) = members.get(inter.assigned) else {
-            return;
-        };
+        let agent = inter.assigned;
         let Some(base) = self.nodes.get(inter.base) else { return };
         let base_positions = base.positions.clone();
-        // Agents whose move is already in `inter`: those outside the set, then the first
-        // `assigned` members.
-        let mut moved: Vec<usize> = (0..self.agents).filter(|&a| !base.collisions.contains(a)).collect();
-        moved.extend(members.iter().take(inter.assigned));
         let (Some(&from), Some(&goal), Some(&wait)) = (
             base_positions.get(agent),
             self.goals.get(agent),
@@ -409,17 +593,13 @@ impl<'a> Search<'a> {
             .chain(neighbours.filter_map(|c| self.grid.index(c).ok().and_then(|i| u16::try_from(i).ok())))
             .collect();
         for to in targets {
-            let hits = self.conflicts(&base_positions, &inter.positions, &moved, from, to);
-            if !hits.is_empty() {
-                let mut set = AgentSet::empty(self.agents);
-                set.insert(agent);
-                for other in hits {
-                    set.insert(other);
-                }
-                self.back_propagate(inter.base, set);
-                if self.nodes.get(inter.base).map(|n| n.version) != Some(inter.base_version) {
-                    return; // the base was re-opened with a larger set
-                }
+            // Agents `0..agent` already have their move; the collision set cannot grow (it is the
+            // whole team), so a colliding move is simply dropped.
+            let hit = (0..agent).any(|b| match (base_positions.get(b), inter.positions.get(b)) {
+                (Some(&b_from), Some(&b_to)) => collide(from, to, b_from, b_to),
+                _ => false,
+            });
+            if hit {
                 continue;
             }
             let (cost, new_wait) = step_cost(goal, from, wait, to);
@@ -436,7 +616,7 @@ impl<'a> Search<'a> {
                 *p = to;
                 *w = new_wait;
             }
-            if child.assigned == members.len() {
+            if child.assigned == self.agents() {
                 self.finish(child);
                 if self.nodes.get(inter.base).map(|n| n.version) != Some(inter.base_version) {
                     return;
@@ -465,7 +645,7 @@ impl<'a> Search<'a> {
                     g: u64::MAX,
                     h: inter.h,
                     parent: None,
-                    collisions: AgentSet::empty(self.agents),
+                    collisions: Groups::new(),
                     back: Vec::new(),
                     version: 0,
                 });
@@ -488,13 +668,13 @@ impl<'a> Search<'a> {
         }
     }
 
-    /// Adds `set` to `node`'s collision set and, where it grew, re-opens the node and passes
-    /// its set on to every node it was generated from.
-    fn back_propagate(&mut self, node: usize, set: AgentSet) {
+    /// Merges `set` into `node`'s collision set and, where it changed, re-opens the node and
+    /// passes its set on to every node it was generated from.
+    fn back_propagate(&mut self, node: usize, set: Groups) {
         let mut work = vec![(node, set)];
         while let Some((id, set)) = work.pop() {
             let Some(n) = self.nodes.get_mut(id) else { continue };
-            if !n.collisions.union_with(&set) {
+            if !merge_groups(&mut n.collisions, &set) {
                 continue;
             }
             n.version = n.version.wrapping_add(1);
@@ -506,7 +686,7 @@ impl<'a> Search<'a> {
 
     /// The individual optimal policy's next cell.
     fn policy(&self, agent: usize, from: u16) -> u16 {
-        let (Some(cell), Some(field)) = (self.grid.cell(usize::from(from)), self.fields.get(agent)) else {
+        let (Some(cell), Some(field)) = (self.grid.cell(usize::from(from)), self.field(agent)) else {
             return from;
         };
         let action = descend(self.grid, field, cell);
@@ -517,23 +697,8 @@ impl<'a> Search<'a> {
             .unwrap_or(from)
     }
 
-    /// The agents of `moved` (new cells in `positions`, old ones in `base`) that a move
-    /// `from → to` collides with: same new cell, or a swap.
-    fn conflicts(&self, base: &[u16], positions: &[u16], moved: &[usize], from: u16, to: u16) -> Vec<usize> {
-        moved
-            .iter()
-            .copied()
-            .filter(|&b| {
-                let (Some(&old), Some(&new)) = (base.get(b), positions.get(b)) else {
-                    return false;
-                };
-                new == to || (new == from && old == to)
-            })
-            .collect()
-    }
-
-    /// The joint plan ending at `goal`, following parents back to the start.
-    fn plan(&self, goal: usize) -> Plan {
+    /// The nodes from the start to `goal`, following parents.
+    fn chain(&self, goal: usize) -> Vec<usize> {
         let mut chain = Vec::new();
         let mut at = Some(goal);
         while let Some(id) = at {
@@ -542,7 +707,13 @@ impl<'a> Search<'a> {
             at = n.parent;
         }
         chain.reverse();
-        let mut paths: Vec<Vec<Cell>> = vec![Vec::with_capacity(chain.len()); self.agents];
+        chain
+    }
+
+    /// The joint plan ending at `goal`.
+    fn plan(&self, goal: usize) -> Plan {
+        let chain = self.chain(goal);
+        let mut paths: Vec<Vec<Cell>> = vec![Vec::with_capacity(chain.len()); self.agents()];
         for id in chain {
             let Some(n) = self.nodes.get(id) else { continue };
             for (path, &c) in paths.iter_mut().zip(&n.positions) {
