@@ -808,7 +808,7 @@ fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
         solver_name(args.solver),
         args.time_limit
     );
-    outln!(out, "| map | agents | solved | median time (s) | median SoC / LB |");
+    outln!(out, "| map | agents | solved | median time (ms) | median SoC / LB |");
     outln!(out, "|---|---|---|---|---|");
     for name in &maps {
         let grid = read_grid(&args.maps_dir.join(format!("{name}.map")))?;
@@ -829,9 +829,9 @@ fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
             let ratio = median(&mut ratios).map_or_else(|| "–".to_owned(), |r| format!("{r:.3}"));
             outln!(
                 out,
-                "| {name} | {agents} | {:.0}% | {:.3} | {ratio} |",
+                "| {name} | {agents} | {:.0}% | {:.2} | {ratio} |",
                 100.0 * ratios.len() as f64 / times.len().max(1) as f64,
-                median(&mut times).unwrap_or(0.0)
+                1000.0 * median(&mut times).unwrap_or(0.0)
             );
         }
     }
