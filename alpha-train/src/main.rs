@@ -237,8 +237,9 @@ enum SolverName {
     LacamStar,
 }
 
+/// One instance: a map and the first agents of a scenario.
 #[derive(clap::Args, Debug)]
-struct SolveArgs {
+struct InstanceArgs {
     /// The `.map` file.
     #[arg(long)]
     map: PathBuf,
@@ -248,6 +249,23 @@ struct SolveArgs {
     /// Number of agents.
     #[arg(long)]
     agents: usize,
+}
+
+impl InstanceArgs {
+    /// Reads the map and the scenario and takes the first `agents` agents.
+    fn load(&self) -> anyhow::Result<(HostGrid, Instance)> {
+        let grid = read_grid(&self.map)?;
+        let scen = Scenario::read(&self.scen)?;
+        scen.validate(&grid)?;
+        let instance = scen.instance(self.agents)?;
+        Ok((grid, instance))
+    }
+}
+
+#[derive(clap::Args, Debug)]
+struct SolveArgs {
+    #[command(flatten)]
+    instance: InstanceArgs,
     /// The planner.
     #[arg(long, value_enum, default_value_t = SolverName::LacamStar)]
     solver: SolverName,
@@ -313,15 +331,8 @@ fn parse_duration(s: &str) -> Result<Duration, String> {
 
 #[derive(clap::Args, Debug)]
 struct FeaturesArgs {
-    /// The `.map` file.
-    #[arg(long)]
-    map: PathBuf,
-    /// The `.scen` file; its first `--agents` agents form the team.
-    #[arg(long)]
-    scen: PathBuf,
-    /// Number of agents.
-    #[arg(long)]
-    agents: usize,
+    #[command(flatten)]
+    instance: InstanceArgs,
     /// The agent whose observation is printed (0-based).
     #[arg(long, default_value_t = 0)]
     agent: usize,
@@ -525,11 +536,7 @@ fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
             episodes.len()
         );
     }
-    let bar = ProgressBar::new(episodes.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} episodes, {elapsed} elapsed, eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = progress_bar(episodes.len(), "episodes");
     if episodes.len() < 2 {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
@@ -610,21 +617,19 @@ fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
 }
 
 fn features(args: FeaturesArgs, out: &mut String) -> anyhow::Result<()> {
-    let grid = read_grid(&args.map)?;
-    let scen = Scenario::read(&args.scen)?;
-    scen.validate(&grid)?;
-    let instance = scen.instance(args.agents)?;
-    if args.agent >= args.agents {
+    let (grid, instance) = args.instance.load()?;
+    let agents = instance.agents();
+    if args.agent >= agents {
         bail!(
             "--agent {} does not exist: the team has agents 0 to {}",
             args.agent,
-            args.agents.saturating_sub(1)
+            agents.saturating_sub(1)
         );
     }
     let observer = TeamObserver::new(&grid, &instance.goals, args.skeleton.into(), args.horizon)?;
     let mut sim = Simulator::new(grid.clone(), &instance, Default::default())?;
     let mut policy = make_policy(args.policy, &grid, &instance, args.time_limit)?;
-    let mut actions = vec![alpha_core::Action::Wait; args.agents];
+    let mut actions = vec![alpha_core::Action::Wait; agents];
     for _ in 0..args.steps {
         policy.act(&sim, &mut actions)?;
         sim.step(&actions)?;
@@ -728,10 +733,7 @@ fn run_solver(
 }
 
 fn solve(args: SolveArgs, out: &mut String) -> anyhow::Result<()> {
-    let grid = read_grid(&args.map)?;
-    let scen = Scenario::read(&args.scen)?;
-    scen.validate(&grid)?;
-    let instance = scen.instance(args.agents)?;
+    let (grid, instance) = args.instance.load()?;
     let report = run_solver(args.solver, &grid, &instance, args.eps, args.time_limit, args.seed)?;
     let time = report.elapsed.as_secs_f64();
     let (solved, paths, metrics) = match &report.outcome {
@@ -741,8 +743,8 @@ fn solve(args: SolveArgs, out: &mut String) -> anyhow::Result<()> {
     outln!(
         out,
         "map {}  agents {}  solver {:?}",
-        args.map.display(),
-        args.agents,
+        args.instance.map.display(),
+        args.instance.agents,
         args.solver
     );
     match (&report.outcome, &metrics) {
@@ -796,12 +798,8 @@ fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
         }
         maps.sort();
     }
-    let runs = (maps.len() * args.agents.len() * args.scens.len()) as u64;
-    let bar = ProgressBar::new(runs);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} solves, {elapsed} elapsed, eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let runs = maps.len() * args.agents.len() * args.scens.len();
+    let bar = progress_bar(runs, "solves");
     outln!(
         out,
         "solver {}  time limit {:?}",
@@ -837,6 +835,15 @@ fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
     }
     bar.finish_and_clear();
     Ok(())
+}
+
+/// A progress bar over `len` items called `what` (drawn on standard error, hidden when that is
+/// not a terminal).
+fn progress_bar(len: usize, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    let template = format!("{{bar:40}} {{pos}}/{{len}} {what}, {{elapsed}} elapsed, eta {{eta}}");
+    bar.set_style(ProgressStyle::with_template(&template).unwrap_or_else(|_| ProgressStyle::default_bar()));
+    bar
 }
 
 /// The median of `values` (mean of the middle two for an even count), `None` when empty.
