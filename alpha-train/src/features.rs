@@ -60,6 +60,9 @@ pub struct TeamObserver {
     pub fields: GoalFields,
     /// Cells of the path ahead summarised by each intent record.
     pub horizon: usize,
+    /// Scratch of the per-agent BFS, reused by every observation (4 bytes a cell).
+    agent_field: Vec<u16>,
+    queue: Vec<u16>,
 }
 
 impl TeamObserver {
@@ -69,6 +72,8 @@ impl TeamObserver {
             map: MapFeatures::build(grid, thinning)?,
             fields: GoalFields::new(grid, goals)?,
             horizon,
+            agent_field: vec![0; grid.cell_count()],
+            queue: vec![0; grid.cell_count()],
         })
     }
 
@@ -92,7 +97,7 @@ impl TeamObserver {
     }
 
     /// Agent `agent`'s raw observation, given every agent's intent record of this step.
-    pub fn observe(&self, sim: &Simulator, intents: &[Intent], agent: usize) -> anyhow::Result<Observation> {
+    pub fn observe(&mut self, sim: &Simulator, intents: &[Intent], agent: usize) -> anyhow::Result<Observation> {
         let grid = sim.grid();
         let (positions, goals) = (sim.positions(), sim.goals());
         let (Some(cell), Some(goal), Some(own), Some(field)) = (
@@ -122,11 +127,9 @@ impl TeamObserver {
             previous_action: sim.previous_actions().get(agent).copied().unwrap_or(Action::Wait),
             previous_cell: sim.previous_cells().get(agent).copied().flatten(),
         };
-        let cells = grid.cell_count();
-        let (mut agent_field, mut queue) = (vec![0u16; cells], vec![0u16; cells]);
         let mut scratch = ObservationScratch {
-            agent_field: &mut agent_field,
-            queue: &mut queue,
+            agent_field: &mut self.agent_field,
+            queue: &mut self.queue,
         };
         Ok(observe(
             grid,

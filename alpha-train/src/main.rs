@@ -626,7 +626,7 @@ fn features(args: FeaturesArgs, out: &mut String) -> anyhow::Result<()> {
             agents.saturating_sub(1)
         );
     }
-    let observer = TeamObserver::new(&grid, &instance.goals, args.skeleton.into(), args.horizon)?;
+    let mut observer = TeamObserver::new(&grid, &instance.goals, args.skeleton.into(), args.horizon)?;
     let mut sim = Simulator::new(grid.clone(), &instance, Default::default())?;
     let mut policy = make_policy(args.policy, &grid, &instance, args.time_limit)?;
     let mut actions = vec![alpha_core::Action::Wait; agents];

@@ -49,6 +49,11 @@ impl GoalFields {
     pub fn field(&self, agent: usize) -> Option<&[u16]> {
         self.fields.get(agent).map(Vec::as_slice)
     }
+
+    /// The fields themselves, one per agent, for a solver that keeps them in its own tables.
+    pub fn into_fields(self) -> Vec<Vec<u16>> {
+        self.fields
+    }
 }
 
 /// The first move of a shortest path from `cell` to agent `agent`'s goal (see

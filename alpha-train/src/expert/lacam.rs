@@ -20,13 +20,14 @@
 use std::collections::{HashMap, VecDeque};
 use std::time::{Duration, Instant};
 
-use alpha_core::{Cell, HostGrid, distance_field};
+use alpha_core::{Cell, HostGrid};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::{Plan, SolveOutcome, SolveReport};
 use crate::instance::Instance;
+use crate::policy::GoalFields;
 
 /// Settings of [`solve`].
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -368,20 +369,21 @@ impl Search {
                 _ => Vec::new(),
             })
             .collect();
-        let mut queue = vec![0u16; cells];
-        let mut dist = Vec::with_capacity(n);
-        for (&s, &goal) in starts.iter().zip(&instance.goals) {
-            if clock.expired() {
-                return Setup::Timeout;
-            }
-            let mut field = vec![0u16; cells];
-            if distance_field(grid, goal, &mut field, &mut queue).is_err()
-                || field[s as usize] == alpha_core::UNREACHABLE
-            {
-                return Setup::Invalid;
-            }
-            dist.push(field);
+        let Ok(fields) = GoalFields::new(grid, &instance.goals) else {
+            return Setup::Invalid;
+        };
+        if instance
+            .starts
+            .iter()
+            .enumerate()
+            .any(|(i, s)| fields.distance(i, *s) == alpha_core::UNREACHABLE)
+        {
+            return Setup::Invalid;
         }
+        if clock.expired() {
+            return Setup::Timeout;
+        }
+        let dist = fields.into_fields();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let tiebreak = (0..n).map(|_| rng.random::<f64>()).collect();
         Setup::Ready(Box::new(Search {

@@ -71,10 +71,11 @@ use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashMap};
 use std::time::{Duration, Instant};
 
-use alpha_core::{Cell, HostGrid, UNREACHABLE, descend, distance_field};
+use alpha_core::{Cell, HostGrid, UNREACHABLE, descend};
 
 use super::{Plan, SolveOutcome, SolveReport};
 use crate::instance::Instance;
+use crate::policy::GoalFields;
 
 /// Settings of [`solve`].
 #[derive(Debug, Clone, PartialEq)]
@@ -158,25 +159,23 @@ struct Prepared {
 /// The [`Prepared`] data of every agent; `None` when some agent's goal is unreachable from its
 /// start (or a cell is off the map).
 fn prepare(grid: &HostGrid, instance: &Instance) -> Option<Prepared> {
-    let agents = instance.agents();
-    let cells = grid.cell_count();
-    let mut queue = vec![0u16; cells];
-    let mut fields = Vec::with_capacity(agents);
-    let mut goals = Vec::with_capacity(agents);
-    let mut starts = Vec::with_capacity(agents);
-    for (&start, &goal) in instance.starts.iter().zip(&instance.goals) {
-        let mut field = vec![0u16; cells];
-        distance_field(grid, goal, &mut field, &mut queue).ok()?;
+    let fields = GoalFields::new(grid, &instance.goals).ok()?;
+    let mut goals = Vec::with_capacity(instance.agents());
+    let mut starts = Vec::with_capacity(instance.agents());
+    for (agent, (&start, &goal)) in instance.starts.iter().zip(&instance.goals).enumerate() {
         let s = u16::try_from(grid.index(start).ok()?).ok()?;
         let g = u16::try_from(grid.index(goal).ok()?).ok()?;
-        if !grid.is_free(start) || field.get(usize::from(s)).is_none_or(|d| *d == UNREACHABLE) {
+        if !grid.is_free(start) || fields.distance(agent, start) == UNREACHABLE {
             return None;
         }
-        fields.push(field);
         goals.push(g);
         starts.push(s);
     }
-    Some(Prepared { fields, goals, starts })
+    Some(Prepared {
+        fields: fields.into_fields(),
+        goals,
+        starts,
+    })
 }
 
 /// State shared by the top-level search and all its recursive sub-searches.
