@@ -4,7 +4,6 @@
 //! `cargo bench -p alpha-train --bench lacam -- --warm-up-time 1 --measurement-time 3 --sample-size 10`
 
 use std::hint::black_box;
-use std::path::PathBuf;
 use std::time::Duration;
 
 use alpha_core::HostGrid;
@@ -15,11 +14,12 @@ use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::GoalFields;
 use criterion::{Criterion, criterion_group, criterion_main};
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::maps_dir;
+
 fn load(map: &str, agents: usize) -> (HostGrid, Instance) {
-    let dir = std::env::var_os("ALPHA_MAPS_DIR").map_or_else(
-        || PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/maps")),
-        PathBuf::from,
-    );
+    let dir = maps_dir();
     let grid = MovingAiMap::read(&dir.join(format!("{map}.map")))
         .unwrap()
         .grid()

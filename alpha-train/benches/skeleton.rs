@@ -8,14 +8,10 @@ use alpha_train::generate::{MapKind, generate};
 use alpha_train::movingai::MovingAiMap;
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
-use std::path::PathBuf;
 
-/// `ALPHA_MAPS_DIR`, or the shared maps next to the workspace.
-fn maps_dir() -> PathBuf {
-    std::env::var_os("ALPHA_MAPS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/maps").into())
-}
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::maps_dir;
 
 fn build(c: &mut Criterion) {
     let generated = generate(MapKind::Room, 64, 1).unwrap();

@@ -1,6 +1,5 @@
 //! LaCAM / LaCAM* tests: every plan goes through an independent validator written here.
 
-use std::path::PathBuf;
 use std::time::Duration;
 
 use alpha_core::{Cell, HostGrid};
@@ -8,6 +7,9 @@ use alpha_train::expert::lacam::{LacamConfig, solve};
 use alpha_train::expert::{Plan, SolveOutcome};
 use alpha_train::instance::Instance;
 use alpha_train::movingai::{MovingAiMap, Scenario};
+
+mod common;
+use common::maps_dir;
 
 /// Panics unless `plan` is a valid solution of `instance` on `grid`.
 fn validate(grid: &HostGrid, instance: &Instance, plan: &Plan) {
@@ -63,19 +65,6 @@ fn config(star: bool, ms: u64, seed: u64) -> LacamConfig {
         time_limit: Duration::from_millis(ms),
         seed,
     }
-}
-
-fn maps_dir() -> PathBuf {
-    let dir = std::env::var_os("ALPHA_MAPS_DIR").map_or_else(
-        || PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/maps")),
-        PathBuf::from,
-    );
-    assert!(
-        dir.is_dir(),
-        "maps folder {} missing (set ALPHA_MAPS_DIR)",
-        dir.display()
-    );
-    dir
 }
 
 fn load(map: &str, scen: u32, agents: usize) -> (HostGrid, Instance) {

@@ -6,18 +6,8 @@ use alpha_core::{Cell, HostGrid};
 use alpha_train::instance::Instance;
 use alpha_train::movingai::{FormatError, MovingAiMap, Scenario};
 
-/// The benchmark folder: `$ALPHA_MAPS_DIR`, else `shared/maps` next to the workspace.
-fn maps_dir() -> PathBuf {
-    let dir = std::env::var_os("ALPHA_MAPS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/maps")));
-    assert!(
-        dir.is_dir(),
-        "MovingAI benchmark folder not found at {} (set ALPHA_MAPS_DIR)",
-        dir.display()
-    );
-    dir
-}
+mod common;
+use common::maps_dir;
 
 /// Files of the benchmark folder ending in `.ext`, sorted.
 fn files(ext: &str) -> Vec<PathBuf> {

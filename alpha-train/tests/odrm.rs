@@ -2,7 +2,6 @@
 //! inflation bound, recursive collision sets, time limit, and MovingAI benchmark maps. Every plan goes through the
 //! independent validator below.
 
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use alpha_core::{Cell, HostGrid};
@@ -11,6 +10,9 @@ use alpha_train::expert::{Plan, SolveOutcome};
 use alpha_train::generate::{MapKind, generate};
 use alpha_train::instance::{Instance, sample_instance};
 use alpha_train::movingai::{MovingAiMap, Scenario};
+
+mod common;
+use common::maps_dir;
 
 /// A grid from rows of `.` (free) and `#` (blocked).
 fn grid(rows: &[&str]) -> HostGrid {
@@ -275,18 +277,6 @@ fn time_limit_is_respected() {
         SolveOutcome::Timeout => {}
         SolveOutcome::NoSolution => panic!("sampled instances are solvable"),
     }
-}
-
-fn maps_dir() -> PathBuf {
-    let dir = std::env::var_os("ALPHA_MAPS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/maps")));
-    assert!(
-        dir.is_dir(),
-        "MovingAI maps folder missing: {} (set ALPHA_MAPS_DIR)",
-        dir.display()
-    );
-    dir
 }
 
 /// The eight MovingAI maps of the shared folder.

@@ -10,17 +10,8 @@ use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::ShortestPath;
 use alpha_train::sim::{EVALUATION_STEP_LIMIT, Rewards, Simulator, count_executed_collisions};
 
-fn maps_dir() -> PathBuf {
-    let dir = std::env::var("ALPHA_MAPS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/maps")));
-    assert!(
-        dir.is_dir(),
-        "benchmark maps not found at {} (set ALPHA_MAPS_DIR)",
-        dir.display()
-    );
-    dir
-}
+mod common;
+use common::maps_dir;
 
 fn grid_from(rows: &[&str]) -> HostGrid {
     let mut g = HostGrid::new(rows.len(), rows[0].len()).unwrap();
