@@ -24,3 +24,28 @@ pub const DEFAULT_INTENT_HORIZON: usize = 10;
 
 /// Largest intent horizon.
 pub const MAX_INTENT_HORIZON: usize = 32;
+
+/// Largest token count of one graph in the network: `max(MAX_NODES, MAX_AGENTS)`.
+pub const MAX_TOKENS: usize = if MAX_NODES > MAX_AGENTS { MAX_NODES } else { MAX_AGENTS };
+
+/// Largest embedding width `d` of the graph encoders. A token buffer of `MAX_TOKENS × MAX_EMBED`
+/// f32 is 32 KiB.
+pub const MAX_EMBED: usize = 64;
+
+/// Largest width of one attention head (`d / heads`). Each per-head key or value buffer of an
+/// encoder layer is `MAX_TOKENS × MAX_HEAD_DIM` f32: 8 KiB.
+pub const MAX_HEAD_DIM: usize = 16;
+
+/// Largest hidden width of an encoder's feed-forward block (a 1 KiB f32 vector).
+pub const MAX_FFN: usize = 256;
+
+/// Largest width of the merged features, the residual block and the LSTM (`H`).
+pub const MAX_HIDDEN: usize = 128;
+
+/// Largest channel count of a convolution of the local-view CNN. One activation map of
+/// `MAX_CNN_CHANNELS × 9 × 9` f32 is 5 KiB.
+pub const MAX_CNN_CHANNELS: usize = 32;
+
+/// Largest input of one int8 product (the buffer its quantized input goes into, 1 byte each):
+/// a whole convolution input of up to `MAX_CNN_CHANNELS × 9 × 9` values, or one vector.
+pub const MAX_QUANT_INPUT: usize = MAX_CNN_CHANNELS * FOV_SIZE * FOV_SIZE;

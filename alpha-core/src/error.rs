@@ -67,6 +67,21 @@ pub enum Error {
     /// source not at distance 0, a distance shorter than the Manhattan distance, or a cell the
     /// agent reaches marked unreachable.
     FieldMismatch(Cell),
+    /// A slice or tensor has the wrong length for the shape it must hold.
+    ShapeMismatch {
+        /// What was checked.
+        what: &'static str,
+        /// Length the shape requires.
+        expected: usize,
+        /// Length given.
+        got: usize,
+    },
+    /// An int8 computation was asked of f32-only weights (quantize the blob first).
+    NotQuantized(&'static str),
+    /// A network configuration outside what `alpha-core` supports.
+    InvalidConfig(&'static str),
+    /// A weight blob that cannot be used.
+    Blob(crate::blob::BlobError),
     /// A shortest-path horizon outside `1..=max`.
     HorizonOutOfRange {
         /// Horizon asked for.
@@ -111,6 +126,12 @@ impl core::fmt::Display for Error {
                 "the distance field disagrees with the grid at cell (row {}, col {})",
                 c.row, c.col
             ),
+            Error::ShapeMismatch { what, expected, got } => {
+                write!(f, "{what}: {got} values where the shape needs {expected}")
+            }
+            Error::NotQuantized(what) => write!(f, "{what} has f32 weights; int8 needs a quantized blob"),
+            Error::InvalidConfig(why) => write!(f, "invalid network configuration: {why}"),
+            Error::Blob(e) => write!(f, "weight blob: {e}"),
             Error::HorizonOutOfRange { horizon, max } => {
                 write!(f, "horizon {horizon} is outside 1..={max}")
             }

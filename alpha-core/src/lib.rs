@@ -17,6 +17,7 @@
 #![forbid(unsafe_code)]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+pub mod blob;
 pub mod capacity;
 pub mod distance_field;
 pub mod error;
@@ -25,7 +26,11 @@ pub mod grid;
 pub mod intent;
 pub mod joint_move;
 pub mod map_graph;
+pub mod net_config;
+pub mod network;
+pub mod nn;
 pub mod observation;
+pub mod robot;
 pub mod skeleton;
 pub mod static_graph;
 pub mod valid_actions;
