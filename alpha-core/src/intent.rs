@@ -43,6 +43,10 @@ pub struct Intent {
     pub agent: u16,
     /// The agent's current cell.
     pub cell: Cell,
+    /// The first cell of its shortest path (`p₁`; the current cell if on the goal): the move it
+    /// announces to its neighbours, so that a robot's collision checker can veto a move into it.
+    /// Not one of the 9 network features.
+    pub next: Cell,
     /// Mean row of the path cells ahead (the current cell excluded); the current row if none.
     pub mean_row: f32,
     /// Mean column of the path cells ahead (the current cell excluded); the current column if none.
@@ -174,6 +178,7 @@ pub fn intent<const W: usize>(
         return Ok(Intent {
             agent,
             cell,
+            next: cell,
             mean_row: f32::from(cell.row),
             mean_col: f32::from(cell.col),
             var_row: 0.0,
@@ -193,6 +198,7 @@ pub fn intent<const W: usize>(
     Ok(Intent {
         agent,
         cell,
+        next: path.first().copied().unwrap_or(cell),
         mean_row,
         mean_col,
         var_row,

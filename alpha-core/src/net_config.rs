@@ -90,7 +90,7 @@ impl Default for NetConfig {
     /// The default sizes; see the [module docs](self) for why.
     fn default() -> Self {
         NetConfig {
-            cnn_channels: [16, 32],
+            cnn_channels: [8, 16],
             cnn_out: 64,
             vector_out: 16,
             embed: 64,

@@ -1,1 +1,458 @@
-//! TODO
+//! The ALPHA network assembled from a weight blob: one decision's forward pass from a
+//! [`NetworkInput`] and the LSTM state to the policy logits, the value and the blocking logit.
+//!
+//! The layer order, shapes and tensor names are those of [`net_config`](crate::net_config); the
+//! layers themselves are in [`nn`](crate::nn). [`Network`] holds only views into the blob
+//! (zero-copy); all activations live in a caller-owned [`Workspace`], so a forward pass uses no
+//! heap and little stack.
+//!
+//! # Memory (x86-64 and thumbv7em alike, every field f32 or i8)
+//! | part | bytes |
+//! |---|---|
+//! | token buffer `MAX_TOKENS × MAX_EMBED` (also the CNN's two activation maps) | 32 768 |
+//! | [`EncoderScratch`] (LayerNorm outputs, per-head keys and values) | see its docs |
+//! | [`FocusScratch`] | see its docs |
+//! | merged features, hidden vectors, LSTM gates | ≤ 4 352 |
+//! | int8 input buffer `MAX_QUANT_INPUT` | 2 592 |
+//!
+//! [`Workspace::BYTES`] is the total; `tests/network.rs` checks it.
+
+use heapless::Vec;
+
+use crate::blob::Blob;
+use crate::capacity::{
+    FOV_CHANNELS, FOV_SIZE, MAX_AGENTS, MAX_EMBED, MAX_HIDDEN, MAX_NODES, MAX_QUANT_INPUT, MAX_TOKENS,
+};
+use crate::error::Error;
+use crate::net_config::{ACTIONS, Graph, MAX_ENCODER_LAYERS, MAX_FOCUS_LAYERS, NetConfig};
+use crate::nn::Precision;
+use crate::nn::conv::{ConvShape, conv2d, max_pool2};
+use crate::nn::encoder::{EncoderScratch, EncoderWeights, encoder_layer, encoder_layer_ego};
+use crate::nn::focus::{FocusScratch, FocusWeights, focus};
+use crate::nn::linear::linear;
+use crate::nn::lstm::lstm_cell;
+use crate::nn::norm::relu;
+use crate::nn::tensor::{Matrix, Vector};
+use crate::observation::{FeatureScales, NetworkInput};
+
+/// Largest width of the merged features: CNN, goal vector and two graph outputs.
+const MAX_MERGED: usize = 2 * MAX_HIDDEN + 2 * MAX_EMBED;
+
+/// A weight matrix and its bias.
+#[derive(Debug, Clone, Copy)]
+struct Layer<'a> {
+    weight: Matrix<'a>,
+    bias: Vector<'a>,
+}
+
+impl<'a> Layer<'a> {
+    fn read(blob: &Blob<'a>, name: &str) -> Result<Self, Error> {
+        let mut weight_name: heapless::String<64> = heapless::String::new();
+        let mut bias_name: heapless::String<64> = heapless::String::new();
+        let too_long = Error::CapacityExceeded {
+            what: "tensor name bytes",
+            capacity: 64,
+        };
+        for (s, suffix) in [(&mut weight_name, ".weight"), (&mut bias_name, ".bias")] {
+            s.push_str(name).map_err(|_| too_long)?;
+            s.push_str(suffix).map_err(|_| too_long)?;
+        }
+        Ok(Layer {
+            weight: blob.matrix(&weight_name)?,
+            bias: blob.vector(&bias_name)?,
+        })
+    }
+
+    fn forward(&self, p: Precision, x: &[f32], y: &mut [f32], q: &mut [i8]) -> Result<(), Error> {
+        linear(p, &self.weight, Some(&self.bias), x, y, q)
+    }
+}
+
+/// One graph's branch: its embedding, focusing layers and encoder layers.
+#[derive(Debug, Clone)]
+struct Branch<'a> {
+    graph: Graph,
+    embed: Layer<'a>,
+    focus: Vec<FocusWeights<'a>, MAX_FOCUS_LAYERS>,
+    encoders: Vec<EncoderWeights<'a>, MAX_ENCODER_LAYERS>,
+}
+
+/// The network: the configuration and views of every tensor of one blob.
+#[derive(Debug, Clone)]
+pub struct Network<'a> {
+    config: NetConfig,
+    scales: FeatureScales,
+    precision: Precision,
+    convs: [Layer<'a>; 5],
+    vector: Layer<'a>,
+    branches: Vec<Branch<'a>, 2>,
+    merge: Layer<'a>,
+    residual: [Layer<'a>; 2],
+    lstm_ih: Matrix<'a>,
+    lstm_hh: Matrix<'a>,
+    lstm_bias: Vector<'a>,
+    policy: Layer<'a>,
+    value: Layer<'a>,
+    blocking: Layer<'a>,
+}
+
+/// The recurrent state of one robot: the LSTM's hidden and cell vectors (`2 × MAX_HIDDEN` f32,
+/// 1 KiB). Starts at zero; reset it at the start of an episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LstmState {
+    h: [f32; MAX_HIDDEN],
+    c: [f32; MAX_HIDDEN],
+}
+
+impl Default for LstmState {
+    fn default() -> Self {
+        LstmState {
+            h: [0.0; MAX_HIDDEN],
+            c: [0.0; MAX_HIDDEN],
+        }
+    }
+}
+
+impl LstmState {
+    /// The hidden vector (the first `hidden` values are used).
+    pub fn hidden(&self) -> &[f32] {
+        &self.h
+    }
+}
+
+/// What one forward pass produces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NetOutput {
+    /// Policy logits, indexed by [`Action::index`](crate::Action::index).
+    pub logits: [f32; ACTIONS],
+    /// The value estimate.
+    pub value: f32,
+    /// The blocking logit (its sigmoid is the predicted probability that the agent blocks others).
+    pub blocking: f32,
+}
+
+/// Every activation buffer of one forward pass; see the [module docs](self) for the sizes.
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    tokens: [f32; MAX_TOKENS * MAX_EMBED],
+    focus: FocusScratch,
+    encoder: EncoderScratch,
+    merged: [f32; MAX_MERGED],
+    hidden: [f32; MAX_HIDDEN],
+    inner: [f32; MAX_HIDDEN],
+    gates: [f32; 4 * MAX_HIDDEN],
+    q: [i8; MAX_QUANT_INPUT],
+}
+
+impl Default for Workspace {
+    fn default() -> Self {
+        Workspace {
+            tokens: [0.0; MAX_TOKENS * MAX_EMBED],
+            focus: FocusScratch::new(),
+            encoder: EncoderScratch::new(),
+            merged: [0.0; MAX_MERGED],
+            hidden: [0.0; MAX_HIDDEN],
+            inner: [0.0; MAX_HIDDEN],
+            gates: [0.0; 4 * MAX_HIDDEN],
+            q: [0; MAX_QUANT_INPUT],
+        }
+    }
+}
+
+impl Workspace {
+    /// Size of a workspace in bytes.
+    pub const BYTES: usize = core::mem::size_of::<Workspace>();
+}
+
+/// Splits `buf` at `len`, erroring instead of panicking.
+fn prefix(buf: &mut [f32], len: usize) -> Result<&mut [f32], Error> {
+    let got = buf.len();
+    buf.get_mut(..len).ok_or(Error::BufferTooSmall { needed: len, got })
+}
+
+impl<'a> Network<'a> {
+    /// Resolves every tensor of `blob` (already validated by [`Blob::read`]).
+    ///
+    /// Errors: a tensor missing from the blob (only possible for a blob that was not read with
+    /// [`Blob::read`]).
+    pub fn new(blob: &Blob<'a>) -> Result<Self, Error> {
+        let config = *blob.config();
+        config.validate()?;
+        let conv = |i: usize| -> Result<Layer<'a>, Error> {
+            let names = ["cnn.conv1", "cnn.conv2", "cnn.conv3", "cnn.conv4", "cnn.conv5"];
+            Layer::read(blob, names.get(i).copied().unwrap_or(""))
+        };
+        let mut branches = Vec::new();
+        for graph in config.graphs() {
+            let p = config.encoder_prefix(graph);
+            let mut name: heapless::String<64> = heapless::String::new();
+            let mut named = |parts: core::fmt::Arguments<'_>| -> Result<heapless::String<64>, Error> {
+                use core::fmt::Write;
+                name.clear();
+                name.write_fmt(parts).map_err(|_| Error::CapacityExceeded {
+                    what: "tensor name bytes",
+                    capacity: 64,
+                })?;
+                Ok(name.clone())
+            };
+            let mut focus = Vec::new();
+            for k in 0..config.focus_layers {
+                let weights = FocusWeights {
+                    wq: blob.matrix(&named(format_args!("{p}.focus{k}.wq"))?)?,
+                    wk: blob.matrix(&named(format_args!("{p}.focus{k}.wk"))?)?,
+                };
+                focus
+                    .push(weights)
+                    .map_err(|_| Error::InvalidConfig("too many focusing layers"))?;
+            }
+            let mut encoders = Vec::new();
+            for k in 0..config.encoder_layers {
+                let mut m = |part: &str| blob.matrix(&named(format_args!("{p}.encoder{k}.{part}"))?);
+                let (wq, wk, wv, wo) = (m("wq")?, m("wk")?, m("wv")?, m("wo")?);
+                let (ffn1, ffn2) = (m("ffn1.weight")?, m("ffn2.weight")?);
+                let mut v = |part: &str| blob.vector(&named(format_args!("{p}.encoder{k}.{part}"))?);
+                let weights = EncoderWeights {
+                    ln1_gain: v("ln1.gain")?,
+                    ln1_bias: v("ln1.bias")?,
+                    wq,
+                    bq: v("bq")?,
+                    wk,
+                    bk: v("bk")?,
+                    wv,
+                    bv: v("bv")?,
+                    wo,
+                    bo: v("bo")?,
+                    ln2_gain: v("ln2.gain")?,
+                    ln2_bias: v("ln2.bias")?,
+                    ffn1,
+                    ffn1_bias: v("ffn1.bias")?,
+                    ffn2,
+                    ffn2_bias: v("ffn2.bias")?,
+                };
+                encoders
+                    .push(weights)
+                    .map_err(|_| Error::InvalidConfig("too many encoder layers"))?;
+            }
+            let embed_name = match graph {
+                Graph::Static => "static.embed",
+                Graph::Dynamic => "dynamic.embed",
+            };
+            let branch = Branch {
+                graph,
+                embed: Layer::read(blob, embed_name)?,
+                focus,
+                encoders,
+            };
+            branches
+                .push(branch)
+                .map_err(|_| Error::InvalidConfig("more than two graphs"))?;
+        }
+        Ok(Network {
+            config,
+            scales: *blob.feature_scales(),
+            precision: blob.precision(),
+            convs: [conv(0)?, conv(1)?, conv(2)?, conv(3)?, conv(4)?],
+            vector: Layer::read(blob, "vector")?,
+            branches,
+            merge: Layer::read(blob, "merge")?,
+            residual: [Layer::read(blob, "residual.fc1")?, Layer::read(blob, "residual.fc2")?],
+            lstm_ih: blob.matrix("lstm.w_ih")?,
+            lstm_hh: blob.matrix("lstm.w_hh")?,
+            lstm_bias: blob.vector("lstm.bias")?,
+            policy: Layer::read(blob, "policy")?,
+            value: Layer::read(blob, "value")?,
+            blocking: Layer::read(blob, "blocking")?,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &NetConfig {
+        &self.config
+    }
+
+    /// The feature scales the network was trained with.
+    pub fn feature_scales(&self) -> &FeatureScales {
+        &self.scales
+    }
+
+    /// The precision of the blob's matrices: an f32 blob runs only at [`Precision::F32`], an
+    /// int8 blob at both (f32 on dequantized weights).
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
+    /// One decision: runs the network on `input`, advancing `state`.
+    ///
+    /// Errors: [`Error::NotQuantized`] for [`Precision::Int8`] on an f32 blob;
+    /// [`Error::CapacityExceeded`] for more tokens than `MAX_NODES` or `MAX_AGENTS`;
+    /// [`Error::ShapeMismatch`] for an input with no dynamic token, fewer than one static token
+    /// or an ego index outside the static tokens.
+    pub fn forward(
+        &self,
+        p: Precision,
+        input: &NetworkInput,
+        state: &mut LstmState,
+        ws: &mut Workspace,
+    ) -> Result<NetOutput, Error> {
+        if p == Precision::Int8 && self.precision == Precision::F32 {
+            return Err(Error::NotQuantized("the blob"));
+        }
+        let cfg = &self.config;
+        let cnn_out = usize::from(cfg.cnn_out);
+        let vector_out = usize::from(cfg.vector_out);
+        self.cnn(p, input, ws)?;
+        {
+            let (head, rest) = ws.merged.split_at_mut(cnn_out);
+            let _ = head;
+            let v = prefix(rest, vector_out)?;
+            self.vector.forward(p, &input.vector, v, &mut ws.q)?;
+            relu(v);
+        }
+        let d = usize::from(cfg.embed);
+        let heads = usize::from(cfg.heads);
+        let mut offset = cnn_out + vector_out;
+        for branch in &self.branches {
+            let (n, ego, capacity) = match branch.graph {
+                Graph::Static => (input.static_len, input.static_ego, MAX_NODES),
+                Graph::Dynamic => (input.dynamic_len, 0, MAX_AGENTS),
+            };
+            if n > capacity {
+                return Err(Error::CapacityExceeded {
+                    what: "graph tokens",
+                    capacity,
+                });
+            }
+            if n == 0 || ego >= n {
+                return Err(Error::ShapeMismatch {
+                    what: "graph tokens (at least the ego)",
+                    expected: ego + 1,
+                    got: n,
+                });
+            }
+            let tokens = prefix(&mut ws.tokens, n * d)?;
+            for (j, row) in tokens.chunks_exact_mut(d).enumerate() {
+                let features: &[f32] = match branch.graph {
+                    Graph::Static => input.static_tokens.get(j).map_or(&[], |t| t.as_slice()),
+                    Graph::Dynamic => input.dynamic_tokens.get(j).map_or(&[], |t| t.as_slice()),
+                };
+                branch.embed.forward(p, features, row, &mut ws.q)?;
+            }
+            for weights in &branch.focus {
+                focus(p, weights, tokens, n, d, ego, &mut ws.focus, &mut ws.q)?;
+            }
+            let layers = branch.encoders.len();
+            let out = ws.merged.get_mut(offset..offset + d).ok_or(Error::BufferTooSmall {
+                needed: offset + d,
+                got: MAX_MERGED,
+            })?;
+            for (k, weights) in branch.encoders.iter().enumerate() {
+                if k + 1 == layers {
+                    encoder_layer_ego(p, weights, heads, tokens, n, d, ego, out, &mut ws.encoder, &mut ws.q)?;
+                } else {
+                    encoder_layer(p, weights, heads, tokens, n, d, &mut ws.encoder, &mut ws.q)?;
+                }
+            }
+            offset += d;
+        }
+        let h = usize::from(cfg.hidden);
+        let merged = ws.merged.get(..offset).unwrap_or(&[]);
+        let x = prefix(&mut ws.hidden, h)?;
+        self.merge.forward(p, merged, x, &mut ws.q)?;
+        relu(x);
+        let inner = prefix(&mut ws.inner, h)?;
+        self.residual[0].forward(p, x, inner, &mut ws.q)?;
+        relu(inner);
+        let gates = prefix(&mut ws.gates, h)?;
+        self.residual[1].forward(p, inner, gates, &mut ws.q)?;
+        for (xi, yi) in x.iter_mut().zip(gates.iter()) {
+            *xi = (*xi + yi).max(0.0);
+        }
+        let gates = prefix(&mut ws.gates, 4 * h)?;
+        let (hs, cs) = (prefix(&mut state.h, h)?, prefix(&mut state.c, h)?);
+        lstm_cell(
+            p,
+            &self.lstm_ih,
+            &self.lstm_hh,
+            &self.lstm_bias,
+            x,
+            hs,
+            cs,
+            gates,
+            &mut ws.q,
+        )?;
+        let mut out = NetOutput {
+            logits: [0.0; ACTIONS],
+            value: 0.0,
+            blocking: 0.0,
+        };
+        self.policy.forward(p, hs, &mut out.logits, &mut ws.q)?;
+        let mut one = [0.0];
+        self.value.forward(p, hs, &mut one, &mut ws.q)?;
+        out.value = one[0];
+        self.blocking.forward(p, hs, &mut one, &mut ws.q)?;
+        out.blocking = one[0];
+        Ok(out)
+    }
+
+    /// The CNN on the local view, its output written to `ws.merged[..cnn_out]`. The two halves
+    /// of the token buffer hold the activation maps.
+    fn cnn(&self, p: Precision, input: &NetworkInput, ws: &mut Workspace) -> Result<(), Error> {
+        let [c1, c2] = self.config.cnn_channels.map(usize::from);
+        let cnn_out = usize::from(self.config.cnn_out);
+        let (a, b) = ws.tokens.split_at_mut(MAX_TOKENS * MAX_EMBED / 2);
+        let side = FOV_SIZE;
+        let fov = prefix(a, FOV_CHANNELS * side * side)?;
+        for (dst, src) in fov.chunks_exact_mut(side).zip(input.fov.iter().flatten()) {
+            dst.copy_from_slice(src);
+        }
+        let shape = |i, o, s, k, pad| ConvShape {
+            in_channels: i,
+            out_channels: o,
+            height: s,
+            width: s,
+            kernel: k,
+            padding: pad,
+        };
+        let pooled = side / 2;
+        let steps = [
+            (shape(FOV_CHANNELS, c1, side, 3, 1), false),
+            (shape(c1, c1, side, 3, 1), true),
+            (shape(c1, c2, pooled, 3, 1), false),
+            (shape(c2, c2, pooled, 3, 1), true),
+        ];
+        // Ping-pong between a and b: conv1 a→b, conv2 b→a, pool a→b, conv3 b→a, conv4 a→b,
+        // pool b→a, conv5 a→merged.
+        let (mut src, mut dst) = (a, b);
+        for ((s, pool), layer) in steps.iter().zip(&self.convs) {
+            let len_in = s.in_channels * s.height * s.width;
+            let len_out = s.out_channels * s.out_height() * s.out_width();
+            let x = src.get(..len_in).ok_or(Error::BufferTooSmall {
+                needed: len_in,
+                got: src.len(),
+            })?;
+            let y = prefix(dst, len_out)?;
+            conv2d(p, &layer.weight, &layer.bias, s, x, y, &mut ws.q)?;
+            relu(y);
+            core::mem::swap(&mut src, &mut dst);
+            if *pool {
+                let (oh, ow) = (s.out_height(), s.out_width());
+                let x = src.get(..len_out).ok_or(Error::BufferTooSmall {
+                    needed: len_out,
+                    got: src.len(),
+                })?;
+                let y = prefix(dst, s.out_channels * (oh / 2) * (ow / 2))?;
+                max_pool2(s.out_channels, oh, ow, x, y)?;
+                core::mem::swap(&mut src, &mut dst);
+            }
+        }
+        let last = shape(c2, cnn_out, pooled / 2, 2, 0);
+        let x = src.get(..c2 * 4).ok_or(Error::BufferTooSmall {
+            needed: c2 * 4,
+            got: src.len(),
+        })?;
+        let y = prefix(&mut ws.merged, cnn_out)?;
+        conv2d(p, &self.convs[4].weight, &self.convs[4].bias, &last, x, y, &mut ws.q)?;
+        relu(y);
+        Ok(())
+    }
+}

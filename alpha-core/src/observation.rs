@@ -24,10 +24,10 @@
 //! | skeleton scratch + skeleton | 5 a cell = 20 480 | once per map, then free |
 //! | own goal field | 2 a cell = 8 192 | always |
 //! | [`ObservationScratch`] (one BFS) | 4 a cell = 16 384 | each step |
-//! | [`Observation`] | 5 800 | each step |
+//! | [`Observation`] | 6 312 | each step |
 //! | [`NetworkInput`] | 6 952 | each step |
 //!
-//! Static state: 12.8 KiB; per-step working memory: 29.2 KiB (the sizes are checked by
+//! Static state: 12.8 KiB; per-step working memory: 29.7 KiB (the sizes are checked by
 //! `tests/observation.rs`).
 //!
 //! Each normalised value is one f32 subtraction of exactly representable integers (below 2²⁴)
@@ -73,7 +73,7 @@ pub struct ObservationScratch<'a> {
     pub queue: &'a mut [u16],
 }
 
-/// One agent's raw observation: 5 800 bytes on x86-64 (`MAX_AGENTS` intent records of 36
+/// One agent's raw observation: 6 312 bytes on x86-64 (`MAX_AGENTS` intent records of 40
 /// bytes, `MAX_NODES` node features of 16 bytes, the 340-byte local view).
 #[derive(Debug, Clone)]
 pub struct Observation {

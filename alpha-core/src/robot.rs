@@ -1,1 +1,326 @@
-//! TODO
+//! The decentralized decision API: one [`Robot`] per physical robot, built once from the map, a
+//! network and the robot's goal; each step it turns what the robot knows (its position, the
+//! agents it senses, the intent records it received) into an action and its own intent record.
+//!
+//! # One step
+//! 1. [`Robot::intent`]: the robot's own intent record for its position, to broadcast. Call it
+//!    first when all robots broadcast before they decide (the simulator does); [`Robot::step`]
+//!    computes the same record again and returns it too.
+//! 2. [`Robot::step`]: builds the observation with [`observe`] (the one builder the simulator
+//!    and the trainer use), runs the [`Network`], keeps the LSTM state, and chooses the action:
+//!    greedy (highest logit) or sampled from the softmax of the logits, in both cases over the
+//!    valid actions only.
+//! 3. The collision checker ([`veto`]) then turns a move into a wait when its target cell is
+//!    occupied (by a sensed agent, or the `cell` of a received record) or announced (the `next`
+//!    cell of a received record) by a robot with a lower id. A swap always targets an occupied
+//!    cell, so it is vetoed too. The id order breaks the symmetric case of two robots announcing
+//!    the same free cell: without it both would wait forever.
+//!
+//! The previous action and the back-step rule of the valid actions come from the robot's own
+//! memory: the action it returned last step, and the cell it left if its position changed.
+//!
+//! # Memory (a 64 × 64 map, 50 nodes, 128 agents)
+//! | what | bytes | where |
+//! |---|---|---|
+//! | `Robot<'_, 64>` itself: [`Workspace`], LSTM state, references, memory of the last step | `size_of` (≈ 90 KiB, see `tests/robot.rs`) | the robot |
+//! | [`RobotBuffers`]: goal field, BFS field and queue, 2 bytes a cell each | 6 × 4 096 = 24 576 | the caller |
+//! | the map: [`FirmwareGrid`](crate::FirmwareGrid) and [`MapGraph`](crate::MapGraph) nodes | 516 + 4 104 | the caller, shared by every robot of the process |
+//! | the network | the blob's bytes | flash |
+//!
+//! `tests/robot.rs` adds these up and checks the 128 KiB budget. A step also puts the
+//! [`Observation`](crate::observation::Observation) and the [`NetworkInput`] on the stack
+//! (6.3 + 6.8 KiB).
+
+use crate::capacity::DEFAULT_INTENT_HORIZON;
+use crate::distance_field::distance_field;
+use crate::error::Error;
+use crate::grid::{Action, Cell, Grid};
+use crate::intent::{Intent, intent};
+use crate::net_config::ACTIONS;
+use crate::network::{LstmState, NetOutput, Network, Workspace};
+use crate::nn::Precision;
+use crate::nn::math;
+use crate::observation::{AgentState, NetworkInput, ObservationScratch, observe};
+
+/// How a robot picks its action from the policy logits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActionChoice {
+    /// The valid action with the highest logit (the lowest index on a tie).
+    Greedy,
+    /// A draw from the softmax of the valid actions' logits, from a generator seeded with `seed`
+    /// and the robot's id: the same seed gives the same actions.
+    Sampled {
+        /// Seed of the robot's generator.
+        seed: u64,
+    },
+}
+
+/// A robot's settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RobotConfig {
+    /// The robot's id, carried in its intent records.
+    pub id: u16,
+    /// Arithmetic of the forward pass.
+    pub precision: Precision,
+    /// Greedy or sampled actions.
+    pub choice: ActionChoice,
+    /// Cells of the shortest path summarised by the intent record.
+    pub horizon: usize,
+}
+
+impl Default for RobotConfig {
+    /// Robot 0, int8, greedy, the default horizon.
+    fn default() -> Self {
+        RobotConfig {
+            id: 0,
+            precision: Precision::Int8,
+            choice: ActionChoice::Greedy,
+            horizon: DEFAULT_INTENT_HORIZON,
+        }
+    }
+}
+
+/// The per-cell buffers of a robot, each at least one entry per map cell.
+#[derive(Debug)]
+pub struct RobotBuffers<'a> {
+    /// The distance field of the robot's goal, computed once in [`Robot::new`].
+    pub goal_field: &'a mut [u16],
+    /// The BFS distances from the robot, recomputed each step.
+    pub agent_field: &'a mut [u16],
+    /// The BFS queue.
+    pub queue: &'a mut [u16],
+}
+
+/// What one step decided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    /// The action to execute.
+    pub action: Action,
+    /// The action the policy chose before the collision checker.
+    pub proposed: Action,
+    /// Whether the collision checker turned `proposed` into a wait.
+    pub vetoed: bool,
+    /// The robot's intent record for this step, to broadcast.
+    pub intent: Intent,
+    /// The network's outputs.
+    pub output: NetOutput,
+}
+
+/// One robot's policy; see the [module docs](self).
+#[derive(Debug)]
+pub struct Robot<'a, const W: usize> {
+    grid: &'a Grid<W>,
+    map_nodes: &'a [crate::grid::Cell],
+    network: &'a Network<'a>,
+    config: RobotConfig,
+    goal: Cell,
+    goal_field: &'a mut [u16],
+    agent_field: &'a mut [u16],
+    queue: &'a mut [u16],
+    lstm: LstmState,
+    workspace: Workspace,
+    last_position: Option<Cell>,
+    last_action: Action,
+    rng: u64,
+}
+
+impl<'a, const W: usize> Robot<'a, W> {
+    /// Builds a robot for `goal` on `grid` with the map's skeleton nodes `map_nodes`; computes
+    /// the goal's distance field into `buffers.goal_field`.
+    ///
+    /// Errors: a buffer shorter than the map ([`Error::BufferTooSmall`]), a goal off the map or
+    /// on an obstacle, a horizon out of range, or [`Error::NotQuantized`] for int8 on an f32
+    /// network.
+    pub fn new(
+        grid: &'a Grid<W>,
+        map_nodes: &'a [Cell],
+        network: &'a Network<'a>,
+        goal: Cell,
+        config: RobotConfig,
+        buffers: RobotBuffers<'a>,
+    ) -> Result<Self, Error> {
+        if config.precision == Precision::Int8 && network.precision() == Precision::F32 {
+            return Err(Error::NotQuantized("the network"));
+        }
+        if config.horizon == 0 || config.horizon > crate::capacity::MAX_INTENT_HORIZON {
+            return Err(Error::HorizonOutOfRange {
+                horizon: config.horizon,
+                max: crate::capacity::MAX_INTENT_HORIZON,
+            });
+        }
+        let cells = grid.cell_count();
+        for len in [buffers.agent_field.len(), buffers.queue.len()] {
+            if len < cells {
+                return Err(Error::BufferTooSmall {
+                    needed: cells,
+                    got: len,
+                });
+            }
+        }
+        distance_field(grid, goal, buffers.goal_field, buffers.queue)?;
+        let seed = match config.choice {
+            ActionChoice::Greedy => 0,
+            ActionChoice::Sampled { seed } => seed,
+        };
+        Ok(Robot {
+            grid,
+            map_nodes,
+            network,
+            config,
+            goal,
+            goal_field: buffers.goal_field,
+            agent_field: buffers.agent_field,
+            queue: buffers.queue,
+            lstm: LstmState::default(),
+            workspace: Workspace::default(),
+            last_position: None,
+            last_action: Action::Wait,
+            rng: seed ^ u64::from(config.id).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+        })
+    }
+
+    /// The robot's goal.
+    pub fn goal(&self) -> Cell {
+        self.goal
+    }
+
+    /// The robot's settings.
+    pub fn config(&self) -> &RobotConfig {
+        &self.config
+    }
+
+    /// The robot's intent record at `position`, to broadcast.
+    ///
+    /// Errors: `position` off the map, or cut off from the goal.
+    pub fn intent(&self, position: Cell) -> Result<Intent, Error> {
+        intent(
+            self.grid,
+            self.goal_field,
+            self.config.id,
+            position,
+            self.config.horizon,
+        )
+    }
+
+    /// Forgets the previous steps: LSTM state, last action and last position.
+    pub fn reset(&mut self) {
+        self.lstm = LstmState::default();
+        self.last_position = None;
+        self.last_action = Action::Wait;
+    }
+
+    /// One decision at `position`. `sensed`: the (cell, goal) of the other agents the robot
+    /// senses in its field of view; `received`: the intent records it received this step (its
+    /// own, if present, is skipped; at most `MAX_AGENTS − 1` others).
+    ///
+    /// Errors: those of [`observe`] and [`Network::forward`].
+    pub fn step(&mut self, position: Cell, sensed: &[(Cell, Cell)], received: &[Intent]) -> Result<Decision, Error> {
+        let own = self.intent(position)?;
+        let state = AgentState {
+            cell: position,
+            goal: self.goal,
+            previous_action: self.last_action,
+            previous_cell: self.last_position.filter(|last| *last != position),
+        };
+        let mut scratch = ObservationScratch {
+            agent_field: self.agent_field,
+            queue: self.queue,
+        };
+        let observation = observe(
+            self.grid,
+            self.map_nodes,
+            &state,
+            self.goal_field,
+            &own,
+            received,
+            sensed,
+            &mut scratch,
+        )?;
+        let input = observation.normalise(self.network.feature_scales());
+        let output = self.decide(&input)?;
+        let proposed = self.choose(&output.logits, &input.valid);
+        let vetoed = veto(position, proposed, self.config.id, sensed, received);
+        let action = if vetoed { Action::Wait } else { proposed };
+        self.last_position = Some(position);
+        self.last_action = action;
+        Ok(Decision {
+            action,
+            proposed,
+            vetoed,
+            intent: own,
+            output,
+        })
+    }
+
+    /// Runs the network on a prepared input, advancing the LSTM state.
+    fn decide(&mut self, input: &NetworkInput) -> Result<NetOutput, Error> {
+        self.network
+            .forward(self.config.precision, input, &mut self.lstm, &mut self.workspace)
+    }
+
+    /// Picks among the valid actions (wait is always valid).
+    fn choose(&mut self, logits: &[f32; ACTIONS], valid: &[bool; ACTIONS]) -> Action {
+        let candidates = logits.iter().zip(valid).enumerate().filter(|(_, (_, ok))| **ok);
+        let index = match self.config.choice {
+            ActionChoice::Greedy => candidates
+                .fold(None, |best: Option<(usize, f32)>, (i, (l, _))| match best {
+                    Some((_, b)) if b >= *l => best,
+                    _ => Some((i, *l)),
+                })
+                .map_or(0, |(i, _)| i),
+            ActionChoice::Sampled { .. } => {
+                let max = candidates.clone().fold(f32::NEG_INFINITY, |m, (_, (l, _))| m.max(*l));
+                let mut weights = [0.0f32; ACTIONS];
+                let mut total = 0.0;
+                for (i, (l, _)) in candidates.clone() {
+                    let w = math::exp(l - max);
+                    if let Some(slot) = weights.get_mut(i) {
+                        *slot = w;
+                    }
+                    total += w;
+                }
+                let u = self.next_unit() * total;
+                let mut acc = 0.0;
+                let mut chosen = 0;
+                for (i, w) in weights.iter().enumerate() {
+                    if *w > 0.0 {
+                        chosen = i;
+                        acc += w;
+                        if u < acc {
+                            break;
+                        }
+                    }
+                }
+                chosen
+            }
+        };
+        Action::from_index(index).unwrap_or(Action::Wait)
+    }
+
+    /// A uniform draw in [0, 1) from the robot's SplitMix64 generator (24 random bits).
+    fn next_unit(&mut self) -> f32 {
+        self.rng = self.rng.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.rng;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 40) as f32 / (1u64 << 24) as f32
+    }
+}
+
+/// The robot-side collision checker: whether the move `action` from `position` must become a
+/// wait because its target cell is occupied (by a sensed agent or the current cell of a record
+/// in `received`), or announced as the next cell by a robot with an id lower than `id`
+/// (records carrying `id` are the robot's own and are skipped). A wait is never vetoed.
+pub fn veto(position: Cell, action: Action, id: u16, sensed: &[(Cell, Cell)], received: &[Intent]) -> bool {
+    if action == Action::Wait {
+        return false;
+    }
+    let Some(target) = action.apply(position) else {
+        return false;
+    };
+    sensed.iter().any(|(cell, _)| *cell == target)
+        || received
+            .iter()
+            .any(|r| r.agent != id && (r.cell == target || (r.next == target && r.agent < id)))
+}

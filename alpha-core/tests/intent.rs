@@ -37,6 +37,7 @@ fn on_goal_is_a_standing_record() {
         Intent {
             agent: 7,
             cell: goal,
+            next: goal,
             mean_row: 2.0,
             mean_col: 1.0,
             var_row: 0.0,
@@ -64,6 +65,7 @@ fn exactly_f_cells_away_on_a_corridor() {
 
     let rec = intent(&g, &f, 0, start, DEFAULT_INTENT_HORIZON).unwrap();
     // Cols 1..=10: mean 5.5, population variance (10² − 1) / 12 = 8.25.
+    assert_eq!(rec.next, Cell::new(0, 1), "the announced cell is the first path cell");
     assert_eq!(rec.mean_col, 5.5);
     assert_eq!(rec.var_col, 8.25);
     assert_eq!(rec.mean_row, 0.0);

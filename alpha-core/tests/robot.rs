@@ -1,0 +1,212 @@
+//! The per-robot decision API: memory budget, the collision veto, action choice and errors.
+
+mod common;
+
+use alpha_core::blob::Blob;
+use alpha_core::net_config::NetConfig;
+use alpha_core::network::Network;
+use alpha_core::nn::Precision;
+use alpha_core::robot::{ActionChoice, Robot, RobotBuffers, RobotConfig, veto};
+use alpha_core::{Action, Cell, Error, FirmwareGrid, HostGrid, Intent, MapGraph, intent};
+use common::random_blob;
+
+#[test]
+fn one_robot_fits_128_kib_on_a_64_by_64_map() {
+    let robot = size_of::<Robot<'static, 64>>();
+    let buffers = 3 * 2 * 64 * 64;
+    let map = size_of::<FirmwareGrid>() + size_of::<MapGraph>();
+    let total = robot + buffers + map;
+    println!(
+        "Robot<64> {robot} B + buffers {buffers} B + map {map} B = {total} B ({:.1} KiB)",
+        total as f64 / 1024.0
+    );
+    assert!(total <= 128 * 1024, "{total} B");
+}
+
+fn record(agent: u16, cell: Cell, next: Cell) -> Intent {
+    Intent {
+        agent,
+        cell,
+        next,
+        mean_row: 0.0,
+        mean_col: 0.0,
+        var_row: 0.0,
+        var_col: 0.0,
+        dir_row: 0.0,
+        dir_col: 0.0,
+        mag: 0.0,
+    }
+}
+
+#[test]
+fn veto_blocks_occupied_and_announced_cells() {
+    let me = Cell::new(5, 5);
+    let right = Cell::new(5, 6);
+    // Occupied by a sensed agent; a swap targets an occupied cell too.
+    assert!(veto(me, Action::Right, 3, &[(right, Cell::new(0, 0))], &[]));
+    // Occupied according to a record only.
+    assert!(veto(me, Action::Right, 3, &[], &[record(9, right, Cell::new(5, 7))]));
+    // Announced by a lower id: vetoed; by a higher id: not (the lower id has the right of way).
+    let far = Cell::new(4, 6);
+    assert!(veto(me, Action::Right, 3, &[], &[record(1, far, right)]));
+    assert!(!veto(me, Action::Right, 3, &[], &[record(7, far, right)]));
+    // The robot's own record and waits are never vetoed; a free target is not.
+    assert!(!veto(me, Action::Right, 3, &[], &[record(3, right, right)]));
+    assert!(!veto(me, Action::Wait, 3, &[(me, me)], &[record(1, me, me)]));
+    assert!(!veto(me, Action::Up, 3, &[(right, right)], &[record(1, far, right)]));
+}
+
+struct Map {
+    grid: HostGrid,
+    nodes: Vec<Cell>,
+}
+
+/// A 12 × 12 open room with a pillar and a few skeleton-like nodes.
+fn map() -> Map {
+    let mut grid = HostGrid::new(12, 12).unwrap();
+    for r in 4..7 {
+        grid.set_blocked(Cell::new(r, 5), true).unwrap();
+    }
+    Map {
+        grid,
+        nodes: vec![
+            Cell::new(1, 1),
+            Cell::new(10, 10),
+            Cell::new(1, 10),
+            Cell::new(10, 1),
+            Cell::new(5, 8),
+        ],
+    }
+}
+
+fn buffers(cells: usize) -> [Vec<u16>; 3] {
+    [vec![0; cells], vec![0; cells], vec![0; cells]]
+}
+
+#[test]
+fn a_robot_walks_with_valid_unvetoed_actions_and_broadcasts_its_intent() {
+    let m = map();
+    let bytes = random_blob(&NetConfig::default(), 5, Precision::Int8);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let [mut g, mut a, mut q] = buffers(m.grid.cell_count());
+    let goal = Cell::new(10, 10);
+    let config = RobotConfig {
+        id: 4,
+        ..RobotConfig::default()
+    };
+    let buffers = RobotBuffers {
+        goal_field: &mut g,
+        agent_field: &mut a,
+        queue: &mut q,
+    };
+    let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, config, buffers).unwrap();
+    let neighbour = Cell::new(2, 3);
+    let mut position = Cell::new(2, 2);
+    let mut previous: Option<Cell> = None;
+    for _ in 0..20 {
+        let broadcast = robot.intent(position).unwrap();
+        let other = record(1, neighbour, Cell::new(3, 3));
+        let d = robot
+            .step(position, &[(neighbour, Cell::new(0, 0))], &[other, broadcast])
+            .unwrap();
+        assert_eq!(d.intent, broadcast);
+        assert_eq!(d.vetoed, d.action != d.proposed);
+        if let Some(target) = d.action.apply(position).filter(|_| d.action != Action::Wait) {
+            assert!(m.grid.is_free(target), "a move onto an obstacle or off the map");
+            assert_ne!(target, neighbour, "a move into the neighbour");
+            assert_ne!(target, Cell::new(3, 3), "a move into the lower id's announced cell");
+            assert_ne!(Some(target), previous, "an immediate back-step");
+            previous = Some(position);
+            position = target;
+        } else {
+            previous = None;
+        }
+    }
+}
+
+#[test]
+fn sampled_choice_is_seeded() {
+    let m = map();
+    let bytes = random_blob(&NetConfig::default(), 8, Precision::Int8);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let run = |seed: u64| -> Vec<Action> {
+        let [mut g, mut a, mut q] = buffers(m.grid.cell_count());
+        let config = RobotConfig {
+            choice: ActionChoice::Sampled { seed },
+            ..RobotConfig::default()
+        };
+        let buffers = RobotBuffers {
+            goal_field: &mut g,
+            agent_field: &mut a,
+            queue: &mut q,
+        };
+        let mut robot = Robot::new(&m.grid, &m.nodes, &net, Cell::new(0, 11), config, buffers).unwrap();
+        let position = Cell::new(6, 2);
+        (0..40)
+            .map(|_| robot.step(position, &[], &[]).unwrap().proposed)
+            .collect()
+    };
+    assert_eq!(run(1), run(1));
+    assert_ne!(run(1), run(2), "two seeds gave 40 identical draws");
+}
+
+#[test]
+fn construction_errors_are_typed() {
+    let m = map();
+    let cells = m.grid.cell_count();
+    let f32_bytes = random_blob(&NetConfig::default(), 5, Precision::F32);
+    let blob = Blob::read(&f32_bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let [mut g, mut a, mut q] = buffers(cells);
+    let b = RobotBuffers {
+        goal_field: &mut g,
+        agent_field: &mut a,
+        queue: &mut q,
+    };
+    let int8 = RobotConfig::default();
+    assert!(matches!(
+        Robot::new(&m.grid, &m.nodes, &net, Cell::new(0, 0), int8, b),
+        Err(Error::NotQuantized(_))
+    ));
+    let [mut g, mut a, mut q] = buffers(cells);
+    let short = &mut a[..cells - 1];
+    let b = RobotBuffers {
+        goal_field: &mut g,
+        agent_field: short,
+        queue: &mut q,
+    };
+    let f32 = RobotConfig {
+        precision: Precision::F32,
+        ..RobotConfig::default()
+    };
+    assert!(matches!(
+        Robot::new(&m.grid, &m.nodes, &net, Cell::new(0, 0), f32, b),
+        Err(Error::BufferTooSmall { .. })
+    ));
+    let [mut g, mut a, mut q] = buffers(cells);
+    let b = RobotBuffers {
+        goal_field: &mut g,
+        agent_field: &mut a,
+        queue: &mut q,
+    };
+    assert!(
+        Robot::new(&m.grid, &m.nodes, &net, Cell::new(5, 5), f32, b).is_err(),
+        "goal on the pillar"
+    );
+    // The intent helper agrees with the crate's intent function.
+    let [mut g, mut a, mut q] = buffers(cells);
+    let b = RobotBuffers {
+        goal_field: &mut g,
+        agent_field: &mut a,
+        queue: &mut q,
+    };
+    let robot = Robot::new(&m.grid, &m.nodes, &net, Cell::new(11, 11), f32, b).unwrap();
+    let mut field = vec![0; cells];
+    alpha_core::distance_field(&m.grid, Cell::new(11, 11), &mut field, &mut vec![0; cells]).unwrap();
+    assert_eq!(
+        robot.intent(Cell::new(0, 0)).unwrap(),
+        intent(&m.grid, &field, 0, Cell::new(0, 0), 10).unwrap()
+    );
+}
