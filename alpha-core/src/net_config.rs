@@ -9,7 +9,10 @@
 //!    every convolution.
 //! 2. **Goal vector**: `vector` linear (4 → `vector_out`), ReLU.
 //! 3. **Each graph** (static: 5 features a token, dynamic: 9), unless switched off: `embed`
-//!    linear (→ `embed` = d); `focus_layers` attention-focusing layers; `encoder_layers`
+//!    linear (→ `embed` = d), its weight stored **transposed**, `[features, d]`, so that one
+//!    token's embedding is a sum of d-wide rows (`u = Eᵀ x + b`, which vectorizes where 64 dot
+//!    products of length 5 or 9 do not); in int8 its scales are per input feature and the
+//!    product is [`linear_transposed_rows`](crate::nn::linear::linear_transposed_rows); `focus_layers` attention-focusing layers; `encoder_layers`
 //!    encoder layers, the last computed for the ego token only. The graph's output is its ego
 //!    token (the static graph's ego index, the dynamic graph's first record). With
 //!    `share_encoder` both graphs use the same focusing and encoder weights (`graph.*`), else
@@ -24,9 +27,11 @@
 //! # Default sizes, and why
 //! d = 64 with 4 heads of 16 (the paper's 512 does not fit a microcontroller: one 512 × 512 int8
 //! matrix alone is 256 KiB), one focusing and one encoder layer shared by both graphs (the
-//! reference code shares them), a 16/32-channel CNN, H = 96. That is about 180 000 parameters
-//! (an int8 blob under 200 KiB, the budget is 256 KiB) and about 0.8 M multiply-accumulates per
-//! decision at 64 agents and 50 nodes (the budget is 5 M), more than half of them in the CNN.
+//! reference code shares them), an 8/16-channel CNN (the CNN is the largest cost per decision,
+//! and 16/32 channels took it alone past half of the 100 µs host budget), H = 96. That is
+//! 164 775 parameters (an int8 blob of 178 449 bytes; the budget is 256 KiB) and 449 984
+//! multiply-accumulates per decision at 64 agents and 50 nodes (the budget is 5 M). Both figures
+//! are checked by `tests/network.rs`.
 
 use core::fmt::Write;
 
@@ -298,7 +303,16 @@ impl NetConfig {
         let d = usize::from(self.embed);
         let ffn = usize::from(self.ffn);
         for graph in self.graphs() {
-            push_layer(&mut out, format_args!("{}.embed", graph.prefix()), d, graph.features())?;
+            let p = graph.prefix();
+            push(
+                &mut out,
+                format_args!("{p}.embed.weight"),
+                Shape::Matrix {
+                    rows: graph.features(),
+                    cols: d,
+                },
+            )?;
+            push(&mut out, format_args!("{p}.embed.bias"), Shape::Vector { len: d })?;
         }
         let shared_once = if self.share_encoder && self.graphs().next().is_some() {
             1

@@ -29,7 +29,7 @@ use crate::nn::Precision;
 use crate::nn::conv::{ConvShape, conv2d, max_pool2};
 use crate::nn::encoder::{EncoderScratch, EncoderWeights, encoder_layer, encoder_layer_ego};
 use crate::nn::focus::{FocusScratch, FocusWeights, focus};
-use crate::nn::linear::linear;
+use crate::nn::linear::{linear, linear_transposed_rows};
 use crate::nn::lstm::lstm_cell;
 use crate::nn::norm::relu;
 use crate::nn::tensor::{Matrix, Vector};
@@ -335,7 +335,11 @@ impl<'a> Network<'a> {
                     Graph::Static => input.static_tokens.get(j).map_or(&[], |t| t.as_slice()),
                     Graph::Dynamic => input.dynamic_tokens.get(j).map_or(&[], |t| t.as_slice()),
                 };
-                branch.embed.forward(p, features, row, &mut ws.q)?;
+                let rows = 0..branch.embed.weight.rows();
+                linear_transposed_rows(p, &branch.embed.weight, rows, features, row, &mut ws.q)?;
+                for (u, b) in row.iter_mut().zip(branch.embed.bias.iter()) {
+                    *u += b;
+                }
             }
             for weights in &branch.focus {
                 focus(p, weights, tokens, n, d, ego, &mut ws.focus, &mut ws.q)?;

@@ -108,19 +108,10 @@ impl TeamObserver {
         ) else {
             anyhow::bail!("agent {agent} does not exist (the team has {} agents)", positions.len());
         };
-        let mut others: Vec<&Intent> = intents.iter().filter(|r| usize::from(r.agent) != agent).collect();
-        others.sort_by_key(|r| (r.cell.manhattan(*cell), r.agent));
-        let received: Vec<Intent> = others.into_iter().take(MAX_AGENTS - 1).copied().collect();
-        let radius = (FOV_SIZE / 2) as u16;
-        let visible: Vec<(Cell, Cell)> = positions
-            .iter()
-            .zip(goals)
-            .enumerate()
-            .filter(|(j, (p, _))| {
-                *j != agent && p.row.abs_diff(cell.row) <= radius && p.col.abs_diff(cell.col) <= radius
-            })
-            .map(|(_, (p, g))| (*p, *g))
-            .collect();
+        let mut received = Vec::new();
+        received_records(intents, agent, *cell, &mut received);
+        let mut visible = Vec::new();
+        visible_agents(positions, goals, agent, *cell, &mut visible);
         let state = AgentState {
             cell: *cell,
             goal: *goal,
@@ -142,6 +133,42 @@ impl TeamObserver {
             &mut scratch,
         )?)
     }
+}
+
+/// The records that agent `agent`, standing on `cell`, holds besides its own: the other agents'
+/// broadcasts (`intents`, any order; records carrying `agent`'s id are skipped), nearest first
+/// by Manhattan distance from `cell`, ties by id, at most `MAX_AGENTS − 1` (the dynamic graph's
+/// capacity less the agent's own record). Written into `out`, which is cleared first. The one
+/// selection rule of the simulator's observations and the model policy's robots.
+pub fn received_records(intents: &[Intent], agent: usize, cell: Cell, out: &mut Vec<Intent>) {
+    let key = |r: &Intent| (r.cell.manhattan(cell), r.agent);
+    out.clear();
+    out.extend(intents.iter().filter(|r| usize::from(r.agent) != agent).copied());
+    let keep = MAX_AGENTS - 1;
+    if out.len() > keep {
+        out.select_nth_unstable_by_key(keep, key);
+        out.truncate(keep);
+    }
+    // Ids are distinct, so the order is fully determined.
+    out.sort_unstable_by_key(key);
+}
+
+/// The (cell, goal) of every agent other than `agent` inside the field of view
+/// (`FOV_SIZE × FOV_SIZE`) centred on `cell`, in agent order: what the agent senses. Written into
+/// `out`, which is cleared first.
+pub fn visible_agents(positions: &[Cell], goals: &[Cell], agent: usize, cell: Cell, out: &mut Vec<(Cell, Cell)>) {
+    let radius = (FOV_SIZE / 2) as u16;
+    out.clear();
+    out.extend(
+        positions
+            .iter()
+            .zip(goals)
+            .enumerate()
+            .filter(|(j, (p, _))| {
+                *j != agent && p.row.abs_diff(cell.row) <= radius && p.col.abs_diff(cell.col) <= radius
+            })
+            .map(|(_, (p, g))| (*p, *g)),
+    );
 }
 
 /// The JSON feature dump of `alpha features`: node and intent positions in absolute map

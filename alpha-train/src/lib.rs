@@ -1,7 +1,8 @@
 //! `alpha-train`: the host side of alpha-rs.
 //!
-//! Map files and generators, instance sampling, the multi-agent simulator, pictures, and the
-//! `alpha` command. Every observation and every joint move goes through `alpha-core`.
+//! Map files and generators, instance sampling, the multi-agent simulator, pictures, weight
+//! blobs ([`model`]) and the learned policy in the simulator ([`model_policy`]), and the `alpha`
+//! command. Every observation and every joint move goes through `alpha-core`.
 
 #![deny(clippy::unwrap_used, clippy::expect_used)]
 
@@ -12,6 +13,8 @@ pub mod expert;
 pub mod features;
 pub mod generate;
 pub mod instance;
+pub mod model;
+pub mod model_policy;
 pub mod movingai;
 pub mod policy;
 pub mod render;

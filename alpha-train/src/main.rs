@@ -5,6 +5,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
+use alpha_core::blob::Blob;
+use alpha_core::net_config::NetConfig;
+use alpha_core::network::{LstmState, Network, Workspace};
+use alpha_core::nn::Precision;
+use alpha_core::robot::ActionChoice;
 use alpha_core::{HostGrid, Thinning};
 use alpha_train::episode::{EpisodeRecord, run_episode};
 use alpha_train::expert::plan_policy::PlanPolicy;
@@ -13,6 +18,8 @@ use alpha_train::expert::{SolveOutcome, SolveReport, lacam, odrm};
 use alpha_train::features::{MapFeatures, TeamObserver, features_json};
 use alpha_train::generate::{MapKind, generate};
 use alpha_train::instance::{Instance, sample_instance};
+use alpha_train::model;
+use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{GoalFields, Policy, ShortestPath, Stay};
 use alpha_train::render::{AnimationOptions, Picture, Rgb, Trajectory};
@@ -35,6 +42,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 ///   alpha scen gen --map room.map --agents 32 --seed 1 -o room.scen
 ///   alpha sim --map room.map --scen room.scen --agents 32 --record ep.json
 ///   alpha render ep.json -o ep.gif
+///   alpha model init --seed 1 -o m.blob
+///   alpha sim --map room.map --scen room.scen --agents 32 --policy model:m.blob
 #[derive(Parser, Debug)]
 #[command(name = "alpha", version, verbatim_doc_comment)]
 struct Cli {
@@ -59,6 +68,10 @@ enum Command {
     ///
     ///   alpha sim --map m.map --scen a.scen --scen b.scen --agents 64
     ///   alpha sim --map m.map --instances 100 --seed 7 --agents 16 --json
+    ///   alpha sim --map m.map --scen a.scen --agents 32 --policy model:m.blob --precision f32
+    ///
+    /// With `--policy model:FILE` the output also counts vetoes: moves a robot's own collision
+    /// checker turned into waits.
     #[command(verbatim_doc_comment)]
     Sim(SimArgs),
     /// Solve an instance with an expert planner and print solved, time, sum of costs, makespan
@@ -87,6 +100,98 @@ enum Command {
     /// Draw an episode record (from `alpha sim --record`) as an animated GIF or SVG, or its last
     /// state as a PNG: agents as discs, goals as squares of the same colour, fading trails.
     Render(RenderArgs),
+    /// Create, describe, check and quantize network weight blobs.
+    #[command(subcommand)]
+    Model(ModelCommand),
+}
+
+#[derive(Subcommand, Debug)]
+enum ModelCommand {
+    /// Write a blob of seeded random weights for the default network configuration (the same
+    /// seed gives the same bytes): matrices and biases uniform in ±1/√fan-in, LayerNorm gains 1
+    /// and shifts 0. Int8 blobs are quantized per output channel.
+    ///
+    ///   alpha model init --seed 1 -o m.blob
+    ///   alpha model init --seed 1 --precision f32 -o m-f32.blob
+    #[command(verbatim_doc_comment)]
+    Init {
+        /// Seed of every random weight.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Storage of the weight matrices.
+        #[arg(long, value_enum, default_value_t = PrecisionArg::Int8)]
+        precision: PrecisionArg,
+        /// Output blob file.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Print a blob's network configuration, parameter count, sizes (file, and the tensor bytes at
+    /// f32 and int8) and the multiply-accumulates of one decision.
+    ///
+    ///   alpha model info m.blob
+    ///   alpha model info m.blob --agents 128 --nodes 50 --tensors
+    #[command(verbatim_doc_comment)]
+    Info {
+        /// The blob file.
+        blob: PathBuf,
+        /// Dynamic-graph tokens (intent records, the robot's own included) for the MAC count.
+        #[arg(long, default_value_t = 64)]
+        agents: usize,
+        /// Static-graph tokens (map nodes, ego and goal included) for the MAC count.
+        #[arg(long, default_value_t = 50)]
+        nodes: usize,
+        /// Also list every tensor: name, shape, storage and bytes.
+        #[arg(long)]
+        tensors: bool,
+    },
+    /// Validate a blob (magic, version, checksum, every shape against the configuration) and
+    /// run one forward pass on a generated observation at every precision the blob supports.
+    /// Prints OK, or the error, and exits non-zero on failure.
+    ///
+    ///   alpha model check m.blob
+    #[command(verbatim_doc_comment)]
+    Check {
+        /// The blob file.
+        blob: PathBuf,
+    },
+    /// Quantize an f32 blob to int8: symmetric, one scale per output channel (s = max|w| / 127),
+    /// weights rounded half away from zero; vectors stay f32.
+    ///
+    ///   alpha model quantize m-f32.blob -o m.blob
+    #[command(verbatim_doc_comment)]
+    Quantize {
+        /// The f32 blob file.
+        input: PathBuf,
+        /// Output int8 blob file.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+/// Arithmetic of the network, as a flag value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum PrecisionArg {
+    /// f32 weights and arithmetic: the reference.
+    F32,
+    /// int8 weights and activations in every weight product, as on the robot.
+    Int8,
+}
+
+impl From<PrecisionArg> for Precision {
+    fn from(p: PrecisionArg) -> Precision {
+        match p {
+            PrecisionArg::F32 => Precision::F32,
+            PrecisionArg::Int8 => Precision::Int8,
+        }
+    }
+}
+
+/// The name of a precision, as its flag value.
+fn precision_name(p: Precision) -> &'static str {
+    match p {
+        Precision::F32 => "f32",
+        Precision::Int8 => "int8",
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -192,6 +297,27 @@ enum PolicyName {
     ExpertOdrm,
 }
 
+/// The `--policy` of `sim`: a built-in policy or a model blob.
+#[derive(Clone, Debug)]
+enum PolicyArg {
+    /// A built-in policy.
+    Builtin(PolicyName),
+    /// The learned policy with the weights of this blob file.
+    Model(PathBuf),
+}
+
+fn parse_policy(s: &str) -> Result<PolicyArg, String> {
+    if let Some(path) = s.strip_prefix("model:") {
+        if path.is_empty() {
+            return Err("'model:' needs a blob file, e.g. model:m.blob".to_owned());
+        }
+        return Ok(PolicyArg::Model(PathBuf::from(path)));
+    }
+    PolicyName::from_str(s, false).map(PolicyArg::Builtin).map_err(|_| {
+        format!("'{s}' is not a policy: use shortest-path, expert:lacam-star, expert:lacam, expert:odrm or model:FILE")
+    })
+}
+
 #[derive(clap::Args, Debug)]
 struct SimArgs {
     /// The `.map` file.
@@ -209,9 +335,20 @@ struct SimArgs {
     /// Number of agents.
     #[arg(long)]
     agents: usize,
-    /// The policy that acts for every agent.
-    #[arg(long, value_enum, default_value_t = PolicyName::ShortestPath)]
-    policy: PolicyName,
+    /// The policy that acts for every agent: shortest-path (each agent follows its own shortest
+    /// path, waiting when blocked), expert:lacam-star, expert:lacam, expert:odrm (execute the
+    /// planner's plan, solved first within `--time-limit`), or model:FILE (the learned policy with
+    /// the weights of blob FILE, one decentralized robot per agent).
+    #[arg(long, default_value = "shortest-path", value_parser = parse_policy)]
+    policy: PolicyArg,
+    /// With `model:`: arithmetic of the forward pass (int8 on an f32 blob quantizes it in memory
+    /// first; f32 on an int8 blob runs its dequantized weights). Default int8.
+    #[arg(long, value_enum)]
+    precision: Option<PrecisionArg>,
+    /// With `model:`: sample each action from the policy's softmax with this seed (each robot
+    /// mixes in its id) instead of taking the most likely one.
+    #[arg(long)]
+    sample_seed: Option<u64>,
     /// Step limit of an episode.
     #[arg(long, default_value_t = EVALUATION_STEP_LIMIT)]
     max_steps: usize,
@@ -488,6 +625,7 @@ fn run(cli: Cli, out: &mut String) -> anyhow::Result<()> {
         Command::Features(args) => features(args, out),
         Command::Solve(args) => solve(args, out),
         Command::Sweep(args) => sweep(args, out),
+        Command::Model(command) => model_command(command, out),
         Command::Render(args) => {
             let record = EpisodeRecord::read(&args.episode)?;
             render_episode(&record, &args)?;
@@ -527,8 +665,65 @@ fn instances(args: &SimArgs, grid: &HostGrid) -> anyhow::Result<Vec<(String, Ins
         .collect()
 }
 
+/// The model of `sim --policy model:FILE`: the blob bytes at the precision asked for.
+struct SimModel {
+    bytes: Vec<u8>,
+    settings: ModelSettings,
+    /// Whether an f32 blob was quantized in memory for an int8 run.
+    quantized: bool,
+}
+
+impl SimModel {
+    /// Reads and validates the blob; quantizes an f32 blob in memory for an int8 run.
+    fn load(path: &Path, args: &SimArgs) -> anyhow::Result<Self> {
+        let precision: Precision = args.precision.unwrap_or(PrecisionArg::Int8).into();
+        let bytes = model::load(path)?;
+        let stored = Blob::read(&bytes)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+            .precision();
+        let quantized = precision == Precision::Int8 && stored == Precision::F32;
+        let bytes = if quantized {
+            model::quantize_blob(&bytes).with_context(|| format!("{}: cannot quantize", path.display()))?
+        } else {
+            bytes
+        };
+        let choice = match args.sample_seed {
+            Some(seed) => ActionChoice::Sampled { seed },
+            None => ActionChoice::Greedy,
+        };
+        Ok(SimModel {
+            bytes,
+            settings: ModelSettings {
+                precision,
+                choice,
+                ..ModelSettings::default()
+            },
+            quantized,
+        })
+    }
+
+    /// How the model runs, for the output.
+    fn describe(&self) -> String {
+        let choice = match self.settings.choice {
+            ActionChoice::Greedy => "greedy".to_owned(),
+            ActionChoice::Sampled { seed } => format!("sampled, seed {seed}"),
+        };
+        let quantized = if self.quantized { ", quantized in memory" } else { "" };
+        format!("{}{quantized}, {choice}", precision_name(self.settings.precision))
+    }
+}
+
 fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
     let grid = read_grid(&args.map)?;
+    let model = match &args.policy {
+        PolicyArg::Model(path) => Some(SimModel::load(path, &args)?),
+        PolicyArg::Builtin(_) => {
+            if args.precision.is_some() || args.sample_seed.is_some() {
+                bail!("--precision and --sample-seed apply only to --policy model:FILE");
+            }
+            None
+        }
+    };
     let episodes = instances(&args, &grid)?;
     if args.record.is_some() && episodes.len() != 1 {
         bail!(
@@ -536,6 +731,17 @@ fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
             episodes.len()
         );
     }
+    // The network and the map's graph nodes are built once and borrowed by every episode's robots.
+    let blob = model
+        .as_ref()
+        .map(|m| Blob::read(&m.bytes))
+        .transpose()
+        .context("the model blob")?;
+    let network = blob.as_ref().map(Network::new).transpose().context("the model blob")?;
+    let map_features = network
+        .as_ref()
+        .map(|_| MapFeatures::build(&grid, Thinning::MedialAxis))
+        .transpose()?;
     let bar = progress_bar(episodes.len(), "episodes");
     if episodes.len() < 2 {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
@@ -543,17 +749,40 @@ fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
     let mut metrics = Vec::new();
     let mut times = Vec::new();
     let mut labels = Vec::new();
+    let mut vetoes = Vec::new();
     for (label, instance) in &episodes {
-        let mut policy = make_policy(args.policy, &grid, instance, args.time_limit)?;
-        let episode = run_episode(&grid, instance, policy.as_mut(), args.max_steps, args.record.is_some())
-            .with_context(|| label.clone())?;
+        let record = args.record.is_some();
+        let (episode, episode_vetoes) = match (&args.policy, &model, &network, &map_features) {
+            (PolicyArg::Model(_), Some(model), Some(network), Some(map)) => {
+                let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count());
+                let mut policy = ModelPolicy::new(
+                    &grid,
+                    map.graph.nodes(),
+                    network,
+                    &instance.goals,
+                    model.settings,
+                    &mut buffers,
+                )
+                .with_context(|| label.clone())?;
+                let episode =
+                    run_episode(&grid, instance, &mut policy, args.max_steps, record).with_context(|| label.clone())?;
+                (episode, Some(policy.vetoes()))
+            }
+            (PolicyArg::Builtin(name), ..) => {
+                let mut policy = make_policy(*name, &grid, instance, args.time_limit)?;
+                let episode = run_episode(&grid, instance, policy.as_mut(), args.max_steps, record)
+                    .with_context(|| label.clone())?;
+                (episode, None)
+            }
+            _ => bail!("internal error: the model of --policy was not loaded"),
+        };
         if let (Some(path), Some(steps)) = (&args.record, episode.steps) {
             let record = EpisodeRecord {
                 map_name: args.map.display().to_string(),
                 map: MovingAiMap::from_grid(&grid).rows(),
                 starts: instance.starts.clone(),
                 goals: instance.goals.clone(),
-                policy: policy_name(args.policy),
+                policy: sim_policy_name(&args.policy),
                 steps,
                 metrics: episode.metrics.clone(),
             };
@@ -562,37 +791,53 @@ fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
         metrics.push(episode.metrics);
         times.push(episode.step_time_us);
         labels.push(label.clone());
+        vetoes.push(episode_vetoes);
         bar.inc(1);
     }
     bar.finish_and_clear();
     let summary = Summary::of(&metrics, &times);
+    let total_vetoes: Option<usize> = model.as_ref().map(|_| vetoes.iter().flatten().sum());
     if args.json {
         let episodes: Vec<_> = labels
             .iter()
             .zip(&metrics)
-            .map(|(l, m)| serde_json::json!({"instance": l, "metrics": m}))
+            .zip(&vetoes)
+            .map(|((l, m), v)| serde_json::json!({"instance": l, "metrics": m, "vetoes": v}))
             .collect();
         outln!(
             out,
             "{}",
-            serde_json::to_string_pretty(&serde_json::json!({"summary": summary, "episodes": episodes}))?
+            serde_json::to_string_pretty(&serde_json::json!({
+                "summary": summary,
+                "vetoes": total_vetoes,
+                "episodes": episodes,
+            }))?
         );
     } else {
+        let how = model
+            .as_ref()
+            .map_or_else(String::new, |m| format!(" ({})", m.describe()));
         outln!(
             out,
-            "map {}  agents {}  policy {}  episodes {}  step limit {}",
+            "map {}  agents {}  policy {}{how}  episodes {}  step limit {}",
             args.map.display(),
             args.agents,
-            policy_name(args.policy),
+            sim_policy_name(&args.policy),
             summary.episodes,
             args.max_steps
         );
         if metrics.len() > 1 {
-            outln!(out, "{:<40} {:>6} {:>6} {:>4}", "instance", "MS", "AR", "SR");
-            for (l, m) in labels.iter().zip(&metrics) {
+            let veto_head = if model.is_some() {
+                format!(" {:>7}", "vetoes")
+            } else {
+                String::new()
+            };
+            outln!(out, "{:<40} {:>6} {:>6} {:>4}{veto_head}", "instance", "MS", "AR", "SR");
+            for ((l, m), v) in labels.iter().zip(&metrics).zip(&vetoes) {
+                let veto = v.map_or_else(String::new, |v| format!(" {v:>7}"));
                 outln!(
                     out,
-                    "{:<40} {:>6} {:>6.3} {:>4}",
+                    "{:<40} {:>6} {:>6.3} {:>4}{veto}",
                     l,
                     m.makespan,
                     m.arrival_rate,
@@ -600,9 +845,10 @@ fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
                 );
             }
         }
+        let veto = total_vetoes.map_or_else(String::new, |v| format!("  vetoes {v}"));
         outln!(
             out,
-            "MS {:.1}  AR {:.3}  SR {:.3}  executed collisions {}  wall time {:.1} µs/step",
+            "MS {:.1}  AR {:.3}  SR {:.3}  executed collisions {}{veto}  wall time {:.1} µs/step",
             summary.makespan,
             summary.arrival_rate,
             summary.success_rate,
@@ -613,6 +859,200 @@ fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
     if let Some(path) = &args.record {
         eprintln!("recorded {}", path.display());
     }
+    Ok(())
+}
+
+/// The flag spelling of `sim`'s `--policy`.
+fn sim_policy_name(policy: &PolicyArg) -> String {
+    match policy {
+        PolicyArg::Builtin(name) => policy_name(*name),
+        PolicyArg::Model(path) => format!("model:{}", path.display()),
+    }
+}
+
+fn model_command(command: ModelCommand, out: &mut String) -> anyhow::Result<()> {
+    match command {
+        ModelCommand::Init {
+            seed,
+            precision,
+            output,
+        } => {
+            let config = NetConfig::default();
+            let bytes = model::random_blob(&config, seed, precision.into())?;
+            model::write(&output, &bytes)?;
+            outln!(
+                out,
+                "wrote {} ({} blob, seed {seed}, {} parameters, {} bytes)",
+                output.display(),
+                precision_name(precision.into()),
+                config.parameters()?,
+                bytes.len()
+            );
+            Ok(())
+        }
+        ModelCommand::Info {
+            blob,
+            agents,
+            nodes,
+            tensors,
+        } => model_info(&blob, agents, nodes, tensors, out),
+        ModelCommand::Check { blob } => model_check(&blob, out),
+        ModelCommand::Quantize { input, output } => {
+            let bytes = model::load(&input)?;
+            let int8 = model::quantize_blob(&bytes).with_context(|| format!("{}: cannot quantize", input.display()))?;
+            model::write(&output, &int8)?;
+            outln!(
+                out,
+                "wrote {} (int8 blob, {} bytes; the f32 blob has {})",
+                output.display(),
+                int8.len(),
+                bytes.len()
+            );
+            Ok(())
+        }
+    }
+}
+
+/// A typed blob error, prefixed with the file.
+fn blob_error(path: &Path) -> impl Fn(alpha_core::Error) -> anyhow::Error + '_ {
+    move |e| anyhow::anyhow!("{}: {e}", path.display())
+}
+
+fn model_info(path: &Path, agents: usize, nodes: usize, tensors: bool, out: &mut String) -> anyhow::Result<()> {
+    let bytes = model::load(path)?;
+    let blob = Blob::read(&bytes).map_err(blob_error(path))?;
+    let c = *blob.config();
+    if !(1..=usize::from(c.max_agents)).contains(&agents) {
+        bail!(
+            "--agents {agents} is outside 1..={} (the network's max_agents)",
+            c.max_agents
+        );
+    }
+    if !(1..=usize::from(c.max_nodes)).contains(&nodes) {
+        bail!(
+            "--nodes {nodes} is outside 1..={} (the network's max_nodes)",
+            c.max_nodes
+        );
+    }
+    let scales = blob.feature_scales();
+    outln!(
+        out,
+        "{}: {} blob, {} bytes",
+        path.display(),
+        precision_name(blob.precision()),
+        bytes.len()
+    );
+    outln!(out, "configuration:");
+    let on = |b: bool| if b { "yes" } else { "no" };
+    let rows: [(&str, String); 15] = [
+        ("cnn_channels", format!("{}, {}", c.cnn_channels[0], c.cnn_channels[1])),
+        ("cnn_out", c.cnn_out.to_string()),
+        ("vector_out", c.vector_out.to_string()),
+        ("embed", c.embed.to_string()),
+        ("heads", c.heads.to_string()),
+        ("ffn", c.ffn.to_string()),
+        ("focus_layers", c.focus_layers.to_string()),
+        ("encoder_layers", c.encoder_layers.to_string()),
+        ("share_encoder", on(c.share_encoder).to_owned()),
+        ("use_static", on(c.use_static).to_owned()),
+        ("use_dynamic", on(c.use_dynamic).to_owned()),
+        ("hidden", c.hidden.to_string()),
+        ("max_nodes", c.max_nodes.to_string()),
+        ("max_agents", c.max_agents.to_string()),
+        ("fov", c.fov.to_string()),
+    ];
+    for (name, value) in rows {
+        outln!(out, "  {name:<16} {value}");
+    }
+    outln!(
+        out,
+        "feature scales: distance {} cells, variance {} cells²",
+        scales.distance,
+        scales.variance
+    );
+    outln!(out, "parameters {}", c.parameters()?);
+    outln!(
+        out,
+        "tensor bytes: f32 {}, int8 {}",
+        model::payload_bytes(&c, Precision::F32)?,
+        model::payload_bytes(&c, Precision::Int8)?
+    );
+    outln!(
+        out,
+        "MACs per decision at {agents} agents and {nodes} nodes: {}",
+        c.macs(agents, nodes)
+    );
+    if tensors {
+        outln!(out, "{:<32} {:>10} {:>5} {:>8}", "tensor", "shape", "type", "bytes");
+        for t in blob.tensors() {
+            let shape: Vec<String> = t.shape.iter().map(u32::to_string).collect();
+            let storage = if t.scales.is_empty() { "f32" } else { "int8" };
+            outln!(
+                out,
+                "{:<32} {:>10} {:>5} {:>8}",
+                t.name,
+                shape.join("×"),
+                storage,
+                t.data.len() + t.scales.len()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The observation `model check` runs the network on: agent 0 at its start, on a 20 × 20 room
+/// map (seed 1) with 8 agents (seed 1), built by the simulator's observation code.
+fn check_input(
+    scales: &alpha_core::observation::FeatureScales,
+) -> anyhow::Result<alpha_core::observation::NetworkInput> {
+    let grid = generate(MapKind::Room, 20, 1)?;
+    let instance = sample_instance(&grid, 8, 1)?;
+    let mut observer = TeamObserver::new(
+        &grid,
+        &instance.goals,
+        Thinning::MedialAxis,
+        alpha_core::capacity::DEFAULT_INTENT_HORIZON,
+    )?;
+    let sim = Simulator::new(grid.clone(), &instance, Default::default())?;
+    let intents = observer.intents(&sim)?;
+    Ok(observer.observe(&sim, &intents, 0)?.normalise(scales))
+}
+
+fn model_check(path: &Path, out: &mut String) -> anyhow::Result<()> {
+    let bytes = model::load(path)?;
+    let blob = Blob::read(&bytes).map_err(blob_error(path))?;
+    let network = Network::new(&blob).map_err(blob_error(path))?;
+    let input = check_input(network.feature_scales()).context("building the check observation")?;
+    let precisions: &[Precision] = match blob.precision() {
+        Precision::Int8 => &[Precision::Int8, Precision::F32],
+        Precision::F32 => &[Precision::F32],
+    };
+    let mut workspace = Box::new(Workspace::default());
+    for &p in precisions {
+        let mut state = LstmState::default();
+        let o = network
+            .forward(p, &input, &mut state, &mut workspace)
+            .map_err(blob_error(path))?;
+        if !(o.logits.iter().all(|l| l.is_finite()) && o.value.is_finite() && o.blocking.is_finite()) {
+            bail!(
+                "{}: the {} forward pass gave non-finite outputs (logits {:?}, value {}, blocking {})",
+                path.display(),
+                precision_name(p),
+                o.logits,
+                o.value,
+                o.blocking
+            );
+        }
+        outln!(
+            out,
+            "{:<4} forward pass: logits [{}], value {:.4}, blocking logit {:.4}",
+            precision_name(p),
+            o.logits.map(|l| format!("{l:.4}")).join(", "),
+            o.value,
+            o.blocking
+        );
+    }
+    outln!(out, "{}: OK", path.display());
     Ok(())
 }
 

@@ -1,0 +1,261 @@
+//! Weight blobs on the host: a seeded random initialisation, symmetric per-row int8
+//! quantization, and reading and writing blob files.
+//!
+//! The blob format itself (postcard body, magic, version, checksum) is `alpha-core`'s
+//! [`blob`](alpha_core::blob) module; this module only builds the tensors and calls its
+//! [`encode`] and [`Blob::read`].
+//!
+//! # Random initialisation ([`random_blob`])
+//! One ChaCha8 generator seeded with `seed` draws every value, tensor by tensor in
+//! [`NetConfig::tensors`] order, row-major, so the same seed and configuration always give the
+//! same bytes:
+//! - a weight matrix `[rows, cols]`: uniform in `±1/√cols` (the bound of PyTorch's default
+//!   `Linear`/`Conv2d` initialisation, fan-in = `cols`; a convolution's `cols` is
+//!   `in · kh · kw`);
+//! - a LayerNorm gain (name ending in `.gain`): 1; a LayerNorm shift (`.bias` of an `ln…`
+//!   part): 0;
+//! - any other bias: uniform in `±1/√cols` of its layer, the matrix just before it in the
+//!   table (for `lstm.bias`, `lstm.w_hh`).
+//!
+//! # Quantization ([`quantize`])
+//! Symmetric, one scale per row (output channel): `s = max|w| / 127`,
+//! `q = round(w / s)` (half away from zero) clamped to `±127`, so the weight the int8 kernels
+//! use is `q · s`, within `s / 2` of `w`. A row of zeros gets `s = 0` and `q = 0`.
+
+use std::path::Path;
+
+use alpha_core::blob::{Blob, BlobBody, TensorRecord, encode, encoded_len};
+use alpha_core::net_config::{NetConfig, Shape};
+use alpha_core::nn::Precision;
+use alpha_core::observation::FeatureScales;
+use anyhow::{Context, anyhow, bail};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// One tensor's bytes, owned, in blob layout (f32 little-endian, or int8 values and per-row f32
+/// scales).
+#[derive(Debug, Clone)]
+struct OwnedTensor {
+    name: String,
+    shape: Vec<u32>,
+    scales: Vec<u8>,
+    data: Vec<u8>,
+}
+
+/// f32 values as little-endian bytes.
+fn f32_bytes(values: &[f32]) -> Vec<u8> {
+    values.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// Little-endian bytes as f32 values (the length is a multiple of 4 in a blob that was read).
+fn f32_values(bytes: &[u8]) -> Vec<f32> {
+    bytes
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect()
+}
+
+/// Whether a vector tensor is a LayerNorm shift (`….ln1.bias`, `….ln2.bias`).
+fn is_norm_shift(name: &str) -> bool {
+    name.rsplit('.').nth(1).is_some_and(|part| part.starts_with("ln")) && name.ends_with(".bias")
+}
+
+/// A whole blob file of seeded random weights for `config`, its matrices stored at `precision`
+/// (int8 ones quantized with [`quantize`]); see the [module docs](self) for the distribution.
+/// The feature scales are [`FeatureScales::default`].
+///
+/// Errors: an invalid configuration, or an encoder error.
+pub fn random_blob(config: &NetConfig, seed: u64, precision: Precision) -> anyhow::Result<Vec<u8>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut tensors = Vec::new();
+    let mut fan_in = 1usize;
+    for spec in config.tensors()? {
+        let name = spec.name.as_str().to_owned();
+        let tensor = match spec.shape {
+            Shape::Matrix { rows, cols } => {
+                fan_in = cols.max(1);
+                let bound = 1.0 / (fan_in as f32).sqrt();
+                let weights: Vec<f32> = (0..rows * cols).map(|_| rng.random_range(-bound..bound)).collect();
+                let shape = vec![u32::try_from(rows)?, u32::try_from(cols)?];
+                match precision {
+                    Precision::F32 => OwnedTensor {
+                        name,
+                        shape,
+                        scales: Vec::new(),
+                        data: f32_bytes(&weights),
+                    },
+                    Precision::Int8 => {
+                        let (data, scales) = quantize(&weights, rows, cols)?;
+                        OwnedTensor {
+                            name,
+                            shape,
+                            scales,
+                            data,
+                        }
+                    }
+                }
+            }
+            Shape::Vector { len } => {
+                let values: Vec<f32> = if name.ends_with(".gain") {
+                    vec![1.0; len]
+                } else if is_norm_shift(&name) {
+                    vec![0.0; len]
+                } else {
+                    let bound = 1.0 / (fan_in as f32).sqrt();
+                    (0..len).map(|_| rng.random_range(-bound..bound)).collect()
+                };
+                OwnedTensor {
+                    name,
+                    shape: vec![u32::try_from(len)?],
+                    scales: Vec::new(),
+                    data: f32_bytes(&values),
+                }
+            }
+        };
+        tensors.push(tensor);
+    }
+    encode_tensors(config, &FeatureScales::default(), precision, &tensors)
+}
+
+/// Quantizes the row-major `rows × cols` f32 matrix `weights` to int8, symmetric per row (see
+/// the [module docs](self)). Returns the `rows · cols` int8 values (two's complement bytes) and
+/// the `rows` scales (f32 little-endian), the layout of an int8 matrix in a blob.
+///
+/// Errors: `weights` not `rows · cols` long, or a weight that is not finite.
+pub fn quantize(weights: &[f32], rows: usize, cols: usize) -> anyhow::Result<(Vec<u8>, Vec<u8>)> {
+    if weights.len() != rows * cols {
+        bail!(
+            "a {rows} × {cols} matrix needs {} weights, got {}",
+            rows * cols,
+            weights.len()
+        );
+    }
+    if let Some(i) = weights.iter().position(|w| !w.is_finite()) {
+        bail!(
+            "weight ({}, {}) is {}: only finite weights can be quantized",
+            i / cols.max(1),
+            i % cols.max(1),
+            weights[i]
+        );
+    }
+    let mut data = Vec::with_capacity(rows * cols);
+    let mut scales = Vec::with_capacity(4 * rows);
+    if cols == 0 {
+        scales.resize(4 * rows, 0);
+        return Ok((data, scales));
+    }
+    for row in weights.chunks_exact(cols) {
+        let max = row.iter().fold(0.0f32, |m, w| m.max(w.abs()));
+        let s = max / 127.0;
+        scales.extend_from_slice(&s.to_le_bytes());
+        data.extend(row.iter().map(|w| {
+            if s == 0.0 {
+                0
+            } else {
+                // `round` rounds half away from zero; the clamp keeps −128 out.
+                (w / s).round().clamp(-127.0, 127.0) as i8 as u8
+            }
+        }));
+    }
+    Ok((data, scales))
+}
+
+/// Quantizes every matrix of the f32 blob `bytes` with [`quantize`] and returns the int8 blob
+/// with the same configuration, feature scales, vectors and tensor order.
+///
+/// Errors: `bytes` is not a valid blob ([`Blob::read`]'s error), or is already int8.
+pub fn quantize_blob(bytes: &[u8]) -> anyhow::Result<Vec<u8>> {
+    let blob = Blob::read(bytes)?;
+    if blob.precision() == Precision::Int8 {
+        bail!("the blob is already int8");
+    }
+    let mut tensors = Vec::new();
+    for record in blob.tensors() {
+        let shape: Vec<u32> = record.shape.iter().copied().collect();
+        let (scales, data) = match record.shape() {
+            Some(Shape::Matrix { rows, cols }) => {
+                let (data, scales) = quantize(&f32_values(record.data), rows, cols)
+                    .with_context(|| format!("tensor {}", record.name))?;
+                (scales, data)
+            }
+            _ => (Vec::new(), record.data.to_vec()),
+        };
+        tensors.push(OwnedTensor {
+            name: record.name.to_owned(),
+            shape,
+            scales,
+            data,
+        });
+    }
+    encode_tensors(blob.config(), blob.feature_scales(), Precision::Int8, &tensors)
+}
+
+/// Encodes owned tensors (in [`NetConfig::tensors`] order) into a whole blob file.
+fn encode_tensors(
+    config: &NetConfig,
+    scales: &FeatureScales,
+    precision: Precision,
+    tensors: &[OwnedTensor],
+) -> anyhow::Result<Vec<u8>> {
+    let mut body = BlobBody {
+        config: *config,
+        scales: *scales,
+        precision,
+        tensors: Default::default(),
+    };
+    for t in tensors {
+        let mut record = TensorRecord {
+            name: &t.name,
+            shape: Default::default(),
+            scales: &t.scales,
+            data: &t.data,
+        };
+        for &dim in &t.shape {
+            record
+                .shape
+                .push(dim)
+                .map_err(|_| anyhow!("tensor {} has more than two dimensions", t.name))?;
+        }
+        body.tensors
+            .push(record)
+            .map_err(|_| anyhow!("more tensors than a blob holds ({})", tensors.len()))?;
+    }
+    let mut out = vec![0; encoded_len(&body)?];
+    let len = encode(&body, &mut out)?;
+    out.truncate(len);
+    Ok(out)
+}
+
+/// Bytes of a blob's tensor payload for `config` at `precision`: f32 is 4 bytes a parameter;
+/// int8 is 1 byte a matrix weight plus a 4-byte scale a matrix row, and 4 bytes a vector value.
+/// The file adds its header and tensor table.
+///
+/// Errors: an invalid configuration.
+pub fn payload_bytes(config: &NetConfig, precision: Precision) -> anyhow::Result<usize> {
+    Ok(config
+        .tensors()?
+        .iter()
+        .map(|t| match (t.shape, precision) {
+            (Shape::Matrix { rows, cols }, Precision::Int8) => rows * cols + 4 * rows,
+            (shape, _) => 4 * shape.len(),
+        })
+        .sum())
+}
+
+/// Reads the blob file `path` and validates it with [`Blob::read`]; returns its bytes.
+///
+/// Errors name the file: it cannot be read, or it is not a valid blob (corrupt, truncated or
+/// inconsistent; the typed error says which).
+pub fn load(path: &Path) -> anyhow::Result<Vec<u8>> {
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    Blob::read(&bytes).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    Ok(bytes)
+}
+
+/// Writes blob bytes to `path` atomically (a temporary file renamed into place): a failure
+/// leaves nothing behind and `path` as it was.
+///
+/// Errors name the file.
+pub fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    crate::atomic_file::write(path, bytes).with_context(|| format!("{}: cannot write", path.display()))
+}

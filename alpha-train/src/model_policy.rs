@@ -1,0 +1,236 @@
+//! The learned policy in the simulator, decentralized as on the robots: every agent is its own
+//! [`alpha_core::robot::Robot`], and the simulator only plays the radio and the sensors.
+//!
+//! # One joint step ([`Policy::act`])
+//! 1. Every robot computes its intent record at its current cell ([`Robot::intent`]): the
+//!    broadcast of this step.
+//! 2. Every robot decides ([`Robot::step`]) from its cell, the agents it senses (the others
+//!    inside its `FOV_SIZE × FOV_SIZE` field of view, as (cell, goal)) and the records it
+//!    receives: the other robots' broadcasts, nearest first by Manhattan distance, at most
+//!    `MAX_AGENTS − 1` ([`received_records`], the rule the simulator's observations use).
+//!    Its own collision checker may turn the chosen move into a wait (a veto, counted by
+//!    [`ModelPolicy::vetoes`]).
+//!
+//! Each robot keeps its own memory (LSTM state, its previous action and the cell it left): the
+//! simulator's `previous_actions` and `previous_cells` are not used.
+//!
+//! # Ownership
+//! The caller owns everything a robot borrows, for one episode: the map grid, the map's graph
+//! nodes, the [`Network`] (itself borrowing the blob bytes) and the per-cell buffers
+//! ([`TeamBuffers`]); a [`ModelPolicy`] borrows them and holds only the robots.
+//!
+//! ```ignore
+//! let bytes = alpha_train::model::load(path)?;
+//! let blob = Blob::read(&bytes)?;
+//! let network = Network::new(&blob)?;
+//! let map = MapFeatures::build(&grid, Thinning::MedialAxis)?;
+//! let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count());
+//! let mut policy = ModelPolicy::new(&grid, map.graph.nodes(), &network, &instance.goals,
+//!                                   ModelSettings::default(), &mut buffers)?;
+//! let episode = run_episode(&grid, &instance, &mut policy, 512, false)?;
+//! ```
+
+use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
+use alpha_core::network::Network;
+use alpha_core::nn::Precision;
+use alpha_core::robot::{ActionChoice, Decision, Robot, RobotBuffers, RobotConfig};
+use alpha_core::{Action, Cell, HostGrid, Intent, MAX_CELLS};
+use anyhow::{Context, bail};
+
+use crate::features::{received_records, visible_agents};
+use crate::policy::Policy;
+use crate::sim::Simulator;
+
+/// A robot on a host-sized grid ([`HostGrid`]).
+pub type HostRobot<'a> = Robot<'a, { MAX_CELLS / 64 }>;
+
+/// Buffers per robot: goal field, BFS field and BFS queue.
+const FIELDS_PER_ROBOT: usize = 3;
+
+/// The per-cell buffers of a whole team (a robot's goal field, BFS field and BFS queue, 2 bytes
+/// a cell each: 6 bytes a cell a robot), owned by the caller for the episode.
+#[derive(Debug, Clone)]
+pub struct TeamBuffers {
+    agents: usize,
+    cells: usize,
+    storage: Vec<u16>,
+}
+
+impl TeamBuffers {
+    /// Buffers for `agents` robots on a map of `cells` cells.
+    pub fn new(agents: usize, cells: usize) -> Self {
+        TeamBuffers {
+            agents,
+            cells,
+            storage: vec![0; agents * cells * FIELDS_PER_ROBOT],
+        }
+    }
+
+    /// Each robot's buffers, in agent order.
+    fn split(&mut self) -> impl Iterator<Item = RobotBuffers<'_>> {
+        self.storage
+            .chunks_exact_mut((self.cells * FIELDS_PER_ROBOT).max(1))
+            .map(|chunk| {
+                let (goal_field, rest) = chunk.split_at_mut(chunk.len() / FIELDS_PER_ROBOT);
+                let (agent_field, queue) = rest.split_at_mut(rest.len() / 2);
+                RobotBuffers {
+                    goal_field,
+                    agent_field,
+                    queue,
+                }
+            })
+    }
+}
+
+/// How every robot of a [`ModelPolicy`] runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ModelSettings {
+    /// Arithmetic of the forward pass (int8 needs an int8 network; f32 runs on either).
+    pub precision: Precision,
+    /// Greedy or seeded sampled actions (each robot mixes its id into the seed).
+    pub choice: ActionChoice,
+    /// Cells of the shortest path summarised by an intent record.
+    pub horizon: usize,
+}
+
+impl Default for ModelSettings {
+    /// Int8, greedy, the default intent horizon: what the robot runs.
+    fn default() -> Self {
+        ModelSettings {
+            precision: Precision::Int8,
+            choice: ActionChoice::Greedy,
+            horizon: DEFAULT_INTENT_HORIZON,
+        }
+    }
+}
+
+/// The learned policy, one [`Robot`] per agent; see the [module docs](self).
+#[derive(Debug)]
+pub struct ModelPolicy<'a> {
+    robots: Vec<HostRobot<'a>>,
+    broadcasts: Vec<Intent>,
+    decisions: Vec<Decision>,
+    received: Vec<Intent>,
+    sensed: Vec<(Cell, Cell)>,
+    vetoes: usize,
+}
+
+impl<'a> ModelPolicy<'a> {
+    /// One robot per goal of `goals` (robot `i` has id `i`), on `grid` with the map's graph nodes
+    /// `map_nodes`, running `network`; `buffers` must be [`TeamBuffers::new`]`(goals.len(),
+    /// grid.cell_count())`.
+    ///
+    /// Errors: more than 65 536 agents, buffers of the wrong size, or a robot that cannot be
+    /// built (a goal off the map or on an obstacle, int8 on an f32 network, a horizon out of
+    /// range), naming the robot.
+    pub fn new(
+        grid: &'a HostGrid,
+        map_nodes: &'a [Cell],
+        network: &'a Network<'a>,
+        goals: &[Cell],
+        settings: ModelSettings,
+        buffers: &'a mut TeamBuffers,
+    ) -> anyhow::Result<Self> {
+        if buffers.agents != goals.len() || buffers.cells != grid.cell_count() {
+            bail!(
+                "the team buffers are for {} agents on {} cells, but the team has {} agents on {} cells",
+                buffers.agents,
+                buffers.cells,
+                goals.len(),
+                grid.cell_count()
+            );
+        }
+        let mut robots = Vec::with_capacity(goals.len());
+        for (i, (goal, robot_buffers)) in goals.iter().zip(buffers.split()).enumerate() {
+            let id = u16::try_from(i).with_context(|| format!("{} agents: robot ids are 16-bit", goals.len()))?;
+            let config = RobotConfig {
+                id,
+                precision: settings.precision,
+                choice: settings.choice,
+                horizon: settings.horizon,
+            };
+            let robot = Robot::new(grid, map_nodes, network, *goal, config, robot_buffers)
+                .with_context(|| format!("robot {i}"))?;
+            robots.push(robot);
+        }
+        Ok(ModelPolicy {
+            robots,
+            broadcasts: Vec::with_capacity(goals.len()),
+            decisions: Vec::with_capacity(goals.len()),
+            received: Vec::new(),
+            sensed: Vec::new(),
+            vetoes: 0,
+        })
+    }
+
+    /// Moves the robots' own collision checkers turned into waits, summed over every robot and
+    /// every step so far.
+    pub fn vetoes(&self) -> usize {
+        self.vetoes
+    }
+
+    /// The intent records broadcast in the last step (index = robot id).
+    pub fn broadcasts(&self) -> &[Intent] {
+        &self.broadcasts
+    }
+
+    /// Every robot's decision of the last step (index = robot id).
+    pub fn decisions(&self) -> &[Decision] {
+        &self.decisions
+    }
+
+    /// The robots.
+    pub fn robots(&self) -> &[HostRobot<'a>] {
+        &self.robots
+    }
+
+    /// Forgets every robot's memory (LSTM state, last action and cell) and the veto count.
+    pub fn reset(&mut self) {
+        for robot in &mut self.robots {
+            robot.reset();
+        }
+        self.broadcasts.clear();
+        self.decisions.clear();
+        self.vetoes = 0;
+    }
+}
+
+impl Policy for ModelPolicy<'_> {
+    fn act(&mut self, sim: &Simulator, actions: &mut [Action]) -> anyhow::Result<()> {
+        let (positions, goals) = (sim.positions(), sim.goals());
+        let n = self.robots.len();
+        if positions.len() != n || actions.len() != n {
+            bail!(
+                "the policy has {n} robots, but the simulator has {} agents and {} actions",
+                positions.len(),
+                actions.len()
+            );
+        }
+        self.broadcasts.clear();
+        for (i, (robot, cell)) in self.robots.iter().zip(positions).enumerate() {
+            if goals.get(i) != Some(&robot.goal()) {
+                bail!("robot {i}: its goal differs from the simulator's goal of agent {i}");
+            }
+            let record = robot.intent(*cell).with_context(|| format!("robot {i}: intent"))?;
+            self.broadcasts.push(record);
+        }
+        self.decisions.clear();
+        for (i, ((robot, cell), action)) in self
+            .robots
+            .iter_mut()
+            .zip(positions)
+            .zip(actions.iter_mut())
+            .enumerate()
+        {
+            received_records(&self.broadcasts, i, *cell, &mut self.received);
+            visible_agents(positions, goals, i, *cell, &mut self.sensed);
+            let decision = robot
+                .step(*cell, &self.sensed, &self.received)
+                .with_context(|| format!("robot {i}: step"))?;
+            self.vetoes += usize::from(decision.vetoed);
+            *action = decision.action;
+            self.decisions.push(decision);
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,542 @@
+//! Weight blobs and the learned policy: the `alpha model` commands and `sim --policy model:…`
+//! end to end, int8 against f32 on observations of simulated episodes, and the robots' collision
+//! rule and determinism over whole episodes.
+//!
+//! `cargo test -p alpha-train --test model -- --nocapture` prints the measured int8 errors.
+
+use std::path::{Path, PathBuf};
+
+use alpha_core::blob::Blob;
+use alpha_core::net_config::{ACTIONS, NetConfig};
+use alpha_core::network::{LstmState, Network, Workspace};
+use alpha_core::nn::Precision;
+use alpha_core::observation::NetworkInput;
+use alpha_core::robot::ActionChoice;
+use alpha_core::{Action, Cell, HostGrid, Thinning};
+use alpha_train::features::{MapFeatures, TeamObserver};
+use alpha_train::instance::Instance;
+use alpha_train::model::{load, quantize, quantize_blob, random_blob};
+use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
+use alpha_train::movingai::{MovingAiMap, Scenario};
+use alpha_train::policy::{Policy, ShortestPath};
+use alpha_train::sim::Simulator;
+use assert_cmd::Command;
+
+const FIXTURES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures");
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(FIXTURES).join(name)
+}
+
+/// The room-32-32-4 fixture map and the first `agents` agents of its scenario.
+fn room(agents: usize) -> (HostGrid, Instance) {
+    let grid = MovingAiMap::read(&fixture("room-32-32-4.map")).unwrap().grid().unwrap();
+    let scen = Scenario::read(&fixture("room-32-32-4-random-1.scen")).unwrap();
+    scen.validate(&grid).unwrap();
+    (grid, scen.instance(agents).unwrap())
+}
+
+fn alpha() -> Command {
+    Command::cargo_bin("alpha").unwrap()
+}
+
+/// Runs `alpha args…`, expects success, and returns stdout.
+fn succeeds(args: &[&str]) -> String {
+    let out = alpha().args(args).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "alpha {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}
+
+/// Runs `alpha args…`, expects failure without a panic, and returns stderr.
+fn fails(args: &[&str]) -> String {
+    let out = alpha().args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "alpha {args:?} should fail");
+    assert!(!stderr.contains("panicked"), "alpha {args:?} panicked: {stderr}");
+    stderr
+}
+
+// ---------------------------------------------------------------------------------------------
+// Quantization and blobs (library)
+
+#[test]
+fn quantize_is_symmetric_per_row_and_rounds_half_away_from_zero() {
+    // Row 0: max 1.27, so s = 0.01; 0.005 / 0.01 = 0.5 rounds to 1, -0.015 / 0.01 = -1.5 to -2.
+    // Row 1: all zero, s = 0. Row 2: a single negative maximum maps to -127.
+    let w = [1.27, 0.005, -0.015, 0.0, 0.0, 0.0, 0.0, 0.0, -3.0];
+    let (q, s) = quantize(&w, 3, 3).unwrap();
+    let q: Vec<i8> = q.iter().map(|b| *b as i8).collect();
+    let s: Vec<f32> = s
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    assert_eq!(q[0], 127);
+    assert_eq!(q[1], 1);
+    assert_eq!(q[2], -2);
+    assert_eq!(&q[3..6], &[0, 0, 0]);
+    assert_eq!(q[8], -127);
+    assert_eq!(s[0], 1.27f32 / 127.0);
+    assert_eq!(s[1], 0.0);
+    assert_eq!(s[2], 3.0f32 / 127.0);
+    // Every dequantized weight is within half a step of the weight.
+    for (i, w) in w.iter().enumerate() {
+        let row = i / 3;
+        assert!(
+            (f32::from(q[i]) * s[row] - w).abs() <= s[row] / 2.0 * 1.0001,
+            "weight {i}"
+        );
+    }
+    assert!(quantize(&w, 2, 3).is_err(), "wrong length");
+    assert!(quantize(&[f32::NAN], 1, 1).is_err(), "not finite");
+}
+
+#[test]
+fn random_blobs_are_seeded_and_quantize_blob_matches_the_int8_init() {
+    let config = NetConfig::default();
+    let a = random_blob(&config, 3, Precision::Int8).unwrap();
+    assert_eq!(
+        a,
+        random_blob(&config, 3, Precision::Int8).unwrap(),
+        "same seed, same bytes"
+    );
+    assert_ne!(a, random_blob(&config, 4, Precision::Int8).unwrap(), "another seed");
+    // The int8 init draws the same weights as the f32 one and quantizes them: quantizing the f32
+    // blob gives the same file.
+    let f32_blob = random_blob(&config, 3, Precision::F32).unwrap();
+    assert_eq!(quantize_blob(&f32_blob).unwrap(), a);
+    assert!(quantize_blob(&a).is_err(), "an int8 blob is not quantized again");
+    let blob = Blob::read(&a).unwrap();
+    assert_eq!(blob.precision(), Precision::Int8);
+    assert_eq!(*blob.config(), config);
+    // LayerNorm gains are 1 and shifts 0.
+    let gain = blob.vector("graph.encoder0.ln1.gain").unwrap();
+    assert!(gain.iter().all(|g| g == 1.0));
+    let shift = blob.vector("graph.encoder0.ln2.bias").unwrap();
+    assert!(shift.iter().all(|b| b == 0.0));
+    // Other biases lie within ±1/√fan-in and are not all zero.
+    let bias = blob.vector("merge.bias").unwrap();
+    let bound = 1.0 / (config.merged_width() as f32).sqrt();
+    assert!(bias.iter().all(|b| b.abs() <= bound) && bias.iter().any(|b| b != 0.0));
+}
+
+// ---------------------------------------------------------------------------------------------
+// The `alpha model` commands
+
+#[test]
+fn model_init_info_check_and_quantize() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n).display().to_string();
+    let config = NetConfig::default();
+    let out = succeeds(&["model", "init", "--seed", "5", "-o", &d("m.blob")]);
+    assert!(out.contains("int8"), "{out}");
+    assert_eq!(
+        std::fs::read(d("m.blob")).unwrap(),
+        random_blob(&config, 5, Precision::Int8).unwrap()
+    );
+    let info = succeeds(&["model", "info", &d("m.blob")]);
+    println!("{info}");
+    assert!(
+        info.contains(&format!("parameters {}", config.parameters().unwrap())),
+        "{info}"
+    );
+    assert!(info.contains(&format!("{}", config.macs(64, 50))), "{info}");
+    assert!(info.contains("MACs per decision at 64 agents and 50 nodes"), "{info}");
+    let info = succeeds(&[
+        "model",
+        "info",
+        &d("m.blob"),
+        "--agents",
+        "128",
+        "--nodes",
+        "20",
+        "--tensors",
+    ]);
+    assert!(info.contains(&format!("{}", config.macs(128, 20))), "{info}");
+    assert!(info.contains("lstm.w_ih") && info.contains("384×96"), "{info}");
+    let stderr = fails(&["model", "info", &d("m.blob"), "--agents", "129"]);
+    assert!(stderr.contains("--agents 129"), "{stderr}");
+    let check = succeeds(&["model", "check", &d("m.blob")]);
+    assert!(
+        check.contains("OK") && check.contains("int8") && check.contains("f32"),
+        "{check}"
+    );
+
+    succeeds(&["model", "init", "--seed", "5", "--precision", "f32", "-o", &d("f.blob")]);
+    let check = succeeds(&["model", "check", &d("f.blob")]);
+    assert!(check.contains("OK"), "{check}");
+    succeeds(&["model", "quantize", &d("f.blob"), "-o", &d("q.blob")]);
+    assert_eq!(std::fs::read(d("q.blob")).unwrap(), std::fs::read(d("m.blob")).unwrap());
+    let stderr = fails(&["model", "quantize", &d("m.blob"), "-o", &d("q2.blob")]);
+    assert!(stderr.contains("m.blob") && stderr.contains("already int8"), "{stderr}");
+    assert!(!dir.path().join("q2.blob").exists());
+}
+
+#[test]
+fn bad_blobs_fail_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n).display().to_string();
+    succeeds(&["model", "init", "--seed", "2", "-o", &d("m.blob")]);
+    let bytes = std::fs::read(d("m.blob")).unwrap();
+    // One byte flipped in the middle (a weight), one in the header.
+    for (name, at) in [("flipped.blob", bytes.len() / 2), ("header.blob", 5)] {
+        let mut corrupt = bytes.clone();
+        corrupt[at] ^= 0x40;
+        std::fs::write(d(name), &corrupt).unwrap();
+        let stderr = fails(&["model", "check", &d(name)]);
+        assert!(stderr.contains(name), "{stderr}");
+        assert!(load(Path::new(&d(name))).is_err());
+    }
+    std::fs::write(d("truncated.blob"), &bytes[..bytes.len() - 100]).unwrap();
+    let stderr = fails(&["model", "check", &d("truncated.blob")]);
+    assert!(stderr.contains("truncated.blob"), "{stderr}");
+    std::fs::write(d("empty.blob"), b"").unwrap();
+    let stderr = fails(&["model", "info", &d("empty.blob")]);
+    assert!(stderr.contains("empty.blob"), "{stderr}");
+    let stderr = fails(&["model", "check", &d("missing.blob")]);
+    assert!(
+        stderr.contains("missing.blob") && stderr.contains("cannot read"),
+        "{stderr}"
+    );
+    let stderr = fails(&[
+        "sim",
+        "--map",
+        fixture("room-32-32-4.map").to_str().unwrap(),
+        "--agents",
+        "4",
+        "--policy",
+        &format!("model:{}", d("flipped.blob")),
+    ]);
+    assert!(stderr.contains("flipped.blob"), "{stderr}");
+}
+
+#[test]
+fn model_init_into_a_missing_folder_fails_and_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("nowhere").join("m.blob");
+    let stderr = fails(&["model", "init", "--seed", "1", "-o", target.to_str().unwrap()]);
+    assert!(stderr.contains("m.blob"), "{stderr}");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing left behind");
+}
+
+#[test]
+fn sim_runs_the_model_policy_at_both_precisions_without_collisions() {
+    let dir = tempfile::tempdir().unwrap();
+    let blob = dir.path().join("m.blob").display().to_string();
+    succeeds(&["model", "init", "--seed", "1", "-o", &blob]);
+    let (map, scen) = (fixture("room-32-32-4.map"), fixture("room-32-32-4-random-1.scen"));
+    let (map, scen) = (map.to_str().unwrap(), scen.to_str().unwrap());
+    let policy = format!("model:{blob}");
+    let base = [
+        "sim",
+        "--map",
+        map,
+        "--scen",
+        scen,
+        "--agents",
+        "8",
+        "--policy",
+        &policy,
+        "--max-steps",
+        "64",
+    ];
+    for precision in ["int8", "f32"] {
+        for extra in [&[][..], &["--sample-seed", "3"][..]] {
+            let mut args = base.to_vec();
+            args.extend(["--precision", precision, "--json"]);
+            args.extend(extra);
+            let out = succeeds(&args);
+            let json: serde_json::Value = serde_json::from_str(&out).unwrap();
+            assert_eq!(json["summary"]["executed_collisions"], 0, "{out}");
+            assert_eq!(json["episodes"][0]["metrics"]["executed_collisions"], 0, "{out}");
+            assert!(json["vetoes"].is_u64(), "{out}");
+            assert_eq!(json["vetoes"], json["episodes"][0]["vetoes"]);
+            println!(
+                "sim {precision} {extra:?}: steps {}, AR {}, vetoes {}",
+                json["episodes"][0]["metrics"]["steps"], json["summary"]["arrival_rate"], json["vetoes"]
+            );
+        }
+    }
+    let mut args = base.to_vec();
+    args.extend(["--precision", "int8"]);
+    let text = succeeds(&args);
+    assert!(
+        text.contains("executed collisions 0") && text.contains("vetoes"),
+        "{text}"
+    );
+    assert!(text.contains(&format!("policy {policy} (int8, greedy)")), "{text}");
+    // An f32 blob runs at int8 after an in-memory quantization.
+    let f32_blob = dir.path().join("f.blob").display().to_string();
+    succeeds(&["model", "init", "--seed", "1", "--precision", "f32", "-o", &f32_blob]);
+    let mut args = base.to_vec();
+    let policy = format!("model:{f32_blob}");
+    args[8] = &policy;
+    let text = succeeds(&args);
+    assert!(text.contains("quantized in memory"), "{text}");
+    // The model flags need the model policy.
+    let stderr = fails(&[
+        "sim",
+        "--map",
+        map,
+        "--scen",
+        scen,
+        "--agents",
+        "8",
+        "--precision",
+        "f32",
+    ]);
+    assert!(stderr.contains("--precision"), "{stderr}");
+    let stderr = fails(&["sim", "--map", map, "--agents", "8", "--policy", "nonsense"]);
+    assert!(stderr.contains("model:FILE"), "{stderr}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// int8 against f32 on real observations
+
+/// Each agent's normalised observations over the first `steps` steps of a shortest-path rollout
+/// of `agents` agents on the fixture: `sequences[agent][step]`.
+fn observation_sequences(agents: usize, steps: usize) -> Vec<Vec<NetworkInput>> {
+    let (grid, instance) = room(agents);
+    let scales = alpha_core::observation::FeatureScales::default();
+    let mut observer = TeamObserver::new(&grid, &instance.goals, Thinning::MedialAxis, 10).unwrap();
+    let mut sim = Simulator::new(grid.clone(), &instance, Default::default()).unwrap();
+    let mut policy = ShortestPath::new(&grid, &instance.goals).unwrap();
+    let mut actions = vec![Action::Wait; agents];
+    let mut sequences = vec![Vec::new(); agents];
+    for _ in 0..steps {
+        let intents = observer.intents(&sim).unwrap();
+        for (agent, seq) in sequences.iter_mut().enumerate() {
+            seq.push(observer.observe(&sim, &intents, agent).unwrap().normalise(&scales));
+        }
+        policy.act(&sim, &mut actions).unwrap();
+        sim.step(&actions).unwrap();
+    }
+    sequences
+}
+
+/// How far network `b` at precision `pb` is from the reference `a` at `pa`.
+#[derive(Debug)]
+struct Agreement {
+    observations: usize,
+    /// Mean and max of ‖l_b − l_a‖ / ‖l_a‖ over the observations.
+    mean_rel: f64,
+    max_rel: f64,
+    /// The same on logits centred on their mean (what the softmax sees).
+    mean_rel_centred: f64,
+    max_rel_centred: f64,
+    /// Mean ‖l_b − l_a‖ over the RMS spread of the reference logits around their mean over all
+    /// observations: the error against the input-dependent part of the logits (a random
+    /// network's logits are dominated by the policy head's bias, which quantizes exactly to
+    /// within 2⁻²⁴).
+    rel_to_spread: f64,
+    /// Fraction of observations where both pick the same highest logit.
+    argmax: f64,
+}
+
+fn norm(v: impl Iterator<Item = f64>) -> f64 {
+    v.map(|x| x * x).sum::<f64>().sqrt()
+}
+
+fn argmax(l: &[f32; ACTIONS]) -> usize {
+    (0..ACTIONS).fold(0, |best, i| if l[i] > l[best] { i } else { best })
+}
+
+/// Runs both networks over every agent's sequence, each with its own LSTM state carried from
+/// step to step (as on the robot), and compares the logits.
+fn compare(a: &Network, pa: Precision, b: &Network, pb: Precision, sequences: &[Vec<NetworkInput>]) -> Agreement {
+    let (mut wa, mut wb) = (Box::new(Workspace::default()), Box::new(Workspace::default()));
+    let (mut rel, mut centred, mut same) = (Vec::new(), Vec::new(), 0usize);
+    let (mut errors, mut references) = (Vec::new(), Vec::new());
+    for seq in sequences {
+        let (mut sa, mut sb) = (LstmState::default(), LstmState::default());
+        for input in seq {
+            let la = a.forward(pa, input, &mut sa, &mut wa).unwrap().logits;
+            let lb = b.forward(pb, input, &mut sb, &mut wb).unwrap().logits;
+            let diff = norm(la.iter().zip(&lb).map(|(x, y)| f64::from(y - x)));
+            rel.push(diff / norm(la.iter().map(|x| f64::from(*x))));
+            let (ma, mb) = (
+                la.iter().map(|x| f64::from(*x)).sum::<f64>() / ACTIONS as f64,
+                lb.iter().map(|x| f64::from(*x)).sum::<f64>() / ACTIONS as f64,
+            );
+            let diff_c = norm(
+                la.iter()
+                    .zip(&lb)
+                    .map(|(x, y)| (f64::from(*y) - mb) - (f64::from(*x) - ma)),
+            );
+            centred.push(diff_c / norm(la.iter().map(|x| f64::from(*x) - ma)));
+            same += usize::from(argmax(&la) == argmax(&lb));
+            errors.push(diff);
+            references.push(la);
+        }
+    }
+    let n = rel.len();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let centre: Vec<f64> = (0..ACTIONS)
+        .map(|k| references.iter().map(|l| f64::from(l[k])).sum::<f64>() / n as f64)
+        .collect();
+    let spread = (references
+        .iter()
+        .map(|l| (0..ACTIONS).map(|k| (f64::from(l[k]) - centre[k]).powi(2)).sum::<f64>())
+        .sum::<f64>()
+        / n as f64)
+        .sqrt();
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    Agreement {
+        observations: n,
+        mean_rel: mean(&rel),
+        max_rel: max(&rel),
+        mean_rel_centred: mean(&centred),
+        max_rel_centred: max(&centred),
+        rel_to_spread: mean(&errors) / spread,
+        argmax: same as f64 / n as f64,
+    }
+}
+
+#[test]
+fn int8_logits_stay_close_to_f32_on_simulated_observations() {
+    // 16 agents × 10 steps + 32 agents × 10 steps = 480 observations, each agent's in sequence.
+    let mut sequences = observation_sequences(16, 10);
+    sequences.extend(observation_sequences(32, 10));
+    let count: usize = sequences.iter().map(Vec::len).sum();
+    assert!(count >= 200);
+    let config = NetConfig::default();
+    let f32_bytes = random_blob(&config, 11, Precision::F32).unwrap();
+    let int8_bytes = quantize_blob(&f32_bytes).unwrap();
+    let (f32_blob, int8_blob) = (Blob::read(&f32_bytes).unwrap(), Blob::read(&int8_bytes).unwrap());
+    let (f32_net, int8_net) = (Network::new(&f32_blob).unwrap(), Network::new(&int8_blob).unwrap());
+
+    // Activation quantization alone: the int8 blob at int8 against its own dequantized weights.
+    let kernels = compare(&int8_net, Precision::F32, &int8_net, Precision::Int8, &sequences);
+    // Weight quantization alone: the f32 blob against its quantized copy, both in f32.
+    let weights = compare(&f32_net, Precision::F32, &int8_net, Precision::F32, &sequences);
+    // Both: what the robot runs against the f32 reference.
+    let total = compare(&f32_net, Precision::F32, &int8_net, Precision::Int8, &sequences);
+    for (what, a) in [
+        ("int8 kernels vs f32 (same int8 blob)", &kernels),
+        ("quantized weights vs f32 weights (f32 arithmetic)", &weights),
+        ("int8 robot vs f32 reference (both)", &total),
+    ] {
+        println!(
+            "{what}: {} observations, logits relative error mean {:.4} max {:.4} \
+             (centred: mean {:.4} max {:.4}; against the logits' spread over observations {:.4}), \
+             argmax agreement {:.3}",
+            a.observations, a.mean_rel, a.max_rel, a.mean_rel_centred, a.max_rel_centred, a.rel_to_spread, a.argmax
+        );
+    }
+    // Bounds. Measured with the default configuration and blob seeds 1–4 and 11 on these 480
+    // observations: relative error of the logits ≤ 0.6 % on average and ≤ 1.3 % at worst, ≤ 5 %
+    // of the logits' spread over observations, argmax agreement ≥ 0.99 (int8 kernels, quantized
+    // weights, and both together alike). That matches the arithmetic: 8-bit symmetric
+    // quantization rounds each weight and each activation to within half a step of 1/254 of its
+    // row's or vector's range, and the errors of the ~10 chained products add up roughly in
+    // quadrature. The bounds leave 5× headroom (a trained network's wider activation ranges, a
+    // faster `micromath` build) while still catching a broken kernel: a wrong scale, a lost row
+    // or a sign error gives errors of order 1 and near-chance agreement. The argmax bound is
+    // below 1 because a random network's logits are often near-ties.
+    for a in [&kernels, &weights, &total] {
+        assert!(a.mean_rel < 0.03, "{a:?}");
+        assert!(a.max_rel < 0.1, "{a:?}");
+        assert!(a.rel_to_spread < 0.25, "{a:?}");
+        assert!(a.argmax >= 0.95, "{a:?}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The robots in whole episodes
+
+/// Runs the model policy (int8 blob `bytes`) for `steps` steps with `choice` on the fixture
+/// with `agents` agents; checks every returned move against the simulator state and the
+/// broadcast records; returns the positions after every step, the vetoes and the moves.
+fn robot_episode(bytes: &[u8], agents: usize, steps: usize, choice: ActionChoice) -> (Vec<Vec<Cell>>, usize, usize) {
+    let (grid, instance) = room(agents);
+    let blob = Blob::read(bytes).unwrap();
+    let network = Network::new(&blob).unwrap();
+    let map = MapFeatures::build(&grid, Thinning::MedialAxis).unwrap();
+    let mut buffers = TeamBuffers::new(agents, grid.cell_count());
+    let settings = ModelSettings {
+        precision: Precision::Int8,
+        choice,
+        ..ModelSettings::default()
+    };
+    let mut policy = ModelPolicy::new(
+        &grid,
+        map.graph.nodes(),
+        &network,
+        &instance.goals,
+        settings,
+        &mut buffers,
+    )
+    .unwrap();
+    let mut sim = Simulator::new(grid.clone(), &instance, Default::default()).unwrap();
+    let mut actions = vec![Action::Wait; agents];
+    let mut trajectory = Vec::new();
+    let (mut moves, mut vetoes) = (0, 0);
+    for t in 0..steps {
+        policy.act(&sim, &mut actions).unwrap();
+        let positions = sim.positions();
+        let records = policy.broadcasts();
+        assert_eq!(records.len(), agents);
+        for (i, action) in actions.iter().enumerate() {
+            // The record each robot broadcast is its own, at its current cell.
+            assert_eq!(usize::from(records[i].agent), i);
+            assert_eq!(records[i].cell, positions[i]);
+            let decision = &policy.decisions()[i];
+            assert_eq!(decision.action, *action);
+            if decision.vetoed {
+                vetoes += 1;
+                assert_eq!(*action, Action::Wait);
+                assert_ne!(decision.proposed, Action::Wait);
+            }
+            if *action == Action::Wait {
+                continue;
+            }
+            moves += 1;
+            let target = action.apply(positions[i]).expect("a move stays on the map");
+            assert!(sim.grid().is_free(target), "step {t}: robot {i} moves into an obstacle");
+            for (j, p) in positions.iter().enumerate() {
+                assert!(
+                    j == i || *p != target,
+                    "step {t}: robot {i} moves into {target:?}, occupied by agent {j}"
+                );
+            }
+            for r in &records[..i] {
+                assert_ne!(
+                    r.next, target,
+                    "step {t}: robot {i} moves into {target:?}, announced by robot {}",
+                    r.agent
+                );
+            }
+        }
+        sim.step(&actions).unwrap();
+        trajectory.push(sim.positions().to_vec());
+    }
+    assert_eq!(policy.vetoes(), vetoes);
+    assert_eq!(sim.metrics(steps).executed_collisions, 0);
+    (trajectory, vetoes, moves)
+}
+
+#[test]
+fn robots_never_move_into_occupied_or_announced_cells() {
+    let bytes = random_blob(&NetConfig::default(), 1, Precision::Int8).unwrap();
+    for choice in [ActionChoice::Greedy, ActionChoice::Sampled { seed: 9 }] {
+        let (_, vetoes, moves) = robot_episode(&bytes, 32, 40, choice);
+        println!("32 robots, 40 steps, {choice:?}: {moves} moves, {vetoes} vetoes");
+        if matches!(choice, ActionChoice::Sampled { .. }) {
+            assert!(moves > 100, "the sampled policy moves ({moves} moves)");
+        }
+    }
+}
+
+#[test]
+fn the_same_seed_gives_the_same_episode() {
+    let bytes = random_blob(&NetConfig::default(), 4, Precision::Int8).unwrap();
+    let (a, ..) = robot_episode(&bytes, 16, 25, ActionChoice::Sampled { seed: 21 });
+    let (b, ..) = robot_episode(&bytes, 16, 25, ActionChoice::Sampled { seed: 21 });
+    assert_eq!(a, b);
+    let (c, ..) = robot_episode(&bytes, 16, 25, ActionChoice::Sampled { seed: 22 });
+    assert_ne!(a, c, "another seed, another episode");
+}
