@@ -642,9 +642,27 @@ fn cols8(m: &Matrix<'_>, cols: Range<usize>, z: &[f32]) -> Vec<f32> {
         .collect()
 }
 
-/// Left-to-right f32 dot product.
+/// The f32 dot product in the crate's order.
 fn dot32(a: &[f32], b: &[f32]) -> f32 {
-    a.iter().zip(b).fold(0.0, |acc, (x, y)| acc + x * y)
+    // The crate's documented order: 8 lanes (term i into lane i mod 8 for whole chunks of 8,
+    // the remainder into lanes 0, 1, …), then a balanced tree over the lanes.
+    let n = a.len().min(b.len());
+    let whole = n - n % 8;
+    let mut lanes = [0.0f32; 8];
+    for i in 0..whole {
+        lanes[i % 8] += a[i] * b[i];
+    }
+    for i in whole..n {
+        lanes[i - whole] += a[i] * b[i];
+    }
+    let mut len = 8;
+    while len > 1 {
+        len /= 2;
+        for j in 0..len {
+            lanes[j] += lanes[j + len];
+        }
+    }
+    lanes[0]
 }
 
 /// `z[c] = Σ_j β_j v_j[c]`, `j` in order, in f32.

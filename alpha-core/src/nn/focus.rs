@@ -128,9 +128,11 @@ pub fn focus(
     Ok(())
 }
 
-/// `Σ a_c b_c` in f32, summed left to right from 0 (the order the int8 tests mirror).
+/// `Σ a_c b_c` in f32, in the 8-lane order of [`linear`](super::linear) (lane `j` sums the
+/// terms `c ≡ j mod 8`, then a balanced tree): the order the int8 tests mirror. The lanes
+/// vectorize; a left-to-right sum is one long dependency chain.
 pub(super) fn dot(a: &[f32], b: &[f32]) -> f32 {
-    a.iter().zip(b).fold(0.0, |acc, (x, y)| acc + x * y)
+    super::linear::dot_f32(a, b)
 }
 
 /// The first `len` values of `buf`, or `BufferTooSmall`.

@@ -101,6 +101,24 @@ fn dot_lanes<const B: usize>(row: &[u8], x: &[f32], weight: impl Fn(&[u8]) -> f3
     tree_sum(&mut lanes)
 }
 
+/// `Σ aᵢ·bᵢ` of two f32 slices in the lane order of the [module docs](self); stops at the
+/// shorter of the two.
+#[inline(always)]
+pub(crate) fn dot_f32(a: &[f32], b: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; LANES];
+    let mut a_chunks = a.chunks_exact(LANES);
+    let mut b_chunks = b.chunks_exact(LANES);
+    for (xa, xb) in (&mut a_chunks).zip(&mut b_chunks) {
+        for ((l, &u), &v) in lanes.iter_mut().zip(xa).zip(xb) {
+            *l += u * v;
+        }
+    }
+    for ((l, &u), &v) in lanes.iter_mut().zip(a_chunks.remainder()).zip(b_chunks.remainder()) {
+        *l += u * v;
+    }
+    tree_sum(&mut lanes)
+}
+
 /// Sums `v` (a power-of-two length) as a balanced tree, halving it in place:
 /// `v[j] += v[j + len/2]` for `j < len/2`, then the same on the first half, down to `v[0]`.
 /// Depth `log₂ len`, and it maps onto vector registers.
