@@ -46,7 +46,9 @@ fn trials() -> usize {
 /// f32 against f64. Every value is a chain of a few sums of at most 256 terms, each rounded once
 /// (u = 2⁻²⁴ ≈ 6e-8: about √256 · u ≈ 1e-6 typically, γ₂₅₆ ≈ 1.5e-5 in the worst case); the
 /// observed `error / ((1 + S) κ M)` is at most 5.4e-7 over 20 000 random layers of each form.
-const TOL_F32: f64 = 5e-6;
+/// With the `micromath` feature the softmax and LayerNorm carry micromath's exp and sqrt errors
+/// (2.4e-3 and 1.8e-3 relative, `nn::math`) instead of libm's ulp, so the bound is theirs.
+const TOL_F32: f64 = if cfg!(feature = "micromath") { 0.02 } else { 5e-6 };
 
 /// int8 against f32 on the original f32 weights. Each quantized operand errs by up to half a
 /// step (`amax / 254`), about 0.2 %–0.4 % of a typical product's size per operand with two

@@ -23,7 +23,7 @@
 //! | function  | metric   | libm vs f64 | micromath vs f64 | micromath vs libm f32 | bound (libm / micromath) |
 //! |-----------|----------|-------------|------------------|-----------------------|--------------------------|
 //! | `exp`     | relative | 7.2e-8      | 2.39e-3          | 2.39e-3               | 1.2e-7 / 2.4e-3          |
-//! | `sqrt`    | relative | 5.8e-8      | 6.07e-2          | 6.07e-2               | 6.0e-8 / 6.1e-2          |
+//! | `sqrt`    | relative | 5.8e-8      | 1.74e-3          | 1.74e-3               | 6.0e-8 / 1.8e-3          |
 //! | `tanh`    | absolute | 7.2e-8      | 7.5e-4           | 7.6e-4                | 1.2e-7 / 8.0e-4          |
 //! | `tanh`    | relative | 1.3e-7      | 1.26e-3          |                       |                          |
 //! | `sigmoid` | absolute | 8.9e-8      | 5.3e-4           | 5.3e-4                | 1.8e-7 / 5.5e-4          |
@@ -31,8 +31,9 @@
 //! (libm's sqrt is correctly rounded, hence `u = 2⁻²⁴`; the libm sigmoid bound is `3u`: one
 //! ulp of exp and two roundings.) micromath's exp is a 4-term Taylor series on the fraction
 //! of `x / ln 2`, worst just above a negative integer multiple of ln 2; its `sqrt` is the
-//! classic exponent-halving bit trick, whose 6 % error goes straight into the scale of every
-//! LayerNorm output (see [`norm`](super::norm)).
+//! classic exponent-halving bit trick, 6.07e-2 off at worst; one Newton step on top of it brings
+//! that to 1.74e-3 (the error goes straight into the scale of every LayerNorm output, see
+//! [`norm`](super::norm)).
 //!
 //! Special values, both backends: `exp(−∞) = 0`, `exp(+∞) = +∞`, `exp(NaN) = NaN`;
 //! `sqrt(±0) = ±0`, `sqrt(+∞) = +∞`, `sqrt(x < 0) = NaN`; `tanh(±∞) = ±1`; `sigmoid(−∞) = 0`,
@@ -43,7 +44,7 @@
 pub const EXP_REL_ERROR: f32 = if cfg!(feature = "micromath") { 2.4e-3 } else { 1.2e-7 };
 
 /// Bound on `|sqrt(x) − √x| / √x` for a normal or zero `x ≥ 0`.
-pub const SQRT_REL_ERROR: f32 = if cfg!(feature = "micromath") { 6.1e-2 } else { 6.0e-8 };
+pub const SQRT_REL_ERROR: f32 = if cfg!(feature = "micromath") { 1.8e-3 } else { 6.0e-8 };
 
 /// Bound on `|tanh(x) − tanh x|` for every finite `x`.
 pub const TANH_ABS_ERROR: f32 = if cfg!(feature = "micromath") { 8.0e-4 } else { 1.2e-7 };
@@ -84,7 +85,10 @@ pub fn sqrt(x: f32) -> f32 {
         if x == 0.0 || x == f32::INFINITY {
             x
         } else {
-            micromath::F32Ext::sqrt(x)
+            // One Newton step on micromath's estimate: a relative error e becomes about e²/2
+            // (6 % → 0.2 %) for one division, one addition and one multiplication.
+            let y = micromath::F32Ext::sqrt(x);
+            0.5 * (y + x / y)
         }
     }
     #[cfg(not(feature = "micromath"))]
