@@ -153,6 +153,21 @@ pub struct TensorSpec {
     pub name: String<MAX_NAME>,
     /// Shape.
     pub shape: Shape,
+    /// Whether the matrix is stored `[inputs, outputs]` (the graph embeddings; see the
+    /// [module docs](self)) instead of `[outputs, inputs]`.
+    pub transposed: bool,
+}
+
+impl TensorSpec {
+    /// Inputs per output of a matrix (its fan-in, for initialisation): `cols`, or `rows` for a
+    /// transposed one; 0 for a vector.
+    pub fn fan_in(&self) -> usize {
+        match self.shape {
+            Shape::Matrix { rows, .. } if self.transposed => rows,
+            Shape::Matrix { cols, .. } => cols,
+            Shape::Vector { .. } => 0,
+        }
+    }
 }
 
 /// Which graph a branch of the network serves.
@@ -418,11 +433,16 @@ fn push(out: &mut Vec<TensorSpec, MAX_TENSORS>, name: core::fmt::Arguments<'_>, 
         what: "tensor name bytes",
         capacity: MAX_NAME,
     })?;
-    out.push(TensorSpec { name: s, shape })
-        .map_err(|_| Error::CapacityExceeded {
-            what: "tensors",
-            capacity: MAX_TENSORS,
-        })
+    let transposed = s.ends_with(".embed.weight");
+    out.push(TensorSpec {
+        name: s,
+        shape,
+        transposed,
+    })
+    .map_err(|_| Error::CapacityExceeded {
+        what: "tensors",
+        capacity: MAX_TENSORS,
+    })
 }
 
 /// A weight matrix `{name}.weight` and its bias `{name}.bias`.

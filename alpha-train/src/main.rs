@@ -109,7 +109,7 @@ enum Command {
 enum ModelCommand {
     /// Write a blob of seeded random weights for the default network configuration (the same
     /// seed gives the same bytes): matrices and biases uniform in ±1/√fan-in, LayerNorm gains 1
-    /// and shifts 0. Int8 blobs are quantized per output channel.
+    /// and shifts 0. Int8 blobs are quantized with one scale per stored row.
     ///
     ///   alpha model init --seed 1 -o m.blob
     ///   alpha model init --seed 1 --precision f32 -o m-f32.blob
@@ -154,7 +154,7 @@ enum ModelCommand {
         /// The blob file.
         blob: PathBuf,
     },
-    /// Quantize an f32 blob to int8: symmetric, one scale per output channel (s = max|w| / 127),
+    /// Quantize an f32 blob to int8: symmetric, one scale per stored row (s = max|w| / 127),
     /// weights rounded half away from zero; vectors stay f32.
     ///
     ///   alpha model quantize m-f32.blob -o m.blob

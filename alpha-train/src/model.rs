@@ -9,12 +9,12 @@
 //! One ChaCha8 generator seeded with `seed` draws every value, tensor by tensor in
 //! [`NetConfig::tensors`] order, row-major, so the same seed and configuration always give the
 //! same bytes:
-//! - a weight matrix `[rows, cols]`: uniform in `±1/√cols` (the bound of PyTorch's default
-//!   `Linear`/`Conv2d` initialisation, fan-in = `cols`; a convolution's `cols` is
-//!   `in · kh · kw`);
+//! - a weight matrix: uniform in `±1/√fan-in` (the bound of PyTorch's default
+//!   `Linear`/`Conv2d` initialisation; [`TensorSpec::fan_in`](alpha_core::net_config::TensorSpec::fan_in):
+//!   `cols`, a convolution's `in · kh · kw`, and `rows` for the transposed graph embeddings);
 //! - a LayerNorm gain (name ending in `.gain`): 1; a LayerNorm shift (`.bias` of an `ln…`
 //!   part): 0;
-//! - any other bias: uniform in `±1/√cols` of its layer, the matrix just before it in the
+//! - any other bias: uniform in `±1/√fan-in` of its layer, the matrix just before it in the
 //!   table (for `lstm.bias`, `lstm.w_hh`).
 //!
 //! # Quantization ([`quantize`])
@@ -73,7 +73,7 @@ pub fn random_blob(config: &NetConfig, seed: u64, precision: Precision) -> anyho
         let name = spec.name.as_str().to_owned();
         let tensor = match spec.shape {
             Shape::Matrix { rows, cols } => {
-                fan_in = cols.max(1);
+                fan_in = spec.fan_in().max(1);
                 let bound = 1.0 / (fan_in as f32).sqrt();
                 let weights: Vec<f32> = (0..rows * cols).map(|_| rng.random_range(-bound..bound)).collect();
                 let shape = vec![u32::try_from(rows)?, u32::try_from(cols)?];

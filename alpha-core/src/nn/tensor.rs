@@ -6,7 +6,7 @@
 //! - [`Storage::F32`]: `rows · cols` little-endian f32, or
 //! - [`Storage::Int8`]: `rows · cols` int8 values `q` (one byte each, two's complement) and one
 //!   little-endian f32 scale `s[o]` per row; the weight is `q · s[o]` (symmetric, per output
-//!   channel).
+//!   channel; the graph embeddings are stored transposed, so theirs are per input feature).
 //!
 //! A [`Vector`] (bias, LayerNorm gain) is always f32.
 

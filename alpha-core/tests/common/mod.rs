@@ -23,7 +23,7 @@ impl Rng {
 /// Owned tensor bytes of one random model: (name, shape, scales, data).
 pub type Tensors = Vec<(String, Vec<u32>, Vec<u8>, Vec<u8>)>;
 
-/// Random weights for `config`: matrices uniform in ±1/√cols, biases ±0.1, LayerNorm gains
+/// Random weights for `config`: matrices uniform in ±1/√fan-in, biases ±0.1, LayerNorm gains
 /// around 1; int8 matrices quantized per row.
 pub fn random_tensors(config: &NetConfig, seed: u64, precision: Precision) -> Tensors {
     let mut rng = Rng(seed);
@@ -32,7 +32,7 @@ pub fn random_tensors(config: &NetConfig, seed: u64, precision: Precision) -> Te
         let name = spec.name.as_str().to_string();
         match spec.shape {
             Shape::Matrix { rows, cols } => {
-                let bound = 1.0 / (cols as f32).sqrt();
+                let bound = 1.0 / (spec.fan_in() as f32).sqrt();
                 let w: Vec<f32> = (0..rows * cols).map(|_| rng.next_f32() * bound).collect();
                 let shape = vec![rows as u32, cols as u32];
                 match precision {
