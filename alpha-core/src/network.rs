@@ -10,12 +10,14 @@
 //! | part | bytes |
 //! |---|---|
 //! | token buffer `MAX_TOKENS × MAX_EMBED` (also the CNN's two activation maps) | 32 768 |
-//! | [`EncoderScratch`] (LayerNorm outputs, per-head keys and values) | see its docs |
+//! | [`EncoderScratch`] (scores, feed-forward, small vectors) | 3 328 |
 //! | [`FocusScratch`] | see its docs |
 //! | merged features, hidden vectors, LSTM gates | ≤ 4 352 |
 //! | int8 input buffer `MAX_QUANT_INPUT` | 2 592 |
 //!
-//! [`Workspace::BYTES`] is the total; `tests/network.rs` checks it.
+//! [`Workspace::BYTES`] is the total; `tests/network.rs` checks it. A network with more than one
+//! encoder layer also needs a [`FullLayerScratch`] (52 480 bytes, [`Network::forward_with`]): the
+//! layers before the last keep every token's LayerNorm output and one head's keys and values.
 
 use heapless::Vec;
 
@@ -27,7 +29,7 @@ use crate::error::Error;
 use crate::net_config::{ACTIONS, Graph, MAX_ENCODER_LAYERS, MAX_FOCUS_LAYERS, NetConfig};
 use crate::nn::Precision;
 use crate::nn::conv::{ConvShape, conv2d, max_pool2};
-use crate::nn::encoder::{EncoderScratch, EncoderWeights, encoder_layer, encoder_layer_ego};
+use crate::nn::encoder::{EncoderScratch, EncoderWeights, FullLayerScratch, encoder_layer, encoder_layer_ego};
 use crate::nn::focus::{FocusScratch, FocusWeights, focus};
 use crate::nn::linear::{linear, linear_transposed_rows};
 use crate::nn::lstm::lstm_cell;
@@ -281,12 +283,11 @@ impl<'a> Network<'a> {
         self.precision
     }
 
-    /// One decision: runs the network on `input`, advancing `state`.
+    /// One decision: runs the network on `input`, advancing `state`. For a network with one
+    /// encoder layer (the default); more need [`forward_with`](Self::forward_with).
     ///
-    /// Errors: [`Error::NotQuantized`] for [`Precision::Int8`] on an f32 blob;
-    /// [`Error::CapacityExceeded`] for more tokens than `MAX_NODES` or `MAX_AGENTS`;
-    /// [`Error::ShapeMismatch`] for an input with no dynamic token, fewer than one static token
-    /// or an ego index outside the static tokens.
+    /// Errors: those of [`forward_with`](Self::forward_with), and [`Error::InvalidConfig`] for
+    /// a network with more than one encoder layer.
     pub fn forward(
         &self,
         p: Precision,
@@ -294,6 +295,46 @@ impl<'a> Network<'a> {
         state: &mut LstmState,
         ws: &mut Workspace,
     ) -> Result<NetOutput, Error> {
+        self.run(p, input, state, ws, None)
+    }
+
+    /// [`forward`](Self::forward) for any number of encoder layers: the layers before a graph's
+    /// last one work in `full`.
+    ///
+    /// Errors: [`Error::NotQuantized`] for [`Precision::Int8`] on an f32 blob;
+    /// [`Error::CapacityExceeded`] for more tokens than `MAX_NODES` or `MAX_AGENTS`;
+    /// [`Error::ShapeMismatch`] for an input with no dynamic token, fewer than one static token
+    /// or an ego index outside the static tokens.
+    pub fn forward_with(
+        &self,
+        p: Precision,
+        input: &NetworkInput,
+        state: &mut LstmState,
+        ws: &mut Workspace,
+        full: &mut FullLayerScratch,
+    ) -> Result<NetOutput, Error> {
+        self.run(p, input, state, ws, Some(full))
+    }
+
+    /// Whether the network needs a [`FullLayerScratch`] (more than one encoder layer).
+    pub fn needs_full_layers(&self) -> bool {
+        self.config.encoder_layers > 1
+    }
+
+    /// The forward pass; `full` is required for more than one encoder layer.
+    fn run(
+        &self,
+        p: Precision,
+        input: &NetworkInput,
+        state: &mut LstmState,
+        ws: &mut Workspace,
+        mut full: Option<&mut FullLayerScratch>,
+    ) -> Result<NetOutput, Error> {
+        if self.needs_full_layers() && full.is_none() {
+            return Err(Error::InvalidConfig(
+                "more than one encoder layer: use forward_with and a FullLayerScratch",
+            ));
+        }
         if p == Precision::Int8 && self.precision == Precision::F32 {
             return Err(Error::NotQuantized("the blob"));
         }
@@ -353,7 +394,10 @@ impl<'a> Network<'a> {
                 if k + 1 == layers {
                     encoder_layer_ego(p, weights, heads, tokens, n, d, ego, out, &mut ws.encoder, &mut ws.q)?;
                 } else {
-                    encoder_layer(p, weights, heads, tokens, n, d, &mut ws.encoder, &mut ws.q)?;
+                    let scratch = full.as_deref_mut().ok_or(Error::InvalidConfig(
+                        "more than one encoder layer: use forward_with and a FullLayerScratch",
+                    ))?;
+                    encoder_layer(p, weights, heads, tokens, n, d, scratch, &mut ws.q)?;
                 }
             }
             offset += d;

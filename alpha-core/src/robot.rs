@@ -22,12 +22,15 @@
 //! # Memory (a 64 × 64 map, 50 nodes, 128 agents)
 //! | what | bytes | where |
 //! |---|---|---|
-//! | `Robot<'_, 64>` itself: [`Workspace`], LSTM state, references, memory of the last step | `size_of` (≈ 90 KiB, see `tests/robot.rs`) | the robot |
+//! | `Robot<'_, 64>` itself: [`Workspace`] (43.3 KiB), LSTM state, references, memory of the last step | 45 488 on x86-64 (`size_of`, see `tests/robot.rs`) | the robot |
 //! | [`RobotBuffers`]: goal field, BFS field and queue, 2 bytes a cell each | 6 × 4 096 = 24 576 | the caller |
 //! | the map: [`FirmwareGrid`](crate::FirmwareGrid) and [`MapGraph`](crate::MapGraph) nodes | 516 + 4 104 | the caller, shared by every robot of the process |
 //! | the network | the blob's bytes | flash |
 //!
-//! `tests/robot.rs` adds these up and checks the 128 KiB budget. A step also puts the
+//! | [`FullLayerScratch`], only for a network with more than one encoder layer | 52 480 | the caller |
+//!
+//! For the default network that is 74 688 bytes (72.9 KiB); `tests/robot.rs` adds these up and
+//! checks the 128 KiB budget. A step also puts the
 //! [`Observation`](crate::observation::Observation) and the [`NetworkInput`] on the stack
 //! (6.3 + 6.8 KiB).
 
@@ -39,6 +42,7 @@ use crate::intent::{Intent, intent};
 use crate::net_config::ACTIONS;
 use crate::network::{LstmState, NetOutput, Network, Workspace};
 use crate::nn::Precision;
+use crate::nn::encoder::FullLayerScratch;
 use crate::nn::math;
 use crate::observation::{AgentState, NetworkInput, ObservationScratch, observe};
 
@@ -89,6 +93,9 @@ pub struct RobotBuffers<'a> {
     pub agent_field: &'a mut [u16],
     /// The BFS queue.
     pub queue: &'a mut [u16],
+    /// Working memory of the encoder layers before the last, for a network with more than one
+    /// (52 KiB, see [`FullLayerScratch`]); `None` for the default network.
+    pub full_layers: Option<&'a mut FullLayerScratch>,
 }
 
 /// What one step decided.
@@ -117,6 +124,7 @@ pub struct Robot<'a, const W: usize> {
     goal_field: &'a mut [u16],
     agent_field: &'a mut [u16],
     queue: &'a mut [u16],
+    full_layers: Option<&'a mut FullLayerScratch>,
     lstm: LstmState,
     workspace: Workspace,
     last_position: Option<Cell>,
@@ -129,8 +137,9 @@ impl<'a, const W: usize> Robot<'a, W> {
     /// the goal's distance field into `buffers.goal_field`.
     ///
     /// Errors: a buffer shorter than the map ([`Error::BufferTooSmall`]), a goal off the map or
-    /// on an obstacle, a horizon out of range, or [`Error::NotQuantized`] for int8 on an f32
-    /// network.
+    /// on an obstacle, a horizon out of range, [`Error::NotQuantized`] for int8 on an f32
+    /// network, or [`Error::InvalidConfig`] for a network with more than one encoder layer and
+    /// no `full_layers` buffer.
     pub fn new(
         grid: &'a Grid<W>,
         map_nodes: &'a [Cell],
@@ -147,6 +156,11 @@ impl<'a, const W: usize> Robot<'a, W> {
                 horizon: config.horizon,
                 max: crate::capacity::MAX_INTENT_HORIZON,
             });
+        }
+        if network.needs_full_layers() && buffers.full_layers.is_none() {
+            return Err(Error::InvalidConfig(
+                "more than one encoder layer: RobotBuffers::full_layers must be given",
+            ));
         }
         let cells = grid.cell_count();
         for len in [buffers.agent_field.len(), buffers.queue.len()] {
@@ -171,6 +185,7 @@ impl<'a, const W: usize> Robot<'a, W> {
             goal_field: buffers.goal_field,
             agent_field: buffers.agent_field,
             queue: buffers.queue,
+            full_layers: buffers.full_layers,
             lstm: LstmState::default(),
             workspace: Workspace::default(),
             last_position: None,
@@ -254,8 +269,11 @@ impl<'a, const W: usize> Robot<'a, W> {
 
     /// Runs the network on a prepared input, advancing the LSTM state.
     fn decide(&mut self, input: &NetworkInput) -> Result<NetOutput, Error> {
-        self.network
-            .forward(self.config.precision, input, &mut self.lstm, &mut self.workspace)
+        let (p, lstm, ws) = (self.config.precision, &mut self.lstm, &mut self.workspace);
+        match self.full_layers.as_deref_mut() {
+            Some(full) => self.network.forward_with(p, input, lstm, ws, full),
+            None => self.network.forward(p, input, lstm, ws),
+        }
     }
 
     /// Picks among the valid actions (wait is always valid).

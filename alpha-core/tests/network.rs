@@ -9,6 +9,7 @@ use alpha_core::capacity::{FOV_SIZE, MAX_AGENTS, MAX_NODES};
 use alpha_core::net_config::NetConfig;
 use alpha_core::network::{LstmState, Network, Workspace};
 use alpha_core::nn::Precision;
+use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::observation::NetworkInput;
 use common::{Rng, random_blob};
 
@@ -79,7 +80,7 @@ fn macs_grow_by_the_per_token_cost() {
 #[test]
 fn workspace_fits_its_documented_size() {
     println!("Workspace: {} B", Workspace::BYTES);
-    const { assert!(Workspace::BYTES <= 96 * 1024) };
+    const { assert!(Workspace::BYTES <= 48 * 1024) };
 }
 
 /// Every ablation of the paper's table, unshared encoders and two encoder layers.
@@ -151,13 +152,20 @@ fn every_configuration_runs_in_both_precisions() {
         let blob = Blob::read(&bytes).unwrap();
         let net = Network::new(&blob).unwrap();
         let mut ws = Workspace::default();
+        let mut full = Box::new(FullLayerScratch::new());
         let x = input(3, 30, 40);
-        let f = net
-            .forward(Precision::F32, &x, &mut LstmState::default(), &mut ws)
-            .unwrap();
-        let q = net
-            .forward(Precision::Int8, &x, &mut LstmState::default(), &mut ws)
-            .unwrap();
+        let mut run = |p: Precision| {
+            if config.encoder_layers > 1 {
+                let plain = net.forward(p, &x, &mut LstmState::default(), &mut ws);
+                assert!(matches!(plain, Err(Error::InvalidConfig(_))), "{name}: {plain:?}");
+                net.forward_with(p, &x, &mut LstmState::default(), &mut ws, &mut full)
+                    .unwrap()
+            } else {
+                net.forward(p, &x, &mut LstmState::default(), &mut ws).unwrap()
+            }
+        };
+        let f = run(Precision::F32);
+        let q = run(Precision::Int8);
         assert!(
             f.logits.iter().chain([&f.value, &f.blocking]).all(|v| v.is_finite()),
             "{name}"
@@ -166,10 +174,7 @@ fn every_configuration_runs_in_both_precisions() {
         println!("{name}: logits relative error int8 vs f32 {err:.4}");
         assert!(err < 0.25, "{name}: int8 logits {:?} vs f32 {:?}", q.logits, f.logits);
         // The same input with a fresh state gives the same output: no hidden state elsewhere.
-        let again = net
-            .forward(Precision::F32, &x, &mut LstmState::default(), &mut ws)
-            .unwrap();
-        assert_eq!(again, f, "{name}");
+        assert_eq!(run(Precision::F32), f, "{name}");
     }
 }
 

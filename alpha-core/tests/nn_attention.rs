@@ -15,7 +15,7 @@ use std::ops::Range;
 
 use alpha_core::Error;
 use alpha_core::capacity::{MAX_EMBED, MAX_FFN, MAX_HEAD_DIM, MAX_TOKENS};
-use alpha_core::nn::encoder::{EncoderScratch, EncoderWeights, encoder_layer, encoder_layer_ego};
+use alpha_core::nn::encoder::{EncoderScratch, EncoderWeights, FullLayerScratch, encoder_layer, encoder_layer_ego};
 use alpha_core::nn::focus::{FocusScratch, FocusWeights, focus};
 use alpha_core::nn::norm::{LAYER_NORM_EPS, layer_norm, softmax};
 use alpha_core::nn::{Matrix, Precision, Vector, math};
@@ -792,7 +792,7 @@ fn run_focus(p: Precision, w: &FocusWeights<'_>, tokens: &[f32], n: usize, d: us
 
 fn run_encoder(p: Precision, w: &EncoderWeights<'_>, dims: Dims, tokens: &[f32]) -> Vec<f32> {
     let mut t = tokens.to_vec();
-    let mut scratch = Box::new(EncoderScratch::new());
+    let mut scratch = Box::new(FullLayerScratch::new());
     let mut q = [0i8; MAX_FFN];
     encoder_layer(p, w, dims.heads, &mut t, dims.n, dims.d, &mut scratch, &mut q).unwrap();
     t
@@ -1023,7 +1023,8 @@ fn encoder_layer_ego_int8_is_bit_exact_and_close_to_f32() {
 #[test]
 fn scratch_sizes_are_as_documented() {
     assert_eq!(size_of::<FocusScratch>(), 1024);
-    assert_eq!(size_of::<EncoderScratch>(), 52_480);
+    assert_eq!(size_of::<EncoderScratch>(), 3_328);
+    assert_eq!(size_of::<FullLayerScratch>(), 52_480);
 }
 
 fn focus_err(
@@ -1148,10 +1149,11 @@ fn encoder_errs(
     q: &mut [i8],
 ) -> Error {
     let before = tokens.to_vec();
-    let mut scratch = Box::new(EncoderScratch::new());
-    let full = encoder_layer(p, w, heads, tokens, n, d, &mut scratch, q).unwrap_err();
+    let mut full_scratch = Box::new(FullLayerScratch::new());
+    let full = encoder_layer(p, w, heads, tokens, n, d, &mut full_scratch, q).unwrap_err();
     assert_eq!(tokens, &before[..], "a failed call must not write");
     let mut out = vec![0.0; d];
+    let mut scratch = Box::new(EncoderScratch::new());
     let ego = encoder_layer_ego(p, w, heads, tokens, n, d, 0, &mut out, &mut scratch, q).unwrap_err();
     assert_eq!(tokens, &before[..], "a failed call must not write");
     assert_eq!(full, ego);
@@ -1318,6 +1320,6 @@ fn encoder_rejects_bad_input_with_typed_errors() {
     );
     assert_eq!(tokens, before, "a failed call must not write");
     // f32 needs no int8 buffer.
-    encoder_layer(f, &w, 4, &mut tokens, 3, d, &mut scratch, &mut []).unwrap();
+    encoder_layer(f, &w, 4, &mut tokens, 3, d, &mut FullLayerScratch::new(), &mut []).unwrap();
     encoder_layer_ego(f, &w, 4, &mut tokens, 3, d, 0, &mut out, &mut scratch, &mut []).unwrap();
 }

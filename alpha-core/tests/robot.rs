@@ -6,6 +6,7 @@ use alpha_core::blob::Blob;
 use alpha_core::net_config::NetConfig;
 use alpha_core::network::Network;
 use alpha_core::nn::Precision;
+use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::{ActionChoice, Robot, RobotBuffers, RobotConfig, veto};
 use alpha_core::{Action, Cell, Error, FirmwareGrid, HostGrid, Intent, MapGraph, intent};
 use common::random_blob;
@@ -99,6 +100,7 @@ fn a_robot_walks_with_valid_unvetoed_actions_and_broadcasts_its_intent() {
         goal_field: &mut g,
         agent_field: &mut a,
         queue: &mut q,
+        full_layers: None,
     };
     let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, config, buffers).unwrap();
     let neighbour = Cell::new(2, 3);
@@ -141,6 +143,7 @@ fn sampled_choice_is_seeded() {
             goal_field: &mut g,
             agent_field: &mut a,
             queue: &mut q,
+            full_layers: None,
         };
         let mut robot = Robot::new(&m.grid, &m.nodes, &net, Cell::new(0, 11), config, buffers).unwrap();
         let position = Cell::new(6, 2);
@@ -164,6 +167,7 @@ fn construction_errors_are_typed() {
         goal_field: &mut g,
         agent_field: &mut a,
         queue: &mut q,
+        full_layers: None,
     };
     let int8 = RobotConfig::default();
     assert!(matches!(
@@ -176,6 +180,7 @@ fn construction_errors_are_typed() {
         goal_field: &mut g,
         agent_field: short,
         queue: &mut q,
+        full_layers: None,
     };
     let f32 = RobotConfig {
         precision: Precision::F32,
@@ -190,6 +195,7 @@ fn construction_errors_are_typed() {
         goal_field: &mut g,
         agent_field: &mut a,
         queue: &mut q,
+        full_layers: None,
     };
     assert!(
         Robot::new(&m.grid, &m.nodes, &net, Cell::new(5, 5), f32, b).is_err(),
@@ -201,6 +207,7 @@ fn construction_errors_are_typed() {
         goal_field: &mut g,
         agent_field: &mut a,
         queue: &mut q,
+        full_layers: None,
     };
     let robot = Robot::new(&m.grid, &m.nodes, &net, Cell::new(11, 11), f32, b).unwrap();
     let mut field = vec![0; cells];
@@ -209,4 +216,40 @@ fn construction_errors_are_typed() {
         robot.intent(Cell::new(0, 0)).unwrap(),
         intent(&m.grid, &field, 0, Cell::new(0, 0), 10).unwrap()
     );
+}
+
+#[test]
+fn a_two_layer_network_needs_the_full_layer_buffer() {
+    let m = map();
+    let cells = m.grid.cell_count();
+    let config = NetConfig {
+        encoder_layers: 2,
+        ..NetConfig::default()
+    };
+    let bytes = random_blob(&config, 6, Precision::Int8);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let [mut g, mut a, mut q] = buffers(cells);
+    let b = RobotBuffers {
+        goal_field: &mut g,
+        agent_field: &mut a,
+        queue: &mut q,
+        full_layers: None,
+    };
+    let goal = Cell::new(11, 11);
+    assert!(matches!(
+        Robot::new(&m.grid, &m.nodes, &net, goal, RobotConfig::default(), b),
+        Err(Error::InvalidConfig(_))
+    ));
+    let [mut g, mut a, mut q] = buffers(cells);
+    let mut full = Box::new(FullLayerScratch::new());
+    let b = RobotBuffers {
+        goal_field: &mut g,
+        agent_field: &mut a,
+        queue: &mut q,
+        full_layers: Some(&mut full),
+    };
+    let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, RobotConfig::default(), b).unwrap();
+    let d = robot.step(Cell::new(0, 0), &[], &[]).unwrap();
+    assert!(d.output.logits.iter().all(|l| l.is_finite()));
 }

@@ -65,6 +65,7 @@ fn decision(c: &mut Criterion) {
             goal_field: &mut goal_field,
             agent_field: &mut agent_field,
             queue: &mut queue,
+            full_layers: None,
         };
         let nodes = observer.map.graph.nodes();
         let mut robot = Robot::new(&grid, nodes, &network, instance.goals[agent], config, buffers).unwrap();

@@ -9,6 +9,7 @@ use alpha_core::blob::Blob;
 use alpha_core::net_config::NetConfig;
 use alpha_core::network::{LstmState, Network, Workspace};
 use alpha_core::nn::Precision;
+use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::ActionChoice;
 use alpha_core::{HostGrid, Thinning};
 use alpha_train::episode::{EpisodeRecord, run_episode};
@@ -754,7 +755,7 @@ fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
         let record = args.record.is_some();
         let (episode, episode_vetoes) = match (&args.policy, &model, &network, &map_features) {
             (PolicyArg::Model(_), Some(model), Some(network), Some(map)) => {
-                let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count());
+                let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count(), network.needs_full_layers());
                 let mut policy = ModelPolicy::new(
                     &grid,
                     map.graph.nodes(),
@@ -1028,10 +1029,11 @@ fn model_check(path: &Path, out: &mut String) -> anyhow::Result<()> {
         Precision::F32 => &[Precision::F32],
     };
     let mut workspace = Box::new(Workspace::default());
+    let mut full = Box::new(FullLayerScratch::new());
     for &p in precisions {
         let mut state = LstmState::default();
         let o = network
-            .forward(p, &input, &mut state, &mut workspace)
+            .forward_with(p, &input, &mut state, &mut workspace, &mut full)
             .map_err(blob_error(path))?;
         if !(o.logits.iter().all(|l| l.is_finite()) && o.value.is_finite() && o.blocking.is_finite()) {
             bail!(

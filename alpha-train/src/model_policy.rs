@@ -24,7 +24,7 @@
 //! let blob = Blob::read(&bytes)?;
 //! let network = Network::new(&blob)?;
 //! let map = MapFeatures::build(&grid, Thinning::MedialAxis)?;
-//! let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count());
+//! let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count(), network.needs_full_layers());
 //! let mut policy = ModelPolicy::new(&grid, map.graph.nodes(), &network, &instance.goals,
 //!                                   ModelSettings::default(), &mut buffers)?;
 //! let episode = run_episode(&grid, &instance, &mut policy, 512, false)?;
@@ -33,6 +33,7 @@
 use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
 use alpha_core::network::Network;
 use alpha_core::nn::Precision;
+use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::{ActionChoice, Decision, Robot, RobotBuffers, RobotConfig};
 use alpha_core::{Action, Cell, HostGrid, Intent, MAX_CELLS};
 use anyhow::{Context, bail};
@@ -54,29 +55,44 @@ pub struct TeamBuffers {
     agents: usize,
     cells: usize,
     storage: Vec<u16>,
+    full_layers: Vec<FullLayerScratch>,
 }
 
 impl TeamBuffers {
-    /// Buffers for `agents` robots on a map of `cells` cells.
-    pub fn new(agents: usize, cells: usize) -> Self {
+    /// Buffers for `agents` robots on a map of `cells` cells; with `full_layers` (a network with
+    /// more than one encoder layer, [`Network::needs_full_layers`]) also a [`FullLayerScratch`]
+    /// per robot (52 KiB each).
+    pub fn new(agents: usize, cells: usize, full_layers: bool) -> Self {
         TeamBuffers {
             agents,
             cells,
             storage: vec![0; agents * cells * FIELDS_PER_ROBOT],
+            full_layers: if full_layers {
+                vec![FullLayerScratch::new(); agents]
+            } else {
+                Vec::new()
+            },
         }
     }
 
     /// Each robot's buffers, in agent order.
     fn split(&mut self) -> impl Iterator<Item = RobotBuffers<'_>> {
+        let full = self
+            .full_layers
+            .iter_mut()
+            .map(Some)
+            .chain(std::iter::repeat_with(|| None));
         self.storage
             .chunks_exact_mut((self.cells * FIELDS_PER_ROBOT).max(1))
-            .map(|chunk| {
+            .zip(full)
+            .map(|(chunk, full_layers)| {
                 let (goal_field, rest) = chunk.split_at_mut(chunk.len() / FIELDS_PER_ROBOT);
                 let (agent_field, queue) = rest.split_at_mut(rest.len() / 2);
                 RobotBuffers {
                     goal_field,
                     agent_field,
                     queue,
+                    full_layers,
                 }
             })
     }
@@ -118,7 +134,7 @@ pub struct ModelPolicy<'a> {
 impl<'a> ModelPolicy<'a> {
     /// One robot per goal of `goals` (robot `i` has id `i`), on `grid` with the map's graph nodes
     /// `map_nodes`, running `network`; `buffers` must be [`TeamBuffers::new`]`(goals.len(),
-    /// grid.cell_count())`.
+    /// grid.cell_count(), network.needs_full_layers())`.
     ///
     /// Errors: more than 65 536 agents, buffers of the wrong size, or a robot that cannot be
     /// built (a goal off the map or on an obstacle, int8 on an f32 network, a horizon out of

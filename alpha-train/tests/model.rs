@@ -456,7 +456,7 @@ fn robot_episode(bytes: &[u8], agents: usize, steps: usize, choice: ActionChoice
     let blob = Blob::read(bytes).unwrap();
     let network = Network::new(&blob).unwrap();
     let map = MapFeatures::build(&grid, Thinning::MedialAxis).unwrap();
-    let mut buffers = TeamBuffers::new(agents, grid.cell_count());
+    let mut buffers = TeamBuffers::new(agents, grid.cell_count(), network.needs_full_layers());
     let settings = ModelSettings {
         precision: Precision::Int8,
         choice,

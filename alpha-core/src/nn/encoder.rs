@@ -91,22 +91,15 @@ pub struct EncoderWeights<'a> {
     pub ffn2_bias: Vector<'a>,
 }
 
-/// Working memory of [`encoder_layer`] and [`encoder_layer_ego`]: 52 480 bytes.
+/// Working memory of [`encoder_layer_ego`], and the small part of [`FullLayerScratch`]:
+/// 3 328 bytes.
 ///
-/// - the LN1 outputs of all tokens, `MAX_TOKENS × MAX_EMBED` f32: 32 768 bytes (full form only);
-/// - one head's keys and values, `MAX_TOKENS × MAX_HEAD_DIM` f32 each: 2 × 8 192 bytes (full
-///   form only);
 /// - the scores, `MAX_TOKENS` f32: 512 bytes;
 /// - the feed-forward hidden layer, `MAX_FFN` f32: 1 024 bytes;
 /// - seven vectors of `MAX_EMBED` f32 (query, `W_Kᵀ q_h`, `m_h` or `z_h`, the concatenated
 ///   heads, the residual, the LN2 output, a projection output): 1 792 bytes.
-///
-/// The ego form uses only the last three items (3 328 bytes).
 #[derive(Debug, Clone)]
 pub struct EncoderScratch {
-    ln: [f32; MAX_TOKENS * MAX_EMBED],
-    keys: [f32; MAX_TOKENS * MAX_HEAD_DIM],
-    values: [f32; MAX_TOKENS * MAX_HEAD_DIM],
     scores: [f32; MAX_TOKENS],
     hidden: [f32; MAX_FFN],
     query: [f32; MAX_EMBED],
@@ -122,9 +115,6 @@ impl EncoderScratch {
     /// A zeroed scratch (`const`, so it can live in a `static`).
     pub const fn new() -> Self {
         EncoderScratch {
-            ln: [0.0; MAX_TOKENS * MAX_EMBED],
-            keys: [0.0; MAX_TOKENS * MAX_HEAD_DIM],
-            values: [0.0; MAX_TOKENS * MAX_HEAD_DIM],
             scores: [0.0; MAX_TOKENS],
             hidden: [0.0; MAX_FFN],
             query: [0.0; MAX_EMBED],
@@ -139,6 +129,39 @@ impl EncoderScratch {
 }
 
 impl Default for EncoderScratch {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Working memory of [`encoder_layer`], the full layer that every encoder layer but a graph's
+/// last one is: 52 480 bytes. Only a network with more than one encoder layer needs it, so it
+/// is not part of [`Workspace`](crate::network::Workspace).
+///
+/// - the LN1 outputs of all tokens, `MAX_TOKENS × MAX_EMBED` f32: 32 768 bytes;
+/// - one head's keys and values, `MAX_TOKENS × MAX_HEAD_DIM` f32 each: 2 × 8 192 bytes;
+/// - an [`EncoderScratch`]: 3 328 bytes.
+#[derive(Debug, Clone)]
+pub struct FullLayerScratch {
+    ln: [f32; MAX_TOKENS * MAX_EMBED],
+    keys: [f32; MAX_TOKENS * MAX_HEAD_DIM],
+    values: [f32; MAX_TOKENS * MAX_HEAD_DIM],
+    small: EncoderScratch,
+}
+
+impl FullLayerScratch {
+    /// A zeroed scratch (`const`, so it can live in a `static`).
+    pub const fn new() -> Self {
+        FullLayerScratch {
+            ln: [0.0; MAX_TOKENS * MAX_EMBED],
+            keys: [0.0; MAX_TOKENS * MAX_HEAD_DIM],
+            values: [0.0; MAX_TOKENS * MAX_HEAD_DIM],
+            small: EncoderScratch::new(),
+        }
+    }
+}
+
+impl Default for FullLayerScratch {
     fn default() -> Self {
         Self::new()
     }
@@ -183,14 +206,17 @@ pub fn encoder_layer(
     tokens: &mut [f32],
     n: usize,
     d: usize,
-    scratch: &mut EncoderScratch,
+    scratch: &mut FullLayerScratch,
     q: &mut [i8],
 ) -> Result<(), Error> {
     let Shape { dh, ffn } = validate(p, w, heads, tokens.len(), n, d, q.len())?;
-    let EncoderScratch {
+    let FullLayerScratch {
         ln,
         keys,
         values,
+        small,
+    } = scratch;
+    let EncoderScratch {
         scores,
         hidden,
         query,
@@ -198,7 +224,7 @@ pub fn encoder_layer(
         norm,
         tmp,
         ..
-    } = scratch;
+    } = small;
     let tokens = prefix_mut(tokens, n * d)?;
     let ln = prefix_mut(ln, n * d)?;
     let keys = prefix_mut(keys, n * dh)?;
@@ -251,8 +277,8 @@ pub fn encoder_layer(
 /// The last encoder layer of a graph, for the ego token only: `out` (`d` values) is the ego
 /// token's output of [`encoder_layer`] (in real arithmetic), computed without keys or values;
 /// see the [module docs](self). The tokens are consumed: on success `tokens[..n·d]` holds
-/// `LN1(x_j)` of every token (the normalization is done in place, so this form uses only the
-/// small vectors of the scratch, not its token-sized buffers). `q` as for [`encoder_layer`].
+/// `LN1(x_j)` of every token (the normalization is done in place, so this form needs only the
+/// small [`EncoderScratch`], no token-sized buffer). `q` as for [`encoder_layer`].
 ///
 /// # Rounding and error
 /// As [`encoder_layer`], with the same tested bounds (for the ego row); the ego form sums in a
