@@ -205,8 +205,11 @@ fn time_limit_respected() {
                 seed: 0,
             },
         );
+        // The margin covers what runs before the first clock check (1000 goal fields, the first
+        // PIBT step) in the test profile while other tests load both cores: up to 122 ms was
+        // seen. Without the limit LaCAM* refines for seconds.
         assert!(
-            report.elapsed <= limit + Duration::from_millis(100),
+            report.elapsed <= limit + Duration::from_millis(400),
             "elapsed {:?}",
             report.elapsed
         );
