@@ -427,12 +427,20 @@ impl NetConfig {
     }
 }
 
-fn push(out: &mut Vec<TensorSpec, MAX_TENSORS>, name: core::fmt::Arguments<'_>, shape: Shape) -> Result<(), Error> {
+/// A tensor name from its formatted parts, e.g. `tensor_name(format_args!("{p}.focus{k}.wq"))`.
+///
+/// Errors: [`Error::CapacityExceeded`] for a name longer than [`MAX_NAME`] bytes.
+pub(crate) fn tensor_name(parts: core::fmt::Arguments<'_>) -> Result<String<MAX_NAME>, Error> {
     let mut s = String::new();
-    s.write_fmt(name).map_err(|_| Error::CapacityExceeded {
+    s.write_fmt(parts).map_err(|_| Error::CapacityExceeded {
         what: "tensor name bytes",
         capacity: MAX_NAME,
     })?;
+    Ok(s)
+}
+
+fn push(out: &mut Vec<TensorSpec, MAX_TENSORS>, name: core::fmt::Arguments<'_>, shape: Shape) -> Result<(), Error> {
+    let s = tensor_name(name)?;
     let transposed = s.ends_with(".embed.weight");
     out.push(TensorSpec {
         name: s,

@@ -26,7 +26,7 @@ use crate::capacity::{
     FOV_CHANNELS, FOV_SIZE, MAX_AGENTS, MAX_EMBED, MAX_HIDDEN, MAX_NODES, MAX_QUANT_INPUT, MAX_TOKENS,
 };
 use crate::error::Error;
-use crate::net_config::{ACTIONS, Graph, MAX_ENCODER_LAYERS, MAX_FOCUS_LAYERS, NetConfig};
+use crate::net_config::{ACTIONS, Graph, MAX_ENCODER_LAYERS, MAX_FOCUS_LAYERS, NetConfig, tensor_name};
 use crate::nn::Precision;
 use crate::nn::conv::{ConvShape, conv2d, max_pool2};
 use crate::nn::encoder::{EncoderScratch, EncoderWeights, FullLayerScratch, encoder_layer, encoder_layer_ego};
@@ -48,20 +48,11 @@ struct Layer<'a> {
 }
 
 impl<'a> Layer<'a> {
-    fn read(blob: &Blob<'a>, name: &str) -> Result<Self, Error> {
-        let mut weight_name: heapless::String<64> = heapless::String::new();
-        let mut bias_name: heapless::String<64> = heapless::String::new();
-        let too_long = Error::CapacityExceeded {
-            what: "tensor name bytes",
-            capacity: 64,
-        };
-        for (s, suffix) in [(&mut weight_name, ".weight"), (&mut bias_name, ".bias")] {
-            s.push_str(name).map_err(|_| too_long)?;
-            s.push_str(suffix).map_err(|_| too_long)?;
-        }
+    /// The tensors `{name}.weight` and `{name}.bias`.
+    fn read(blob: &Blob<'a>, name: core::fmt::Arguments<'_>) -> Result<Self, Error> {
         Ok(Layer {
-            weight: blob.matrix(&weight_name)?,
-            bias: blob.vector(&bias_name)?,
+            weight: blob.matrix(&tensor_name(format_args!("{name}.weight"))?)?,
+            bias: blob.vector(&tensor_name(format_args!("{name}.bias"))?)?,
         })
     }
 
@@ -180,28 +171,16 @@ impl<'a> Network<'a> {
     pub fn new(blob: &Blob<'a>) -> Result<Self, Error> {
         let config = *blob.config();
         config.validate()?;
-        let conv = |i: usize| -> Result<Layer<'a>, Error> {
-            let names = ["cnn.conv1", "cnn.conv2", "cnn.conv3", "cnn.conv4", "cnn.conv5"];
-            Layer::read(blob, names.get(i).copied().unwrap_or(""))
-        };
+        let matrix = |parts: core::fmt::Arguments<'_>| blob.matrix(&tensor_name(parts)?);
+        let vector = |parts: core::fmt::Arguments<'_>| blob.vector(&tensor_name(parts)?);
         let mut branches = Vec::new();
         for graph in config.graphs() {
             let p = config.encoder_prefix(graph);
-            let mut name: heapless::String<64> = heapless::String::new();
-            let mut named = |parts: core::fmt::Arguments<'_>| -> Result<heapless::String<64>, Error> {
-                use core::fmt::Write;
-                name.clear();
-                name.write_fmt(parts).map_err(|_| Error::CapacityExceeded {
-                    what: "tensor name bytes",
-                    capacity: 64,
-                })?;
-                Ok(name.clone())
-            };
             let mut focus = Vec::new();
             for k in 0..config.focus_layers {
                 let weights = FocusWeights {
-                    wq: blob.matrix(&named(format_args!("{p}.focus{k}.wq"))?)?,
-                    wk: blob.matrix(&named(format_args!("{p}.focus{k}.wk"))?)?,
+                    wq: matrix(format_args!("{p}.focus{k}.wq"))?,
+                    wk: matrix(format_args!("{p}.focus{k}.wk"))?,
                 };
                 focus
                     .push(weights)
@@ -209,39 +188,33 @@ impl<'a> Network<'a> {
             }
             let mut encoders = Vec::new();
             for k in 0..config.encoder_layers {
-                let mut m = |part: &str| blob.matrix(&named(format_args!("{p}.encoder{k}.{part}"))?);
-                let (wq, wk, wv, wo) = (m("wq")?, m("wk")?, m("wv")?, m("wo")?);
-                let (ffn1, ffn2) = (m("ffn1.weight")?, m("ffn2.weight")?);
-                let mut v = |part: &str| blob.vector(&named(format_args!("{p}.encoder{k}.{part}"))?);
+                let m = |part: &str| matrix(format_args!("{p}.encoder{k}.{part}"));
+                let v = |part: &str| vector(format_args!("{p}.encoder{k}.{part}"));
                 let weights = EncoderWeights {
                     ln1_gain: v("ln1.gain")?,
                     ln1_bias: v("ln1.bias")?,
-                    wq,
+                    wq: m("wq")?,
                     bq: v("bq")?,
-                    wk,
+                    wk: m("wk")?,
                     bk: v("bk")?,
-                    wv,
+                    wv: m("wv")?,
                     bv: v("bv")?,
-                    wo,
+                    wo: m("wo")?,
                     bo: v("bo")?,
                     ln2_gain: v("ln2.gain")?,
                     ln2_bias: v("ln2.bias")?,
-                    ffn1,
+                    ffn1: m("ffn1.weight")?,
                     ffn1_bias: v("ffn1.bias")?,
-                    ffn2,
+                    ffn2: m("ffn2.weight")?,
                     ffn2_bias: v("ffn2.bias")?,
                 };
                 encoders
                     .push(weights)
                     .map_err(|_| Error::InvalidConfig("too many encoder layers"))?;
             }
-            let embed_name = match graph {
-                Graph::Static => "static.embed",
-                Graph::Dynamic => "dynamic.embed",
-            };
             let branch = Branch {
                 graph,
-                embed: Layer::read(blob, embed_name)?,
+                embed: Layer::read(blob, format_args!("{}.embed", graph.prefix()))?,
                 focus,
                 encoders,
             };
@@ -249,21 +222,28 @@ impl<'a> Network<'a> {
                 .push(branch)
                 .map_err(|_| Error::InvalidConfig("more than two graphs"))?;
         }
+        let layer = |name: &str| Layer::read(blob, format_args!("{name}"));
         Ok(Network {
             config,
             scales: *blob.feature_scales(),
             precision: blob.precision(),
-            convs: [conv(0)?, conv(1)?, conv(2)?, conv(3)?, conv(4)?],
-            vector: Layer::read(blob, "vector")?,
+            convs: [
+                layer("cnn.conv1")?,
+                layer("cnn.conv2")?,
+                layer("cnn.conv3")?,
+                layer("cnn.conv4")?,
+                layer("cnn.conv5")?,
+            ],
+            vector: layer("vector")?,
             branches,
-            merge: Layer::read(blob, "merge")?,
-            residual: [Layer::read(blob, "residual.fc1")?, Layer::read(blob, "residual.fc2")?],
+            merge: layer("merge")?,
+            residual: [layer("residual.fc1")?, layer("residual.fc2")?],
             lstm_ih: blob.matrix("lstm.w_ih")?,
             lstm_hh: blob.matrix("lstm.w_hh")?,
             lstm_bias: blob.vector("lstm.bias")?,
-            policy: Layer::read(blob, "policy")?,
-            value: Layer::read(blob, "value")?,
-            blocking: Layer::read(blob, "blocking")?,
+            policy: layer("policy")?,
+            value: layer("value")?,
+            blocking: layer("blocking")?,
         })
     }
 
@@ -342,13 +322,15 @@ impl<'a> Network<'a> {
         let cnn_out = usize::from(cfg.cnn_out);
         let vector_out = usize::from(cfg.vector_out);
         self.cnn(p, input, ws)?;
-        {
-            let (head, rest) = ws.merged.split_at_mut(cnn_out);
-            let _ = head;
-            let v = prefix(rest, vector_out)?;
-            self.vector.forward(p, &input.vector, v, &mut ws.q)?;
-            relu(v);
-        }
+        let v = ws
+            .merged
+            .get_mut(cnn_out..cnn_out + vector_out)
+            .ok_or(Error::BufferTooSmall {
+                needed: cnn_out + vector_out,
+                got: MAX_MERGED,
+            })?;
+        self.vector.forward(p, &input.vector, v, &mut ws.q)?;
+        relu(v);
         let d = usize::from(cfg.embed);
         let heads = usize::from(cfg.heads);
         let mut offset = cnn_out + vector_out;

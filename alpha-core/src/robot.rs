@@ -172,10 +172,6 @@ impl<'a, const W: usize> Robot<'a, W> {
             }
         }
         distance_field(grid, goal, buffers.goal_field, buffers.queue)?;
-        let seed = match config.choice {
-            ActionChoice::Greedy => 0,
-            ActionChoice::Sampled { seed } => seed,
-        };
         Ok(Robot {
             grid,
             map_nodes,
@@ -190,7 +186,7 @@ impl<'a, const W: usize> Robot<'a, W> {
             workspace: Workspace::default(),
             last_position: None,
             last_action: Action::Wait,
-            rng: seed ^ u64::from(config.id).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            rng: initial_rng(&config),
         })
     }
 
@@ -217,8 +213,10 @@ impl<'a, const W: usize> Robot<'a, W> {
         )
     }
 
-    /// Forgets the previous steps: LSTM state, last action and last position.
+    /// Forgets the previous steps: LSTM state, last action and last position, and restarts the
+    /// action generator, so that an episode after a reset is the episode of a new robot.
     pub fn reset(&mut self) {
+        self.rng = initial_rng(&self.config);
         self.lstm = LstmState::default();
         self.last_position = None;
         self.last_action = Action::Wait;
@@ -324,6 +322,16 @@ impl<'a, const W: usize> Robot<'a, W> {
         z ^= z >> 31;
         (z >> 40) as f32 / (1u64 << 24) as f32
     }
+}
+
+/// The state of a robot's generator at the start: its seed mixed with its id, so that robots
+/// with the same seed draw different actions.
+fn initial_rng(config: &RobotConfig) -> u64 {
+    let seed = match config.choice {
+        ActionChoice::Greedy => 0,
+        ActionChoice::Sampled { seed } => seed,
+    };
+    seed ^ u64::from(config.id).wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
 /// The robot-side collision checker: whether the move `action` from `position` must become a

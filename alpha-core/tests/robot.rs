@@ -80,8 +80,23 @@ fn map() -> Map {
     }
 }
 
-fn buffers(cells: usize) -> [Vec<u16>; 3] {
-    [vec![0; cells], vec![0; cells], vec![0; cells]]
+/// The per-cell buffers of one robot, owned by the test.
+struct Buffers([Vec<u16>; 3]);
+
+impl Buffers {
+    fn new(cells: usize) -> Buffers {
+        Buffers([vec![0; cells], vec![0; cells], vec![0; cells]])
+    }
+
+    fn get(&mut self) -> RobotBuffers<'_> {
+        let [g, a, q] = &mut self.0;
+        RobotBuffers {
+            goal_field: g,
+            agent_field: a,
+            queue: q,
+            full_layers: None,
+        }
+    }
 }
 
 #[test]
@@ -90,19 +105,13 @@ fn a_robot_walks_with_valid_unvetoed_actions_and_broadcasts_its_intent() {
     let bytes = random_blob(&NetConfig::default(), 5, Precision::Int8);
     let blob = Blob::read(&bytes).unwrap();
     let net = Network::new(&blob).unwrap();
-    let [mut g, mut a, mut q] = buffers(m.grid.cell_count());
+    let mut owned = Buffers::new(m.grid.cell_count());
     let goal = Cell::new(10, 10);
     let config = RobotConfig {
         id: 4,
         ..RobotConfig::default()
     };
-    let buffers = RobotBuffers {
-        goal_field: &mut g,
-        agent_field: &mut a,
-        queue: &mut q,
-        full_layers: None,
-    };
-    let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, config, buffers).unwrap();
+    let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, config, owned.get()).unwrap();
     let neighbour = Cell::new(2, 3);
     let mut position = Cell::new(2, 2);
     let mut previous: Option<Cell> = None;
@@ -133,26 +142,27 @@ fn sampled_choice_is_seeded() {
     let bytes = random_blob(&NetConfig::default(), 8, Precision::Int8);
     let blob = Blob::read(&bytes).unwrap();
     let net = Network::new(&blob).unwrap();
-    let run = |seed: u64| -> Vec<Action> {
-        let [mut g, mut a, mut q] = buffers(m.grid.cell_count());
+    let run = |seed: u64| -> (Vec<Action>, Vec<Action>) {
+        let mut owned = Buffers::new(m.grid.cell_count());
         let config = RobotConfig {
             choice: ActionChoice::Sampled { seed },
             ..RobotConfig::default()
         };
-        let buffers = RobotBuffers {
-            goal_field: &mut g,
-            agent_field: &mut a,
-            queue: &mut q,
-            full_layers: None,
-        };
-        let mut robot = Robot::new(&m.grid, &m.nodes, &net, Cell::new(0, 11), config, buffers).unwrap();
+        let mut robot = Robot::new(&m.grid, &m.nodes, &net, Cell::new(0, 11), config, owned.get()).unwrap();
         let position = Cell::new(6, 2);
-        (0..40)
-            .map(|_| robot.step(position, &[], &[]).unwrap().proposed)
-            .collect()
+        let episode = |robot: &mut Robot<'_, 1024>| -> Vec<Action> {
+            (0..40)
+                .map(|_| robot.step(position, &[], &[]).unwrap().proposed)
+                .collect()
+        };
+        let first = episode(&mut robot);
+        robot.reset();
+        (first, episode(&mut robot))
     };
-    assert_eq!(run(1), run(1));
-    assert_ne!(run(1), run(2), "two seeds gave 40 identical draws");
+    let (first, after_reset) = run(1);
+    assert_eq!(first, run(1).0);
+    assert_eq!(after_reset, first, "a reset robot repeats the episode of a new one");
+    assert_ne!(first, run(2).0, "two seeds gave 40 identical draws");
 }
 
 #[test]
@@ -162,26 +172,16 @@ fn construction_errors_are_typed() {
     let f32_bytes = random_blob(&NetConfig::default(), 5, Precision::F32);
     let blob = Blob::read(&f32_bytes).unwrap();
     let net = Network::new(&blob).unwrap();
-    let [mut g, mut a, mut q] = buffers(cells);
-    let b = RobotBuffers {
-        goal_field: &mut g,
-        agent_field: &mut a,
-        queue: &mut q,
-        full_layers: None,
-    };
+    let mut owned = Buffers::new(cells);
+    let b = owned.get();
     let int8 = RobotConfig::default();
     assert!(matches!(
         Robot::new(&m.grid, &m.nodes, &net, Cell::new(0, 0), int8, b),
         Err(Error::NotQuantized(_))
     ));
-    let [mut g, mut a, mut q] = buffers(cells);
-    let short = &mut a[..cells - 1];
-    let b = RobotBuffers {
-        goal_field: &mut g,
-        agent_field: short,
-        queue: &mut q,
-        full_layers: None,
-    };
+    let mut owned = Buffers::new(cells);
+    owned.0[1].pop();
+    let b = owned.get();
     let f32 = RobotConfig {
         precision: Precision::F32,
         ..RobotConfig::default()
@@ -190,25 +190,15 @@ fn construction_errors_are_typed() {
         Robot::new(&m.grid, &m.nodes, &net, Cell::new(0, 0), f32, b),
         Err(Error::BufferTooSmall { .. })
     ));
-    let [mut g, mut a, mut q] = buffers(cells);
-    let b = RobotBuffers {
-        goal_field: &mut g,
-        agent_field: &mut a,
-        queue: &mut q,
-        full_layers: None,
-    };
+    let mut owned = Buffers::new(cells);
+    let b = owned.get();
     assert!(
         Robot::new(&m.grid, &m.nodes, &net, Cell::new(5, 5), f32, b).is_err(),
         "goal on the pillar"
     );
     // The intent helper agrees with the crate's intent function.
-    let [mut g, mut a, mut q] = buffers(cells);
-    let b = RobotBuffers {
-        goal_field: &mut g,
-        agent_field: &mut a,
-        queue: &mut q,
-        full_layers: None,
-    };
+    let mut owned = Buffers::new(cells);
+    let b = owned.get();
     let robot = Robot::new(&m.grid, &m.nodes, &net, Cell::new(11, 11), f32, b).unwrap();
     let mut field = vec![0; cells];
     alpha_core::distance_field(&m.grid, Cell::new(11, 11), &mut field, &mut vec![0; cells]).unwrap();
@@ -229,25 +219,18 @@ fn a_two_layer_network_needs_the_full_layer_buffer() {
     let bytes = random_blob(&config, 6, Precision::Int8);
     let blob = Blob::read(&bytes).unwrap();
     let net = Network::new(&blob).unwrap();
-    let [mut g, mut a, mut q] = buffers(cells);
-    let b = RobotBuffers {
-        goal_field: &mut g,
-        agent_field: &mut a,
-        queue: &mut q,
-        full_layers: None,
-    };
+    let mut owned = Buffers::new(cells);
+    let b = owned.get();
     let goal = Cell::new(11, 11);
     assert!(matches!(
         Robot::new(&m.grid, &m.nodes, &net, goal, RobotConfig::default(), b),
         Err(Error::InvalidConfig(_))
     ));
-    let [mut g, mut a, mut q] = buffers(cells);
+    let mut owned = Buffers::new(cells);
     let mut full = Box::new(FullLayerScratch::new());
     let b = RobotBuffers {
-        goal_field: &mut g,
-        agent_field: &mut a,
-        queue: &mut q,
         full_layers: Some(&mut full),
+        ..owned.get()
     };
     let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, RobotConfig::default(), b).unwrap();
     let d = robot.step(Cell::new(0, 0), &[], &[]).unwrap();

@@ -18,7 +18,7 @@
 
 use super::Precision;
 use super::linear::{check_int8_len, for_each_dot_f32, for_each_dot_i8, require_int8};
-use super::quant::quantize;
+use super::quant::{dequantize, quantize};
 use super::tensor::{Matrix, Vector, check_len};
 use crate::capacity::MAX_CNN_CHANNELS;
 use crate::error::Error;
@@ -212,7 +212,7 @@ pub fn conv2d(
                     let mut out = y.iter_mut().skip(r * ow + c).step_by(out_plane).zip(bias.iter());
                     for_each_dot_i8(w, "conv weights", 0..s.out_channels, patch, |acc, sw| {
                         if let Some((yv, b)) = out.next() {
-                            *yv = acc as f32 * (sw * sx) + b;
+                            *yv = dequantize(acc, sw, sx) + b;
                         }
                     })?;
                 }

@@ -47,7 +47,7 @@ use super::focus::{check_ego, check_matrix, check_quant_buffer, check_tokens, do
 use super::linear::{linear, linear_rows, linear_transposed_rows};
 use super::math;
 use super::norm::{layer_norm, layer_norm_in_place, relu, softmax};
-use super::quant::quantize;
+use super::quant::{dequantize, quantize};
 use super::tensor::{Matrix, Storage, Vector, check_len};
 use crate::capacity::{MAX_EMBED, MAX_FFN, MAX_HEAD_DIM, MAX_TOKENS};
 use crate::error::Error;
@@ -507,7 +507,7 @@ fn add_column_product(
                     .zip(qz)
                     .map(|(&a, &b)| i32::from(a as i8) * i32::from(b))
                     .sum();
-                *xo += acc as f32 * (sw * sz);
+                *xo += dequantize(acc, sw, sz);
             }
         }
     }

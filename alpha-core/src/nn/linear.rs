@@ -50,7 +50,7 @@
 use core::ops::Range;
 
 use super::Precision;
-use super::quant::quantize;
+use super::quant::{dequantize, quantize};
 use super::tensor::{Matrix, Storage, Vector, check_len};
 use crate::capacity::MAX_EMBED;
 use crate::error::Error;
@@ -359,7 +359,7 @@ fn int8_rows(
             let mut out = y.iter_mut().zip(b.iter().skip(rows.start));
             for_each_dot_i8(w, "linear weights", rows, qx, |acc, sw| {
                 if let Some((yk, b)) = out.next() {
-                    *yk = acc as f32 * (sw * sx) + b;
+                    *yk = dequantize(acc, sw, sx) + b;
                 }
             })
         }
@@ -367,7 +367,7 @@ fn int8_rows(
             let mut out = y.iter_mut();
             for_each_dot_i8(w, "linear weights", rows, qx, |acc, sw| {
                 if let Some(yk) = out.next() {
-                    *yk = acc as f32 * (sw * sx);
+                    *yk = dequantize(acc, sw, sx);
                 }
             })
         }

@@ -24,7 +24,7 @@
 use super::Precision;
 use super::linear::{check_int8_len, for_each_dot_f32, for_each_dot_i8, require_int8};
 use super::math::{sigmoid, tanh};
-use super::quant::quantize;
+use super::quant::{dequantize, quantize};
 use super::tensor::{Matrix, Vector, check_len};
 use crate::error::Error;
 
@@ -90,13 +90,13 @@ pub fn lstm_cell(
             let mut out = gates.iter_mut().zip(bias.iter());
             for_each_dot_i8(w_ih, "lstm w_ih", 0..g4, qx, |acc, s| {
                 if let Some((g, b)) = out.next() {
-                    *g = acc as f32 * (s * sx) + b;
+                    *g = dequantize(acc, s, sx) + b;
                 }
             })?;
             let mut out = gates.iter_mut();
             for_each_dot_i8(w_hh, "lstm w_hh", 0..g4, qh, |acc, s| {
                 if let Some(g) = out.next() {
-                    *g += acc as f32 * (s * sh);
+                    *g += dequantize(acc, s, sh);
                 }
             })?;
         }

@@ -77,3 +77,13 @@ fn round_clamp(t: f32) -> i8 {
     let rounded = whole + i32::from(frac >= 0.5) - i32::from(frac <= -0.5);
     rounded.clamp(-127, 127) as i8
 }
+
+/// The real value of an int8 product: the exact integer sum `acc = Σ q_w·q_x` of a row with
+/// weight scale `s_w` against an input with scale `s_x`, as `acc · (s_w · s_x)` in f32 (the
+/// scales multiplied first, then one product; two roundings). Every int8 layer turns its
+/// accumulators into values through this, in this order: the contract the integer references
+/// of the tests and the trainer reproduce bit for bit.
+#[inline(always)]
+pub fn dequantize(acc: i32, s_w: f32, s_x: f32) -> f32 {
+    acc as f32 * (s_w * s_x)
+}
