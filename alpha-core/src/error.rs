@@ -1,6 +1,6 @@
 //! The one error type of `alpha-core`.
 
-use crate::grid::Cell;
+use crate::world::grid::Cell;
 
 /// Everything a caller can get wrong when calling into `alpha-core`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -81,7 +81,7 @@ pub enum Error {
     /// A network configuration outside what `alpha-core` supports.
     InvalidConfig(&'static str),
     /// A weight blob that cannot be used.
-    Blob(crate::blob::BlobError),
+    Blob(crate::network::blob::BlobError),
     /// A shortest-path horizon outside `1..=max`.
     HorizonOutOfRange {
         /// Horizon asked for.

@@ -2,46 +2,53 @@
 //!
 //! `#![no_std]`, no heap: every buffer is either a fixed-capacity value whose size is a documented
 //! constant or const generic, or a slice the caller provides. Every call that can fail on caller
-//! input returns [`Error`].
+//! input returns a typed error ([`Error`]).
 //!
 //! # Coordinates
 //! A cell is `(row, col)`, row 0 at the top of the map, col 0 at the left. [`Action::Up`] moves to
 //! `row − 1`, [`Action::Down`] to `row + 1`, [`Action::Left`] to `col − 1`, [`Action::Right`] to
 //! `col + 1`. MovingAI files use `x = col`, `y = row`; the converters live host-side in `alpha-train`.
 //!
-//! # Modules
-//! - [`grid`]: the obstacle map, [`Cell`] and [`Action`].
-//! - [`mod@distance_field`]: breadth-first distances from one cell into a caller buffer.
-//! - [`joint_move`]: the collision checker that turns a joint action into the next positions.
+//! # Layers, bottom up
+//! Each layer uses only the layers below it, [`capacity`] and [`error`].
+//! 1. [`world`]: the obstacle [`Grid`], [`Cell`] and [`Action`]; breadth-first
+//!    [`distance_field`](fn@distance_field)s; the collision checker [`resolve_joint_move`] that turns a joint action
+//!    into the next positions; [`valid_actions`](fn@valid_actions).
+//! 2. [`map`]: once per map, the [`skeleton`](mod@map::skeleton) of the free space and the
+//!    [`MapGraph`] of its nodes.
+//! 3. [`observation`]: each step, one agent's [`static_graph`](fn@static_graph) features, the [`intent`](fn@intent) records
+//!    of the dynamic graph, the [`local_view`], and [`observe`], which assembles them into the
+//!    network's normalised [`NetworkInput`].
+//! 4. [`network`]: the [`NetConfig`] and its tensor table, the weight [`Blob`], the layers of
+//!    [`network::nn`] and the assembled [`Network`] (one forward pass).
+//! 5. [`robot`]: [`Robot`], the per-robot decision API that runs all of the above.
+//!
+//! Besides: [`capacity`], every fixed capacity and what it costs; [`error`], the error types.
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-pub mod blob;
 pub mod capacity;
-pub mod distance_field;
 pub mod error;
-pub mod fov;
-pub mod grid;
-pub mod intent;
-pub mod joint_move;
-pub mod map_graph;
-pub mod net_config;
+pub mod map;
 pub mod network;
-pub mod nn;
 pub mod observation;
 pub mod robot;
-pub mod skeleton;
-pub mod static_graph;
-pub mod valid_actions;
+pub mod world;
 
-pub use distance_field::{UNREACHABLE, descend, distance_field};
 pub use error::Error;
-pub use fov::{LocalView, local_view};
-pub use grid::{Action, Cell, FirmwareGrid, Grid, HostGrid, MAX_CELLS};
-pub use intent::{Intent, intent, path_ahead};
-pub use joint_move::{Blocked, CellSlot, Outcome, resolve_joint_move};
-pub use map_graph::MapGraph;
-pub use skeleton::{SkeletonScratch, Thinning, skeletonize};
-pub use static_graph::{NodeFeature, StaticGraph, static_graph};
-pub use valid_actions::{ValidActions, valid_actions};
+pub use network::{Blob, LstmState, NetConfig, NetOutput, Network, Workspace};
+pub use robot::Robot;
+
+// The crate-root paths of the layer items (`alpha_core::Grid`, `alpha_core::grid::Grid`, ...):
+// each name brings its module and, where one has the same name, its function.
+pub use map::{MapGraph, SkeletonScratch, Thinning, map_graph, skeleton, skeletonize};
+pub use network::{blob, config as net_config, nn};
+pub use observation::{
+    Intent, LocalView, NetworkInput, NodeFeature, Observation, StaticGraph, fov, intent, local_view, observe,
+    path_ahead, static_graph,
+};
+pub use world::{
+    Action, Blocked, Cell, CellSlot, FirmwareGrid, Grid, HostGrid, MAX_CELLS, Outcome, UNREACHABLE, ValidActions,
+    descend, distance_field, grid, joint_move, resolve_joint_move, valid_actions,
+};

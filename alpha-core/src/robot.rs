@@ -35,16 +35,16 @@
 //! (6.3 + 6.8 KiB).
 
 use crate::capacity::DEFAULT_INTENT_HORIZON;
-use crate::distance_field::distance_field;
 use crate::error::Error;
-use crate::grid::{Action, Cell, Grid};
-use crate::intent::{Intent, intent};
-use crate::net_config::ACTIONS;
+use crate::network::config::ACTIONS;
+use crate::network::nn::Precision;
+use crate::network::nn::encoder::FullLayerScratch;
+use crate::network::nn::math;
 use crate::network::{LstmState, NetOutput, Network, Workspace};
-use crate::nn::Precision;
-use crate::nn::encoder::FullLayerScratch;
-use crate::nn::math;
+use crate::observation::intent::{Intent, intent};
 use crate::observation::{AgentState, NetworkInput, ObservationScratch, observe};
+use crate::world::distance_field::distance_field;
+use crate::world::grid::{Action, Cell, Grid};
 
 /// How a robot picks its action from the policy logits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -117,7 +117,7 @@ pub struct Decision {
 #[derive(Debug)]
 pub struct Robot<'a, const W: usize> {
     grid: &'a Grid<W>,
-    map_nodes: &'a [crate::grid::Cell],
+    map_nodes: &'a [crate::world::grid::Cell],
     network: &'a Network<'a>,
     config: RobotConfig,
     goal: Cell,

@@ -12,7 +12,7 @@
 //!    linear (→ `embed` = d), its weight stored **transposed**, `[features, d]`, so that one
 //!    token's embedding is a sum of d-wide rows (`u = Eᵀ x + b`, which vectorizes where 64 dot
 //!    products of length 5 or 9 do not); in int8 its scales are per input feature and the
-//!    product is [`linear_transposed_rows`](crate::nn::linear::linear_transposed_rows); `focus_layers` attention-focusing layers; `encoder_layers`
+//!    product is [`linear_transposed_rows`](crate::network::nn::linear::linear_transposed_rows); `focus_layers` attention-focusing layers; `encoder_layers`
 //!    encoder layers, the last computed for the ego token only. The graph's output is its ego
 //!    token (the static graph's ego index, the dynamic graph's first record). With
 //!    `share_encoder` both graphs use the same focusing and encoder weights (`graph.*`), else

@@ -38,11 +38,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::capacity::{FOV_CHANNELS, FOV_SIZE, MAX_AGENTS, MAX_NODES};
 use crate::error::Error;
-use crate::fov::{LocalView, local_view};
-use crate::grid::{Action, Cell, Grid};
-use crate::intent::Intent;
-use crate::static_graph::{StaticGraph, static_graph};
-use crate::valid_actions::{ValidActions, valid_actions};
+use crate::observation::fov::{LocalView, local_view};
+use crate::observation::intent::Intent;
+use crate::observation::static_graph::{StaticGraph, static_graph};
+use crate::world::grid::{Action, Cell, Grid};
+use crate::world::valid_actions::{ValidActions, valid_actions};
 
 /// Width of a static-graph token.
 pub const STATIC_FEATURES: usize = 5;

@@ -35,8 +35,8 @@ use heapless::Vec;
 
 use crate::capacity::MAX_MAP_NODES;
 use crate::error::Error;
-use crate::grid::{Cell, Grid};
-use crate::skeleton::{Frame, SkeletonScratch, Thinning, skeletonize};
+use crate::map::skeleton::{Frame, SkeletonScratch, Thinning, skeletonize};
+use crate::world::grid::{Cell, Grid};
 
 /// Largest side, in cells, of the bounding box of one cluster of merged node pixels (see the
 /// [module docs](self)).

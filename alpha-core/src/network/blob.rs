@@ -59,8 +59,8 @@ use heapless::Vec;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::net_config::{MAX_TENSORS, NetConfig, Shape};
-use crate::nn::{Matrix, Precision, Vector};
+use crate::network::config::{MAX_TENSORS, NetConfig, Shape};
+use crate::network::nn::{Matrix, Precision, Vector};
 use crate::observation::FeatureScales;
 
 /// The first four bytes of every blob.

@@ -29,9 +29,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::capacity::MAX_INTENT_HORIZON;
-use crate::distance_field::{UNREACHABLE, descend};
 use crate::error::Error;
-use crate::grid::{Action, Cell, Grid};
+use crate::world::distance_field::{UNREACHABLE, descend};
+use crate::world::grid::{Action, Cell, Grid};
 
 /// The intent record of one agent: 9 numbers (plus its id) in absolute map coordinates. See the
 /// [module docs](self) for the exact definition and rounding.

@@ -17,7 +17,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::grid::{Action, Cell, Grid};
+use crate::world::grid::{Action, Cell, Grid};
 
 /// Why a move did not happen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

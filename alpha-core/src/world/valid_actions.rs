@@ -11,7 +11,7 @@
 //! that picks an invalid action executes a wait instead ([`ValidActions::or_wait`]).
 
 use crate::error::Error;
-use crate::grid::{Action, Cell, Grid};
+use crate::world::grid::{Action, Cell, Grid};
 
 /// A set of valid actions, one bit per [`Action::index`] (bit 0 = wait, always set).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

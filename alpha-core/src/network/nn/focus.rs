@@ -12,7 +12,7 @@
 //! `r = W_Kᵀ q` (one transposed product) and `s_j = r · u_j / √d`: the same value in real
 //! arithmetic (`q · (W_K u_j) = (W_Kᵀ q) · u_j`), but `d² + n·d` multiply-accumulates instead of
 //! `n·d²` for the keys. With the scaling, one layer costs `2d² + 2n·d` MACs, the count of
-//! [`NetConfig::macs`](crate::net_config::NetConfig::macs).
+//! [`NetConfig::macs`](crate::network::config::NetConfig::macs).
 //!
 //! # Precision
 //! [`Precision::F32`]: everything in f32. [`Precision::Int8`]: `q` and `r` are int8 × int8

@@ -1,8 +1,8 @@
 //! The ALPHA network assembled from a weight blob: one decision's forward pass from a
 //! [`NetworkInput`] and the LSTM state to the policy logits, the value and the blocking logit.
 //!
-//! The layer order, shapes and tensor names are those of [`net_config`](crate::net_config); the
-//! layers themselves are in [`nn`](crate::nn). [`Network`] holds only views into the blob
+//! The layer order, shapes and tensor names are those of [`net_config`](crate::network::config); the
+//! layers themselves are in [`nn`](crate::network::nn). [`Network`] holds only views into the blob
 //! (zero-copy); all activations live in a caller-owned [`Workspace`], so a forward pass uses no
 //! heap and little stack.
 //!
@@ -21,20 +21,20 @@
 
 use heapless::Vec;
 
-use crate::blob::Blob;
 use crate::capacity::{
     FOV_CHANNELS, FOV_SIZE, MAX_AGENTS, MAX_EMBED, MAX_HIDDEN, MAX_NODES, MAX_QUANT_INPUT, MAX_TOKENS,
 };
 use crate::error::Error;
-use crate::net_config::{ACTIONS, Graph, MAX_ENCODER_LAYERS, MAX_FOCUS_LAYERS, NetConfig, tensor_name};
-use crate::nn::Precision;
-use crate::nn::conv::{ConvShape, conv2d, max_pool2};
-use crate::nn::encoder::{EncoderScratch, EncoderWeights, FullLayerScratch, encoder_layer, encoder_layer_ego};
-use crate::nn::focus::{FocusScratch, FocusWeights, focus};
-use crate::nn::linear::{linear, linear_transposed_rows};
-use crate::nn::lstm::lstm_cell;
-use crate::nn::norm::relu;
-use crate::nn::tensor::{Matrix, Vector};
+use crate::network::blob::Blob;
+use crate::network::config::{ACTIONS, Graph, MAX_ENCODER_LAYERS, MAX_FOCUS_LAYERS, NetConfig, tensor_name};
+use crate::network::nn::Precision;
+use crate::network::nn::conv::{ConvShape, conv2d, max_pool2};
+use crate::network::nn::encoder::{EncoderScratch, EncoderWeights, FullLayerScratch, encoder_layer, encoder_layer_ego};
+use crate::network::nn::focus::{FocusScratch, FocusWeights, focus};
+use crate::network::nn::linear::{linear, linear_transposed_rows};
+use crate::network::nn::lstm::lstm_cell;
+use crate::network::nn::norm::relu;
+use crate::network::nn::tensor::{Matrix, Vector};
 use crate::observation::{FeatureScales, NetworkInput};
 
 /// Largest width of the merged features: CNN, goal vector and two graph outputs.

@@ -29,7 +29,7 @@
 //!   `m_h = Σ_j β_hj l_j` and `z_h = W_V,h m_h + b_V,h` (exact because `Σ_j β_hj = 1`), then
 //!   `x = x_ego + (W_O z + b_O)` and `out = x + FFN(x)`. `4d² + 2·heads·n·d + 2d·ffn` MACs.
 //!
-//! Both counts are those of [`NetConfig::macs`](crate::net_config::NetConfig::macs).
+//! Both counts are those of [`NetConfig::macs`](crate::network::config::NetConfig::macs).
 //!
 //! # Precision
 //! [`Precision::Int8`]: every weight product is int8 × int8 with i32 accumulation:
@@ -53,7 +53,7 @@ use crate::capacity::{MAX_EMBED, MAX_FFN, MAX_HEAD_DIM, MAX_TOKENS};
 use crate::error::Error;
 
 /// The weights of one encoder layer, in the order of
-/// [`ENCODER_PARTS`](crate::net_config::ENCODER_PARTS); `d` is the embedding width, `ffn` the
+/// [`ENCODER_PARTS`](crate::network::config::ENCODER_PARTS); `d` is the embedding width, `ffn` the
 /// feed-forward width. Matrices are `[out, in]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EncoderWeights<'a> {

@@ -2,7 +2,7 @@
 //! every cell of the map, written into a caller buffer. No heap.
 
 use crate::error::Error;
-use crate::grid::{Action, Cell, Grid};
+use crate::world::grid::{Action, Cell, Grid};
 
 /// Distance of a cell that cannot be reached (obstacles included).
 pub const UNREACHABLE: u16 = u16::MAX;

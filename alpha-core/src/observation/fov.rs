@@ -30,7 +30,7 @@
 
 use crate::capacity::{FOV_CHANNELS, FOV_SIZE, MAX_AGENTS};
 use crate::error::Error;
-use crate::grid::{Action, Cell, Grid};
+use crate::world::grid::{Action, Cell, Grid};
 
 /// Cells from the ego to the border of the field of view (4 for the paper's 9 × 9).
 pub const FOV_RADIUS: usize = FOV_SIZE / 2;

@@ -62,7 +62,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::grid::Grid;
+use crate::world::grid::Grid;
 
 /// Bytes of [`SkeletonScratch`] per map cell: two `u16` slices.
 pub const SCRATCH_BYTES_PER_CELL: usize = 4;
@@ -84,7 +84,7 @@ pub enum Thinning {
     ZhangSuen,
 }
 
-/// Caller-provided scratch of [`skeletonize`] and [`MapGraph`](crate::map_graph::MapGraph):
+/// Caller-provided scratch of [`skeletonize`] and [`MapGraph`](crate::map::map_graph::MapGraph):
 /// two `u16` slices of at least `grid.cell_count()` entries each ([`SCRATCH_BYTES_PER_CELL`]
 /// = 4 bytes a cell; 16 KiB for 64 × 64). Their contents on entry do not matter and on return
 /// are unspecified.

@@ -54,9 +54,9 @@ use heapless::binary_heap::{BinaryHeap, Max};
 use serde::{Deserialize, Serialize};
 
 use crate::capacity::{MAX_MAP_NODES, MAX_NODES};
-use crate::distance_field::{UNREACHABLE, distance_field};
 use crate::error::Error;
-use crate::grid::{Cell, Grid};
+use crate::world::distance_field::{UNREACHABLE, distance_field};
+use crate::world::grid::{Cell, Grid};
 
 /// Map nodes kept per agent: [`MAX_NODES`] minus the ego and goal tokens (48).
 pub const MAX_KEPT_NODES: usize = MAX_NODES - 2;
