@@ -1,9 +1,15 @@
-//! The one error type of `alpha-core`.
+//! The error of the world, map, observation and layer calls of `alpha-core`.
+//!
+//! Errors point one way: this module depends only on [`Cell`], and the layers above have their
+//! own error types where a caller handles them differently: a weight blob that cannot be used
+//! is a [`BlobError`](crate::network::blob::BlobError), a network configuration this build does
+//! not support a [`ConfigError`](crate::network::config::ConfigError).
 
-use crate::world::grid::Cell;
+use crate::world::cell::Cell;
 
-/// Everything a caller can get wrong when calling into `alpha-core`.
+/// What a caller can get wrong when calling into the world, map, observation and layer code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum Error {
     /// A grid was asked for with a zero side.
     EmptyGrid,
@@ -13,6 +19,13 @@ pub enum Error {
         cells: usize,
         /// Capacity of the grid type.
         capacity: usize,
+    },
+    /// A side longer than a cell coordinate can address (`u16`: 65 535 cells).
+    SideTooLong {
+        /// The side asked for.
+        side: usize,
+        /// The longest side.
+        max: usize,
     },
     /// A cell lies outside the map.
     CellOutOfMap(Cell),
@@ -78,10 +91,11 @@ pub enum Error {
     },
     /// An int8 computation was asked of f32-only weights (quantize the blob first).
     NotQuantized(&'static str),
-    /// A network configuration outside what `alpha-core` supports.
+    /// Layer arguments, or a network, outside what the call supports (a zero width, a kernel
+    /// larger than its input, a network that needs a [`FullLayerScratch`] called without one).
+    ///
+    /// [`FullLayerScratch`]: crate::network::nn::encoder::FullLayerScratch
     InvalidConfig(&'static str),
-    /// A weight blob that cannot be used.
-    Blob(crate::network::blob::BlobError),
     /// A shortest-path horizon outside `1..=max`.
     HorizonOutOfRange {
         /// Horizon asked for.
@@ -97,6 +111,9 @@ impl core::fmt::Display for Error {
             Error::EmptyGrid => write!(f, "grid has a zero side"),
             Error::GridTooLarge { cells, capacity } => {
                 write!(f, "grid of {cells} cells exceeds the capacity of {capacity} cells")
+            }
+            Error::SideTooLong { side, max } => {
+                write!(f, "a side of {side} cells exceeds the longest side, {max}")
             }
             Error::CellOutOfMap(c) => write!(f, "cell (row {}, col {}) is outside the map", c.row, c.col),
             Error::CellBlocked(c) => write!(f, "cell (row {}, col {}) is an obstacle", c.row, c.col),
@@ -130,8 +147,7 @@ impl core::fmt::Display for Error {
                 write!(f, "{what}: {got} values where the shape needs {expected}")
             }
             Error::NotQuantized(what) => write!(f, "{what} has f32 weights; int8 needs a quantized blob"),
-            Error::InvalidConfig(why) => write!(f, "invalid network configuration: {why}"),
-            Error::Blob(e) => write!(f, "weight blob: {e}"),
+            Error::InvalidConfig(why) => write!(f, "invalid layer arguments: {why}"),
             Error::HorizonOutOfRange { horizon, max } => {
                 write!(f, "horizon {horizon} is outside 1..={max}")
             }

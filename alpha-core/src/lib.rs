@@ -2,7 +2,8 @@
 //!
 //! `#![no_std]`, no heap: every buffer is either a fixed-capacity value whose size is a documented
 //! constant or const generic, or a slice the caller provides. Every call that can fail on caller
-//! input returns a typed error ([`Error`]).
+//! input returns a typed error: [`Error`], [`BlobError`] for weight blobs, [`ConfigError`] for
+//! network configurations.
 //!
 //! # Coordinates
 //! A cell is `(row, col)`, row 0 at the top of the map, col 0 at the left. [`Action::Up`] moves to
@@ -23,7 +24,8 @@
 //!    [`network::nn`] and the assembled [`Network`] (one forward pass).
 //! 5. [`robot`]: [`Robot`], the per-robot decision API that runs all of the above.
 //!
-//! Besides: [`capacity`], every fixed capacity and what it costs; [`error`], the error types.
+//! Besides: [`capacity`], every fixed capacity and what it costs; [`error`], the error of the
+//! lower layers (it depends on [`Cell`] alone).
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -37,7 +39,8 @@ pub mod robot;
 pub mod world;
 
 pub use error::Error;
-pub use network::{Blob, LstmState, NetConfig, NetOutput, Network, Workspace};
+pub use network::blob::BlobError;
+pub use network::{Blob, ConfigError, LstmState, NetConfig, NetOutput, Network, Workspace};
 pub use robot::Robot;
 
 // The crate-root paths of the layer items (`alpha_core::Grid`, `alpha_core::grid::Grid`, ...):

@@ -1,12 +1,12 @@
 //! The weight blob: round trips, corruption and truncation, typed errors, zero-copy reads.
 
-use alpha_core::Error;
+use alpha_core::ConfigError;
 use alpha_core::blob::{
     BLOB_SIZE, Blob, BlobBody, BlobError, FORMAT_VERSION, HEADER_LEN, MAGIC, TRAILER_LEN, TensorRecord, encode,
     encoded_len,
 };
 use alpha_core::capacity::MAX_NODES;
-use alpha_core::net_config::{NetConfig, Shape};
+use alpha_core::net_config::{NetConfig, Shape, TensorName};
 use alpha_core::nn::{Precision, Storage};
 use alpha_core::observation::FeatureScales;
 
@@ -143,12 +143,21 @@ fn payload(body: &BlobBody<'_>) -> Vec<u8> {
     buf
 }
 
-fn blob_error(result: Result<Blob<'_>, Error>) -> BlobError {
+fn blob_error(result: Result<Blob<'_>, BlobError>) -> BlobError {
     match result {
-        Err(Error::Blob(e)) => e,
-        Err(e) => panic!("not a blob error: {e:?}"),
+        Err(e) => e,
         Ok(_) => panic!("the blob was accepted"),
     }
+}
+
+/// The name of tensor `index` of the [`small`] configuration.
+fn spec_name(index: usize) -> TensorName {
+    small().tensors().unwrap()[index].name
+}
+
+/// `name` as a [`TensorName`].
+fn tensor_name(name: &str) -> TensorName {
+    TensorName::new(format_args!("{name}")).unwrap()
 }
 
 /// Reads `body` from a raw file and (when `encode` refuses it) checks that `encode` gives the
@@ -157,7 +166,7 @@ fn rejected(body: &BlobBody<'_>) -> BlobError {
     let file = raw_body(body);
     let e = blob_error(Blob::read(&file));
     let mut out = vec![0u8; file.len() + 64];
-    assert_eq!(encode(body, &mut out), Err(Error::Blob(e)));
+    assert_eq!(encode(body, &mut out), Err(e));
     e
 }
 
@@ -191,9 +200,9 @@ fn check_round_trip(config: NetConfig, precision: Precision, seed: u64) {
                 assert_eq!(m.get(r, c), expected);
                 assert_eq!(
                     blob.vector(name),
-                    Err(Error::Blob(BlobError::NotAVector {
-                        index: index(&blob, name)
-                    }))
+                    Err(BlobError::NotAVector {
+                        name: tensor_name(name)
+                    })
                 );
             }
             Shape::Vector { len } => {
@@ -207,25 +216,25 @@ fn check_round_trip(config: NetConfig, precision: Precision, seed: u64) {
                 assert_eq!(values, expected);
                 assert_eq!(
                     blob.matrix(name),
-                    Err(Error::Blob(BlobError::NotAMatrix {
-                        index: index(&blob, name)
-                    }))
+                    Err(BlobError::NotAMatrix {
+                        name: tensor_name(name)
+                    })
                 );
             }
         }
     }
     assert_eq!(
         blob.matrix("no.such.tensor"),
-        Err(Error::Blob(BlobError::MissingTensor))
+        Err(BlobError::MissingTensor {
+            name: tensor_name("no.such.tensor")
+        })
     );
     assert_eq!(
         blob.vector("no.such.tensor"),
-        Err(Error::Blob(BlobError::MissingTensor))
+        Err(BlobError::MissingTensor {
+            name: tensor_name("no.such.tensor")
+        })
     );
-}
-
-fn index(blob: &Blob<'_>, name: &str) -> usize {
-    blob.tensors().iter().position(|t| t.name == name).unwrap()
 }
 
 #[test]
@@ -393,7 +402,11 @@ fn config_mismatches_have_their_own_errors() {
     body.config.max_nodes = MAX_NODES as u16 + 1;
     assert_eq!(
         rejected(&body),
-        BlobError::Config("max_nodes differs from this build's MAX_NODES")
+        BlobError::Config(ConfigError::BuildMismatch {
+            field: "max_nodes",
+            value: MAX_NODES + 1,
+            build: MAX_NODES
+        })
     );
 
     let mut body = o.body();
@@ -438,12 +451,24 @@ fn config_mismatches_have_their_own_errors() {
 
     let mut body = o.body();
     body.tensors[3].name = "cnn.conv2.weigth";
-    assert_eq!(rejected(&body), BlobError::TensorName { index: 3 });
+    assert_eq!(
+        rejected(&body),
+        BlobError::TensorName {
+            index: 3,
+            expected: spec_name(3)
+        }
+    );
 
     // Two tensors swapped.
     let mut body = o.body();
     body.tensors.swap(0, 1);
-    assert_eq!(rejected(&body), BlobError::TensorName { index: 0 });
+    assert_eq!(
+        rejected(&body),
+        BlobError::TensorName {
+            index: 0,
+            expected: spec_name(0)
+        }
+    );
 
     // Transposed matrix.
     let mut body = o.body();
@@ -454,7 +479,7 @@ fn config_mismatches_have_their_own_errors() {
     assert_eq!(
         rejected(&body),
         BlobError::TensorShape {
-            index: 2,
+            name: spec_name(2),
             expected: specs[2].shape,
             found: Some(Shape::Matrix { rows: cols, cols: rows })
         }
@@ -466,7 +491,7 @@ fn config_mismatches_have_their_own_errors() {
     assert_eq!(
         rejected(&body),
         BlobError::TensorShape {
-            index: 2,
+            name: spec_name(2),
             expected: specs[2].shape,
             found: Some(Shape::Vector { len: rows * cols })
         }
@@ -477,7 +502,7 @@ fn config_mismatches_have_their_own_errors() {
     assert_eq!(
         rejected(&body),
         BlobError::TensorShape {
-            index: 1,
+            name: spec_name(1),
             expected: specs[1].shape,
             found: None
         }
@@ -490,7 +515,7 @@ fn config_mismatches_have_their_own_errors() {
     assert_eq!(
         rejected(&body),
         BlobError::DataLength {
-            index: 1,
+            name: spec_name(1),
             expected,
             found: expected - 1
         }
@@ -501,7 +526,7 @@ fn config_mismatches_have_their_own_errors() {
     assert_eq!(
         rejected(&body),
         BlobError::ScalesLength {
-            index: 0,
+            name: spec_name(0),
             expected: 4 * rows_of(specs[0].shape),
             found: 0
         }
@@ -513,7 +538,7 @@ fn config_mismatches_have_their_own_errors() {
     assert_eq!(
         rejected(&body),
         BlobError::ScalesLength {
-            index: 1,
+            name: spec_name(1),
             expected: 0,
             found: 4
         }
@@ -524,7 +549,13 @@ fn config_mismatches_have_their_own_errors() {
         scales[4..8].copy_from_slice(&bad.to_le_bytes());
         let mut body = o.body();
         body.tensors[4].scales = &scales;
-        assert_eq!(rejected(&body), BlobError::BadScale { index: 4, row: 1 });
+        assert_eq!(
+            rejected(&body),
+            BlobError::BadScale {
+                name: spec_name(4),
+                row: 1
+            }
+        );
     }
 
     // f32 data in an int8 blob, and int8 data in an f32 blob.
@@ -537,7 +568,7 @@ fn config_mismatches_have_their_own_errors() {
     assert_eq!(
         rejected(&body),
         BlobError::DataLength {
-            index: 0,
+            name: spec_name(0),
             expected: rows * cols,
             found: 4 * rows * cols
         }
@@ -547,7 +578,7 @@ fn config_mismatches_have_their_own_errors() {
     assert_eq!(
         rejected(&body),
         BlobError::DataLength {
-            index: 0,
+            name: spec_name(0),
             expected: 4 * rows * cols,
             found: rows * cols
         }
@@ -570,7 +601,7 @@ fn encode_needs_a_large_enough_buffer() {
         let mut out = vec![0u8; short];
         assert_eq!(
             encode(&body, &mut out),
-            Err(Error::BufferTooSmall {
+            Err(BlobError::BufferTooSmall {
                 needed: len,
                 got: short
             })
@@ -623,6 +654,27 @@ fn sizes() {
 }
 
 #[test]
+fn non_finite_values_are_refused_naming_the_tensor() {
+    for (precision, index) in [(Precision::F32, 0), (Precision::F32, 1), (Precision::Int8, 1)] {
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            let mut o = owned(small(), precision, 8);
+            // Tensor 0 is a matrix (f32 data only in an f32 blob), tensor 1 its bias.
+            o.tensors[index].3[4..8].copy_from_slice(&bad.to_le_bytes());
+            let e = rejected(&o.body());
+            assert_eq!(
+                e,
+                BlobError::NonFinite {
+                    name: spec_name(index),
+                    element: 1
+                },
+                "{precision:?} tensor {index} {bad}"
+            );
+            assert!(e.to_string().contains(spec_name(index).as_str()), "{e}");
+        }
+    }
+}
+
+#[test]
 fn errors_display() {
     let errors = [
         BlobError::TooShort { len: 3, min: 14 },
@@ -632,43 +684,58 @@ fn errors_display() {
         BlobError::Checksum { stored: 1, computed: 2 },
         BlobError::Decode("x"),
         BlobError::TrailingBytes { count: 1 },
-        BlobError::Config("x"),
+        BlobError::Config(ConfigError::NameTooLong),
         BlobError::FeatureScales,
         BlobError::TensorCount { expected: 2, found: 1 },
-        BlobError::TensorName { index: 1 },
-        BlobError::TensorShape {
+        BlobError::TensorName {
             index: 1,
+            expected: spec_name(1),
+        },
+        BlobError::TensorShape {
+            name: spec_name(1),
             expected: Shape::Vector { len: 3 },
             found: None,
         },
         BlobError::DataLength {
-            index: 1,
+            name: spec_name(1),
             expected: 2,
             found: 3,
         },
         BlobError::ScalesLength {
-            index: 1,
+            name: spec_name(1),
             expected: 2,
             found: 3,
         },
-        BlobError::BadScale { index: 1, row: 0 },
-        BlobError::MissingTensor,
-        BlobError::NotAMatrix { index: 1 },
-        BlobError::NotAVector { index: 1 },
+        BlobError::BadScale {
+            name: spec_name(1),
+            row: 0,
+        },
+        BlobError::MissingTensor { name: spec_name(1) },
+        BlobError::NotAMatrix { name: spec_name(1) },
+        BlobError::NotAVector { name: spec_name(1) },
+        BlobError::NonFinite {
+            name: spec_name(1),
+            element: 0,
+        },
+        BlobError::NotAsDeclared {
+            name: spec_name(1),
+            declared: Shape::Vector { len: 3 },
+        },
         BlobError::TooLarge { len: 1 },
         BlobError::Encode("x"),
+        BlobError::BufferTooSmall { needed: 2, got: 1 },
     ];
     for e in errors {
-        let text = Error::Blob(e).to_string();
+        let text = e.to_string();
         assert!(text.len() > 20, "{text}");
     }
     assert_eq!(
         BlobError::TensorShape {
-            index: 2,
+            name: spec_name(2),
             expected: Shape::Matrix { rows: 2, cols: 36 },
             found: Some(Shape::Matrix { rows: 36, cols: 2 }),
         }
         .to_string(),
-        "tensor 2 is matrix [36, 2] where the configuration needs matrix [2, 36]"
+        "tensor `cnn.conv2.weight` is matrix [36, 2] where the configuration needs matrix [2, 36]"
     );
 }

@@ -25,6 +25,23 @@ fn capacity_and_errors() {
 }
 
 #[test]
+fn a_side_beyond_u16_is_named_as_such() {
+    // 65 536 cells fit the capacity; a side of 65 536 does not fit a coordinate.
+    let e = HostGrid::new(1, 65_536).map(|_| ());
+    assert_eq!(
+        e,
+        Err(Error::SideTooLong {
+            side: 65_536,
+            max: 65_535
+        })
+    );
+    let text = e.unwrap_err().to_string();
+    assert!(!text.contains("exceeds the capacity of 65536"), "{text}");
+    assert!(text.contains("65536") && text.contains("65535"), "{text}");
+    assert!(HostGrid::new(1, 65_535).is_ok());
+}
+
+#[test]
 fn index_and_steps_follow_the_convention() {
     let mut g = FirmwareGrid::new(3, 4).unwrap();
     let c = Cell::new(1, 2);

@@ -32,7 +32,7 @@
 //! # Validation
 //!
 //! [`Blob::read`] checks, in this order, and stops at the first failure with a
-//! [`BlobError`] (wrapped in [`Error::Blob`]): the file is at least
+//! [`BlobError`]: the file is at least
 //! `HEADER_LEN + TRAILER_LEN` bytes ([`BlobError::TooShort`]); the magic
 //! ([`BlobError::BadMagic`]); the version ([`BlobError::UnsupportedVersion`]); the declared
 //! payload length against the actual one ([`BlobError::LengthMismatch`]); the CRC
@@ -40,10 +40,10 @@
 //! over ([`BlobError::TrailingBytes`]); the configuration ([`NetConfig::validate`],
 //! [`BlobError::Config`]); the feature scales (finite and positive,
 //! [`BlobError::FeatureScales`]); then the tensors against [`NetConfig::tensors`]: their count,
-//! and each one's name, shape, data length (by precision), scales length, and (int8) every
-//! scale finite and ≥ 0. A tensor error carries the tensor's index in [`NetConfig::tensors`].
-//! [`encode`] runs the same checks on the body it is given, so it never writes a file that
-//! [`Blob::read`] rejects. The f32 weights themselves are not inspected (a NaN weight reads).
+//! and each one's name, shape, data length (by precision), scales length, (int8) every
+//! scale finite and ≥ 0, and every f32 value (weights, biases, gains, shifts) finite
+//! ([`BlobError::NonFinite`]). A tensor error names the tensor. [`encode`] runs the same checks
+//! on the body it is given, so it never writes a file that [`Blob::read`] rejects.
 //!
 //! # Memory
 //!
@@ -58,9 +58,10 @@
 use heapless::Vec;
 use serde::{Deserialize, Serialize};
 
-use crate::error::Error;
-use crate::network::config::{MAX_TENSORS, NetConfig, Shape};
-use crate::network::nn::{Matrix, Precision, Vector};
+use crate::network::config::{ConfigError, MAX_TENSORS, NetConfig};
+use crate::network::nn::{Matrix, Precision, Shape, TensorName, TensorSource, TensorSpec, Vector};
+#[cfg(doc)]
+use crate::network::weights::Weights;
 use crate::observation::FeatureScales;
 
 /// The first four bytes of every blob.
@@ -90,8 +91,9 @@ static CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
 /// Why a weight blob cannot be used; see the [module docs](self) for the order of the checks.
 ///
-/// A tensor is named by its index in [`NetConfig::tensors`] (and in [`Blob::tensors`]).
+/// A tensor is named by its name in [`NetConfig::tensors`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum BlobError {
     /// The file is shorter than a header and a trailer.
     TooShort {
@@ -134,9 +136,8 @@ pub enum BlobError {
         /// Bytes left over.
         count: usize,
     },
-    /// The configuration is outside what this build supports (the reason from
-    /// [`NetConfig::validate`]).
-    Config(&'static str),
+    /// The configuration is outside what this build supports.
+    Config(ConfigError),
     /// A feature scale is zero, negative or not finite.
     FeatureScales,
     /// The blob holds another number of tensors than its configuration needs.
@@ -146,15 +147,17 @@ pub enum BlobError {
         /// Tensors in the blob.
         found: usize,
     },
-    /// A tensor's name differs from the configuration's name at its index.
+    /// The tensor at `index` is not named as the configuration's tensor there.
     TensorName {
         /// Index of the tensor.
         index: usize,
+        /// The name the configuration gives it.
+        expected: TensorName,
     },
     /// A tensor's shape differs from the configuration's.
     TensorShape {
-        /// Index of the tensor.
-        index: usize,
+        /// The tensor.
+        name: TensorName,
         /// Shape the configuration needs.
         expected: Shape,
         /// Shape in the blob (`None`: neither one nor two dimensions, or a dimension beyond
@@ -164,8 +167,8 @@ pub enum BlobError {
     /// A tensor's data has the wrong number of bytes for its shape and the blob's precision
     /// (for example f32 data in an int8 blob).
     DataLength {
-        /// Index of the tensor.
-        index: usize,
+        /// The tensor.
+        name: TensorName,
         /// Bytes the shape and precision need.
         expected: usize,
         /// Bytes in the blob.
@@ -174,8 +177,8 @@ pub enum BlobError {
     /// A tensor's scales have the wrong number of bytes (`4 · rows` for an int8 matrix, none
     /// otherwise).
     ScalesLength {
-        /// Index of the tensor.
-        index: usize,
+        /// The tensor.
+        name: TensorName,
         /// Bytes needed.
         expected: usize,
         /// Bytes in the blob.
@@ -183,40 +186,69 @@ pub enum BlobError {
     },
     /// A per-row scale of an int8 matrix is negative or not finite.
     BadScale {
-        /// Index of the tensor.
-        index: usize,
+        /// The tensor.
+        name: TensorName,
         /// Row of the scale.
         row: usize,
     },
-    /// No tensor of the asked name is in the blob.
-    MissingTensor,
+    /// An f32 value of a tensor (weight, bias, LayerNorm gain or shift) is NaN or infinite.
+    NonFinite {
+        /// The tensor.
+        name: TensorName,
+        /// Row-major index of the value.
+        element: usize,
+    },
+    /// No tensor of this name is in the blob.
+    MissingTensor {
+        /// The name asked for.
+        name: TensorName,
+    },
     /// A vector was asked for as a matrix.
     NotAMatrix {
-        /// Index of the tensor.
-        index: usize,
+        /// The tensor.
+        name: TensorName,
     },
     /// A matrix was asked for as a vector.
     NotAVector {
-        /// Index of the tensor.
-        index: usize,
+        /// The tensor.
+        name: TensorName,
     },
-    /// The payload does not fit the header's `u32` length.
+    /// A tensor's shape or kind differs from what the layer reading it declares.
+    NotAsDeclared {
+        /// The tensor.
+        name: TensorName,
+        /// What the layer declares.
+        declared: Shape,
+    },
+    /// The payload does not fit the header's `u32` length, or a dimension does not fit `u32`.
     TooLarge {
-        /// Payload bytes.
+        /// The size that does not fit.
         len: usize,
     },
     /// postcard failed to encode the body.
     Encode(&'static str),
+    /// The output buffer of [`encode`] is shorter than the file.
+    BufferTooSmall {
+        /// Bytes needed.
+        needed: usize,
+        /// Bytes given.
+        got: usize,
+    },
 }
 
-/// Writes a shape as `[rows, cols]` or `[len]`.
+impl From<ConfigError> for BlobError {
+    fn from(e: ConfigError) -> Self {
+        BlobError::Config(e)
+    }
+}
+
+/// Writes a shape, or "an unsupported shape".
 struct ShapeText(Option<Shape>);
 
 impl core::fmt::Display for ShapeText {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self.0 {
-            Some(Shape::Matrix { rows, cols }) => write!(f, "matrix [{rows}, {cols}]"),
-            Some(Shape::Vector { len }) => write!(f, "vector [{len}]"),
+            Some(shape) => write!(f, "{shape}"),
             None => write!(f, "an unsupported shape"),
         }
     }
@@ -247,52 +279,54 @@ impl core::fmt::Display for BlobError {
             BlobError::TrailingBytes { count } => {
                 write!(f, "{count} bytes follow the blob body inside the payload")
             }
-            BlobError::Config(why) => write!(f, "unsupported network configuration: {why}"),
+            BlobError::Config(e) => write!(f, "unsupported network configuration: {e}"),
             BlobError::FeatureScales => write!(f, "a feature scale is zero, negative or not finite"),
             BlobError::TensorCount { expected, found } => {
                 write!(f, "{found} tensors where the configuration needs {expected}")
             }
-            BlobError::TensorName { index } => {
-                write!(f, "tensor {index} is not named as the configuration's tensor {index}")
+            BlobError::TensorName { index, expected } => {
+                write!(f, "tensor {index} should be named `{expected}`")
             }
-            BlobError::TensorShape { index, expected, found } => write!(
+            BlobError::TensorShape { name, expected, found } => write!(
                 f,
-                "tensor {index} is {} where the configuration needs {}",
+                "tensor `{name}` is {} where the configuration needs {expected}",
                 ShapeText(found),
-                ShapeText(Some(expected))
             ),
-            BlobError::DataLength { index, expected, found } => write!(
+            BlobError::DataLength { name, expected, found } => write!(
                 f,
-                "tensor {index} holds {found} data bytes where its shape and the blob's precision \
+                "tensor `{name}` holds {found} data bytes where its shape and the blob's precision \
                  need {expected}"
             ),
-            BlobError::ScalesLength { index, expected, found } => {
+            BlobError::ScalesLength { name, expected, found } => {
                 write!(
                     f,
-                    "tensor {index} holds {found} scale bytes where {expected} are needed"
+                    "tensor `{name}` holds {found} scale bytes where {expected} are needed"
                 )
             }
-            BlobError::BadScale { index, row } => {
-                write!(f, "tensor {index}: the scale of row {row} is negative or not finite")
+            BlobError::BadScale { name, row } => {
+                write!(f, "tensor `{name}`: the scale of row {row} is negative or not finite")
             }
-            BlobError::MissingTensor => write!(f, "no tensor of that name in the blob"),
-            BlobError::NotAMatrix { index } => write!(f, "tensor {index} is a vector, not a matrix"),
-            BlobError::NotAVector { index } => write!(f, "tensor {index} is a matrix, not a vector"),
+            BlobError::NonFinite { name, element } => {
+                write!(f, "tensor `{name}`: value {element} is not finite")
+            }
+            BlobError::MissingTensor { name } => write!(f, "no tensor `{name}` in the blob"),
+            BlobError::NotAMatrix { name } => write!(f, "tensor `{name}` is a vector, not a matrix"),
+            BlobError::NotAVector { name } => write!(f, "tensor `{name}` is a matrix, not a vector"),
+            BlobError::NotAsDeclared { name, declared } => {
+                write!(f, "tensor `{name}` is not the {declared} its layer reads")
+            }
             BlobError::TooLarge { len } => {
-                write!(f, "a payload of {len} bytes exceeds the format's u32 length")
+                write!(f, "a size of {len} exceeds the format's u32 range")
             }
             BlobError::Encode(why) => write!(f, "the body cannot be encoded: {why}"),
+            BlobError::BufferTooSmall { needed, got } => {
+                write!(f, "the output holds {got} bytes; the blob needs {needed}")
+            }
         }
     }
 }
 
 impl core::error::Error for BlobError {}
-
-impl From<BlobError> for Error {
-    fn from(e: BlobError) -> Self {
-        Error::Blob(e)
-    }
-}
 
 /// The payload of a blob; see the [module docs](self).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -333,29 +367,17 @@ fn bytes<S: serde::Serializer>(value: &&[u8], serializer: S) -> Result<S::Ok, S:
 impl<'a> TensorRecord<'a> {
     /// A record of `shape` over `scales` and `data` (nothing is checked but the dimensions).
     ///
-    /// Errors: [`Error::CapacityExceeded`] for a dimension beyond `u32`.
-    pub fn new(name: &'a str, shape: Shape, scales: &'a [u8], data: &'a [u8]) -> Result<Self, Error> {
-        let dim = |n: usize| {
-            u32::try_from(n).map_err(|_| Error::CapacityExceeded {
-                what: "tensor dimension",
-                capacity: u32::MAX as usize,
-            })
+    /// Errors: [`BlobError::TooLarge`] for a dimension beyond `u32`.
+    pub fn new(name: &'a str, shape: Shape, scales: &'a [u8], data: &'a [u8]) -> Result<Self, BlobError> {
+        let dim = |len: usize| u32::try_from(len).map_err(|_| BlobError::TooLarge { len });
+        let dims = match shape {
+            Shape::Matrix { rows, cols } => [dim(rows)?, dim(cols)?].as_slice().try_into(),
+            Shape::Vector { len } => [dim(len)?].as_slice().try_into(),
         };
-        let mut dims = Vec::new();
-        let too_many = Error::CapacityExceeded {
-            what: "tensor dimensions",
-            capacity: 2,
-        };
-        match shape {
-            Shape::Matrix { rows, cols } => {
-                dims.push(dim(rows)?).map_err(|_| too_many)?;
-                dims.push(dim(cols)?).map_err(|_| too_many)?;
-            }
-            Shape::Vector { len } => dims.push(dim(len)?).map_err(|_| too_many)?,
-        }
         Ok(TensorRecord {
             name,
-            shape: dims,
+            // Two dimensions at most: always fits.
+            shape: dims.unwrap_or_default(),
             scales,
             data,
         })
@@ -386,8 +408,8 @@ impl<'a> Blob<'a> {
     /// Reads and validates the blob in `bytes`, borrowing every name and tensor from it (works
     /// on the `&'static [u8]` of `include_bytes!`).
     ///
-    /// Errors: [`Error::Blob`] with the first failed check of the [module docs](self).
-    pub fn read(bytes: &'a [u8]) -> Result<Blob<'a>, Error> {
+    /// Errors: the [`BlobError`] of the first failed check of the [module docs](self).
+    pub fn read(bytes: &'a [u8]) -> Result<Blob<'a>, BlobError> {
         let min = HEADER_LEN + TRAILER_LEN;
         let too_short = BlobError::TooShort { len: bytes.len(), min };
         let (header, rest) = bytes.split_at_checked(HEADER_LEN).ok_or(too_short)?;
@@ -395,29 +417,28 @@ impl<'a> Blob<'a> {
         let (payload, trailer) = rest.split_at_checked(actual).ok_or(too_short)?;
         let magic: [u8; 4] = array(header, 0).ok_or(too_short)?;
         if magic != MAGIC {
-            return Err(BlobError::BadMagic { found: magic }.into());
+            return Err(BlobError::BadMagic { found: magic });
         }
         let version = u16::from_le_bytes(array(header, 4).ok_or(too_short)?);
         if version != FORMAT_VERSION {
             return Err(BlobError::UnsupportedVersion {
                 found: version,
                 supported: FORMAT_VERSION,
-            }
-            .into());
+            });
         }
         let declared = u32::from_le_bytes(array(header, 6).ok_or(too_short)?);
         if usize::try_from(declared).ok() != Some(actual) {
-            return Err(BlobError::LengthMismatch { declared, actual }.into());
+            return Err(BlobError::LengthMismatch { declared, actual });
         }
         let stored = u32::from_le_bytes(array(trailer, 0).ok_or(too_short)?);
         let computed = CRC32.checksum(payload);
         if stored != computed {
-            return Err(BlobError::Checksum { stored, computed }.into());
+            return Err(BlobError::Checksum { stored, computed });
         }
         let (body, left) =
             postcard::take_from_bytes::<BlobBody<'a>>(payload).map_err(|e| BlobError::Decode(postcard_reason(&e)))?;
         if !left.is_empty() {
-            return Err(BlobError::TrailingBytes { count: left.len() }.into());
+            return Err(BlobError::TrailingBytes { count: left.len() });
         }
         validate(&body)?;
         Ok(Blob { body })
@@ -451,36 +472,99 @@ impl<'a> Blob<'a> {
     /// The weight matrix `name`, borrowed from the file.
     ///
     /// Errors: [`BlobError::MissingTensor`]; [`BlobError::NotAMatrix`] for a vector.
-    pub fn matrix(&self, name: &str) -> Result<Matrix<'a>, Error> {
-        let (index, record) = self.find(name)?;
+    pub fn matrix(&self, name: &str) -> Result<Matrix<'a>, BlobError> {
+        let (name, record) = self.find(name)?;
         match record.shape() {
-            Some(Shape::Matrix { rows, cols }) => match self.body.precision {
-                Precision::F32 => Matrix::new_f32(rows, cols, record.data),
-                Precision::Int8 => Matrix::new_int8(rows, cols, record.data, record.scales),
-            },
-            _ => Err(BlobError::NotAMatrix { index }.into()),
+            Some(Shape::Matrix { rows, cols }) => self.view_matrix(name, record, rows, cols),
+            _ => Err(BlobError::NotAMatrix { name }),
         }
     }
 
     /// The f32 vector `name` (bias, LayerNorm gain or shift), borrowed from the file.
     ///
     /// Errors: [`BlobError::MissingTensor`]; [`BlobError::NotAVector`] for a matrix.
-    pub fn vector(&self, name: &str) -> Result<Vector<'a>, Error> {
-        let (index, record) = self.find(name)?;
+    pub fn vector(&self, name: &str) -> Result<Vector<'a>, BlobError> {
+        let (name, record) = self.find(name)?;
         match record.shape() {
-            Some(Shape::Vector { len }) => Vector::new(len, record.data),
-            _ => Err(BlobError::NotAVector { index }.into()),
+            Some(Shape::Vector { len }) => {
+                Vector::new(len, record.data).map_err(|_| data_length(name, record, 4 * len))
+            }
+            _ => Err(BlobError::NotAVector { name }),
         }
     }
 
-    /// The index and record of the tensor `name`.
-    fn find(&self, name: &str) -> Result<(usize, &TensorRecord<'a>), Error> {
-        self.body
+    /// The view of a matrix record (its lengths were checked by [`Blob::read`]).
+    fn view_matrix(
+        &self,
+        name: TensorName,
+        record: &TensorRecord<'a>,
+        rows: usize,
+        cols: usize,
+    ) -> Result<Matrix<'a>, BlobError> {
+        match self.body.precision {
+            Precision::F32 => {
+                Matrix::new_f32(rows, cols, record.data).map_err(|_| data_length(name, record, 4 * rows * cols))
+            }
+            Precision::Int8 => Matrix::new_int8(rows, cols, record.data, record.scales)
+                .map_err(|_| data_length(name, record, rows * cols)),
+        }
+    }
+
+    /// The name and record of the tensor `name`.
+    fn find(&self, name: &str) -> Result<(TensorName, &TensorRecord<'a>), BlobError> {
+        let name = TensorName::new(format_args!("{name}")).ok_or(ConfigError::NameTooLong)?;
+        let record = self
+            .body
             .tensors
             .iter()
-            .enumerate()
-            .find(|(_, t)| t.name == name)
-            .ok_or(Error::Blob(BlobError::MissingTensor))
+            .find(|t| name == *t.name)
+            .ok_or(BlobError::MissingTensor { name })?;
+        Ok((name, record))
+    }
+}
+
+/// A [`BlobError::DataLength`] for `record`.
+fn data_length(name: TensorName, record: &TensorRecord<'_>, expected: usize) -> BlobError {
+    BlobError::DataLength {
+        name,
+        expected,
+        found: record.data.len(),
+    }
+}
+
+/// The blob as the source of the layers' tensors ([`Weights::read`]): each declared tensor must
+/// be in the blob with the declared shape.
+impl<'a> TensorSource<'a> for &Blob<'a> {
+    type Error = BlobError;
+
+    fn matrix(&mut self, spec: TensorSpec) -> Result<Matrix<'a>, BlobError> {
+        let (name, record) = self.find(spec.name.as_str())?;
+        match (record.shape(), spec.shape) {
+            (Some(found), Shape::Matrix { rows, cols }) if found == spec.shape => {
+                self.view_matrix(name, record, rows, cols)
+            }
+            _ => Err(BlobError::NotAsDeclared {
+                name,
+                declared: spec.shape,
+            }),
+        }
+    }
+
+    fn vector(&mut self, spec: TensorSpec) -> Result<Vector<'a>, BlobError> {
+        let (name, record) = self.find(spec.name.as_str())?;
+        match (record.shape(), spec.shape) {
+            (Some(found), Shape::Vector { len }) if found == spec.shape => {
+                Vector::new(len, record.data).map_err(|_| data_length(name, record, 4 * len))
+            }
+            _ => Err(BlobError::NotAsDeclared {
+                name,
+                declared: spec.shape,
+            }),
+        }
+    }
+
+    fn name(&mut self, parts: core::fmt::Arguments<'_>) -> Result<TensorName, BlobError> {
+        Ok(TensorName::new(parts).ok_or(ConfigError::NameTooLong)?)
     }
 }
 
@@ -488,11 +572,11 @@ impl<'a> Blob<'a> {
 /// The body is not validated.
 ///
 /// Errors: [`BlobError::Encode`] if postcard cannot size it; [`BlobError::TooLarge`].
-pub fn encoded_len(body: &BlobBody<'_>) -> Result<usize, Error> {
+pub fn encoded_len(body: &BlobBody<'_>) -> Result<usize, BlobError> {
     let payload = postcard::experimental::serialized_size(body).map_err(|e| BlobError::Encode(postcard_reason(&e)))?;
     payload
         .checked_add(HEADER_LEN + TRAILER_LEN)
-        .ok_or(Error::Blob(BlobError::TooLarge { len: payload }))
+        .ok_or(BlobError::TooLarge { len: payload })
 }
 
 /// Writes the blob of `body` into `out` (see the [module docs](self) for the layout) and returns
@@ -500,13 +584,13 @@ pub fn encoded_len(body: &BlobBody<'_>) -> Result<usize, Error> {
 /// file written always reads back.
 ///
 /// Errors: any [`BlobError`] of the validation; [`BlobError::TooLarge`] for a payload beyond
-/// `u32::MAX` bytes; [`Error::BufferTooSmall`] (in bytes) when `out` is shorter than the file.
-pub fn encode(body: &BlobBody<'_>, out: &mut [u8]) -> Result<usize, Error> {
+/// `u32::MAX` bytes; [`BlobError::BufferTooSmall`] when `out` is shorter than the file.
+pub fn encode(body: &BlobBody<'_>, out: &mut [u8]) -> Result<usize, BlobError> {
     validate(body)?;
     let total = encoded_len(body)?;
     let payload_len = total - HEADER_LEN - TRAILER_LEN;
     let declared = u32::try_from(payload_len).map_err(|_| BlobError::TooLarge { len: payload_len })?;
-    let too_small = Error::BufferTooSmall {
+    let too_small = BlobError::BufferTooSmall {
         needed: total,
         got: out.len(),
     };
@@ -525,7 +609,9 @@ pub fn encode(body: &BlobBody<'_>, out: &mut [u8]) -> Result<usize, Error> {
         .map_err(|e| BlobError::Encode(postcard_reason(&e)))?
         .len();
     if written != payload_len {
-        return Err(BlobError::Encode("the payload's size changed between sizing and writing").into());
+        return Err(BlobError::Encode(
+            "the payload's size changed between sizing and writing",
+        ));
     }
     trailer.copy_from_slice(&CRC32.checksum(payload).to_le_bytes());
     Ok(total)
@@ -553,23 +639,13 @@ fn postcard_reason(e: &postcard::Error) -> &'static str {
     }
 }
 
-/// The reason of a configuration error.
-fn config_error(e: Error) -> BlobError {
-    match e {
-        Error::InvalidConfig(why) => BlobError::Config(why),
-        Error::CapacityExceeded { what, .. } => BlobError::Config(what),
-        _ => BlobError::Config("the tensor table cannot be built"),
-    }
-}
-
 /// Every check of [`Blob::read`] after decoding; see the [module docs](self).
 fn validate(body: &BlobBody<'_>) -> Result<(), BlobError> {
-    body.config.validate().map_err(config_error)?;
     let FeatureScales { distance, variance } = body.scales;
+    let specs = body.config.tensors()?;
     if !(distance.is_finite() && distance > 0.0 && variance.is_finite() && variance > 0.0) {
         return Err(BlobError::FeatureScales);
     }
-    let specs = body.config.tensors().map_err(config_error)?;
     if specs.len() != body.tensors.len() {
         return Err(BlobError::TensorCount {
             expected: specs.len(),
@@ -577,43 +653,47 @@ fn validate(body: &BlobBody<'_>) -> Result<(), BlobError> {
         });
     }
     for (index, (spec, record)) in specs.iter().zip(&body.tensors).enumerate() {
-        if record.name != spec.name.as_str() {
-            return Err(BlobError::TensorName { index });
+        let name = spec.name;
+        if name != *record.name {
+            return Err(BlobError::TensorName { index, expected: name });
         }
         let found = record.shape();
         if found != Some(spec.shape) {
             return Err(BlobError::TensorShape {
-                index,
+                name,
                 expected: spec.shape,
                 found,
             });
         }
         // The sizes come from a validated configuration: far from overflowing.
-        let (data, scales) = match (spec.shape, body.precision) {
-            (Shape::Matrix { rows, cols }, Precision::F32) => (4 * rows * cols, 0),
-            (Shape::Matrix { rows, cols }, Precision::Int8) => (rows * cols, 4 * rows),
-            (Shape::Vector { len }, _) => (4 * len, 0),
+        let int8_matrix = body.precision == Precision::Int8 && matches!(spec.shape, Shape::Matrix { .. });
+        let (data, scales) = match spec.shape {
+            Shape::Matrix { rows, cols } if int8_matrix => (rows * cols, 4 * rows),
+            shape => (4 * shape.len(), 0),
         };
         if record.data.len() != data {
-            return Err(BlobError::DataLength {
-                index,
-                expected: data,
-                found: record.data.len(),
-            });
+            return Err(data_length(name, record, data));
         }
         if record.scales.len() != scales {
             return Err(BlobError::ScalesLength {
-                index,
+                name,
                 expected: scales,
                 found: record.scales.len(),
             });
         }
-        for (row, s) in record.scales.chunks_exact(4).enumerate() {
-            let s = array::<4>(s, 0).map_or(f32::NAN, f32::from_le_bytes);
-            if !(s.is_finite() && s >= 0.0) {
-                return Err(BlobError::BadScale { index, row });
-            }
+        if let Some(row) = f32s(record.scales).position(|s| !(s.is_finite() && s >= 0.0)) {
+            return Err(BlobError::BadScale { name, row });
+        }
+        if !int8_matrix && let Some(element) = f32s(record.data).position(|v| !v.is_finite()) {
+            return Err(BlobError::NonFinite { name, element });
         }
     }
     Ok(())
+}
+
+/// The little-endian f32 values of `bytes`.
+fn f32s(bytes: &[u8]) -> impl Iterator<Item = f32> + '_ {
+    bytes
+        .chunks_exact(4)
+        .map(|b| array::<4>(b, 0).map_or(f32::NAN, f32::from_le_bytes))
 }

@@ -1,6 +1,8 @@
 //! The network's architecture as data: sizes, ablation switches and capacities, stored in every
 //! weight blob. [`NetConfig::tensors`] lists every tensor the configuration needs, with its name
 //! and shape, in blob order: the contract between the trainer, the blob and the forward pass.
+//! The layers declare their own tensors ([`weights`](super::weights)); the list is what they
+//! declare.
 //!
 //! # Layers, in the order of the forward pass
 //! 1. **CNN** on the `4 × 9 × 9` local view (VGG-like): `conv1` 3×3 pad 1 (4 → c₁), `conv2` 3×3
@@ -33,16 +35,13 @@
 //! multiply-accumulates per decision at 64 agents and 50 nodes (the budget is 5 M). Both figures
 //! are checked by `tests/network.rs`.
 
-use core::fmt::Write;
-
-use heapless::{String, Vec};
 use serde::{Deserialize, Serialize};
 
+pub use super::nn::tensor::{MAX_NAME, Shape, TensorName, TensorSpec};
 use crate::capacity::{
     FOV_CHANNELS, FOV_SIZE, MAX_AGENTS, MAX_CNN_CHANNELS, MAX_EMBED, MAX_FFN, MAX_HEAD_DIM, MAX_HIDDEN, MAX_NODES,
     MAX_QUANT_INPUT,
 };
-use crate::error::Error;
 use crate::observation::{DYNAMIC_FEATURES, STATIC_FEATURES};
 
 /// Most attention-focusing layers per graph.
@@ -51,8 +50,6 @@ pub const MAX_FOCUS_LAYERS: usize = 2;
 pub const MAX_ENCODER_LAYERS: usize = 2;
 /// Most tensors of one configuration (the table of a blob: about 48 bytes each).
 pub const MAX_TENSORS: usize = 128;
-/// Longest tensor name, in bytes.
-pub const MAX_NAME: usize = 32;
 /// Number of actions, the width of the policy head.
 pub const ACTIONS: usize = 5;
 
@@ -114,62 +111,6 @@ impl Default for NetConfig {
     }
 }
 
-/// The shape of one tensor.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Shape {
-    /// A weight matrix `[rows, cols]` (int8-quantizable, one scale per row).
-    Matrix {
-        /// Outputs.
-        rows: usize,
-        /// Inputs.
-        cols: usize,
-    },
-    /// An f32 vector (bias, LayerNorm gain or shift).
-    Vector {
-        /// Length.
-        len: usize,
-    },
-}
-
-impl Shape {
-    /// Number of values.
-    pub fn len(&self) -> usize {
-        match *self {
-            Shape::Matrix { rows, cols } => rows * cols,
-            Shape::Vector { len } => len,
-        }
-    }
-
-    /// Whether the tensor holds no values.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-}
-
-/// One tensor a configuration needs: its name and shape.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct TensorSpec {
-    /// Dotted name, e.g. `graph.encoder0.wq`.
-    pub name: String<MAX_NAME>,
-    /// Shape.
-    pub shape: Shape,
-    /// Whether the matrix is stored `[inputs, outputs]` (the graph embeddings; see the
-    /// [module docs](self)) instead of `[outputs, inputs]`.
-    pub transposed: bool,
-}
-
-impl TensorSpec {
-    /// Inputs per output of a matrix (its fan-in, for initialisation): `cols`, or `rows` for a
-    /// transposed one; 0 for a vector.
-    pub fn fan_in(&self) -> usize {
-        match self.shape {
-            Shape::Matrix { rows, .. } if self.transposed => rows,
-            Shape::Matrix { cols, .. } => cols,
-            Shape::Vector { .. } => 0,
-        }
-    }
-}
-
 /// Which graph a branch of the network serves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Graph {
@@ -197,86 +138,38 @@ impl Graph {
     }
 }
 
-/// The names of the parts of one encoder layer, in blob order, with their shapes as functions of
-/// (d, ffn).
-pub const ENCODER_PARTS: [&str; 16] = [
-    "ln1.gain",
-    "ln1.bias",
-    "wq",
-    "bq",
-    "wk",
-    "bk",
-    "wv",
-    "bv",
-    "wo",
-    "bo",
-    "ln2.gain",
-    "ln2.bias",
-    "ffn1.weight",
-    "ffn1.bias",
-    "ffn2.weight",
-    "ffn2.bias",
-];
-
 impl NetConfig {
     /// Checks every size against the crate's capacities.
     ///
-    /// Errors: [`Error::InvalidConfig`] naming the first violated rule.
-    pub fn validate(&self) -> Result<(), Error> {
-        let rule = |ok: bool, why: &'static str| if ok { Ok(()) } else { Err(Error::InvalidConfig(why)) };
+    /// Errors: the first violated rule, as a [`ConfigError`].
+    pub fn validate(&self) -> Result<(), ConfigError> {
         let [c1, c2] = self.cnn_channels.map(usize::from);
-        rule(
-            (1..=MAX_CNN_CHANNELS).contains(&c1) && (1..=MAX_CNN_CHANNELS).contains(&c2),
-            "CNN channels must be 1..=MAX_CNN_CHANNELS",
-        )?;
-        rule(
-            (1..=MAX_HIDDEN).contains(&usize::from(self.cnn_out)),
-            "cnn_out must be 1..=MAX_HIDDEN",
-        )?;
-        rule(
-            (1..=MAX_HIDDEN).contains(&usize::from(self.vector_out)),
-            "vector_out must be 1..=MAX_HIDDEN",
-        )?;
+        within("cnn_channels[0]", c1, MAX_CNN_CHANNELS)?;
+        within("cnn_channels[1]", c2, MAX_CNN_CHANNELS)?;
+        within("cnn_out", usize::from(self.cnn_out), MAX_HIDDEN)?;
+        within("vector_out", usize::from(self.vector_out), MAX_HIDDEN)?;
         let d = usize::from(self.embed);
-        rule((1..=MAX_EMBED).contains(&d), "embed must be 1..=MAX_EMBED")?;
+        within("embed", d, MAX_EMBED)?;
         let heads = usize::from(self.heads);
-        rule(
-            heads >= 1 && d % heads == 0,
-            "embed must be a positive multiple of heads",
-        )?;
-        rule(d / heads <= MAX_HEAD_DIM, "embed / heads must be at most MAX_HEAD_DIM")?;
-        rule(
-            (1..=MAX_FFN).contains(&usize::from(self.ffn)),
-            "ffn must be 1..=MAX_FFN",
-        )?;
-        rule(
-            usize::from(self.focus_layers) <= MAX_FOCUS_LAYERS,
-            "focus_layers must be at most MAX_FOCUS_LAYERS",
-        )?;
-        rule(
-            (1..=MAX_ENCODER_LAYERS).contains(&usize::from(self.encoder_layers)),
-            "encoder_layers must be 1..=MAX_ENCODER_LAYERS",
-        )?;
-        rule(
-            (1..=MAX_HIDDEN).contains(&usize::from(self.hidden)),
-            "hidden must be 1..=MAX_HIDDEN",
-        )?;
-        rule(
-            self.merged_width() <= MAX_QUANT_INPUT,
-            "the merged features exceed MAX_QUANT_INPUT",
-        )?;
-        rule(
-            usize::from(self.max_nodes) == MAX_NODES,
-            "max_nodes differs from this build's MAX_NODES",
-        )?;
-        rule(
-            usize::from(self.max_agents) == MAX_AGENTS,
-            "max_agents differs from this build's MAX_AGENTS",
-        )?;
-        rule(
-            usize::from(self.fov) == FOV_SIZE,
-            "fov differs from this build's FOV_SIZE",
-        )
+        if heads == 0 || d % heads != 0 {
+            return Err(ConfigError::HeadsDoNotDivide { embed: d, heads });
+        }
+        within("embed / heads", d / heads, MAX_HEAD_DIM)?;
+        within("ffn", usize::from(self.ffn), MAX_FFN)?;
+        if usize::from(self.focus_layers) > MAX_FOCUS_LAYERS {
+            return Err(ConfigError::OutOfRange {
+                field: "focus_layers",
+                value: usize::from(self.focus_layers),
+                min: 0,
+                max: MAX_FOCUS_LAYERS,
+            });
+        }
+        within("encoder_layers", usize::from(self.encoder_layers), MAX_ENCODER_LAYERS)?;
+        within("hidden", usize::from(self.hidden), MAX_HIDDEN)?;
+        within("merged width", self.merged_width(), MAX_QUANT_INPUT)?;
+        built_for("max_nodes", usize::from(self.max_nodes), MAX_NODES)?;
+        built_for("max_agents", usize::from(self.max_agents), MAX_AGENTS)?;
+        built_for("fov", usize::from(self.fov), FOV_SIZE)
     }
 
     /// The graphs switched on, static first.
@@ -296,100 +189,10 @@ impl NetConfig {
         if self.share_encoder { "graph" } else { graph.prefix() }
     }
 
-    /// Every tensor of the configuration, in blob order; see the [module docs](self).
-    ///
-    /// Errors: [`Error::InvalidConfig`] from [`validate`](Self::validate).
-    pub fn tensors(&self) -> Result<Vec<TensorSpec, MAX_TENSORS>, Error> {
-        self.validate()?;
-        let mut out = Vec::new();
-        let [c1, c2] = self.cnn_channels.map(usize::from);
-        let k3 = 9;
-        let convs = [
-            (1, c1, FOV_CHANNELS * k3),
-            (2, c1, c1 * k3),
-            (3, c2, c1 * k3),
-            (4, c2, c2 * k3),
-            (5, usize::from(self.cnn_out), c2 * 4),
-        ];
-        for (i, rows, cols) in convs {
-            push_layer(&mut out, format_args!("cnn.conv{i}"), rows, cols)?;
-        }
-        push_layer(&mut out, format_args!("vector"), usize::from(self.vector_out), 4)?;
-        let d = usize::from(self.embed);
-        let ffn = usize::from(self.ffn);
-        for graph in self.graphs() {
-            let p = graph.prefix();
-            push(
-                &mut out,
-                format_args!("{p}.embed.weight"),
-                Shape::Matrix {
-                    rows: graph.features(),
-                    cols: d,
-                },
-            )?;
-            push(&mut out, format_args!("{p}.embed.bias"), Shape::Vector { len: d })?;
-        }
-        let shared_once = if self.share_encoder && self.graphs().next().is_some() {
-            1
-        } else {
-            0
-        };
-        let owners: Vec<Graph, 2> = self
-            .graphs()
-            .take(if self.share_encoder { shared_once } else { 2 })
-            .collect();
-        for graph in owners {
-            let p = self.encoder_prefix(graph);
-            for k in 0..usize::from(self.focus_layers) {
-                push(
-                    &mut out,
-                    format_args!("{p}.focus{k}.wq"),
-                    Shape::Matrix { rows: d, cols: d },
-                )?;
-                push(
-                    &mut out,
-                    format_args!("{p}.focus{k}.wk"),
-                    Shape::Matrix { rows: d, cols: d },
-                )?;
-            }
-            for k in 0..usize::from(self.encoder_layers) {
-                for part in ENCODER_PARTS {
-                    let shape = match part {
-                        "wq" | "wk" | "wv" | "wo" => Shape::Matrix { rows: d, cols: d },
-                        "ffn1.weight" => Shape::Matrix { rows: ffn, cols: d },
-                        "ffn1.bias" => Shape::Vector { len: ffn },
-                        "ffn2.weight" => Shape::Matrix { rows: d, cols: ffn },
-                        _ => Shape::Vector { len: d },
-                    };
-                    push(&mut out, format_args!("{p}.encoder{k}.{part}"), shape)?;
-                }
-            }
-        }
-        let h = usize::from(self.hidden);
-        push_layer(&mut out, format_args!("merge"), h, self.merged_width())?;
-        push_layer(&mut out, format_args!("residual.fc1"), h, h)?;
-        push_layer(&mut out, format_args!("residual.fc2"), h, h)?;
-        push(
-            &mut out,
-            format_args!("lstm.w_ih"),
-            Shape::Matrix { rows: 4 * h, cols: h },
-        )?;
-        push(
-            &mut out,
-            format_args!("lstm.w_hh"),
-            Shape::Matrix { rows: 4 * h, cols: h },
-        )?;
-        push(&mut out, format_args!("lstm.bias"), Shape::Vector { len: 4 * h })?;
-        push_layer(&mut out, format_args!("policy"), ACTIONS, h)?;
-        push_layer(&mut out, format_args!("value"), 1, h)?;
-        push_layer(&mut out, format_args!("blocking"), 1, h)?;
-        Ok(out)
-    }
-
     /// Number of parameters (weights, biases, LayerNorm gains and shifts).
     ///
-    /// Errors: [`Error::InvalidConfig`].
-    pub fn parameters(&self) -> Result<usize, Error> {
+    /// Errors: those of [`tensors`](Self::tensors).
+    pub fn parameters(&self) -> Result<usize, ConfigError> {
         Ok(self.tensors()?.iter().map(|t| t.shape.len()).sum())
     }
 
@@ -427,39 +230,83 @@ impl NetConfig {
     }
 }
 
-/// A tensor name from its formatted parts, e.g. `tensor_name(format_args!("{p}.focus{k}.wq"))`.
-///
-/// Errors: [`Error::CapacityExceeded`] for a name longer than [`MAX_NAME`] bytes.
-pub(crate) fn tensor_name(parts: core::fmt::Arguments<'_>) -> Result<String<MAX_NAME>, Error> {
-    let mut s = String::new();
-    s.write_fmt(parts).map_err(|_| Error::CapacityExceeded {
-        what: "tensor name bytes",
-        capacity: MAX_NAME,
-    })?;
-    Ok(s)
+/// `Ok` when `value` is in `1..=max`.
+fn within(field: &'static str, value: usize, max: usize) -> Result<(), ConfigError> {
+    if (1..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(ConfigError::OutOfRange {
+            field,
+            value,
+            min: 1,
+            max,
+        })
+    }
 }
 
-fn push(out: &mut Vec<TensorSpec, MAX_TENSORS>, name: core::fmt::Arguments<'_>, shape: Shape) -> Result<(), Error> {
-    let s = tensor_name(name)?;
-    let transposed = s.ends_with(".embed.weight");
-    out.push(TensorSpec {
-        name: s,
-        shape,
-        transposed,
-    })
-    .map_err(|_| Error::CapacityExceeded {
-        what: "tensors",
-        capacity: MAX_TENSORS,
-    })
+/// `Ok` when the configuration's `value` equals the build's capacity `build`.
+fn built_for(field: &'static str, value: usize, build: usize) -> Result<(), ConfigError> {
+    if value == build {
+        Ok(())
+    } else {
+        Err(ConfigError::BuildMismatch { field, value, build })
+    }
 }
 
-/// A weight matrix `{name}.weight` and its bias `{name}.bias`.
-fn push_layer(
-    out: &mut Vec<TensorSpec, MAX_TENSORS>,
-    name: core::fmt::Arguments<'_>,
-    rows: usize,
-    cols: usize,
-) -> Result<(), Error> {
-    push(out, format_args!("{name}.weight"), Shape::Matrix { rows, cols })?;
-    push(out, format_args!("{name}.bias"), Shape::Vector { len: rows })
+/// Why a [`NetConfig`] cannot be used by this build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// A size outside the range this build supports.
+    OutOfRange {
+        /// The field (or derived size) out of range.
+        field: &'static str,
+        /// Its value.
+        value: usize,
+        /// Smallest supported value.
+        min: usize,
+        /// Largest supported value.
+        max: usize,
+    },
+    /// The embedding width is not a positive multiple of the head count.
+    HeadsDoNotDivide {
+        /// `embed`.
+        embed: usize,
+        /// `heads`.
+        heads: usize,
+    },
+    /// A size fixed when this build was compiled ([`MAX_NODES`], [`MAX_AGENTS`], [`FOV_SIZE`])
+    /// differs from the configuration's.
+    BuildMismatch {
+        /// The field.
+        field: &'static str,
+        /// The configuration's value.
+        value: usize,
+        /// This build's value.
+        build: usize,
+    },
+    /// A tensor name longer than [`MAX_NAME`] bytes.
+    NameTooLong,
+    /// More tensors than [`MAX_TENSORS`].
+    TooManyTensors,
 }
+
+impl core::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            ConfigError::OutOfRange { field, value, min, max } => {
+                write!(f, "{field} is {value}; this build supports {min}..={max}")
+            }
+            ConfigError::HeadsDoNotDivide { embed, heads } => {
+                write!(f, "embed {embed} is not a positive multiple of heads {heads}")
+            }
+            ConfigError::BuildMismatch { field, value, build } => {
+                write!(f, "{field} is {value} but this build is compiled for {build}")
+            }
+            ConfigError::NameTooLong => write!(f, "a tensor name exceeds {MAX_NAME} bytes"),
+            ConfigError::TooManyTensors => write!(f, "more than {MAX_TENSORS} tensors"),
+        }
+    }
+}
+
+impl core::error::Error for ConfigError {}

@@ -1,8 +1,9 @@
 //! The ALPHA network assembled from a weight blob: one decision's forward pass from a
 //! [`NetworkInput`] and the LSTM state to the policy logits, the value and the blocking logit.
 //!
-//! The layer order, shapes and tensor names are those of [`net_config`](crate::network::config); the
-//! layers themselves are in [`nn`](crate::network::nn). [`Network`] holds only views into the blob
+//! The layer order is that of [`config`](crate::network::config), the tensors those the layers
+//! declare in [`weights`](crate::network::weights); the layers themselves are in
+//! [`nn`](crate::network::nn). [`Network`] holds only views into the blob
 //! (zero-copy); all activations live in a caller-owned [`Workspace`], so a forward pass uses no
 //! heap and little stack.
 //!
@@ -19,56 +20,24 @@
 //! encoder layer also needs a [`FullLayerScratch`] (52 480 bytes, [`Network::forward_with`]): the
 //! layers before the last keep every token's LayerNorm output and one head's keys and values.
 
-use heapless::Vec;
-
 use crate::capacity::{
     FOV_CHANNELS, FOV_SIZE, MAX_AGENTS, MAX_EMBED, MAX_HIDDEN, MAX_NODES, MAX_QUANT_INPUT, MAX_TOKENS,
 };
 use crate::error::Error;
-use crate::network::blob::Blob;
-use crate::network::config::{ACTIONS, Graph, MAX_ENCODER_LAYERS, MAX_FOCUS_LAYERS, NetConfig, tensor_name};
+use crate::network::blob::{Blob, BlobError};
+use crate::network::config::{ACTIONS, Graph, NetConfig};
 use crate::network::nn::Precision;
 use crate::network::nn::conv::{ConvShape, conv2d, max_pool2};
-use crate::network::nn::encoder::{EncoderScratch, EncoderWeights, FullLayerScratch, encoder_layer, encoder_layer_ego};
-use crate::network::nn::focus::{FocusScratch, FocusWeights, focus};
-use crate::network::nn::linear::{linear, linear_transposed_rows};
+use crate::network::nn::encoder::{EncoderScratch, FullLayerScratch, encoder_layer, encoder_layer_ego};
+use crate::network::nn::focus::{FocusScratch, focus};
+use crate::network::nn::linear::linear_transposed_rows;
 use crate::network::nn::lstm::lstm_cell;
 use crate::network::nn::norm::relu;
-use crate::network::nn::tensor::{Matrix, Vector};
+use crate::network::weights::Weights;
 use crate::observation::{FeatureScales, NetworkInput};
 
 /// Largest width of the merged features: CNN, goal vector and two graph outputs.
 const MAX_MERGED: usize = 2 * MAX_HIDDEN + 2 * MAX_EMBED;
-
-/// A weight matrix and its bias.
-#[derive(Debug, Clone, Copy)]
-struct Layer<'a> {
-    weight: Matrix<'a>,
-    bias: Vector<'a>,
-}
-
-impl<'a> Layer<'a> {
-    /// The tensors `{name}.weight` and `{name}.bias`.
-    fn read(blob: &Blob<'a>, name: core::fmt::Arguments<'_>) -> Result<Self, Error> {
-        Ok(Layer {
-            weight: blob.matrix(&tensor_name(format_args!("{name}.weight"))?)?,
-            bias: blob.vector(&tensor_name(format_args!("{name}.bias"))?)?,
-        })
-    }
-
-    fn forward(&self, p: Precision, x: &[f32], y: &mut [f32], q: &mut [i8]) -> Result<(), Error> {
-        linear(p, &self.weight, Some(&self.bias), x, y, q)
-    }
-}
-
-/// One graph's branch: its embedding, focusing layers and encoder layers.
-#[derive(Debug, Clone)]
-struct Branch<'a> {
-    graph: Graph,
-    embed: Layer<'a>,
-    focus: Vec<FocusWeights<'a>, MAX_FOCUS_LAYERS>,
-    encoders: Vec<EncoderWeights<'a>, MAX_ENCODER_LAYERS>,
-}
 
 /// The network: the configuration and views of every tensor of one blob.
 #[derive(Debug, Clone)]
@@ -76,17 +45,7 @@ pub struct Network<'a> {
     config: NetConfig,
     scales: FeatureScales,
     precision: Precision,
-    convs: [Layer<'a>; 5],
-    vector: Layer<'a>,
-    branches: Vec<Branch<'a>, 2>,
-    merge: Layer<'a>,
-    residual: [Layer<'a>; 2],
-    lstm_ih: Matrix<'a>,
-    lstm_hh: Matrix<'a>,
-    lstm_bias: Vector<'a>,
-    policy: Layer<'a>,
-    value: Layer<'a>,
-    blocking: Layer<'a>,
+    weights: Weights<'a>,
 }
 
 /// The recurrent state of one robot: the LSTM's hidden and cell vectors (`2 × MAX_HIDDEN` f32,
@@ -164,86 +123,19 @@ fn prefix(buf: &mut [f32], len: usize) -> Result<&mut [f32], Error> {
 }
 
 impl<'a> Network<'a> {
-    /// Resolves every tensor of `blob` (already validated by [`Blob::read`]).
+    /// Resolves every tensor of `blob` (already validated by [`Blob::read`]) as the layers
+    /// declare them ([`Weights::read`]).
     ///
-    /// Errors: a tensor missing from the blob (only possible for a blob that was not read with
-    /// [`Blob::read`]).
-    pub fn new(blob: &Blob<'a>) -> Result<Self, Error> {
+    /// Errors: a tensor missing from the blob or not as its layer declares it (only possible for
+    /// a blob that was not read with [`Blob::read`]).
+    pub fn new(blob: &Blob<'a>) -> Result<Self, BlobError> {
         let config = *blob.config();
         config.validate()?;
-        let matrix = |parts: core::fmt::Arguments<'_>| blob.matrix(&tensor_name(parts)?);
-        let vector = |parts: core::fmt::Arguments<'_>| blob.vector(&tensor_name(parts)?);
-        let mut branches = Vec::new();
-        for graph in config.graphs() {
-            let p = config.encoder_prefix(graph);
-            let mut focus = Vec::new();
-            for k in 0..config.focus_layers {
-                let weights = FocusWeights {
-                    wq: matrix(format_args!("{p}.focus{k}.wq"))?,
-                    wk: matrix(format_args!("{p}.focus{k}.wk"))?,
-                };
-                focus
-                    .push(weights)
-                    .map_err(|_| Error::InvalidConfig("too many focusing layers"))?;
-            }
-            let mut encoders = Vec::new();
-            for k in 0..config.encoder_layers {
-                let m = |part: &str| matrix(format_args!("{p}.encoder{k}.{part}"));
-                let v = |part: &str| vector(format_args!("{p}.encoder{k}.{part}"));
-                let weights = EncoderWeights {
-                    ln1_gain: v("ln1.gain")?,
-                    ln1_bias: v("ln1.bias")?,
-                    wq: m("wq")?,
-                    bq: v("bq")?,
-                    wk: m("wk")?,
-                    bk: v("bk")?,
-                    wv: m("wv")?,
-                    bv: v("bv")?,
-                    wo: m("wo")?,
-                    bo: v("bo")?,
-                    ln2_gain: v("ln2.gain")?,
-                    ln2_bias: v("ln2.bias")?,
-                    ffn1: m("ffn1.weight")?,
-                    ffn1_bias: v("ffn1.bias")?,
-                    ffn2: m("ffn2.weight")?,
-                    ffn2_bias: v("ffn2.bias")?,
-                };
-                encoders
-                    .push(weights)
-                    .map_err(|_| Error::InvalidConfig("too many encoder layers"))?;
-            }
-            let branch = Branch {
-                graph,
-                embed: Layer::read(blob, format_args!("{}.embed", graph.prefix()))?,
-                focus,
-                encoders,
-            };
-            branches
-                .push(branch)
-                .map_err(|_| Error::InvalidConfig("more than two graphs"))?;
-        }
-        let layer = |name: &str| Layer::read(blob, format_args!("{name}"));
         Ok(Network {
             config,
             scales: *blob.feature_scales(),
             precision: blob.precision(),
-            convs: [
-                layer("cnn.conv1")?,
-                layer("cnn.conv2")?,
-                layer("cnn.conv3")?,
-                layer("cnn.conv4")?,
-                layer("cnn.conv5")?,
-            ],
-            vector: layer("vector")?,
-            branches,
-            merge: layer("merge")?,
-            residual: [layer("residual.fc1")?, layer("residual.fc2")?],
-            lstm_ih: blob.matrix("lstm.w_ih")?,
-            lstm_hh: blob.matrix("lstm.w_hh")?,
-            lstm_bias: blob.vector("lstm.bias")?,
-            policy: layer("policy")?,
-            value: layer("value")?,
-            blocking: layer("blocking")?,
+            weights: Weights::read(&config, &mut &*blob)?,
         })
     }
 
@@ -329,12 +221,12 @@ impl<'a> Network<'a> {
                 needed: cnn_out + vector_out,
                 got: MAX_MERGED,
             })?;
-        self.vector.forward(p, &input.vector, v, &mut ws.q)?;
+        self.weights.vector.forward(p, &input.vector, v, &mut ws.q)?;
         relu(v);
         let d = usize::from(cfg.embed);
         let heads = usize::from(cfg.heads);
         let mut offset = cnn_out + vector_out;
-        for branch in &self.branches {
+        for branch in &self.weights.branches {
             let (n, ego, capacity) = match branch.graph {
                 Graph::Static => (input.static_len, input.static_ego, MAX_NODES),
                 Graph::Dynamic => (input.dynamic_len, 0, MAX_AGENTS),
@@ -387,13 +279,13 @@ impl<'a> Network<'a> {
         let h = usize::from(cfg.hidden);
         let merged = ws.merged.get(..offset).unwrap_or(&[]);
         let x = prefix(&mut ws.hidden, h)?;
-        self.merge.forward(p, merged, x, &mut ws.q)?;
+        self.weights.merge.forward(p, merged, x, &mut ws.q)?;
         relu(x);
         let inner = prefix(&mut ws.inner, h)?;
-        self.residual[0].forward(p, x, inner, &mut ws.q)?;
+        self.weights.residual[0].forward(p, x, inner, &mut ws.q)?;
         relu(inner);
         let gates = prefix(&mut ws.gates, h)?;
-        self.residual[1].forward(p, inner, gates, &mut ws.q)?;
+        self.weights.residual[1].forward(p, inner, gates, &mut ws.q)?;
         for (xi, yi) in x.iter_mut().zip(gates.iter()) {
             *xi = (*xi + yi).max(0.0);
         }
@@ -401,9 +293,9 @@ impl<'a> Network<'a> {
         let (hs, cs) = (prefix(&mut state.h, h)?, prefix(&mut state.c, h)?);
         lstm_cell(
             p,
-            &self.lstm_ih,
-            &self.lstm_hh,
-            &self.lstm_bias,
+            &self.weights.lstm.w_ih,
+            &self.weights.lstm.w_hh,
+            &self.weights.lstm.bias,
             x,
             hs,
             cs,
@@ -415,11 +307,11 @@ impl<'a> Network<'a> {
             value: 0.0,
             blocking: 0.0,
         };
-        self.policy.forward(p, hs, &mut out.logits, &mut ws.q)?;
+        self.weights.policy.forward(p, hs, &mut out.logits, &mut ws.q)?;
         let mut one = [0.0];
-        self.value.forward(p, hs, &mut one, &mut ws.q)?;
+        self.weights.value.forward(p, hs, &mut one, &mut ws.q)?;
         out.value = one[0];
-        self.blocking.forward(p, hs, &mut one, &mut ws.q)?;
+        self.weights.blocking.forward(p, hs, &mut one, &mut ws.q)?;
         out.blocking = one[0];
         Ok(out)
     }
@@ -453,7 +345,7 @@ impl<'a> Network<'a> {
         // Ping-pong between a and b: conv1 a→b, conv2 b→a, pool a→b, conv3 b→a, conv4 a→b,
         // pool b→a, conv5 a→merged.
         let (mut src, mut dst) = (a, b);
-        for ((s, pool), layer) in steps.iter().zip(&self.convs) {
+        for ((s, pool), layer) in steps.iter().zip(&self.weights.convs) {
             let len_in = s.in_channels * s.height * s.width;
             let len_out = s.out_channels * s.out_height() * s.out_width();
             let x = src.get(..len_in).ok_or(Error::BufferTooSmall {
@@ -481,7 +373,8 @@ impl<'a> Network<'a> {
             got: src.len(),
         })?;
         let y = prefix(&mut ws.merged, cnn_out)?;
-        conv2d(p, &self.convs[4].weight, &self.convs[4].bias, &last, x, y, &mut ws.q)?;
+        let conv5 = &self.weights.convs[4];
+        conv2d(p, &conv5.weight, &conv5.bias, &last, x, y, &mut ws.q)?;
         relu(y);
         Ok(())
     }

@@ -48,13 +48,12 @@ use super::linear::{linear, linear_rows, linear_transposed_rows};
 use super::math;
 use super::norm::{layer_norm, layer_norm_in_place, relu, softmax};
 use super::quant::{dequantize, quantize};
-use super::tensor::{Matrix, Storage, Vector, check_len};
+use super::tensor::{Matrix, Storage, TensorSource, Vector, check_len};
 use crate::capacity::{MAX_EMBED, MAX_FFN, MAX_HEAD_DIM, MAX_TOKENS};
 use crate::error::Error;
 
-/// The weights of one encoder layer, in the order of
-/// [`ENCODER_PARTS`](crate::network::config::ENCODER_PARTS); `d` is the embedding width, `ffn` the
-/// feed-forward width. Matrices are `[out, in]`.
+/// The weights of one encoder layer, in blob order (the order of [`read`](Self::read)); `d` is
+/// the embedding width, `ffn` the feed-forward width. Matrices are `[out, in]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EncoderWeights<'a> {
     /// `ln1.gain`: LN1's gain, `d`.
@@ -89,6 +88,37 @@ pub struct EncoderWeights<'a> {
     pub ffn2: Matrix<'a>,
     /// `ffn2.bias`: its bias, `d`.
     pub ffn2_bias: Vector<'a>,
+}
+
+impl<'a> EncoderWeights<'a> {
+    /// Reads the layer whose tensors are named `{prefix}.{part}` (the parts as the fields' docs
+    /// name them) from `source`.
+    pub fn read<S: TensorSource<'a>>(
+        source: &mut S,
+        prefix: core::fmt::Arguments<'_>,
+        d: usize,
+        ffn: usize,
+    ) -> Result<Self, S::Error> {
+        let p = source.name(prefix)?;
+        Ok(EncoderWeights {
+            ln1_gain: source.read_vector(format_args!("{p}.ln1.gain"), d)?,
+            ln1_bias: source.read_vector(format_args!("{p}.ln1.bias"), d)?,
+            wq: source.read_matrix(format_args!("{p}.wq"), d, d)?,
+            bq: source.read_vector(format_args!("{p}.bq"), d)?,
+            wk: source.read_matrix(format_args!("{p}.wk"), d, d)?,
+            bk: source.read_vector(format_args!("{p}.bk"), d)?,
+            wv: source.read_matrix(format_args!("{p}.wv"), d, d)?,
+            bv: source.read_vector(format_args!("{p}.bv"), d)?,
+            wo: source.read_matrix(format_args!("{p}.wo"), d, d)?,
+            bo: source.read_vector(format_args!("{p}.bo"), d)?,
+            ln2_gain: source.read_vector(format_args!("{p}.ln2.gain"), d)?,
+            ln2_bias: source.read_vector(format_args!("{p}.ln2.bias"), d)?,
+            ffn1: source.read_matrix(format_args!("{p}.ffn1.weight"), ffn, d)?,
+            ffn1_bias: source.read_vector(format_args!("{p}.ffn1.bias"), ffn)?,
+            ffn2: source.read_matrix(format_args!("{p}.ffn2.weight"), d, ffn)?,
+            ffn2_bias: source.read_vector(format_args!("{p}.ffn2.bias"), d)?,
+        })
+    }
 }
 
 /// Working memory of [`encoder_layer_ego`], and the small part of [`FullLayerScratch`]:

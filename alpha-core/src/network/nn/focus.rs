@@ -24,7 +24,7 @@ use super::Precision;
 use super::linear::{linear, linear_transposed_rows};
 use super::math;
 use super::norm::softmax;
-use super::tensor::{Matrix, Storage};
+use super::tensor::{Matrix, Storage, TensorSource};
 use crate::capacity::{MAX_EMBED, MAX_TOKENS};
 use crate::error::Error;
 
@@ -35,6 +35,21 @@ pub struct FocusWeights<'a> {
     pub wq: Matrix<'a>,
     /// `W_K`: a token to its key `k_j`.
     pub wk: Matrix<'a>,
+}
+
+impl<'a> FocusWeights<'a> {
+    /// Reads the layer whose tensors are `{prefix}.wq` and `{prefix}.wk`, both `[d, d]`.
+    pub fn read<S: TensorSource<'a>>(
+        source: &mut S,
+        prefix: core::fmt::Arguments<'_>,
+        d: usize,
+    ) -> Result<Self, S::Error> {
+        let p = source.name(prefix)?;
+        Ok(FocusWeights {
+            wq: source.read_matrix(format_args!("{p}.wq"), d, d)?,
+            wk: source.read_matrix(format_args!("{p}.wk"), d, d)?,
+        })
+    }
 }
 
 /// Working memory of [`focus`]: the query, `W_Kᵀ q` and the scores, 1 024 bytes

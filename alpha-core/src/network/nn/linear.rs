@@ -51,7 +51,7 @@ use core::ops::Range;
 
 use super::Precision;
 use super::quant::{dequantize, quantize};
-use super::tensor::{Matrix, Storage, Vector, check_len};
+use super::tensor::{Matrix, Storage, TensorSource, Vector, check_len};
 use crate::capacity::MAX_EMBED;
 use crate::error::Error;
 
@@ -465,5 +465,51 @@ pub fn linear_transposed_rows(
             }
             Ok(())
         }
+    }
+}
+
+/// A weight matrix `{name}.weight` and its bias `{name}.bias`: a fully connected layer, or a
+/// convolution's kernels as the matrix `[out, in · kh · kw]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Linear<'a> {
+    /// `[outputs, inputs]` (transposed: `[inputs, outputs]`).
+    pub weight: Matrix<'a>,
+    /// One value per output.
+    pub bias: Vector<'a>,
+}
+
+impl<'a> Linear<'a> {
+    /// Reads the layer `name` with `outputs × inputs` weights from `source`.
+    pub fn read<S: TensorSource<'a>>(
+        source: &mut S,
+        name: core::fmt::Arguments<'_>,
+        outputs: usize,
+        inputs: usize,
+    ) -> Result<Self, S::Error> {
+        Ok(Linear {
+            weight: source.read_matrix(format_args!("{name}.weight"), outputs, inputs)?,
+            bias: source.read_vector(format_args!("{name}.bias"), outputs)?,
+        })
+    }
+
+    /// Reads the layer `name` with its weights stored transposed, `[inputs, outputs]` (the graph
+    /// embeddings, applied with [`linear_transposed_rows`]).
+    pub fn read_transposed<S: TensorSource<'a>>(
+        source: &mut S,
+        name: core::fmt::Arguments<'_>,
+        outputs: usize,
+        inputs: usize,
+    ) -> Result<Self, S::Error> {
+        Ok(Linear {
+            weight: source.read_transposed(format_args!("{name}.weight"), inputs, outputs)?,
+            bias: source.read_vector(format_args!("{name}.bias"), outputs)?,
+        })
+    }
+
+    /// `y = W x + b`: [`linear`].
+    ///
+    /// Errors: as [`linear`].
+    pub fn forward(&self, p: Precision, x: &[f32], y: &mut [f32], q: &mut [i8]) -> Result<(), Error> {
+        linear(p, &self.weight, Some(&self.bias), x, y, q)
     }
 }

@@ -25,8 +25,37 @@ use super::Precision;
 use super::linear::{check_int8_len, for_each_dot_f32, for_each_dot_i8, require_int8};
 use super::math::{sigmoid, tanh};
 use super::quant::{dequantize, quantize};
-use super::tensor::{Matrix, Vector, check_len};
+use super::tensor::{Matrix, TensorSource, Vector, check_len};
 use crate::error::Error;
+
+/// The weights of an LSTM cell of width `H`: `{name}.w_ih` `[4H, in]`, `{name}.w_hh` `[4H, H]`
+/// and one bias `{name}.bias` of `4H` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LstmWeights<'a> {
+    /// Input to gates, `[4H, in]`.
+    pub w_ih: Matrix<'a>,
+    /// Hidden state to gates, `[4H, H]`.
+    pub w_hh: Matrix<'a>,
+    /// Gate bias, `4H`.
+    pub bias: Vector<'a>,
+}
+
+impl<'a> LstmWeights<'a> {
+    /// Reads the cell `name` with `inputs` inputs and width `hidden` from `source`.
+    pub fn read<S: TensorSource<'a>>(
+        source: &mut S,
+        name: core::fmt::Arguments<'_>,
+        inputs: usize,
+        hidden: usize,
+    ) -> Result<Self, S::Error> {
+        let p = source.name(name)?;
+        Ok(LstmWeights {
+            w_ih: source.read_matrix(format_args!("{p}.w_ih"), 4 * hidden, inputs)?,
+            w_hh: source.read_matrix(format_args!("{p}.w_hh"), 4 * hidden, hidden)?,
+            bias: source.read_vector(format_args!("{p}.bias"), 4 * hidden)?,
+        })
+    }
+}
 
 /// One LSTM step, `h` and `c` updated in place; see the [module docs](self). `W_ih` is
 /// `[4H, in]`, `W_hh` `[4H, H]`, `bias` `4H`, `x` `in` values; `gates` is scratch of at least

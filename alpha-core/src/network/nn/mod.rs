@@ -24,7 +24,8 @@ pub mod norm;
 pub mod quant;
 pub mod tensor;
 
-pub use tensor::{Matrix, Storage, Vector};
+pub use linear::Linear;
+pub use tensor::{MAX_NAME, Matrix, Shape, Storage, TensorName, TensorSource, TensorSpec, Vector};
 
 /// Which arithmetic a forward pass uses; see the [module docs](self).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]

@@ -50,6 +50,13 @@ fn f32_at(bytes: &[u8], i: usize) -> f32 {
 }
 
 impl<'a> Matrix<'a> {
+    /// The `0 × 0` matrix: what a source that only records declarations answers.
+    pub const EMPTY: Matrix<'static> = Matrix {
+        rows: 0,
+        cols: 0,
+        storage: Storage::F32(&[]),
+    };
+
     /// An f32 matrix over `data` (`4 · rows · cols` bytes).
     pub fn new_f32(rows: usize, cols: usize, data: &'a [u8]) -> Result<Self, Error> {
         check_len("f32 matrix", 4 * rows * cols, data.len())?;
@@ -121,6 +128,9 @@ impl<'a> Matrix<'a> {
 }
 
 impl<'a> Vector<'a> {
+    /// The empty vector: what a source that only records declarations answers.
+    pub const EMPTY: Vector<'static> = Vector { data: &[] };
+
     /// An f32 vector of `len` values over `data` (`4 · len` bytes).
     pub fn new(len: usize, data: &'a [u8]) -> Result<Self, Error> {
         check_len("f32 vector", 4 * len, data.len())?;
@@ -156,5 +166,193 @@ pub(crate) fn check_len(what: &'static str, expected: usize, got: usize) -> Resu
         Ok(())
     } else {
         Err(Error::ShapeMismatch { what, expected, got })
+    }
+}
+
+/// Longest tensor name, in bytes.
+pub const MAX_NAME: usize = 32;
+
+/// The shape of one tensor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shape {
+    /// A weight matrix `[rows, cols]` (int8-quantizable, one scale per row).
+    Matrix {
+        /// Outputs.
+        rows: usize,
+        /// Inputs.
+        cols: usize,
+    },
+    /// An f32 vector (bias, LayerNorm gain or shift).
+    Vector {
+        /// Length.
+        len: usize,
+    },
+}
+
+impl Shape {
+    /// Number of values.
+    pub fn len(&self) -> usize {
+        match *self {
+            Shape::Matrix { rows, cols } => rows * cols,
+            Shape::Vector { len } => len,
+        }
+    }
+
+    /// Whether the tensor holds no values.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+impl core::fmt::Display for Shape {
+    /// `matrix [rows, cols]` or `vector [len]`.
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Shape::Matrix { rows, cols } => write!(f, "matrix [{rows}, {cols}]"),
+            Shape::Vector { len } => write!(f, "vector [{len}]"),
+        }
+    }
+}
+
+/// A tensor's dotted name (e.g. `graph.encoder0.wq`), at most [`MAX_NAME`] bytes, stored inline
+/// so that it is `Copy` and an error can carry it (33 bytes).
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+pub struct TensorName {
+    bytes: [u8; MAX_NAME],
+    len: u8,
+}
+
+impl TensorName {
+    /// The name written by `parts`, e.g. `TensorName::new(format_args!("{p}.wq"))`; `None` when
+    /// it is longer than [`MAX_NAME`] bytes.
+    pub fn new(parts: core::fmt::Arguments<'_>) -> Option<Self> {
+        let mut name = TensorName {
+            bytes: [0; MAX_NAME],
+            len: 0,
+        };
+        core::fmt::write(&mut name, parts).ok()?;
+        Some(name)
+    }
+
+    /// The name as text.
+    pub fn as_str(&self) -> &str {
+        // Only whole `str`s are ever appended (see `write_str`), so the bytes are UTF-8.
+        self.bytes
+            .get(..usize::from(self.len))
+            .and_then(|b| core::str::from_utf8(b).ok())
+            .unwrap_or("")
+    }
+}
+
+impl core::fmt::Write for TensorName {
+    /// Appends `s` whole, or fails without appending when it does not fit.
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        let start = usize::from(self.len);
+        let end = start + s.len();
+        let dst = self.bytes.get_mut(start..end).ok_or(core::fmt::Error)?;
+        dst.copy_from_slice(s.as_bytes());
+        self.len = u8::try_from(end).map_err(|_| core::fmt::Error)?;
+        Ok(())
+    }
+}
+
+impl core::fmt::Display for TensorName {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl core::fmt::Debug for TensorName {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{:?}", self.as_str())
+    }
+}
+
+impl PartialEq<str> for TensorName {
+    fn eq(&self, other: &str) -> bool {
+        self.as_str() == other
+    }
+}
+
+/// One tensor a network needs: its name and shape.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TensorSpec {
+    /// Dotted name, e.g. `graph.encoder0.wq`.
+    pub name: TensorName,
+    /// Shape.
+    pub shape: Shape,
+    /// Whether the matrix is stored `[inputs, outputs]` (the graph embeddings) instead of
+    /// `[outputs, inputs]`.
+    pub transposed: bool,
+}
+
+impl TensorSpec {
+    /// Inputs per output of a matrix (its fan-in, for initialisation): `cols`, or `rows` for a
+    /// transposed one; 0 for a vector.
+    pub fn fan_in(&self) -> usize {
+        match self.shape {
+            Shape::Matrix { rows, .. } if self.transposed => rows,
+            Shape::Matrix { cols, .. } => cols,
+            Shape::Vector { .. } => 0,
+        }
+    }
+}
+
+/// Where a layer gets its tensors. Each layer declares the tensors it reads, by name and shape,
+/// through this trait and nowhere else: [`Blob`](crate::Blob) answers with views of its data
+/// (checking the shapes), the table behind [`NetConfig::tensors`](crate::NetConfig::tensors)
+/// records the declarations (and answers with empty views). So the table and the forward pass
+/// cannot disagree.
+pub trait TensorSource<'a> {
+    /// Why a tensor cannot be had.
+    type Error;
+
+    /// The tensor `spec` as a matrix.
+    fn matrix(&mut self, spec: TensorSpec) -> Result<Matrix<'a>, Self::Error>;
+
+    /// The tensor `spec` as a vector.
+    fn vector(&mut self, spec: TensorSpec) -> Result<Vector<'a>, Self::Error>;
+
+    /// A name from its parts; the source's error for one longer than [`MAX_NAME`] bytes.
+    fn name(&mut self, parts: core::fmt::Arguments<'_>) -> Result<TensorName, Self::Error>;
+
+    /// The `[rows, cols]` matrix named by `parts`, stored `[outputs, inputs]`.
+    fn read_matrix(
+        &mut self,
+        parts: core::fmt::Arguments<'_>,
+        rows: usize,
+        cols: usize,
+    ) -> Result<Matrix<'a>, Self::Error> {
+        let name = self.name(parts)?;
+        self.matrix(TensorSpec {
+            name,
+            shape: Shape::Matrix { rows, cols },
+            transposed: false,
+        })
+    }
+
+    /// The `[rows, cols]` matrix named by `parts`, stored `[inputs, outputs]`.
+    fn read_transposed(
+        &mut self,
+        parts: core::fmt::Arguments<'_>,
+        rows: usize,
+        cols: usize,
+    ) -> Result<Matrix<'a>, Self::Error> {
+        let name = self.name(parts)?;
+        self.matrix(TensorSpec {
+            name,
+            shape: Shape::Matrix { rows, cols },
+            transposed: true,
+        })
+    }
+
+    /// The vector of `len` values named by `parts`.
+    fn read_vector(&mut self, parts: core::fmt::Arguments<'_>, len: usize) -> Result<Vector<'a>, Self::Error> {
+        let name = self.name(parts)?;
+        self.vector(TensorSpec {
+            name,
+            shape: Shape::Vector { len },
+            transposed: false,
+        })
     }
 }
