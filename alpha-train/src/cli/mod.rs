@@ -1,0 +1,409 @@
+//! The command line of `alpha`: the [`Cli`] that clap parses, the argument groups and value
+//! parsers that several commands share, and [`run`], which hands each command to its module.
+//!
+//! One file per command, each with its `Args` (a clap `Args` struct, or a `Subcommand` enum for
+//! a command group) and a `run` function that appends the command's output text to a `String`.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use alpha_core::capacity::MAX_MAP_NODES;
+use alpha_core::nn::Precision;
+use alpha_core::{HostGrid, Thinning, UNREACHABLE};
+use alpha_train::expert::SolveOutcome;
+use alpha_train::expert::plan_policy::PlanPolicy;
+use alpha_train::features::MapFeatures;
+use alpha_train::instance::Instance;
+use alpha_train::movingai::{MovingAiMap, Scenario};
+use alpha_train::policy::{GoalFields, Policy, ShortestPath, Stay};
+use anyhow::anyhow;
+use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// Appends one line to the command's output text (writing to a `String` cannot fail).
+macro_rules! outln {
+    ($out:expr, $($arg:tt)*) => {{
+        use std::fmt::Write as _;
+        let _ = writeln!($out, $($arg)*);
+    }};
+}
+
+mod features;
+mod map;
+mod model;
+mod render;
+mod scen;
+mod sim;
+mod solve;
+
+use solve::SolverName;
+
+/// alpha: the ALPHA multi-agent pathfinding planner, host tools.
+///
+/// Maps are MovingAI `.map` files (x = column, y = row; `.` `G` `S` free, `@` `O` `T` `W`
+/// blocked), instances are MovingAI `.scen` files. Agents move on a 4-connected grid with five
+/// actions (wait, up, down, left, right) in synchronous joint steps; vertex and swap conflicts
+/// keep the agents involved in place.
+///
+/// A first session:
+///
+///   alpha map gen --kind room --size 40 --seed 1 -o room.map
+///   alpha map show room.map -o room.png
+///   alpha scen gen --map room.map --agents 32 --seed 1 -o room.scen
+///   alpha sim --map room.map --scen room.scen --agents 32 --record ep.json
+///   alpha render ep.json -o ep.gif
+///   alpha model init --seed 1 -o m.blob
+///   alpha sim --map room.map --scen room.scen --agents 32 --policy model:m.blob
+#[derive(Parser, Debug)]
+#[command(name = "alpha", version, verbatim_doc_comment)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Generate, draw or describe maps.
+    #[command(subcommand)]
+    Map(map::Args),
+    /// Generate scenario (instance) files.
+    #[command(subcommand)]
+    Scen(scen::Args),
+    /// Run a policy on one or many instances and print MS, AR and SR as the paper defines them.
+    ///
+    /// MS: steps until all agents stand on their goals (the step limit for a failed episode);
+    /// AR: fraction of agents on their goal at the end; SR: fraction of episodes solved.
+    /// Instances come from `--scen` files (the first `--agents` lines of each) or, without one,
+    /// from `--instances K` random instances sampled with `--seed`.
+    ///
+    ///   alpha sim --map m.map --scen a.scen --scen b.scen --agents 64
+    ///   alpha sim --map m.map --instances 100 --seed 7 --agents 16 --json
+    ///   alpha sim --map m.map --scen a.scen --agents 32 --policy model:m.blob --precision f32
+    ///
+    /// With `--policy model:FILE` the output also counts vetoes: moves a robot's own collision
+    /// checker turned into waits.
+    #[command(verbatim_doc_comment)]
+    Sim(sim::Args),
+    /// Solve an instance with an expert planner and print solved, time, sum of costs, makespan
+    /// and their lower bounds (sum and max of single-agent distances). Every plan is checked by
+    /// the validator before it is reported.
+    ///
+    ///   alpha solve --map m.map --scen m.scen --agents 64 --solver lacam-star --time-limit 1s
+    ///   alpha solve --map m.map --scen m.scen --agents 8 --solver odrm --eps 2.0 --json plan.json
+    #[command(verbatim_doc_comment)]
+    Solve(solve::Args),
+    /// Sweep an expert planner over benchmark maps, scenarios and team sizes and print a table
+    /// per map and team size: solved %, median time, median sum of costs over its lower bound.
+    /// Maps are the `NAME.map` files of `--maps-dir` with scenarios `NAME-random-K.scen`.
+    ///
+    ///   alpha sweep --maps-dir ../shared/maps --solver lacam --agents 10,50,100 --scens 1,2,3
+    #[command(verbatim_doc_comment)]
+    Sweep(solve::SweepArgs),
+    /// Print one agent's observation: the static graph (nodes with node accessibility `na`,
+    /// detour-to-goal `dg` and off-route degree `od`, raw distances), the intent records it
+    /// holds, its 9×9 field of view (channels: agents, own goal, others' goals, obstacles) and
+    /// goal vector, and its valid actions. `--steps K` first runs K simulator steps.
+    ///
+    ///   alpha features --map m.map --scen m.scen --agents 8 --agent 0 --steps 5 --json
+    #[command(verbatim_doc_comment)]
+    Features(features::Args),
+    /// Draw an episode record (from `alpha sim --record`) as an animated GIF or SVG, or its last
+    /// state as a PNG: agents as discs, goals as squares of the same colour, fading trails.
+    Render(render::Args),
+    /// Create, describe, check and quantize network weight blobs.
+    #[command(subcommand)]
+    Model(model::Args),
+}
+
+/// Runs the parsed command, appending its output text to `out`.
+pub fn run(cli: Cli, out: &mut String) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Map(args) => map::run(args, out),
+        Command::Scen(args) => scen::run(args, out),
+        Command::Sim(args) => sim::run(args, out),
+        Command::Solve(args) => solve::run(args, out),
+        Command::Sweep(args) => solve::sweep(args, out),
+        Command::Features(args) => features::run(args, out),
+        Command::Render(args) => render::run(args, out),
+        Command::Model(args) => model::run(args, out),
+    }
+}
+
+/// An error as one line: its message, then each cause that the text so far does not already
+/// hold (a typed error that prints its source, under a context that repeats it, shows it once).
+pub fn error_message(error: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in error.chain() {
+        let part = cause.to_string();
+        if text.contains(&part) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&part);
+    }
+    text
+}
+
+/// One instance: a map and the first agents of a scenario.
+#[derive(clap::Args, Debug)]
+struct InstanceArgs {
+    /// The `.map` file.
+    #[arg(long)]
+    map: PathBuf,
+    /// The `.scen` file; its first `--agents` agents form the team.
+    #[arg(long)]
+    scen: PathBuf,
+    /// Number of agents.
+    #[arg(long, value_parser = parse_count)]
+    agents: usize,
+}
+
+impl InstanceArgs {
+    /// Reads the map and the scenario and takes the first `agents` agents.
+    fn load(&self) -> anyhow::Result<(HostGrid, Instance)> {
+        let grid = read_grid(&self.map)?;
+        let scen = Scenario::read(&self.scen)?;
+        scen.validate(&grid)?;
+        let instance = scen.instance(self.agents)?;
+        Ok((grid, instance))
+    }
+}
+
+/// Arithmetic of the network, as a flag value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum PrecisionArg {
+    /// f32 weights and arithmetic: the reference.
+    F32,
+    /// int8 weights and activations in every weight product, as on the robot.
+    Int8,
+}
+
+impl From<PrecisionArg> for Precision {
+    fn from(p: PrecisionArg) -> Precision {
+        match p {
+            PrecisionArg::F32 => Precision::F32,
+            PrecisionArg::Int8 => Precision::Int8,
+        }
+    }
+}
+
+impl From<Precision> for PrecisionArg {
+    fn from(p: Precision) -> PrecisionArg {
+        match p {
+            Precision::F32 => PrecisionArg::F32,
+            Precision::Int8 => PrecisionArg::Int8,
+        }
+    }
+}
+
+/// Skeleton thinning, as a flag value.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum SkeletonArg {
+    /// Medial axis (what the paper used): the ridge of the distance-to-obstacle map.
+    Medial,
+    /// Zhang–Suen thinning: fewer branches.
+    ZhangSuen,
+}
+
+impl From<SkeletonArg> for Thinning {
+    fn from(s: SkeletonArg) -> Thinning {
+        match s {
+            SkeletonArg::Medial => Thinning::MedialAxis,
+            SkeletonArg::ZhangSuen => Thinning::ZhangSuen,
+        }
+    }
+}
+
+/// The built-in policies of `sim` and `features`.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum PolicyName {
+    /// Every agent follows its own shortest path and waits when blocked (the naive baseline).
+    ShortestPath,
+    /// Execute a LaCAM* plan (the instance is solved first, within `--time-limit`).
+    #[value(name = "expert:lacam-star")]
+    ExpertLacamStar,
+    /// Execute a LaCAM plan.
+    #[value(name = "expert:lacam")]
+    ExpertLacam,
+    /// Execute an ODrM* plan (eps 2.0).
+    #[value(name = "expert:odrm")]
+    ExpertOdrm,
+}
+
+impl PolicyName {
+    /// The planner of an `expert:` policy; `None` for a policy that does not plan.
+    fn solver(self) -> Option<SolverName> {
+        match self {
+            PolicyName::ShortestPath => None,
+            PolicyName::ExpertLacamStar => Some(SolverName::LacamStar),
+            PolicyName::ExpertLacam => Some(SolverName::Lacam),
+            PolicyName::ExpertOdrm => Some(SolverName::Odrm),
+        }
+    }
+}
+
+/// Time limit of an `expert:` policy's planner when `--time-limit` is not given.
+const DEFAULT_PLANNING_TIME: Duration = Duration::from_secs(10);
+
+/// ODrM*'s inflation in an `expert:odrm` policy.
+const EXPERT_ODRM_EPS: f64 = 2.0;
+
+/// Why the planner of an `expert:` policy gave no plan.
+#[derive(Clone, Debug, PartialEq)]
+enum PlannerFailure {
+    /// The time limit ran out first.
+    Timeout(Duration),
+    /// The search space was exhausted.
+    NoSolution,
+    /// The instance cannot be solved as given (a goal cut off from its start).
+    InvalidInstance(String),
+}
+
+impl PlannerFailure {
+    /// The reason as a JSON value: `timeout`, `no solution` or `invalid instance`.
+    fn kind(&self) -> &'static str {
+        match self {
+            PlannerFailure::Timeout(_) => "timeout",
+            PlannerFailure::NoSolution => "no solution",
+            PlannerFailure::InvalidInstance(_) => "invalid instance",
+        }
+    }
+
+    /// The reason in words.
+    fn describe(&self) -> String {
+        match self {
+            PlannerFailure::Timeout(limit) => format!("time limit of {limit:?} reached before a plan was found"),
+            PlannerFailure::NoSolution => "no solution exists (search space exhausted)".to_owned(),
+            PlannerFailure::InvalidInstance(why) => format!("invalid instance: {why}"),
+        }
+    }
+}
+
+/// The policy of `--policy` and, for an `expert:` policy whose planner gave no plan, why: then
+/// every agent waits, so the episode counts as a failure.
+fn make_policy(
+    name: PolicyName,
+    grid: &HostGrid,
+    instance: &Instance,
+    time_limit: Duration,
+) -> anyhow::Result<(Box<dyn Policy>, Option<PlannerFailure>)> {
+    let Some(solver) = name.solver() else {
+        return Ok((Box::new(ShortestPath::new(grid, &instance.goals)?), None));
+    };
+    let report = solve::run_solver(solver, grid, instance, EXPERT_ODRM_EPS, time_limit, 0)?;
+    match report.outcome {
+        SolveOutcome::Solved(plan) => Ok((Box::new(PlanPolicy::new(grid, instance, plan)?), None)),
+        SolveOutcome::Timeout => Ok((Box::new(Stay), Some(PlannerFailure::Timeout(time_limit)))),
+        SolveOutcome::NoSolution => Ok((Box::new(Stay), Some(no_solution_reason(grid, instance)?))),
+    }
+}
+
+/// Tells an instance the planners cannot take (a goal unreachable from its start, which they
+/// report as no solution) from a search that found none.
+fn no_solution_reason(grid: &HostGrid, instance: &Instance) -> anyhow::Result<PlannerFailure> {
+    let fields = GoalFields::new(grid, &instance.goals)?;
+    let cut_off = instance
+        .starts
+        .iter()
+        .enumerate()
+        .find(|&(i, s)| fields.distance(i, *s) == UNREACHABLE);
+    Ok(match cut_off {
+        Some((i, s)) => PlannerFailure::InvalidInstance(format!(
+            "agent {i}'s goal (row {}, col {}) cannot be reached from its start (row {}, col {})",
+            instance.goals[i].row, instance.goals[i].col, s.row, s.col
+        )),
+        None => PlannerFailure::NoSolution,
+    })
+}
+
+/// Refuses `--time-limit` for a policy that does not plan.
+fn check_time_limit(policy: &str, time_limit: Option<Duration>) -> anyhow::Result<()> {
+    if time_limit.is_some() {
+        anyhow::bail!(
+            "--time-limit applies only to a policy that plans first (expert:lacam-star, expert:lacam \
+             or expert:odrm), not to {policy}"
+        );
+    }
+    Ok(())
+}
+
+/// The flag spelling of a value-enum value (`shortest-path`, `lacam-star`, `int8`, …).
+fn flag_name<T: ValueEnum>(value: &T) -> String {
+    value
+        .to_possible_value()
+        .map(|v| v.get_name().to_owned())
+        .unwrap_or_default()
+}
+
+/// Parses a duration: a number with the unit `ms`, `s` or `m` (`min`); a plain number is seconds.
+fn parse_duration(s: &str) -> Result<Duration, String> {
+    let (number, unit) = match s.find(|c: char| c.is_ascii_alphabetic()) {
+        Some(i) => s.split_at(i),
+        None => (s, "s"),
+    };
+    let value: f64 = number
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a duration like 10s, 500ms or 2m"))?;
+    let seconds = match unit {
+        "ms" => value / 1000.0,
+        "s" => value,
+        "m" | "min" => value * 60.0,
+        _ => return Err(format!("'{s}': unknown unit '{unit}' (use ms, s or m)")),
+    };
+    Duration::try_from_secs_f64(seconds).map_err(|_| format!("'{s}' is not a valid duration"))
+}
+
+/// Parses a count that must be at least 1 (agents, instances, steps).
+fn parse_count(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(0) => Err("0 is not allowed: give at least 1".to_owned()),
+        Ok(n) => Ok(n),
+        Err(_) => Err(format!("'{s}' is not a whole number (give at least 1)")),
+    }
+}
+
+/// Parses ODrM*'s inflation: a finite number of at least 1 (1 = optimal).
+fn parse_eps(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(eps) if eps.is_finite() && eps >= 1.0 => Ok(eps),
+        _ => Err(format!(
+            "'{s}' is not allowed: give a finite number of at least 1.0 (1.0 = optimal)"
+        )),
+    }
+}
+
+/// Reads a MovingAI map file as a grid.
+fn read_grid(path: &Path) -> anyhow::Result<HostGrid> {
+    Ok(MovingAiMap::read(path)?.grid()?)
+}
+
+/// The skeleton and graph nodes of the map read from `path`; a map whose skeleton has more
+/// nodes than the map graph holds is an error that names the file and the capacity.
+fn map_features(grid: &HostGrid, thinning: Thinning, path: &Path) -> anyhow::Result<MapFeatures> {
+    MapFeatures::build(grid, thinning).map_err(|e| map_graph_error(e, path))
+}
+
+/// `error` of building the map graph of the map read from `path`, with the file named and, when
+/// the skeleton overflowed the node capacity, the count spelled out.
+fn map_graph_error(error: alpha_core::Error, path: &Path) -> anyhow::Error {
+    match error {
+        alpha_core::Error::CapacityExceeded { capacity, .. } if capacity == MAX_MAP_NODES => anyhow!(
+            "{}: the skeleton of this map has more than {capacity} graph nodes, the capacity \
+             (MAX_MAP_NODES) of the map graph that the learned policy and the features use",
+            path.display()
+        ),
+        e => anyhow!("{}: {e}", path.display()),
+    }
+}
+
+/// A progress bar over `len` items called `what` (drawn on standard error, hidden when that is
+/// not a terminal).
+fn progress_bar(len: usize, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    let template = format!("{{bar:40}} {{pos}}/{{len}} {what}, {{elapsed}} elapsed, eta {{eta}}");
+    bar.set_style(ProgressStyle::with_template(&template).unwrap_or_else(|_| ProgressStyle::default_bar()));
+    bar
+}

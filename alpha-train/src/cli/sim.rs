@@ -1,0 +1,348 @@
+//! `alpha sim`: run a policy on one or many instances and print MS, AR and SR.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use alpha_core::blob::Blob;
+use alpha_core::network::Network;
+use alpha_core::nn::Precision;
+use alpha_core::robot::ActionChoice;
+use alpha_core::{HostGrid, Thinning};
+use alpha_train::episode::{EpisodeRecord, run_episode};
+use alpha_train::instance::{Instance, sample_instance};
+use alpha_train::model;
+use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
+use alpha_train::movingai::{MovingAiMap, Scenario};
+use alpha_train::sim::{EVALUATION_STEP_LIMIT, Summary};
+use anyhow::{Context, anyhow, bail};
+use clap::ValueEnum;
+
+use super::{
+    DEFAULT_PLANNING_TIME, PolicyName, PrecisionArg, check_time_limit, flag_name, make_policy, map_features,
+    parse_count, parse_duration, progress_bar, read_grid,
+};
+
+/// The `--policy` of `sim`: a built-in policy or a model blob.
+#[derive(Clone, Debug)]
+enum PolicyArg {
+    /// A built-in policy.
+    Builtin(PolicyName),
+    /// The learned policy with the weights of this blob file.
+    Model(PathBuf),
+}
+
+fn parse_policy(s: &str) -> Result<PolicyArg, String> {
+    if let Some(path) = s.strip_prefix("model:") {
+        if path.is_empty() {
+            return Err("'model:' needs a blob file, e.g. model:m.blob".to_owned());
+        }
+        return Ok(PolicyArg::Model(PathBuf::from(path)));
+    }
+    PolicyName::from_str(s, false).map(PolicyArg::Builtin).map_err(|_| {
+        format!("'{s}' is not a policy: use shortest-path, expert:lacam-star, expert:lacam, expert:odrm or model:FILE")
+    })
+}
+
+/// The flag spelling of `sim`'s `--policy`.
+fn policy_name(policy: &PolicyArg) -> String {
+    match policy {
+        PolicyArg::Builtin(name) => flag_name(name),
+        PolicyArg::Model(path) => format!("model:{}", path.display()),
+    }
+}
+
+/// The arguments of `sim`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The `.map` file.
+    #[arg(long)]
+    map: PathBuf,
+    /// Scenario files; each gives one episode with its first `--agents` agents.
+    #[arg(long)]
+    scen: Vec<PathBuf>,
+    /// Without `--scen`: number of random instances to sample.
+    #[arg(long, default_value_t = 1, value_parser = parse_count, conflicts_with = "scen")]
+    instances: usize,
+    /// Without `--scen`: seed of the first sampled instance (instance k uses seed + k).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Number of agents.
+    #[arg(long, value_parser = parse_count)]
+    agents: usize,
+    /// The policy that acts for every agent: shortest-path (each agent follows its own shortest
+    /// path, waiting when blocked), expert:lacam-star, expert:lacam, expert:odrm (execute the
+    /// planner's plan, solved first within `--time-limit`), or model:FILE (the learned policy with
+    /// the weights of blob FILE, one decentralized robot per agent).
+    #[arg(long, default_value = "shortest-path", value_parser = parse_policy)]
+    policy: PolicyArg,
+    /// With `model:`: arithmetic of the forward pass (int8 on an f32 blob quantizes it in memory
+    /// first; f32 on an int8 blob runs its dequantized weights). Default int8.
+    #[arg(long, value_enum)]
+    precision: Option<PrecisionArg>,
+    /// With `model:`: sample each action from the policy's softmax with this seed (each robot
+    /// mixes in its id) instead of taking the most likely one.
+    #[arg(long)]
+    sample_seed: Option<u64>,
+    /// Step limit of an episode.
+    #[arg(long, default_value_t = EVALUATION_STEP_LIMIT, value_parser = parse_count)]
+    max_steps: usize,
+    /// Planning time limit of an `expert:` policy, per instance (default 10s).
+    #[arg(long, value_parser = parse_duration)]
+    time_limit: Option<Duration>,
+    /// Write the episode record (JSON) here; needs exactly one episode.
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Print the summary and every episode's metrics as JSON instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The episodes of a `sim` run, each with the label printed for it.
+fn instances(args: &Args, grid: &HostGrid) -> anyhow::Result<Vec<(String, Instance)>> {
+    if args.scen.is_empty() {
+        return (0..args.instances as u64)
+            .map(|k| {
+                let seed = args.seed + k;
+                Ok((format!("seed {seed}"), sample_instance(grid, args.agents, seed)?))
+            })
+            .collect();
+    }
+    args.scen
+        .iter()
+        .map(|path| {
+            let scen = Scenario::read(path)?;
+            scen.validate(grid)?;
+            Ok((path.display().to_string(), scen.instance(args.agents)?))
+        })
+        .collect()
+}
+
+/// The model of `sim --policy model:FILE`: the blob bytes at the precision asked for.
+struct SimModel {
+    bytes: Vec<u8>,
+    settings: ModelSettings,
+    /// Whether an f32 blob was quantized in memory for an int8 run.
+    quantized: bool,
+}
+
+impl SimModel {
+    /// Reads and validates the blob; quantizes an f32 blob in memory for an int8 run.
+    fn load(path: &Path, args: &Args) -> anyhow::Result<Self> {
+        let precision: Precision = args.precision.unwrap_or(PrecisionArg::Int8).into();
+        let bytes = model::load(path)?;
+        let stored = Blob::read(&bytes)
+            .map_err(|e| anyhow!("{}: {e}", path.display()))?
+            .precision();
+        let quantized = precision == Precision::Int8 && stored == Precision::F32;
+        let bytes = if quantized {
+            model::quantize_blob(&bytes).with_context(|| format!("{}: cannot quantize", path.display()))?
+        } else {
+            bytes
+        };
+        let choice = match args.sample_seed {
+            Some(seed) => ActionChoice::Sampled { seed },
+            None => ActionChoice::Greedy,
+        };
+        Ok(SimModel {
+            bytes,
+            settings: ModelSettings {
+                precision,
+                choice,
+                ..ModelSettings::default()
+            },
+            quantized,
+        })
+    }
+
+    /// How the model runs, for the output.
+    fn describe(&self) -> String {
+        let choice = match self.settings.choice {
+            ActionChoice::Greedy => "greedy".to_owned(),
+            ActionChoice::Sampled { seed } => format!("sampled, seed {seed}"),
+        };
+        let quantized = if self.quantized { ", quantized in memory" } else { "" };
+        format!(
+            "{}{quantized}, {choice}",
+            flag_name(&PrecisionArg::from(self.settings.precision))
+        )
+    }
+}
+
+/// Refuses the flags that the chosen policy does not use.
+fn check_flags(args: &Args) -> anyhow::Result<()> {
+    match &args.policy {
+        PolicyArg::Model(_) => check_time_limit(&policy_name(&args.policy), args.time_limit),
+        PolicyArg::Builtin(name) => {
+            if args.precision.is_some() || args.sample_seed.is_some() {
+                bail!("--precision and --sample-seed apply only to --policy model:FILE");
+            }
+            match name.solver() {
+                Some(_) => Ok(()),
+                None => check_time_limit(&policy_name(&args.policy), args.time_limit),
+            }
+        }
+    }
+}
+
+/// Runs `sim`.
+pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
+    check_flags(&args)?;
+    let grid = read_grid(&args.map)?;
+    let model = match &args.policy {
+        PolicyArg::Model(path) => Some(SimModel::load(path, &args)?),
+        PolicyArg::Builtin(_) => None,
+    };
+    let episodes = instances(&args, &grid)?;
+    if args.record.is_some() && episodes.len() != 1 {
+        bail!(
+            "--record writes one episode, but this run has {} (give one --scen or --instances 1)",
+            episodes.len()
+        );
+    }
+    // The network and the map's graph nodes are built once and borrowed by every episode's robots.
+    let blob = model
+        .as_ref()
+        .map(|m| Blob::read(&m.bytes))
+        .transpose()
+        .context("the model blob")?;
+    let network = blob.as_ref().map(Network::new).transpose().context("the model blob")?;
+    let map_features = network
+        .as_ref()
+        .map(|_| map_features(&grid, Thinning::MedialAxis, &args.map))
+        .transpose()?;
+    let time_limit = args.time_limit.unwrap_or(DEFAULT_PLANNING_TIME);
+    let bar = progress_bar(episodes.len(), "episodes");
+    if episodes.len() < 2 {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let mut metrics = Vec::new();
+    let mut times = Vec::new();
+    let mut labels = Vec::new();
+    let mut vetoes = Vec::new();
+    let mut failures = Vec::new();
+    for (label, instance) in &episodes {
+        let record = args.record.is_some();
+        let (episode, episode_vetoes, failure) = match (&args.policy, &model, &network, &map_features) {
+            (PolicyArg::Model(_), Some(model), Some(network), Some(map)) => {
+                let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count(), network.needs_full_layers());
+                let mut policy = ModelPolicy::new(
+                    &grid,
+                    map.graph.nodes(),
+                    network,
+                    &instance.goals,
+                    model.settings,
+                    &mut buffers,
+                )
+                .with_context(|| label.clone())?;
+                let episode =
+                    run_episode(&grid, instance, &mut policy, args.max_steps, record).with_context(|| label.clone())?;
+                (episode, Some(policy.vetoes()), None)
+            }
+            (PolicyArg::Builtin(name), ..) => {
+                let (mut policy, failure) = make_policy(*name, &grid, instance, time_limit)?;
+                let episode = run_episode(&grid, instance, policy.as_mut(), args.max_steps, record)
+                    .with_context(|| label.clone())?;
+                (episode, None, failure)
+            }
+            _ => bail!("internal error: the model of --policy was not loaded"),
+        };
+        if let (Some(path), Some(steps)) = (&args.record, episode.steps) {
+            let record = EpisodeRecord {
+                map_name: args.map.display().to_string(),
+                map: MovingAiMap::from_grid(&grid).rows(),
+                starts: instance.starts.clone(),
+                goals: instance.goals.clone(),
+                policy: policy_name(&args.policy),
+                steps,
+                metrics: episode.metrics.clone(),
+            };
+            record.write(path)?;
+        }
+        metrics.push(episode.metrics);
+        times.push(episode.step_time_us);
+        labels.push(label.clone());
+        vetoes.push(episode_vetoes);
+        failures.push(failure);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let summary = Summary::of(&metrics, &times);
+    let total_vetoes: Option<usize> = model.as_ref().map(|_| vetoes.iter().flatten().sum());
+    let plans = matches!(&args.policy, PolicyArg::Builtin(name) if name.solver().is_some());
+    let total_failures: Option<usize> = plans.then(|| failures.iter().flatten().count());
+    if args.json {
+        let episodes: Vec<_> = labels
+            .iter()
+            .zip(&metrics)
+            .zip(&vetoes)
+            .zip(&failures)
+            .map(|(((l, m), v), f)| {
+                let failure = f
+                    .as_ref()
+                    .map(|f| serde_json::json!({"reason": f.kind(), "message": f.describe()}));
+                serde_json::json!({"instance": l, "metrics": m, "vetoes": v, "planner_failure": failure})
+            })
+            .collect();
+        outln!(
+            out,
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "summary": summary,
+                "vetoes": total_vetoes,
+                "planner_failures": total_failures,
+                "episodes": episodes,
+            }))?
+        );
+    } else {
+        let how = model
+            .as_ref()
+            .map_or_else(String::new, |m| format!(" ({})", m.describe()));
+        outln!(
+            out,
+            "map {}  agents {}  policy {}{how}  episodes {}  step limit {}",
+            args.map.display(),
+            args.agents,
+            policy_name(&args.policy),
+            summary.episodes,
+            args.max_steps
+        );
+        for (l, f) in labels.iter().zip(&failures) {
+            if let Some(f) = f {
+                outln!(out, "{l}: the planner failed: {}; every agent waited", f.describe());
+            }
+        }
+        if metrics.len() > 1 {
+            let veto_head = if model.is_some() {
+                format!(" {:>7}", "vetoes")
+            } else {
+                String::new()
+            };
+            outln!(out, "{:<40} {:>6} {:>6} {:>4}{veto_head}", "instance", "MS", "AR", "SR");
+            for ((l, m), v) in labels.iter().zip(&metrics).zip(&vetoes) {
+                let veto = v.map_or_else(String::new, |v| format!(" {v:>7}"));
+                outln!(
+                    out,
+                    "{:<40} {:>6} {:>6.3} {:>4}{veto}",
+                    l,
+                    m.makespan,
+                    m.arrival_rate,
+                    u8::from(m.success)
+                );
+            }
+        }
+        let veto = total_vetoes.map_or_else(String::new, |v| format!("  vetoes {v}"));
+        outln!(
+            out,
+            "MS {:.1}  AR {:.3}  SR {:.3}  executed collisions {}{veto}  wall time {:.1} µs/step",
+            summary.makespan,
+            summary.arrival_rate,
+            summary.success_rate,
+            summary.executed_collisions,
+            summary.step_time_us
+        );
+    }
+    if let Some(path) = &args.record {
+        eprintln!("recorded {}", path.display());
+    }
+    Ok(())
+}

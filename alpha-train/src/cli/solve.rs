@@ -1,0 +1,213 @@
+//! `alpha solve` and `alpha sweep`: the expert planners on one instance, or over a folder of
+//! benchmark maps.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use alpha_core::HostGrid;
+use alpha_train::expert::validate::{metrics, validate};
+use alpha_train::expert::{SolveOutcome, SolveReport, lacam, odrm};
+use alpha_train::instance::Instance;
+use alpha_train::movingai::Scenario;
+use anyhow::Context;
+use clap::ValueEnum;
+
+use super::{InstanceArgs, flag_name, parse_count, parse_duration, parse_eps, progress_bar, read_grid};
+
+/// Expert planners, as a flag value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SolverName {
+    /// ODrM*: M* with operator decomposition and recursive collision sets, inflated by `--eps`.
+    Odrm,
+    /// LaCAM: fast, complete configuration search over PIBT successors.
+    Lacam,
+    /// LaCAM*: LaCAM, then anytime refinement of the sum of costs until the time limit.
+    LacamStar,
+}
+
+/// The arguments of `solve`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    instance: InstanceArgs,
+    /// The planner.
+    #[arg(long, value_enum, default_value_t = SolverName::LacamStar)]
+    solver: SolverName,
+    /// Inflation of ODrM*'s heuristic (1.0 = optimal).
+    #[arg(long, default_value_t = 2.0, value_parser = parse_eps)]
+    eps: f64,
+    /// Time limit, e.g. `10s`, `500ms`, `2m` (plain numbers are seconds).
+    #[arg(long, default_value = "10s", value_parser = parse_duration)]
+    time_limit: Duration,
+    /// Seed of the planner's random tie-breaks (LaCAM).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write `{"solved": bool, "paths": [[[row, col], ...], ...]}` and the metrics here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+/// The arguments of `sweep`.
+#[derive(clap::Args, Debug)]
+pub struct SweepArgs {
+    /// Folder of MovingAI maps and their `NAME-random-K.scen` scenarios.
+    #[arg(long)]
+    maps_dir: PathBuf,
+    /// Only these maps (names without `.map`); all maps of the folder by default.
+    #[arg(long, value_delimiter = ',')]
+    maps: Vec<String>,
+    /// Scenario numbers K of `NAME-random-K.scen`.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,3")]
+    scens: Vec<u32>,
+    /// Team sizes.
+    #[arg(long, value_delimiter = ',', default_value = "10,50", value_parser = parse_count)]
+    agents: Vec<usize>,
+    /// The planner.
+    #[arg(long, value_enum, default_value_t = SolverName::Lacam)]
+    solver: SolverName,
+    /// Inflation of ODrM*'s heuristic.
+    #[arg(long, default_value_t = 2.0, value_parser = parse_eps)]
+    eps: f64,
+    /// Time limit of each solve.
+    #[arg(long, default_value = "2s", value_parser = parse_duration)]
+    time_limit: Duration,
+    /// Seed of the planner's random tie-breaks.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+/// Runs the chosen planner; a returned plan has passed the validator.
+pub fn run_solver(
+    solver: SolverName,
+    grid: &HostGrid,
+    instance: &Instance,
+    eps: f64,
+    time_limit: Duration,
+    seed: u64,
+) -> anyhow::Result<SolveReport> {
+    let report = match solver {
+        SolverName::Odrm => odrm::solve(grid, instance, &odrm::OdrmConfig { eps, time_limit }),
+        SolverName::Lacam | SolverName::LacamStar => {
+            let config = lacam::LacamConfig {
+                star: solver == SolverName::LacamStar,
+                time_limit,
+                seed,
+            };
+            lacam::solve(grid, instance, &config)
+        }
+    };
+    if let SolveOutcome::Solved(plan) = &report.outcome {
+        validate(grid, instance, plan).context("the planner returned an invalid plan")?;
+    }
+    Ok(report)
+}
+
+/// Runs `solve`.
+pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
+    let (grid, instance) = args.instance.load()?;
+    let report = run_solver(args.solver, &grid, &instance, args.eps, args.time_limit, args.seed)?;
+    let time = report.elapsed.as_secs_f64();
+    let (solved, paths, metrics) = match &report.outcome {
+        SolveOutcome::Solved(plan) => (true, plan.paths.clone(), Some(metrics(&grid, &instance, plan)?)),
+        SolveOutcome::NoSolution | SolveOutcome::Timeout => (false, Vec::new(), None),
+    };
+    outln!(
+        out,
+        "map {}  agents {}  solver {:?}",
+        args.instance.map.display(),
+        args.instance.agents,
+        args.solver
+    );
+    match (&report.outcome, &metrics) {
+        (SolveOutcome::Solved(_), Some(m)) => outln!(
+            out,
+            "solved in {time:.3} s  sum of costs {} (lower bound {}, ratio {:.3})  makespan {} (lower bound {})  expanded {}",
+            m.sum_of_costs,
+            m.soc_lower_bound,
+            m.sum_of_costs as f64 / m.soc_lower_bound.max(1) as f64,
+            m.makespan,
+            m.makespan_lower_bound,
+            report.expanded
+        ),
+        (SolveOutcome::NoSolution, _) => outln!(out, "no solution exists (search space exhausted in {time:.3} s)"),
+        _ => outln!(out, "not solved: time limit of {:?} reached", args.time_limit),
+    }
+    if let Some(path) = &args.json {
+        let json = serde_json::json!({
+            "solved": solved,
+            "paths": paths,
+            "time_s": time,
+            "sum_of_costs": metrics.map(|m| m.sum_of_costs),
+            "makespan": metrics.map(|m| m.makespan),
+            "soc_lower_bound": metrics.map(|m| m.soc_lower_bound),
+            "makespan_lower_bound": metrics.map(|m| m.makespan_lower_bound),
+        });
+        alpha_train::atomic_file::write(path, json.to_string().as_bytes())
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    Ok(())
+}
+
+/// Runs `sweep`.
+pub fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
+    let mut maps = args.maps.clone();
+    if maps.is_empty() {
+        for entry in std::fs::read_dir(&args.maps_dir).with_context(|| format!("{}", args.maps_dir.display()))? {
+            let path = entry?.path();
+            if path.extension().is_some_and(|e| e == "map")
+                && let Some(stem) = path.file_stem()
+            {
+                maps.push(stem.to_string_lossy().into_owned());
+            }
+        }
+        maps.sort();
+    }
+    let runs = maps.len() * args.agents.len() * args.scens.len();
+    let bar = progress_bar(runs, "solves");
+    outln!(
+        out,
+        "solver {}  time limit {:?}",
+        flag_name(&args.solver),
+        args.time_limit
+    );
+    outln!(out, "| map | agents | solved | median time (ms) | median SoC / LB |");
+    outln!(out, "|---|---|---|---|---|");
+    for name in &maps {
+        let grid = read_grid(&args.maps_dir.join(format!("{name}.map")))?;
+        for &agents in &args.agents {
+            let (mut times, mut ratios) = (Vec::new(), Vec::new());
+            for k in &args.scens {
+                let scen = Scenario::read(&args.maps_dir.join(format!("{name}-random-{k}.scen")))?;
+                scen.validate(&grid)?;
+                let instance = scen.instance(agents)?;
+                let report = run_solver(args.solver, &grid, &instance, args.eps, args.time_limit, args.seed)?;
+                times.push(report.elapsed.as_secs_f64());
+                if let SolveOutcome::Solved(plan) = &report.outcome {
+                    let m = metrics(&grid, &instance, plan)?;
+                    ratios.push(m.sum_of_costs as f64 / m.soc_lower_bound.max(1) as f64);
+                }
+                bar.inc(1);
+            }
+            let ratio = median(&mut ratios).map_or_else(|| "–".to_owned(), |r| format!("{r:.3}"));
+            outln!(
+                out,
+                "| {name} | {agents} | {:.0}% | {:.2} | {ratio} |",
+                100.0 * ratios.len() as f64 / times.len().max(1) as f64,
+                1000.0 * median(&mut times).unwrap_or(0.0)
+            );
+        }
+    }
+    bar.finish_and_clear();
+    Ok(())
+}
+
+/// The median of `values` (mean of the middle two for an even count), `None` when empty.
+fn median(values: &mut [f64]) -> Option<f64> {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(values[n / 2]),
+        _ => Some((values[n / 2 - 1] + values[n / 2]) / 2.0),
+    }
+}
