@@ -34,7 +34,7 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = SolverName::LacamStar)]
     solver: SolverName,
     /// Inflation of ODrM*'s heuristic (1.0 = optimal).
-    #[arg(long, default_value_t = 2.0, value_parser = parse_eps)]
+    #[arg(long, default_value_t = 2.0, value_parser = parse_eps, allow_negative_numbers = true)]
     eps: f64,
     /// Time limit, e.g. `10s`, `500ms`, `2m` (plain numbers are seconds).
     #[arg(long, default_value = "10s", value_parser = parse_duration)]
@@ -66,7 +66,7 @@ pub struct SweepArgs {
     #[arg(long, value_enum, default_value_t = SolverName::Lacam)]
     solver: SolverName,
     /// Inflation of ODrM*'s heuristic.
-    #[arg(long, default_value_t = 2.0, value_parser = parse_eps)]
+    #[arg(long, default_value_t = 2.0, value_parser = parse_eps, allow_negative_numbers = true)]
     eps: f64,
     /// Time limit of each solve.
     #[arg(long, default_value = "2s", value_parser = parse_duration)]
