@@ -251,7 +251,7 @@ const DEFAULT_PLANNING_TIME: Duration = Duration::from_secs(10);
 const EXPERT_ODRM_EPS: f64 = 2.0;
 
 /// Why the planner of an `expert:` policy gave no plan.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug)]
 enum PlannerFailure {
     /// The time limit ran out first.
     Timeout(Duration),
