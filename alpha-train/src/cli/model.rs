@@ -129,7 +129,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
 }
 
 /// A typed blob error, prefixed with the file.
-fn blob_error(path: &Path) -> impl Fn(alpha_core::Error) -> anyhow::Error + '_ {
+fn blob_error<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> anyhow::Error + '_ {
     move |e| anyhow!("{}: {e}", path.display())
 }
 

@@ -152,14 +152,7 @@ pub(crate) fn for_each_dot_f32(
         return Ok(());
     }
     let cols = w.cols();
-    let outside = Error::ShapeMismatch {
-        what: "matrix rows",
-        expected: w.rows(),
-        got: rows.end,
-    };
-    if rows.end > w.rows() {
-        return Err(outside);
-    }
+    let outside = check_rows("matrix rows", w, &rows)?;
     if cols == 0 {
         rows.for_each(|_| f(0.0));
         return Ok(());
@@ -204,14 +197,7 @@ pub(crate) fn for_each_dot_i8(
         return Ok(());
     }
     let cols = w.cols();
-    let outside = Error::ShapeMismatch {
-        what: "matrix rows",
-        expected: w.rows(),
-        got: rows.end,
-    };
-    if rows.end > w.rows() {
-        return Err(outside);
-    }
+    let outside = check_rows("matrix rows", w, &rows)?;
     let scales = scales.get(4 * rows.start..4 * rows.end).ok_or(outside)?;
     if cols == 0 {
         scales.chunks_exact(4).for_each(|s| f(0, le_f32(s)));
@@ -254,16 +240,18 @@ pub(crate) fn check_int8_len(n: usize) -> Result<(), Error> {
     }
 }
 
-/// `Err(ShapeMismatch)` unless `rows` ends within the matrix.
-fn check_rows(what: &'static str, w: &Matrix<'_>, rows: &Range<usize>) -> Result<(), Error> {
+/// The one row-range check: `Err(ShapeMismatch)` unless `rows` ends within the matrix. On
+/// success it returns that same error, for the slice lookups that the check makes infallible.
+fn check_rows(what: &'static str, w: &Matrix<'_>, rows: &Range<usize>) -> Result<Error, Error> {
+    let outside = Error::ShapeMismatch {
+        what,
+        expected: w.rows(),
+        got: rows.end,
+    };
     if rows.end <= w.rows() {
-        Ok(())
+        Ok(outside)
     } else {
-        Err(Error::ShapeMismatch {
-            what,
-            expected: w.rows(),
-            got: rows.end,
-        })
+        Err(outside)
     }
 }
 
@@ -408,28 +396,20 @@ pub fn linear_transposed_rows(
 ) -> Result<(), Error> {
     check_len("transposed input", rows.len(), x.len())?;
     check_len("transposed output", w.cols(), y.len())?;
-    check_rows("transposed rows", w, &rows)?;
+    let outside = check_rows("transposed rows", w, &rows)?;
     match p {
         Precision::F32 => {
             y.fill(0.0);
             for (o, &xk) in rows.zip(x) {
                 match w.storage() {
                     Storage::F32(_) => {
-                        let row = w.f32_row(o).ok_or(Error::ShapeMismatch {
-                            what: "transposed rows",
-                            expected: w.rows(),
-                            got: o + 1,
-                        })?;
+                        let row = w.f32_row(o).ok_or(outside)?;
                         for (yc, b) in y.iter_mut().zip(row.chunks_exact(4)) {
                             *yc += le_f32(b) * xk;
                         }
                     }
                     Storage::Int8 { .. } => {
-                        let (row, s) = w.int8_row(o).ok_or(Error::ShapeMismatch {
-                            what: "transposed rows",
-                            expected: w.rows(),
-                            got: o + 1,
-                        })?;
+                        let (row, s) = w.int8_row(o).ok_or(outside)?;
                         for (yc, &b) in y.iter_mut().zip(row) {
                             *yc += (f32::from(b as i8) * s) * xk;
                         }
