@@ -72,6 +72,13 @@ pub enum Error {
         /// Its capacity.
         capacity: usize,
     },
+    /// A map's skeleton has more graph nodes than a [`MapGraph`](crate::MapGraph) holds.
+    TooManyMapNodes {
+        /// Nodes the map's skeleton has.
+        nodes: usize,
+        /// [`MAX_MAP_NODES`](crate::capacity::MAX_MAP_NODES).
+        capacity: usize,
+    },
     /// The source of a distance field cannot be reached from this cell by descending the field
     /// (the cell is cut off from it, or the field was not computed on this grid).
     Unreachable(Cell),
@@ -133,6 +140,11 @@ impl core::fmt::Display for Error {
             Error::CapacityExceeded { what, capacity } => {
                 write!(f, "{what} exceed the capacity of {capacity}")
             }
+            Error::TooManyMapNodes { nodes, capacity } => write!(
+                f,
+                "the map's skeleton has {nodes} graph nodes, more than the capacity of {capacity} \
+                 (MAX_MAP_NODES)"
+            ),
             Error::Unreachable(c) => write!(
                 f,
                 "the distance field's source cannot be reached from cell (row {}, col {})",

@@ -439,20 +439,20 @@ fn more_nodes_than_the_capacity_is_an_error() {
     for thinning in BOTH {
         let exactly = MapGraph::build(&lattice(64, 64), thinning, &mut skeleton, &mut scratch).unwrap();
         assert_eq!(exactly.len(), MAX_MAP_NODES);
-        assert_eq!(
-            MapGraph::build(&lattice(66, 64), thinning, &mut skeleton, &mut scratch),
-            Err(Error::CapacityExceeded {
-                what: "map graph nodes",
-                capacity: MAX_MAP_NODES
-            })
+        let over = MapGraph::build(&lattice(66, 64), thinning, &mut skeleton, &mut scratch);
+        let Err(Error::TooManyMapNodes { nodes, capacity }) = over else {
+            panic!("{over:?}");
+        };
+        assert_eq!(capacity, MAX_MAP_NODES);
+        // The lattice's nodes grow with its rows: two more rows, more nodes than fit.
+        assert!(
+            nodes > MAX_MAP_NODES && nodes <= MAX_MAP_NODES * 66 / 64 + 64,
+            "{nodes}"
         );
+        let message = over.unwrap_err().to_string();
+        assert!(message.contains(&format!("{nodes} graph nodes")), "{message}");
+        assert!(message.contains("1024"), "{message}");
     }
-    let message = Error::CapacityExceeded {
-        what: "map graph nodes",
-        capacity: MAX_MAP_NODES,
-    }
-    .to_string();
-    assert_eq!(message, "map graph nodes exceed the capacity of 1024");
 }
 
 #[test]

@@ -333,10 +333,22 @@ fn maps_beyond_the_node_capacity_name_the_file_and_the_count() {
     for args in cases {
         let stderr = fails(args);
         assert!(
-            stderr.contains("maze.map") && stderr.contains(&format!("more than {capacity} graph nodes")),
+            stderr.contains("maze.map")
+                && stderr.contains(" graph nodes, more than the capacity")
+                && stderr.contains(&format!("({capacity}, MAX_MAP_NODES)"))
+                && has_node_count(&stderr),
             "{args:?}: {stderr}"
         );
     }
+}
+
+/// Whether `message` says how many graph nodes the map has ("has N graph nodes").
+fn has_node_count(message: &str) -> bool {
+    message
+        .split("has ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .is_some_and(|n| n.parse::<usize>().is_ok_and(|n| n > 1024))
 }
 
 #[test]

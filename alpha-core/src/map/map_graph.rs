@@ -63,7 +63,7 @@ impl MapGraph {
     ///
     /// `skeleton` needs `grid.cell_count()` bytes and `scratch` as many cells (5 bytes a cell in
     /// all; 20 KiB for 64 × 64), else [`Error::BufferTooSmall`]; more than [`MAX_MAP_NODES`]
-    /// nodes is [`Error::CapacityExceeded`].
+    /// nodes is [`Error::TooManyMapNodes`], with the map's node count.
     pub fn build<const W: usize>(
         grid: &Grid<W>,
         thinning: Thinning,
@@ -80,7 +80,7 @@ impl MapGraph {
     ///
     /// `skeleton` needs `grid.cell_count()` entries and `scratch` as many cells, else
     /// [`Error::BufferTooSmall`]; more than [`MAX_MAP_NODES`] nodes is
-    /// [`Error::CapacityExceeded`].
+    /// [`Error::TooManyMapNodes`].
     pub fn from_skeleton<const W: usize>(
         grid: &Grid<W>,
         skeleton: &[u8],
@@ -118,12 +118,14 @@ impl MapGraph {
             }
         }
 
+        // Past the capacity the nodes are still counted, so that the error can say how many the
+        // map has.
         let mut nodes: Vec<Cell, MAX_MAP_NODES> = Vec::new();
+        let mut count = 0usize;
         let mut push = |c: Cell| {
-            nodes.push(c).map_err(|_| Error::CapacityExceeded {
-                what: "map graph nodes",
-                capacity: MAX_MAP_NODES,
-            })
+            count += 1;
+            // A node past the capacity is counted only.
+            nodes.push(c).ok();
         };
 
         // 2. One node per cluster of touching node pixels.
@@ -151,7 +153,7 @@ impl MapGraph {
                 }
             }
             if let Some((_, m)) = best {
-                push(cell(usize::from(m))?)?;
+                push(cell(usize::from(m))?);
             }
         }
 
@@ -168,10 +170,16 @@ impl MapGraph {
             let members = flood(frame, flags, queue, start, SKELETON, IN_COMPONENT, usize::MAX);
             let members = queue.get(..members).unwrap_or(&[]);
             if !members.iter().any(|m| has(flags, usize::from(*m), NODE)) {
-                push(cell(start)?)?;
+                push(cell(start)?);
             }
         }
 
+        if count > MAX_MAP_NODES {
+            return Err(Error::TooManyMapNodes {
+                nodes: count,
+                capacity: MAX_MAP_NODES,
+            });
+        }
         nodes.sort_unstable();
         Ok(MapGraph { nodes })
     }

@@ -7,7 +7,6 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use alpha_core::capacity::MAX_MAP_NODES;
 use alpha_core::nn::Precision;
 use alpha_core::{HostGrid, Thinning, UNREACHABLE};
 use alpha_train::expert::SolveOutcome;
@@ -390,9 +389,9 @@ fn map_features(grid: &HostGrid, thinning: Thinning, path: &Path) -> anyhow::Res
 /// the skeleton overflowed the node capacity, the count spelled out.
 fn map_graph_error(error: alpha_core::Error, path: &Path) -> anyhow::Error {
     match error {
-        alpha_core::Error::CapacityExceeded { capacity, .. } if capacity == MAX_MAP_NODES => anyhow!(
-            "{}: the skeleton of this map has more than {capacity} graph nodes, the capacity \
-             (MAX_MAP_NODES) of the map graph that the learned policy and the features use",
+        alpha_core::Error::TooManyMapNodes { nodes, capacity } => anyhow!(
+            "{}: the skeleton of this map has {nodes} graph nodes, more than the capacity \
+             ({capacity}, MAX_MAP_NODES) of the map graph that the learned policy and the features use",
             path.display()
         ),
         e => anyhow!("{}: {e}", path.display()),
