@@ -83,7 +83,11 @@ impl<'a> Weights<'a> {
             let p = graph.prefix();
             let branch = Branch {
                 graph,
-                embed: Linear::read_transposed(source, format_args!("{p}.embed"), d, graph.features())?,
+                // Stored transposed, `[features, d]`: applied with `linear_transposed_rows`.
+                embed: Linear {
+                    weight: source.read_transposed(format_args!("{p}.embed.weight"), graph.features(), d)?,
+                    bias: source.read_vector(format_args!("{p}.embed.bias"), d)?,
+                },
                 focus: Vec::new(),
                 encoders: Vec::new(),
             };

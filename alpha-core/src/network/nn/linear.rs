@@ -452,7 +452,7 @@ pub fn linear_transposed_rows(
 /// convolution's kernels as the matrix `[out, in · kh · kw]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Linear<'a> {
-    /// `[outputs, inputs]` (transposed: `[inputs, outputs]`).
+    /// `[outputs, inputs]`; a graph embedding's is stored transposed, `[inputs, outputs]`.
     pub weight: Matrix<'a>,
     /// One value per output.
     pub bias: Vector<'a>,
@@ -468,20 +468,6 @@ impl<'a> Linear<'a> {
     ) -> Result<Self, S::Error> {
         Ok(Linear {
             weight: source.read_matrix(format_args!("{name}.weight"), outputs, inputs)?,
-            bias: source.read_vector(format_args!("{name}.bias"), outputs)?,
-        })
-    }
-
-    /// Reads the layer `name` with its weights stored transposed, `[inputs, outputs]` (the graph
-    /// embeddings, applied with [`linear_transposed_rows`]).
-    pub fn read_transposed<S: TensorSource<'a>>(
-        source: &mut S,
-        name: core::fmt::Arguments<'_>,
-        outputs: usize,
-        inputs: usize,
-    ) -> Result<Self, S::Error> {
-        Ok(Linear {
-            weight: source.read_transposed(format_args!("{name}.weight"), inputs, outputs)?,
             bias: source.read_vector(format_args!("{name}.bias"), outputs)?,
         })
     }

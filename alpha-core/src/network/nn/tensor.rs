@@ -316,6 +316,20 @@ pub trait TensorSource<'a> {
     /// A name from its parts; the source's error for one longer than [`MAX_NAME`] bytes.
     fn name(&mut self, parts: core::fmt::Arguments<'_>) -> Result<TensorName, Self::Error>;
 
+    /// The spec of the tensor named by `parts`.
+    fn spec(
+        &mut self,
+        parts: core::fmt::Arguments<'_>,
+        shape: Shape,
+        transposed: bool,
+    ) -> Result<TensorSpec, Self::Error> {
+        Ok(TensorSpec {
+            name: self.name(parts)?,
+            shape,
+            transposed,
+        })
+    }
+
     /// The `[rows, cols]` matrix named by `parts`, stored `[outputs, inputs]`.
     fn read_matrix(
         &mut self,
@@ -323,12 +337,8 @@ pub trait TensorSource<'a> {
         rows: usize,
         cols: usize,
     ) -> Result<Matrix<'a>, Self::Error> {
-        let name = self.name(parts)?;
-        self.matrix(TensorSpec {
-            name,
-            shape: Shape::Matrix { rows, cols },
-            transposed: false,
-        })
+        let spec = self.spec(parts, Shape::Matrix { rows, cols }, false)?;
+        self.matrix(spec)
     }
 
     /// The `[rows, cols]` matrix named by `parts`, stored `[inputs, outputs]`.
@@ -338,21 +348,13 @@ pub trait TensorSource<'a> {
         rows: usize,
         cols: usize,
     ) -> Result<Matrix<'a>, Self::Error> {
-        let name = self.name(parts)?;
-        self.matrix(TensorSpec {
-            name,
-            shape: Shape::Matrix { rows, cols },
-            transposed: true,
-        })
+        let spec = self.spec(parts, Shape::Matrix { rows, cols }, true)?;
+        self.matrix(spec)
     }
 
     /// The vector of `len` values named by `parts`.
     fn read_vector(&mut self, parts: core::fmt::Arguments<'_>, len: usize) -> Result<Vector<'a>, Self::Error> {
-        let name = self.name(parts)?;
-        self.vector(TensorSpec {
-            name,
-            shape: Shape::Vector { len },
-            transposed: false,
-        })
+        let spec = self.spec(parts, Shape::Vector { len }, false)?;
+        self.vector(spec)
     }
 }
