@@ -2,20 +2,36 @@
 
 use std::fs;
 use std::io::{self, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// Writes `bytes` to a new temporary file beside `path`, syncs it, then renames it over `path`.
-/// On any failure the temporary file is removed and `path` is left as it was.
+/// Symbolic links followed at most before [`write`] gives up (as Linux's `ELOOP` limit).
+const MAX_LINKS: usize = 40;
+
+/// Writes `bytes` to a new temporary file beside the target, syncs it, then renames it over the
+/// target. On any failure the temporary file is removed and the target is left as it was.
+///
+/// - A symbolic link is written through: the file it points to is replaced, the link stays.
+/// - An existing target keeps its permissions (a `600` file stays `600`).
+/// - An existing target that cannot be written (no write permission bit, or opening it for
+///   writing is refused) is not replaced: [`io::ErrorKind::PermissionDenied`]. The permission
+///   bits are checked explicitly, so a read-only file is refused even for a user (root) whom
+///   the system would let write it.
 pub fn write(path: &Path, bytes: &[u8]) -> io::Result<()> {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let name = path
+    let target = resolve_links(path)?;
+    let permissions = match fs::metadata(&target) {
+        Ok(metadata) => {
+            check_writable(path, &target, &metadata)?;
+            Some(metadata.permissions())
+        }
+        Err(error) if error.kind() == io::ErrorKind::NotFound => None,
+        Err(error) => return Err(error),
+    };
+    let name = target
         .file_name()
         .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "path names no file"))?;
-    let dir = match path.parent() {
-        Some(dir) if !dir.as_os_str().is_empty() => dir,
-        _ => Path::new("."),
-    };
+    let dir = parent_dir(&target);
     let unique = COUNTER.fetch_add(1, Ordering::Relaxed);
     let tmp = dir.join(format!(
         ".{}.{}-{unique}.tmp",
@@ -24,13 +40,68 @@ pub fn write(path: &Path, bytes: &[u8]) -> io::Result<()> {
     ));
     let result = fs::File::create_new(&tmp)
         .and_then(|mut file| {
+            if let Some(permissions) = permissions {
+                file.set_permissions(permissions)?;
+            }
             file.write_all(bytes)?;
             file.sync_all()
         })
-        .and_then(|()| fs::rename(&tmp, path));
+        .and_then(|()| fs::rename(&tmp, &target));
     if result.is_err() {
         // Best effort: the temporary file may never have been created.
         let _ = fs::remove_file(&tmp);
     }
     result
+}
+
+/// The folder `path` lies in (`.` for a bare file name).
+fn parent_dir(path: &Path) -> &Path {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir,
+        _ => Path::new("."),
+    }
+}
+
+/// `path` with every symbolic link in its last component followed (a dangling link gives the
+/// path it points to, which [`write`] then creates).
+fn resolve_links(path: &Path) -> io::Result<PathBuf> {
+    let mut current = path.to_path_buf();
+    for _ in 0..MAX_LINKS {
+        match fs::symlink_metadata(&current) {
+            Ok(metadata) if metadata.file_type().is_symlink() => {
+                let link = fs::read_link(&current)?;
+                current = parent_dir(&current).join(link);
+            }
+            Ok(_) => return Ok(current),
+            Err(error) if error.kind() == io::ErrorKind::NotFound => return Ok(current),
+            Err(error) => return Err(error),
+        }
+    }
+    Err(io::Error::other(format!(
+        "more than {MAX_LINKS} symbolic links to follow (a loop?)"
+    )))
+}
+
+/// Refuses a target without any write permission bit, or a regular file that cannot be opened
+/// for writing. The message names the target when it differs from `path` (a symbolic link's).
+fn check_writable(path: &Path, target: &Path, metadata: &fs::Metadata) -> io::Result<()> {
+    let refused = |why: &str| {
+        let what = if target == path {
+            "the file".to_string()
+        } else {
+            format!("{} (the link's target)", target.display())
+        };
+        io::Error::new(io::ErrorKind::PermissionDenied, format!("{what} {why}: not replaced"))
+    };
+    if metadata.permissions().readonly() {
+        return Err(refused("is read-only"));
+    }
+    if !metadata.is_file() {
+        return Ok(());
+    }
+    match fs::OpenOptions::new().write(true).open(target) {
+        Ok(_) => Ok(()),
+        Err(error) if error.kind() == io::ErrorKind::PermissionDenied => Err(refused("is not writable by this user")),
+        Err(error) => Err(error),
+    }
 }
