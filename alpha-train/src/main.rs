@@ -592,11 +592,7 @@ fn run(cli: Cli, out: &mut String) -> anyhow::Result<()> {
                 grid.width(),
                 grid.free_count(),
                 grid.obstacle_count() as f64 / grid.cell_count() as f64,
-                if alpha_train::generate::is_connected(&grid) {
-                    "connected"
-                } else {
-                    "split into several regions"
-                }
+                alpha_train::generate::free_space(&grid)
             );
             Ok(())
         }

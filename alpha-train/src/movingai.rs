@@ -4,8 +4,9 @@
 //! MovingAI writes `x` for the column and `y` for the row; [`Cell`] is `(row, col)`. Both file
 //! kinds read and write back byte-identical for the benchmark files (`\n` line endings, optimal
 //! lengths printed with 8 decimals). Reading also accepts `\r\n` line endings and a missing
-//! final newline; writing always uses `\n`. Every error names the file and, where it applies,
-//! the 1-based line.
+//! final newline and a leading UTF-8 byte-order mark; writing always uses `\n`. Every error
+//! names the file and, where it applies, the 1-based line; text quoted from the file is cut to
+//! [`EXCERPT_CHARS`] characters, with invisible characters escaped.
 
 use std::collections::HashMap;
 use std::fs;
@@ -23,8 +24,18 @@ pub const GENERATED: &str = "<generated>";
 /// Number of `\t`-separated fields of a scenario line.
 const SCEN_FIELDS: usize = 9;
 
+/// Characters of a file's text quoted in an error at most; a longer text is cut.
+pub const EXCERPT_CHARS: usize = 80;
+
+/// The longest side of a [`HostGrid`]: its row and column numbers are `u16`.
+pub const MAX_SIDE: usize = u16::MAX as usize;
+
+/// The UTF-8 byte-order mark, skipped at the start of a file.
+const BOM: char = '\u{feff}';
+
 /// Everything that can be wrong with a MovingAI file, or with a request made of one.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum FormatError {
     /// Reading or writing the file failed.
     #[error("{}: cannot {op}: {source}", path.display())]
@@ -37,6 +48,21 @@ pub enum FormatError {
         #[source]
         source: std::io::Error,
     },
+    /// The file is not UTF-8 text.
+    #[error(
+        "{}:{line}: invalid UTF-8 at byte {column} of the line (byte {offset} of the file)",
+        path.display()
+    )]
+    InvalidUtf8 {
+        /// The file.
+        path: PathBuf,
+        /// The 1-based line of the first invalid byte.
+        line: usize,
+        /// The 1-based byte of that line.
+        column: usize,
+        /// The 0-based byte offset in the file.
+        offset: usize,
+    },
     /// The map file ends before a header line.
     #[error("{}:{line}: file ends before the `{expected}` header line", path.display())]
     TruncatedHeader {
@@ -48,7 +74,7 @@ pub enum FormatError {
         expected: &'static str,
     },
     /// A map header line is not the one expected.
-    #[error("{}:{line}: expected `{expected}`, found `{found}`", path.display())]
+    #[error("{}:{line}: expected `{expected}`, found {found}", path.display())]
     BadHeader {
         /// The file.
         path: PathBuf,
@@ -56,7 +82,7 @@ pub enum FormatError {
         line: usize,
         /// What the line should look like.
         expected: &'static str,
-        /// What it holds.
+        /// What it holds (quoted, cut to [`EXCERPT_CHARS`], escaped).
         found: String,
     },
     /// A map row is longer or shorter than the header's width.
@@ -105,6 +131,18 @@ pub enum FormatError {
         /// The character.
         tile: char,
     },
+    /// The map has a side longer than a [`HostGrid`] holds.
+    #[error("{}: a {side} of {len} cells exceeds the grid's longest side of {max} cells", path.display())]
+    SideTooLong {
+        /// The file.
+        path: PathBuf,
+        /// `height` or `width`.
+        side: &'static str,
+        /// The side's length.
+        len: usize,
+        /// The longest side a grid holds.
+        max: usize,
+    },
     /// The map has more cells than a [`HostGrid`] holds.
     #[error("{}: map of {height}x{width} cells exceeds the grid's {capacity} cells", path.display())]
     MapTooLarge {
@@ -118,13 +156,13 @@ pub enum FormatError {
         capacity: usize,
     },
     /// The first line of a scenario is not `version 1`.
-    #[error("{}:{line}: expected `version 1`, found `{found}`", path.display())]
+    #[error("{}:{line}: expected `version 1`, found {found}", path.display())]
     BadVersion {
         /// The file.
         path: PathBuf,
         /// The line (always 1).
         line: usize,
-        /// What the line holds.
+        /// What the line holds (quoted, cut to [`EXCERPT_CHARS`], escaped).
         found: String,
     },
     /// A scenario line does not have 9 tab-separated fields.
@@ -138,15 +176,17 @@ pub enum FormatError {
         found: usize,
     },
     /// A numeric field of a scenario line does not parse (or is a negative or non-finite length).
-    #[error("{}:{line}: {field} `{found}` is not a valid number", path.display())]
+    #[error("{}:{line}:{column}: {field} {found} is not a valid number", path.display())]
     BadNumber {
         /// The file.
         path: PathBuf,
         /// The line.
         line: usize,
+        /// The 1-based column (in characters) where the field starts.
+        column: usize,
         /// Name of the field, as in the MovingAI documentation (`start-x`, `optimal-length`, …).
         field: &'static str,
-        /// The field's text.
+        /// The field's text (quoted, cut to [`EXCERPT_CHARS`], escaped).
         found: String,
     },
     /// A scenario line names a map of another size than the map it is checked against.
@@ -261,13 +301,38 @@ fn tile_known(tile: char) -> bool {
     matches!(tile, '.' | 'G' | 'S' | '@' | 'O' | 'T' | 'W')
 }
 
-/// Reads `path` to a string; the error names the file.
+/// Reads `path` to a string; the error names the file, and for text that is not UTF-8 the
+/// line and byte of the first invalid byte.
 fn read_text(path: &Path) -> Result<String, FormatError> {
-    fs::read_to_string(path).map_err(|source| FormatError::Io {
+    let bytes = fs::read(path).map_err(|source| FormatError::Io {
         path: path.to_path_buf(),
         op: "read",
         source,
+    })?;
+    String::from_utf8(bytes).map_err(|error| {
+        let offset = error.utf8_error().valid_up_to();
+        let before = &error.as_bytes()[..offset];
+        let line_start = before.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        FormatError::InvalidUtf8 {
+            path: path.to_path_buf(),
+            line: 1 + before.iter().filter(|&&b| b == b'\n').count(),
+            column: 1 + offset - line_start,
+            offset,
+        }
     })
+}
+
+/// `text` quoted for an error, in backticks: at most [`EXCERPT_CHARS`] characters, each
+/// escaped as `{:?}` escapes it (so a byte-order mark or a tab shows); a longer text is cut
+/// with `…` and its length follows.
+fn excerpt(text: &str) -> String {
+    let shown: String = text.chars().take(EXCERPT_CHARS).flat_map(char::escape_debug).collect();
+    let len = text.chars().count();
+    if len > EXCERPT_CHARS {
+        format!("`{shown}…` ({len} characters)")
+    } else {
+        format!("`{shown}`")
+    }
 }
 
 /// Writes `text` through [`crate::atomic_file::write`], naming `path` in the error.
@@ -279,9 +344,10 @@ fn write_atomic(path: &Path, text: &str) -> Result<(), FormatError> {
     })
 }
 
-/// The lines of `text` without `\r\n`/`\n` endings and without trailing empty lines.
+/// The lines of `text` without a leading byte-order mark, without `\r\n`/`\n` endings and
+/// without trailing empty lines.
 fn content_lines(text: &str) -> Vec<&str> {
-    let mut lines: Vec<&str> = text.lines().collect();
+    let mut lines: Vec<&str> = text.strip_prefix(BOM).unwrap_or(text).lines().collect();
     while lines.last().is_some_and(|l| l.is_empty()) {
         lines.pop();
     }
@@ -312,7 +378,7 @@ impl MovingAiMap {
             path: path.to_path_buf(),
             line: i + 1,
             expected,
-            found: found.to_owned(),
+            found: excerpt(found),
         };
         let number = |i: usize, key: &str, expected: &'static str| {
             let line = header(i, expected)?;
@@ -401,8 +467,19 @@ impl MovingAiMap {
     }
 
     /// The obstacle grid: `.`, `G` and `S` free, every other tile blocked.
+    /// [`FormatError::SideTooLong`] when a side exceeds [`MAX_SIDE`] cells,
     /// [`FormatError::MapTooLarge`] when the map exceeds [`HostGrid::CAPACITY`] cells.
     pub fn grid(&self) -> Result<HostGrid, FormatError> {
+        for (side, len) in [("height", self.height), ("width", self.width)] {
+            if len > MAX_SIDE {
+                return Err(FormatError::SideTooLong {
+                    path: self.path.clone(),
+                    side,
+                    len,
+                    max: MAX_SIDE,
+                });
+            }
+        }
         let too_large = || FormatError::MapTooLarge {
             path: self.path.clone(),
             height: self.height,
@@ -532,7 +609,7 @@ impl Scenario {
             return Err(FormatError::BadVersion {
                 path: path.to_path_buf(),
                 line: 1,
-                found: version.to_owned(),
+                found: excerpt(version),
             });
         }
         let entries = lines[1..]
@@ -671,15 +748,7 @@ impl Scenario {
             .zip(optimal_lengths)
             .enumerate()
         {
-            if !(optimal_length.is_finite() && optimal_length >= 0.0) {
-                return Err(FormatError::BadNumber {
-                    path,
-                    line: scen_line(agent),
-                    field: "optimal-length",
-                    found: optimal_length.to_string(),
-                });
-            }
-            entries.push(ScenEntry {
+            let entry = ScenEntry {
                 // Saturating float-to-int conversion; lengths are far below u32::MAX.
                 bucket: (optimal_length / 4.0).floor() as u32,
                 map: map_name.to_owned(),
@@ -688,7 +757,13 @@ impl Scenario {
                 start,
                 goal,
                 optimal_length,
-            });
+            };
+            if !(optimal_length.is_finite() && optimal_length >= 0.0) {
+                let text = entry.to_line();
+                let field = split_fields(&text)[SCEN_FIELDS - 1];
+                return Err(bad_number(&path, scen_line(agent), "optimal-length", field));
+            }
+            entries.push(entry);
         }
         let scenario = Scenario { path, entries };
         scenario.validate(grid)?;
@@ -697,20 +772,47 @@ impl Scenario {
     }
 }
 
-/// Parses `text`, the field `field` of line `line`.
-fn number<T: FromStr>(path: &Path, line: usize, field: &'static str, text: &str) -> Result<T, FormatError> {
-    text.parse().map_err(|_| FormatError::BadNumber {
+/// One `\t`-separated field of a scenario line.
+#[derive(Debug, Clone, Copy)]
+struct Field<'a> {
+    /// The field's text.
+    text: &'a str,
+    /// The 1-based column (in characters) where it starts.
+    column: usize,
+}
+
+/// The `\t`-separated fields of a scenario line, with their columns.
+fn split_fields(text: &str) -> Vec<Field<'_>> {
+    let mut column = 1;
+    text.split('\t')
+        .map(|text| {
+            let field = Field { text, column };
+            column += text.chars().count() + 1;
+            field
+        })
+        .collect()
+}
+
+/// [`FormatError::BadNumber`] for `field`, named `name`, of line `line`.
+fn bad_number(path: &Path, line: usize, name: &'static str, field: Field<'_>) -> FormatError {
+    FormatError::BadNumber {
         path: path.to_path_buf(),
         line,
-        field,
-        found: text.to_owned(),
-    })
+        column: field.column,
+        field: name,
+        found: excerpt(field.text),
+    }
+}
+
+/// Parses `field`, named `name`, of line `line`.
+fn number<T: FromStr>(path: &Path, line: usize, name: &'static str, field: Field<'_>) -> Result<T, FormatError> {
+    field.text.parse().map_err(|_| bad_number(path, line, name, field))
 }
 
 /// Parses the scenario line of agent `agent`.
 fn parse_entry(text: &str, path: &Path, agent: usize) -> Result<ScenEntry, FormatError> {
     let line = scen_line(agent);
-    let fields: Vec<&str> = text.split('\t').collect();
+    let fields = split_fields(text);
     let [bucket, map, width, height, sx, sy, gx, gy, length] = fields[..] else {
         return Err(FormatError::FieldCount {
             path: path.to_path_buf(),
@@ -721,7 +823,7 @@ fn parse_entry(text: &str, path: &Path, agent: usize) -> Result<ScenEntry, Forma
     let bucket = number(path, line, "bucket", bucket)?;
     let map_width: u32 = number(path, line, "map-width", width)?;
     let map_height: u32 = number(path, line, "map-height", height)?;
-    let cell = |which: &'static str, x: &str, y: &str| -> Result<Cell, FormatError> {
+    let cell = |which: &'static str, x: Field<'_>, y: Field<'_>| -> Result<Cell, FormatError> {
         let (x_field, y_field) = if which == "start" {
             ("start-x", "start-y")
         } else {
@@ -747,16 +849,11 @@ fn parse_entry(text: &str, path: &Path, agent: usize) -> Result<ScenEntry, Forma
     let goal = cell("goal", gx, gy)?;
     let optimal_length: f64 = number(path, line, "optimal-length", length)?;
     if !(optimal_length.is_finite() && optimal_length >= 0.0) {
-        return Err(FormatError::BadNumber {
-            path: path.to_path_buf(),
-            line,
-            field: "optimal-length",
-            found: length.to_owned(),
-        });
+        return Err(bad_number(path, line, "optimal-length", length));
     }
     Ok(ScenEntry {
         bucket,
-        map: map.to_owned(),
+        map: map.text.to_owned(),
         map_width,
         map_height,
         start,

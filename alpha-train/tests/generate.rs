@@ -5,8 +5,8 @@ use std::collections::HashSet;
 
 use alpha_core::{Cell, HostGrid, UNREACHABLE, distance_field};
 use alpha_train::generate::{
-    GenerateError, MAX_SIZE, MIN_SIZE, MapKind, MazeParams, RandomParams, RoomParams, WarehouseParams, generate,
-    is_connected, maze_map, random_map, room_map, warehouse_map,
+    FreeSpace, GenerateError, MAX_SIZE, MIN_SIZE, MapKind, MazeParams, RandomParams, RoomParams, WarehouseParams,
+    free_space, generate, is_connected, maze_map, random_map, room_map, warehouse_map,
 };
 use alpha_train::instance::{SampleError, sample_instance};
 use proptest::prelude::*;
@@ -432,6 +432,8 @@ fn instances_on_split_maps_stay_in_their_region() {
         }
     }
     assert!(!is_connected(&grid));
+    assert_eq!(free_space(&grid), FreeSpace::Split { regions: 3 });
+    assert_eq!(free_space(&grid).to_string(), "split into 3 regions");
     for seed in 0..50 {
         check_instance(&grid, 5, seed);
         check_instance(&grid, 1, seed);
@@ -465,6 +467,9 @@ fn sampling_errors_and_edge_cases() {
         g
     };
     assert!(!is_connected(&blocked));
+    assert_eq!(free_space(&blocked), FreeSpace::NoFreeCell);
+    assert_eq!(free_space(&blocked).to_string(), "no free cell");
+    assert_eq!(free_space(&grid), FreeSpace::Connected);
     assert!(sample_instance(&blocked, 1, 0).is_err());
     // Different seeds give different instances.
     let room = generate(MapKind::Room, 40, 1).unwrap();

@@ -271,7 +271,10 @@ fn bad_number_is_an_error() {
         ),
         "{err:?}"
     );
-    assert_eq!(message, "maps/bad.scen:3: optimal-length `4.4x` is not a valid number");
+    assert_eq!(
+        message,
+        "maps/bad.scen:3:25: optimal-length `4.4x` is not a valid number"
+    );
     let (err, _) = scen_err(&SCEN.replace("\t1\t1\t0\t2\t", "\t1\t-1\t0\t2\t"));
     assert!(
         matches!(
@@ -443,4 +446,113 @@ fn grid_round_trips_through_map_and_files() {
     assert!(matches!(err, FormatError::CellBlocked { line: 2, .. }), "{err:?}");
     let err = Scenario::from_instance(&instance, "small.map", &grid, &[9.0]).expect_err("lengths");
     assert!(matches!(err, FormatError::LengthMismatch { .. }), "{err:?}");
+}
+
+#[test]
+fn a_long_bad_line_is_cut_in_the_message() {
+    let long = format!("type {}", "x".repeat(2_000_000));
+    let (err, message) = map_err(&format!("{long}\nheight 1\nwidth 1\nmap\n.\n"));
+    assert!(matches!(err, FormatError::BadHeader { line: 1, .. }), "{err:?}");
+    assert!(message.len() < 200, "{} bytes: {}", message.len(), &message[..200]);
+    assert!(message.ends_with("…` (2000005 characters)"), "{message}");
+
+    let field = "9".repeat(1_000_000) + "x";
+    let (err, message) = scen_err(&SCEN.replace("\t4.41421356", &format!("\t{field}")));
+    assert!(
+        matches!(
+            err,
+            FormatError::BadNumber {
+                line: 3,
+                column: 25,
+                field: "optimal-length",
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    assert!(message.len() < 200, "{} bytes", message.len());
+    assert!(
+        message.starts_with("maps/bad.scen:3:25: optimal-length `999"),
+        "{message}"
+    );
+}
+
+#[test]
+fn a_byte_order_mark_is_skipped_and_shown_where_it_is_wrong() {
+    let map = MovingAiMap::parse(&format!("\u{feff}{MAP}"), Path::new("maps/bom.map")).expect("parses");
+    assert_eq!(map, MovingAiMap::parse(MAP, Path::new("maps/bom.map")).unwrap());
+    let scen = Scenario::parse(&format!("\u{feff}{SCEN}"), Path::new("maps/bom.scen")).expect("parses");
+    assert_eq!(scen.entries.len(), 2);
+    // A mark anywhere else is named, not invisible.
+    let (_, message) = map_err("type octile\n\u{feff}height 3\nwidth 4\nmap\n");
+    assert_eq!(
+        message,
+        "maps/bad.map:2: expected `height N`, found `\\u{feff}height 3`"
+    );
+}
+
+#[test]
+fn invalid_utf8_names_the_line_and_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.map");
+    std::fs::write(&path, b"type octile\nheight 1\nwidth 3\nmap\n.\xff.\n").unwrap();
+    let err = MovingAiMap::read(&path).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            FormatError::InvalidUtf8 {
+                line: 5,
+                column: 2,
+                offset: 34,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    assert!(
+        err.to_string()
+            .ends_with("bad.map:5: invalid UTF-8 at byte 2 of the line (byte 34 of the file)"),
+        "{err}"
+    );
+    let path = dir.path().join("bad.scen");
+    std::fs::write(&path, b"version 1\n\xc3").unwrap();
+    let err = Scenario::read(&path).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            FormatError::InvalidUtf8 {
+                line: 2,
+                column: 1,
+                offset: 10,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn a_side_longer_than_a_grid_holds_is_named() {
+    let text = format!("type octile\nheight 1\nwidth 65536\nmap\n{}\n", ".".repeat(65536));
+    let map = MovingAiMap::parse(&text, Path::new("maps/long.map")).expect("parses");
+    let err = map.grid().expect_err("too long");
+    assert!(
+        matches!(
+            err,
+            FormatError::SideTooLong {
+                side: "width",
+                len: 65536,
+                max: 65535,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "maps/long.map: a width of 65536 cells exceeds the grid's longest side of 65535 cells"
+    );
+    let text = format!("type octile\nheight 1\nwidth 65535\nmap\n{}\n", ".".repeat(65535));
+    let map = MovingAiMap::parse(&text, Path::new("maps/long.map")).expect("parses");
+    assert_eq!(map.grid().expect("fits").width(), 65535);
 }

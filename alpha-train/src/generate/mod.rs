@@ -139,6 +139,41 @@ pub fn is_connected(grid: &HostGrid) -> bool {
     Canvas::from_grid(grid).components().count() == 1
 }
 
+/// How the free cells of a map hang together; its `Display` is the phrase `alpha map info`
+/// prints (`no free cell`, `connected`, `split into 3 regions`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum FreeSpace {
+    /// Every cell is an obstacle.
+    NoFreeCell,
+    /// The free cells form one 4-connected region.
+    Connected,
+    /// The free cells form several 4-connected regions.
+    Split {
+        /// Number of regions (at least 2).
+        regions: usize,
+    },
+}
+
+impl fmt::Display for FreeSpace {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FreeSpace::NoFreeCell => f.write_str("no free cell"),
+            FreeSpace::Connected => f.write_str("connected"),
+            FreeSpace::Split { regions } => write!(f, "split into {regions} regions"),
+        }
+    }
+}
+
+/// The [`FreeSpace`] of `grid`.
+pub fn free_space(grid: &HostGrid) -> FreeSpace {
+    match Canvas::from_grid(grid).components().count() {
+        0 => FreeSpace::NoFreeCell,
+        1 => FreeSpace::Connected,
+        regions => FreeSpace::Split { regions },
+    }
+}
+
 /// Checks `size` against [`MIN_SIZE`]`..=`[`MAX_SIZE`].
 fn check_size(kind: MapKind, size: usize) -> Result<(), GenerateError> {
     if (MIN_SIZE..=MAX_SIZE).contains(&size) {
