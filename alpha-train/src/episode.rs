@@ -1,16 +1,74 @@
 //! Running an episode, and its record: a JSON file that replays to the same states.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use alpha_core::{Action, Cell, CellSlot, HostGrid, Outcome, resolve_joint_move};
-use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 
 use crate::instance::Instance;
-use crate::movingai::MovingAiMap;
-use crate::policy::Policy;
+use crate::movingai::{FormatError, MovingAiMap};
+use crate::policy::{Policy, PolicyError};
 use crate::sim::{EpisodeMetrics, Simulator};
+
+/// What is wrong with an episode record, or with reading or writing one.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RecordError {
+    /// Reading or writing the record file failed.
+    #[error("{}: cannot {op}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What was being done: `read` or `write`.
+        op: &'static str,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not the JSON of an episode record.
+    #[error("{}: not an episode record", path.display())]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// The JSON error (with its line and column).
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The record could not be encoded as JSON.
+    #[error("the episode record cannot be encoded as JSON")]
+    Encode(#[source] serde_json::Error),
+    /// The map embedded in the record is malformed.
+    #[error("the map embedded in the record is malformed")]
+    Map(#[source] FormatError),
+    /// A recorded step cannot be replayed (an action list of the wrong length, a start off the map).
+    #[error("step {step}: cannot be replayed")]
+    Replay {
+        /// The 0-based step.
+        step: usize,
+        /// The collision checker's error.
+        #[source]
+        source: alpha_core::Error,
+    },
+    /// Replaying a step gave other outcomes than the recorded ones.
+    #[error("step {step}: replayed outcomes differ from the recorded ones")]
+    OutcomesDiffer {
+        /// The 0-based step.
+        step: usize,
+    },
+}
+
+/// Why [`run_episode`] stopped before the episode ended.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum EpisodeError {
+    /// The simulator refused the instance or a joint move.
+    #[error(transparent)]
+    Simulator(#[from] alpha_core::Error),
+    /// The policy could not choose the actions.
+    #[error(transparent)]
+    Policy(#[from] PolicyError),
+}
 
 /// One joint step as recorded: what each agent chose and what happened.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -43,20 +101,22 @@ pub struct EpisodeRecord {
 
 impl EpisodeRecord {
     /// The map as a grid.
-    pub fn grid(&self) -> anyhow::Result<HostGrid> {
+    pub fn grid(&self) -> Result<HostGrid, RecordError> {
         let text = format!(
             "type octile\nheight {}\nwidth {}\nmap\n{}\n",
             self.map.len(),
             self.map.first().map_or(0, String::len),
             self.map.join("\n")
         );
-        Ok(MovingAiMap::parse(&text, Path::new(&self.map_name))?.grid()?)
+        MovingAiMap::parse(&text, Path::new(&self.map_name))
+            .and_then(|map| map.grid())
+            .map_err(RecordError::Map)
     }
 
     /// Replays the recorded actions through the collision checker from the starts and returns
     /// the states (`states[0]` = starts, one more per step); fails if an outcome differs from
     /// the recorded one.
-    pub fn replay(&self) -> anyhow::Result<Vec<Vec<Cell>>> {
+    pub fn replay(&self) -> Result<Vec<Vec<Cell>>, RecordError> {
         let grid = self.grid()?;
         let n = self.starts.len();
         let mut scratch = vec![CellSlot::EMPTY; grid.cell_count()];
@@ -74,9 +134,9 @@ impl EpisodeRecord {
                 &mut next,
                 &mut outcomes,
             )
-            .with_context(|| format!("step {t}"))?;
+            .map_err(|source| RecordError::Replay { step: t, source })?;
             if outcomes != step.outcomes {
-                bail!("step {t}: replayed outcomes differ from the recorded ones");
+                return Err(RecordError::OutcomesDiffer { step: t });
             }
             states.push(next.clone());
         }
@@ -84,15 +144,26 @@ impl EpisodeRecord {
     }
 
     /// Reads a record from a JSON file.
-    pub fn read(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("{}: not an episode record", path.display()))
+    pub fn read(path: &Path) -> Result<Self, RecordError> {
+        let bytes = std::fs::read(path).map_err(|source| RecordError::Io {
+            path: path.to_path_buf(),
+            op: "read",
+            source,
+        })?;
+        serde_json::from_slice(&bytes).map_err(|source| RecordError::Json {
+            path: path.to_path_buf(),
+            source,
+        })
     }
 
     /// Writes the record as JSON (to a temporary file first, then renamed into place).
-    pub fn write(&self, path: &Path) -> anyhow::Result<()> {
-        let text = serde_json::to_string(self)?;
-        crate::atomic_file::write(path, text.as_bytes()).with_context(|| format!("{}: cannot write", path.display()))
+    pub fn write(&self, path: &Path) -> Result<(), RecordError> {
+        let text = serde_json::to_string(self).map_err(RecordError::Encode)?;
+        crate::atomic_file::write(path, text.as_bytes()).map_err(|source| RecordError::Io {
+            path: path.to_path_buf(),
+            op: "write",
+            source,
+        })
     }
 }
 
@@ -114,7 +185,7 @@ pub fn run_episode(
     policy: &mut dyn Policy,
     limit: usize,
     record: bool,
-) -> anyhow::Result<Episode> {
+) -> Result<Episode, EpisodeError> {
     let mut sim = Simulator::new(grid.clone(), instance, Default::default())?;
     let mut actions = vec![Action::Wait; instance.agents()];
     let mut steps = record.then(Vec::new);

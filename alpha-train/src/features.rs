@@ -46,6 +46,25 @@ impl MapFeatures {
     }
 }
 
+/// Why [`TeamObserver::observe`] could not build an observation.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ObserveError {
+    /// The agent is not in the team (or has no intent record or goal field).
+    #[error("agent {agent} does not exist (the team has {agents} agents, {intents} intent records)")]
+    NoSuchAgent {
+        /// The agent asked for.
+        agent: usize,
+        /// Agents in the simulator.
+        agents: usize,
+        /// Intent records given.
+        intents: usize,
+    },
+    /// `alpha-core`'s observation code refused its input.
+    #[error(transparent)]
+    Core(#[from] alpha_core::Error),
+}
+
 /// Builds every agent's observation in a running simulator with `alpha-core`'s
 /// [`observe`]: the one observation code, shared with the robot.
 ///
@@ -97,7 +116,7 @@ impl TeamObserver {
     }
 
     /// Agent `agent`'s raw observation, given every agent's intent record of this step.
-    pub fn observe(&mut self, sim: &Simulator, intents: &[Intent], agent: usize) -> anyhow::Result<Observation> {
+    pub fn observe(&mut self, sim: &Simulator, intents: &[Intent], agent: usize) -> Result<Observation, ObserveError> {
         let grid = sim.grid();
         let (positions, goals) = (sim.positions(), sim.goals());
         let (Some(cell), Some(goal), Some(own), Some(field)) = (
@@ -106,7 +125,11 @@ impl TeamObserver {
             intents.get(agent),
             self.fields.field(agent),
         ) else {
-            anyhow::bail!("agent {agent} does not exist (the team has {} agents)", positions.len());
+            return Err(ObserveError::NoSuchAgent {
+                agent,
+                agents: positions.len(),
+                intents: intents.len(),
+            });
         };
         let mut received = Vec::new();
         received_records(intents, agent, *cell, &mut received);

@@ -22,15 +22,107 @@
 //! `q = round(w / s)` (half away from zero) clamped to `±127`, so the weight the int8 kernels
 //! use is `q · s`, within `s / 2` of `w`. A row of zeros gets `s = 0` and `q = 0`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use alpha_core::blob::{Blob, BlobBody, TensorRecord, encode, encoded_len};
 use alpha_core::net_config::{NetConfig, Shape};
 use alpha_core::nn::Precision;
 use alpha_core::observation::FeatureScales;
-use anyhow::{Context, anyhow, bail};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+
+/// Why [`quantize`] refused a matrix.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum QuantizeError {
+    /// The weights are not `rows · cols` long.
+    #[error("a {rows} × {cols} matrix needs {} weights, got {got}", rows * cols)]
+    WeightCount {
+        /// Rows of the matrix.
+        rows: usize,
+        /// Columns of the matrix.
+        cols: usize,
+        /// Weights given.
+        got: usize,
+    },
+    /// A weight is NaN or infinite.
+    #[error("weight ({row}, {col}) is {value}: only finite weights can be quantized")]
+    NotFinite {
+        /// Its row.
+        row: usize,
+        /// Its column.
+        col: usize,
+        /// Its value.
+        value: f32,
+    },
+}
+
+/// What can go wrong making, converting, reading or writing a weight blob.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ModelError {
+    /// `alpha-core` refused the configuration, or could not encode the blob.
+    #[error(transparent)]
+    Core(#[from] alpha_core::Error),
+    /// A matrix of a tensor cannot be quantized.
+    #[error("tensor {tensor} cannot be quantized")]
+    Quantize {
+        /// The tensor's name.
+        tensor: String,
+        /// Why.
+        source: QuantizeError,
+    },
+    /// [`quantize_blob`] was given an int8 blob.
+    #[error("the blob is already int8")]
+    AlreadyInt8,
+    /// A tensor dimension does not fit the blob's `u32`.
+    #[error("tensor {tensor}: dimension {len} exceeds the blob's u32 range")]
+    DimensionTooLarge {
+        /// The tensor's name.
+        tensor: String,
+        /// The dimension.
+        len: usize,
+    },
+    /// A tensor has more dimensions than a blob records.
+    #[error("tensor {tensor} has more than two dimensions")]
+    TooManyDimensions {
+        /// The tensor's name.
+        tensor: String,
+    },
+    /// More tensors than a blob holds.
+    #[error("more tensors than a blob holds ({count})")]
+    TooManyTensors {
+        /// Tensors given.
+        count: usize,
+    },
+    /// Reading or writing a blob file failed.
+    #[error("{}: cannot {op}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What was being done: `read` or `write`.
+        op: &'static str,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A blob file is corrupt, truncated or inconsistent.
+    #[error("{}: not a valid blob", path.display())]
+    InvalidBlob {
+        /// The file.
+        path: PathBuf,
+        /// [`Blob::read`]'s error.
+        source: alpha_core::Error,
+    },
+}
+
+/// `len` as a blob dimension of tensor `tensor`.
+fn dimension(tensor: &str, len: usize) -> Result<u32, ModelError> {
+    u32::try_from(len).map_err(|_| ModelError::DimensionTooLarge {
+        tensor: tensor.to_owned(),
+        len,
+    })
+}
 
 /// One tensor's bytes, owned, in blob layout (f32 little-endian, or int8 values and per-row f32
 /// scales).
@@ -65,7 +157,7 @@ fn is_norm_shift(name: &str) -> bool {
 /// The feature scales are [`FeatureScales::default`].
 ///
 /// Errors: an invalid configuration, or an encoder error.
-pub fn random_blob(config: &NetConfig, seed: u64, precision: Precision) -> anyhow::Result<Vec<u8>> {
+pub fn random_blob(config: &NetConfig, seed: u64, precision: Precision) -> Result<Vec<u8>, ModelError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut tensors = Vec::new();
     let mut fan_in = 1usize;
@@ -76,7 +168,7 @@ pub fn random_blob(config: &NetConfig, seed: u64, precision: Precision) -> anyho
                 fan_in = spec.fan_in().max(1);
                 let bound = 1.0 / (fan_in as f32).sqrt();
                 let weights: Vec<f32> = (0..rows * cols).map(|_| rng.random_range(-bound..bound)).collect();
-                let shape = vec![u32::try_from(rows)?, u32::try_from(cols)?];
+                let shape = vec![dimension(&name, rows)?, dimension(&name, cols)?];
                 match precision {
                     Precision::F32 => OwnedTensor {
                         name,
@@ -85,7 +177,10 @@ pub fn random_blob(config: &NetConfig, seed: u64, precision: Precision) -> anyho
                         data: f32_bytes(&weights),
                     },
                     Precision::Int8 => {
-                        let (data, scales) = quantize(&weights, rows, cols)?;
+                        let (data, scales) = quantize(&weights, rows, cols).map_err(|source| ModelError::Quantize {
+                            tensor: name.clone(),
+                            source,
+                        })?;
                         OwnedTensor {
                             name,
                             shape,
@@ -105,8 +200,8 @@ pub fn random_blob(config: &NetConfig, seed: u64, precision: Precision) -> anyho
                     (0..len).map(|_| rng.random_range(-bound..bound)).collect()
                 };
                 OwnedTensor {
+                    shape: vec![dimension(&name, len)?],
                     name,
-                    shape: vec![u32::try_from(len)?],
                     scales: Vec::new(),
                     data: f32_bytes(&values),
                 }
@@ -122,21 +217,20 @@ pub fn random_blob(config: &NetConfig, seed: u64, precision: Precision) -> anyho
 /// the `rows` scales (f32 little-endian), the layout of an int8 matrix in a blob.
 ///
 /// Errors: `weights` not `rows · cols` long, or a weight that is not finite.
-pub fn quantize(weights: &[f32], rows: usize, cols: usize) -> anyhow::Result<(Vec<u8>, Vec<u8>)> {
+pub fn quantize(weights: &[f32], rows: usize, cols: usize) -> Result<(Vec<u8>, Vec<u8>), QuantizeError> {
     if weights.len() != rows * cols {
-        bail!(
-            "a {rows} × {cols} matrix needs {} weights, got {}",
-            rows * cols,
-            weights.len()
-        );
+        return Err(QuantizeError::WeightCount {
+            rows,
+            cols,
+            got: weights.len(),
+        });
     }
     if let Some(i) = weights.iter().position(|w| !w.is_finite()) {
-        bail!(
-            "weight ({}, {}) is {}: only finite weights can be quantized",
-            i / cols.max(1),
-            i % cols.max(1),
-            weights[i]
-        );
+        return Err(QuantizeError::NotFinite {
+            row: i / cols.max(1),
+            col: i % cols.max(1),
+            value: weights[i],
+        });
     }
     let mut data = Vec::with_capacity(rows * cols);
     let mut scales = Vec::with_capacity(4 * rows);
@@ -164,18 +258,21 @@ pub fn quantize(weights: &[f32], rows: usize, cols: usize) -> anyhow::Result<(Ve
 /// with the same configuration, feature scales, vectors and tensor order.
 ///
 /// Errors: `bytes` is not a valid blob ([`Blob::read`]'s error), or is already int8.
-pub fn quantize_blob(bytes: &[u8]) -> anyhow::Result<Vec<u8>> {
+pub fn quantize_blob(bytes: &[u8]) -> Result<Vec<u8>, ModelError> {
     let blob = Blob::read(bytes)?;
     if blob.precision() == Precision::Int8 {
-        bail!("the blob is already int8");
+        return Err(ModelError::AlreadyInt8);
     }
     let mut tensors = Vec::new();
     for record in blob.tensors() {
         let shape: Vec<u32> = record.shape.iter().copied().collect();
         let (scales, data) = match record.shape() {
             Some(Shape::Matrix { rows, cols }) => {
-                let (data, scales) = quantize(&f32_values(record.data), rows, cols)
-                    .with_context(|| format!("tensor {}", record.name))?;
+                let (data, scales) =
+                    quantize(&f32_values(record.data), rows, cols).map_err(|source| ModelError::Quantize {
+                        tensor: record.name.to_owned(),
+                        source,
+                    })?;
                 (scales, data)
             }
             _ => (Vec::new(), record.data.to_vec()),
@@ -196,7 +293,7 @@ fn encode_tensors(
     scales: &FeatureScales,
     precision: Precision,
     tensors: &[OwnedTensor],
-) -> anyhow::Result<Vec<u8>> {
+) -> Result<Vec<u8>, ModelError> {
     let mut body = BlobBody {
         config: *config,
         scales: *scales,
@@ -214,11 +311,11 @@ fn encode_tensors(
             record
                 .shape
                 .push(dim)
-                .map_err(|_| anyhow!("tensor {} has more than two dimensions", t.name))?;
+                .map_err(|_| ModelError::TooManyDimensions { tensor: t.name.clone() })?;
         }
         body.tensors
             .push(record)
-            .map_err(|_| anyhow!("more tensors than a blob holds ({})", tensors.len()))?;
+            .map_err(|_| ModelError::TooManyTensors { count: tensors.len() })?;
     }
     let mut out = vec![0; encoded_len(&body)?];
     let len = encode(&body, &mut out)?;
@@ -231,7 +328,7 @@ fn encode_tensors(
 /// The file adds its header and tensor table.
 ///
 /// Errors: an invalid configuration.
-pub fn payload_bytes(config: &NetConfig, precision: Precision) -> anyhow::Result<usize> {
+pub fn payload_bytes(config: &NetConfig, precision: Precision) -> Result<usize, ModelError> {
     Ok(config
         .tensors()?
         .iter()
@@ -246,9 +343,16 @@ pub fn payload_bytes(config: &NetConfig, precision: Precision) -> anyhow::Result
 ///
 /// Errors name the file: it cannot be read, or it is not a valid blob (corrupt, truncated or
 /// inconsistent; the typed error says which).
-pub fn load(path: &Path) -> anyhow::Result<Vec<u8>> {
-    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    Blob::read(&bytes).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+pub fn load(path: &Path) -> Result<Vec<u8>, ModelError> {
+    let bytes = std::fs::read(path).map_err(|source| ModelError::Io {
+        path: path.to_path_buf(),
+        op: "read",
+        source,
+    })?;
+    Blob::read(&bytes).map_err(|source| ModelError::InvalidBlob {
+        path: path.to_path_buf(),
+        source,
+    })?;
     Ok(bytes)
 }
 
@@ -256,6 +360,10 @@ pub fn load(path: &Path) -> anyhow::Result<Vec<u8>> {
 /// leaves nothing behind and `path` as it was.
 ///
 /// Errors name the file.
-pub fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    crate::atomic_file::write(path, bytes).with_context(|| format!("{}: cannot write", path.display()))
+pub fn write(path: &Path, bytes: &[u8]) -> Result<(), ModelError> {
+    crate::atomic_file::write(path, bytes).map_err(|source| ModelError::Io {
+        path: path.to_path_buf(),
+        op: "write",
+        source,
+    })
 }

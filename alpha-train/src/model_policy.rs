@@ -36,10 +36,9 @@ use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::{ActionChoice, Decision, Robot, RobotBuffers, RobotConfig};
 use alpha_core::{Action, Cell, HostGrid, Intent, MAX_CELLS};
-use anyhow::{Context, bail};
 
 use crate::features::{received_records, visible_agents};
-use crate::policy::Policy;
+use crate::policy::{Policy, PolicyError};
 use crate::sim::Simulator;
 
 /// A robot on a host-sized grid ([`HostGrid`]).
@@ -120,6 +119,42 @@ impl Default for ModelSettings {
     }
 }
 
+/// Why [`ModelPolicy::new`] could not build the team.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ModelPolicyError {
+    /// The [`TeamBuffers`] were made for another team or map.
+    #[error(
+        "the team buffers are for {buffer_agents} agents on {buffer_cells} cells, but the team has \
+         {agents} agents on {cells} cells"
+    )]
+    BufferSize {
+        /// Agents the buffers hold.
+        buffer_agents: usize,
+        /// Cells the buffers hold.
+        buffer_cells: usize,
+        /// Agents of the team.
+        agents: usize,
+        /// Cells of the map.
+        cells: usize,
+    },
+    /// More agents than 16-bit robot ids can name.
+    #[error("{agents} agents: robot ids are 16-bit (at most 65536 robots)")]
+    TooManyAgents {
+        /// Agents of the team.
+        agents: usize,
+    },
+    /// A robot could not be built.
+    #[error("robot {robot} cannot be built")]
+    Robot {
+        /// The robot.
+        robot: usize,
+        /// The robot's error.
+        #[source]
+        source: alpha_core::Error,
+    },
+}
+
 /// The learned policy, one [`Robot`] per agent; see the [module docs](self).
 #[derive(Debug)]
 pub struct ModelPolicy<'a> {
@@ -146,19 +181,18 @@ impl<'a> ModelPolicy<'a> {
         goals: &[Cell],
         settings: ModelSettings,
         buffers: &'a mut TeamBuffers,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, ModelPolicyError> {
         if buffers.agents != goals.len() || buffers.cells != grid.cell_count() {
-            bail!(
-                "the team buffers are for {} agents on {} cells, but the team has {} agents on {} cells",
-                buffers.agents,
-                buffers.cells,
-                goals.len(),
-                grid.cell_count()
-            );
+            return Err(ModelPolicyError::BufferSize {
+                buffer_agents: buffers.agents,
+                buffer_cells: buffers.cells,
+                agents: goals.len(),
+                cells: grid.cell_count(),
+            });
         }
         let mut robots = Vec::with_capacity(goals.len());
         for (i, (goal, robot_buffers)) in goals.iter().zip(buffers.split()).enumerate() {
-            let id = u16::try_from(i).with_context(|| format!("{} agents: robot ids are 16-bit", goals.len()))?;
+            let id = u16::try_from(i).map_err(|_| ModelPolicyError::TooManyAgents { agents: goals.len() })?;
             let config = RobotConfig {
                 id,
                 precision: settings.precision,
@@ -166,7 +200,7 @@ impl<'a> ModelPolicy<'a> {
                 horizon: settings.horizon,
             };
             let robot = Robot::new(grid, map_nodes, network, *goal, config, robot_buffers)
-                .with_context(|| format!("robot {i}"))?;
+                .map_err(|source| ModelPolicyError::Robot { robot: i, source })?;
             robots.push(robot);
         }
         Ok(ModelPolicy {
@@ -212,22 +246,30 @@ impl<'a> ModelPolicy<'a> {
 }
 
 impl Policy for ModelPolicy<'_> {
-    fn act(&mut self, sim: &Simulator, actions: &mut [Action]) -> anyhow::Result<()> {
+    fn act(&mut self, sim: &Simulator, actions: &mut [Action]) -> Result<(), PolicyError> {
         let (positions, goals) = (sim.positions(), sim.goals());
         let n = self.robots.len();
         if positions.len() != n || actions.len() != n {
-            bail!(
-                "the policy has {n} robots, but the simulator has {} agents and {} actions",
-                positions.len(),
-                actions.len()
-            );
+            return Err(PolicyError::TeamSize {
+                policy: n,
+                agents: positions.len(),
+                actions: actions.len(),
+            });
         }
         self.broadcasts.clear();
         for (i, (robot, cell)) in self.robots.iter().zip(positions).enumerate() {
             if goals.get(i) != Some(&robot.goal()) {
-                bail!("robot {i}: its goal differs from the simulator's goal of agent {i}");
+                return Err(PolicyError::GoalMismatch {
+                    robot: i,
+                    goal: robot.goal(),
+                    expected: goals.get(i).copied(),
+                });
             }
-            let record = robot.intent(*cell).with_context(|| format!("robot {i}: intent"))?;
+            let record = robot.intent(*cell).map_err(|source| PolicyError::Robot {
+                robot: i,
+                stage: "intent",
+                source,
+            })?;
             self.broadcasts.push(record);
         }
         self.decisions.clear();
@@ -242,7 +284,11 @@ impl Policy for ModelPolicy<'_> {
             visible_agents(positions, goals, i, *cell, &mut self.sensed);
             let decision = robot
                 .step(*cell, &self.sensed, &self.received)
-                .with_context(|| format!("robot {i}: step"))?;
+                .map_err(|source| PolicyError::Robot {
+                    robot: i,
+                    stage: "step",
+                    source,
+                })?;
             self.vetoes += usize::from(decision.vetoed);
             *action = decision.action;
             self.decisions.push(decision);

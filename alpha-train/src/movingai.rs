@@ -38,7 +38,7 @@ const BOM: char = '\u{feff}';
 #[non_exhaustive]
 pub enum FormatError {
     /// Reading or writing the file failed.
-    #[error("{}: cannot {op}: {source}", path.display())]
+    #[error("{}: cannot {op}", path.display())]
     Io {
         /// The file.
         path: PathBuf,

@@ -7,7 +7,57 @@ use crate::sim::Simulator;
 /// A decision rule for the whole team, called once per joint step.
 pub trait Policy {
     /// Fills `actions[i]` with agent i's action for the simulator's current state.
-    fn act(&mut self, sim: &Simulator, actions: &mut [Action]) -> anyhow::Result<()>;
+    fn act(&mut self, sim: &Simulator, actions: &mut [Action]) -> Result<(), PolicyError>;
+}
+
+/// Why a [`Policy`] could not choose the team's actions.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PolicyError {
+    /// The policy was built for another team size than the simulator's, or `actions` has
+    /// another length.
+    #[error("the policy drives {policy} agents, but the simulator has {agents} agents and {actions} actions")]
+    TeamSize {
+        /// Agents the policy drives.
+        policy: usize,
+        /// Agents in the simulator.
+        agents: usize,
+        /// Length of the action slice.
+        actions: usize,
+    },
+    /// A plan-executing policy found an agent where its plan does not have it.
+    #[error("step {step}: agent {agent} is on {cell:?}, the plan has it on {planned:?}")]
+    OffPlan {
+        /// The simulator step.
+        step: usize,
+        /// The agent.
+        agent: usize,
+        /// Where the agent is.
+        cell: Cell,
+        /// Where the plan has it (`None`: the plan's path is empty).
+        planned: Option<Cell>,
+    },
+    /// A robot's goal is not the simulator's goal of the same agent.
+    #[error("robot {robot}: its goal {goal:?} differs from the simulator's goal {expected:?} of agent {robot}")]
+    GoalMismatch {
+        /// The robot (= agent).
+        robot: usize,
+        /// The robot's goal.
+        goal: Cell,
+        /// The simulator's goal of the agent (`None`: the simulator has no such agent).
+        expected: Option<Cell>,
+    },
+    /// A robot's decision failed.
+    #[error("robot {robot}: {stage} failed")]
+    Robot {
+        /// The robot.
+        robot: usize,
+        /// What it was doing: `intent` or `step`.
+        stage: &'static str,
+        /// The robot's error.
+        #[source]
+        source: alpha_core::Error,
+    },
 }
 
 /// The distance field of every agent's goal: `fields[i][cell]` is the length of a shortest path
@@ -81,7 +131,7 @@ impl ShortestPath {
 }
 
 impl Policy for ShortestPath {
-    fn act(&mut self, sim: &Simulator, actions: &mut [Action]) -> anyhow::Result<()> {
+    fn act(&mut self, sim: &Simulator, actions: &mut [Action]) -> Result<(), PolicyError> {
         for (i, (action, cell)) in actions.iter_mut().zip(sim.positions()).enumerate() {
             *action = shortest_path_action(sim.grid(), &self.fields, i, *cell);
         }
@@ -95,7 +145,7 @@ impl Policy for ShortestPath {
 pub struct Stay;
 
 impl Policy for Stay {
-    fn act(&mut self, _sim: &Simulator, actions: &mut [Action]) -> anyhow::Result<()> {
+    fn act(&mut self, _sim: &Simulator, actions: &mut [Action]) -> Result<(), PolicyError> {
         actions.fill(Action::Wait);
         Ok(())
     }

@@ -556,3 +556,12 @@ fn a_side_longer_than_a_grid_holds_is_named() {
     let map = MovingAiMap::parse(&text, Path::new("maps/long.map")).expect("parses");
     assert_eq!(map.grid().expect("fits").width(), 65535);
 }
+
+#[test]
+fn an_io_error_states_its_cause_once() {
+    let err = MovingAiMap::read(Path::new("/nonexistent/x.map")).unwrap_err();
+    assert!(matches!(err, FormatError::Io { op: "read", .. }), "{err:?}");
+    assert_eq!(err.to_string(), "/nonexistent/x.map: cannot read");
+    let cause = std::error::Error::source(&err).expect("the I/O error is the source");
+    assert!(cause.is::<std::io::Error>());
+}

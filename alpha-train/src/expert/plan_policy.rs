@@ -1,12 +1,11 @@
 //! [`PlanPolicy`]: replays a validated expert plan in the simulator.
 
 use alpha_core::{Action, HostGrid};
-use anyhow::bail;
 
 use super::Plan;
 use super::validate::{PlanError, action_labels, validate};
 use crate::instance::Instance;
-use crate::policy::Policy;
+use crate::policy::{Policy, PolicyError};
 use crate::sim::Simulator;
 
 /// A policy that executes a plan: at simulator step `t` agent `i` takes `labels[t][i]` (see
@@ -35,19 +34,24 @@ impl PlanPolicy {
 impl Policy for PlanPolicy {
     /// Fails if the simulator's team size differs from the plan's, or if its positions have
     /// left the plan (the plan is replayed from the instance's starts only).
-    fn act(&mut self, sim: &Simulator, actions: &mut [Action]) -> anyhow::Result<()> {
+    fn act(&mut self, sim: &Simulator, actions: &mut [Action]) -> Result<(), PolicyError> {
         let t = sim.steps();
         if actions.len() != self.plan.paths.len() || sim.positions().len() != self.plan.paths.len() {
-            bail!(
-                "plan for {} agents, simulator has {}",
-                self.plan.paths.len(),
-                sim.positions().len()
-            );
+            return Err(PolicyError::TeamSize {
+                policy: self.plan.paths.len(),
+                agents: sim.positions().len(),
+                actions: actions.len(),
+            });
         }
         for (i, (path, &cell)) in self.plan.paths.iter().zip(sim.positions()).enumerate() {
             let planned = path.get(t).or(path.last()).copied();
             if planned != Some(cell) {
-                bail!("step {t}: agent {i} is on {cell:?}, the plan has it on {planned:?}");
+                return Err(PolicyError::OffPlan {
+                    step: t,
+                    agent: i,
+                    cell,
+                    planned,
+                });
             }
         }
         let row = self.labels.get(t);

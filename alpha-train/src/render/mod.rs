@@ -120,7 +120,7 @@ pub enum RenderError {
         reason: String,
     },
     /// Writing the file failed.
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {path}")]
     Io {
         /// The requested output.
         path: PathBuf,
@@ -128,7 +128,7 @@ pub enum RenderError {
         source: io::Error,
     },
     /// The PNG encoder failed.
-    #[error("cannot encode PNG {path}: {source}")]
+    #[error("cannot encode PNG {path}")]
     Png {
         /// The requested output.
         path: PathBuf,
@@ -136,7 +136,7 @@ pub enum RenderError {
         source: png::EncodingError,
     },
     /// The GIF encoder failed.
-    #[error("cannot encode GIF {path}: {source}")]
+    #[error("cannot encode GIF {path}")]
     Gif {
         /// The requested output.
         path: PathBuf,
