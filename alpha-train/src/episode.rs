@@ -6,7 +6,7 @@ use std::time::Instant;
 use alpha_core::{Action, Cell, CellSlot, HostGrid, Outcome, resolve_joint_move};
 use serde::{Deserialize, Serialize};
 
-use crate::instance::Instance;
+use crate::instance::{Instance, InstanceError};
 use crate::movingai::{FormatError, MovingAiMap};
 use crate::policy::{Policy, PolicyError};
 use crate::sim::{EpisodeMetrics, Simulator};
@@ -62,7 +62,10 @@ pub enum RecordError {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum EpisodeError {
-    /// The simulator refused the instance or a joint move.
+    /// The instance does not fit the grid.
+    #[error(transparent)]
+    Instance(#[from] InstanceError),
+    /// The simulator refused a joint move.
     #[error(transparent)]
     Simulator(#[from] alpha_core::Error),
     /// The policy could not choose the actions.

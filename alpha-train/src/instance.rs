@@ -1,25 +1,151 @@
-//! A MAPF instance: one start and one goal per agent, and [`sample_instance`] to draw one at
-//! random on a map.
+//! A MAPF instance: one start and one goal per agent, checked against its map once, when it is
+//! made ([`Instance::new`]), and [`sample_instance`] to draw one at random on a map.
+
+use std::collections::HashMap;
 
 use alpha_core::{Cell, HostGrid};
-use serde::{Deserialize, Serialize};
 
 use crate::generate::{Canvas, seeded_rng, shuffle_prefix};
 
-/// Starts and goals of a team of agents; agent `i` starts on `starts[i]` and must reach
-/// `goals[i]`. Starts are distinct, goals are distinct.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+/// Starts and goals of a team of agents; agent `i` starts on `starts()[i]` and must reach
+/// `goals()[i]`. Made only by [`Instance::new`] (or [`sample_instance`]), so on the grid it was
+/// made for it always holds: as many goals as starts, every cell on the map and free, starts
+/// distinct, goals distinct, and each goal reachable from its agent's start.
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Instance {
-    /// Start cell of each agent.
-    pub starts: Vec<Cell>,
-    /// Goal cell of each agent.
-    pub goals: Vec<Cell>,
+    starts: Vec<Cell>,
+    goals: Vec<Cell>,
+}
+
+/// Why starts and goals do not make an instance on a grid.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum InstanceError {
+    /// Not one goal per start.
+    #[error("{starts} starts but {goals} goals")]
+    CountMismatch {
+        /// Number of starts.
+        starts: usize,
+        /// Number of goals.
+        goals: usize,
+    },
+    /// A start or goal lies off the map.
+    #[error("agent {agent}: {which} {cell:?} is off the {height}x{width} map (rows x columns)")]
+    OffMap {
+        /// The agent.
+        agent: usize,
+        /// `start` or `goal`.
+        which: &'static str,
+        /// The cell.
+        cell: Cell,
+        /// Rows of the map.
+        height: usize,
+        /// Columns of the map.
+        width: usize,
+    },
+    /// A start or goal lies on an obstacle.
+    #[error("agent {agent}: {which} {cell:?} is an obstacle")]
+    Blocked {
+        /// The agent.
+        agent: usize,
+        /// `start` or `goal`.
+        which: &'static str,
+        /// The cell.
+        cell: Cell,
+    },
+    /// Two agents share a start or a goal.
+    #[error("agent {second}: {which} {cell:?} is also agent {first}'s {which}")]
+    Duplicate {
+        /// `start` or `goal`.
+        which: &'static str,
+        /// The earlier agent.
+        first: usize,
+        /// The later agent.
+        second: usize,
+        /// The shared cell.
+        cell: Cell,
+    },
+    /// A goal lies in another free region than its agent's start.
+    #[error("agent {agent}: goal {goal:?} cannot be reached from start {start:?}")]
+    Unreachable {
+        /// The agent.
+        agent: usize,
+        /// Its start.
+        start: Cell,
+        /// Its goal.
+        goal: Cell,
+    },
 }
 
 impl Instance {
+    /// The instance of `starts` and `goals` on `grid`, checked with [`Instance::check`].
+    pub fn new(grid: &HostGrid, starts: Vec<Cell>, goals: Vec<Cell>) -> Result<Self, InstanceError> {
+        let instance = Instance { starts, goals };
+        instance.check(grid)?;
+        Ok(instance)
+    }
+
+    /// The one check of an instance against `grid`, made by [`Instance::new`], and again by a
+    /// planner given the grid separately: as many goals as starts, every cell on the map and
+    /// free, starts distinct, goals distinct, each goal in the 4-connected free region of its
+    /// agent's start. Reports the first problem, in that order, agents in order.
+    pub fn check(&self, grid: &HostGrid) -> Result<(), InstanceError> {
+        if self.starts.len() != self.goals.len() {
+            return Err(InstanceError::CountMismatch {
+                starts: self.starts.len(),
+                goals: self.goals.len(),
+            });
+        }
+        for (which, cells) in [("start", &self.starts), ("goal", &self.goals)] {
+            let mut first = HashMap::with_capacity(cells.len());
+            for (agent, &cell) in cells.iter().enumerate() {
+                if !grid.contains(cell) {
+                    return Err(InstanceError::OffMap {
+                        agent,
+                        which,
+                        cell,
+                        height: grid.height(),
+                        width: grid.width(),
+                    });
+                }
+                if !grid.is_free(cell) {
+                    return Err(InstanceError::Blocked { agent, which, cell });
+                }
+                if let Some(&earlier) = first.get(&cell) {
+                    return Err(InstanceError::Duplicate {
+                        which,
+                        first: earlier,
+                        second: agent,
+                        cell,
+                    });
+                }
+                first.insert(cell, agent);
+            }
+        }
+        let canvas = Canvas::from_grid(grid);
+        let components = canvas.components();
+        let region = |cell: Cell| grid.index(cell).ok().map(|i| components.label[i]);
+        for (agent, (&start, &goal)) in self.starts.iter().zip(&self.goals).enumerate() {
+            if region(start) != region(goal) {
+                return Err(InstanceError::Unreachable { agent, start, goal });
+            }
+        }
+        Ok(())
+    }
+
     /// Number of agents.
     pub fn agents(&self) -> usize {
         self.starts.len()
+    }
+
+    /// Start cell of each agent.
+    pub fn starts(&self) -> &[Cell] {
+        &self.starts
+    }
+
+    /// Goal cell of each agent.
+    pub fn goals(&self) -> &[Cell] {
+        &self.goals
     }
 }
 
@@ -102,6 +228,8 @@ pub fn sample_instance(grid: &HostGrid, agents: usize, seed: u64) -> Result<Inst
             }
         }
     }
+    // Valid by construction (distinct free cells, each goal in its start's region): not checked
+    // again.
     Ok(Instance {
         starts: starts.iter().map(|&i| canvas.cell(i)).collect(),
         goals: goals.into_iter().map(|i| canvas.cell(i)).collect(),

@@ -395,7 +395,7 @@ impl InstanceArgs {
         let grid = read_grid(&self.map)?;
         let scen = Scenario::read(&self.scen)?;
         scen.validate(&grid)?;
-        let instance = scen.instance(self.agents)?;
+        let instance = scen.instance(&grid, self.agents)?;
         Ok((grid, instance))
     }
 }
@@ -604,9 +604,9 @@ fn run(cli: Cli, out: &mut String) -> anyhow::Result<()> {
         }) => {
             let grid = read_grid(&map)?;
             let instance = sample_instance(&grid, agents, seed)?;
-            let fields = GoalFields::new(&grid, &instance.goals)?;
+            let fields = GoalFields::new(&grid, instance.goals())?;
             let lengths: Vec<f64> = instance
-                .starts
+                .starts()
                 .iter()
                 .enumerate()
                 .map(|(i, s)| f64::from(fields.distance(i, *s)))
@@ -657,7 +657,7 @@ fn instances(args: &SimArgs, grid: &HostGrid) -> anyhow::Result<Vec<(String, Ins
         .map(|path| {
             let scen = Scenario::read(path)?;
             scen.validate(grid)?;
-            Ok((path.display().to_string(), scen.instance(args.agents)?))
+            Ok((path.display().to_string(), scen.instance(grid, args.agents)?))
         })
         .collect()
 }
@@ -756,7 +756,7 @@ fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
                     &grid,
                     map.graph.nodes(),
                     network,
-                    &instance.goals,
+                    instance.goals(),
                     model.settings,
                     &mut buffers,
                 )
@@ -777,8 +777,8 @@ fn simulate(args: SimArgs, out: &mut String) -> anyhow::Result<()> {
             let record = EpisodeRecord {
                 map_name: args.map.display().to_string(),
                 map: MovingAiMap::from_grid(&grid).rows(),
-                starts: instance.starts.clone(),
-                goals: instance.goals.clone(),
+                starts: instance.starts().to_vec(),
+                goals: instance.goals().to_vec(),
                 policy: sim_policy_name(&args.policy),
                 steps,
                 metrics: episode.metrics.clone(),
@@ -1006,7 +1006,7 @@ fn check_input(
     let instance = sample_instance(&grid, 8, 1)?;
     let mut observer = TeamObserver::new(
         &grid,
-        &instance.goals,
+        instance.goals(),
         Thinning::MedialAxis,
         alpha_core::capacity::DEFAULT_INTENT_HORIZON,
     )?;
@@ -1064,7 +1064,7 @@ fn features(args: FeaturesArgs, out: &mut String) -> anyhow::Result<()> {
             agents.saturating_sub(1)
         );
     }
-    let mut observer = TeamObserver::new(&grid, &instance.goals, args.skeleton.into(), args.horizon)?;
+    let mut observer = TeamObserver::new(&grid, instance.goals(), args.skeleton.into(), args.horizon)?;
     let mut sim = Simulator::new(grid.clone(), &instance, Default::default())?;
     let mut policy = make_policy(args.policy, &grid, &instance, args.time_limit)?;
     let mut actions = vec![alpha_core::Action::Wait; agents];
@@ -1085,8 +1085,8 @@ fn features(args: FeaturesArgs, out: &mut String) -> anyhow::Result<()> {
         args.agent,
         cell.row,
         cell.col,
-        instance.goals[args.agent].row,
-        instance.goals[args.agent].col,
+        instance.goals()[args.agent].row,
+        instance.goals()[args.agent].col,
         args.steps
     );
     outln!(
@@ -1167,6 +1167,9 @@ fn run_solver(
     if let SolveOutcome::Solved(plan) = &report.outcome {
         validate(grid, instance, plan).context("the planner returned an invalid plan")?;
     }
+    if let SolveOutcome::InvalidInstance(error) = &report.outcome {
+        anyhow::bail!("the instance does not fit the map: {error}");
+    }
     Ok(report)
 }
 
@@ -1176,7 +1179,9 @@ fn solve(args: SolveArgs, out: &mut String) -> anyhow::Result<()> {
     let time = report.elapsed.as_secs_f64();
     let (solved, paths, metrics) = match &report.outcome {
         SolveOutcome::Solved(plan) => (true, plan.paths.clone(), Some(metrics(&grid, &instance, plan)?)),
-        SolveOutcome::NoSolution | SolveOutcome::Timeout => (false, Vec::new(), None),
+        SolveOutcome::NoSolution | SolveOutcome::Timeout | SolveOutcome::InvalidInstance(_) => {
+            (false, Vec::new(), None)
+        }
     };
     outln!(
         out,
@@ -1253,7 +1258,7 @@ fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
             for k in &args.scens {
                 let scen = Scenario::read(&args.maps_dir.join(format!("{name}-random-{k}.scen")))?;
                 scen.validate(&grid)?;
-                let instance = scen.instance(agents)?;
+                let instance = scen.instance(&grid, agents)?;
                 let report = run_solver(args.solver, &grid, &instance, args.eps, args.time_limit, args.seed)?;
                 times.push(report.elapsed.as_secs_f64());
                 if let SolveOutcome::Solved(plan) = &report.outcome {
@@ -1309,7 +1314,7 @@ fn make_policy(
     time_limit: Duration,
 ) -> anyhow::Result<Box<dyn Policy>> {
     let solver = match name {
-        PolicyName::ShortestPath => return Ok(Box::new(ShortestPath::new(grid, &instance.goals)?)),
+        PolicyName::ShortestPath => return Ok(Box::new(ShortestPath::new(grid, instance.goals())?)),
         PolicyName::ExpertLacamStar => SolverName::LacamStar,
         PolicyName::ExpertLacam => SolverName::Lacam,
         PolicyName::ExpertOdrm => SolverName::Odrm,
@@ -1317,7 +1322,7 @@ fn make_policy(
     let report = run_solver(solver, grid, instance, 2.0, time_limit, 0)?;
     Ok(match report.outcome {
         SolveOutcome::Solved(plan) => Box::new(PlanPolicy::new(grid, instance, plan)?),
-        SolveOutcome::NoSolution | SolveOutcome::Timeout => Box::new(Stay),
+        SolveOutcome::NoSolution | SolveOutcome::Timeout | SolveOutcome::InvalidInstance(_) => Box::new(Stay),
     })
 }
 

@@ -8,7 +8,6 @@
 //! names the file and, where it applies, the 1-based line; text quoted from the file is cut to
 //! [`EXCERPT_CHARS`] characters, with invisible characters escaped.
 
-use std::collections::HashMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -16,7 +15,7 @@ use std::str::FromStr;
 use alpha_core::{Cell, HostGrid};
 use thiserror::Error;
 
-use crate::instance::Instance;
+use crate::instance::{Instance, InstanceError};
 
 /// Path recorded for maps and scenarios built in memory rather than read from a file.
 pub const GENERATED: &str = "<generated>";
@@ -277,17 +276,25 @@ pub enum FormatError {
         /// Row.
         y: u16,
     },
-    /// Starts, goals and optimal lengths given to [`Scenario::from_instance`] differ in number.
-    #[error("{}: {starts} starts, {goals} goals and {lengths} optimal lengths", path.display())]
+    /// [`Scenario::from_instance`] was given another number of optimal lengths than agents.
+    #[error("{}: {agents} agents but {lengths} optimal lengths", path.display())]
     LengthMismatch {
         /// The file ([`GENERATED`]).
         path: PathBuf,
-        /// Number of starts.
-        starts: usize,
-        /// Number of goals.
-        goals: usize,
+        /// Agents of the instance.
+        agents: usize,
         /// Number of optimal lengths.
         lengths: usize,
+    },
+    /// The chosen entries do not make an instance on the map (see [`InstanceError`]).
+    #[error("{}:{line}: not a valid instance", path.display())]
+    Instance {
+        /// The file.
+        path: PathBuf,
+        /// The line of the agent concerned.
+        line: usize,
+        /// Why.
+        source: InstanceError,
     },
 }
 
@@ -688,9 +695,11 @@ impl Scenario {
         Ok(())
     }
 
-    /// The instance of the first `agents` entries. Errors when the scenario holds fewer
-    /// entries, or when two of the chosen starts or two of the chosen goals coincide.
-    pub fn instance(&self, agents: usize) -> Result<Instance, FormatError> {
+    /// The instance of the first `agents` entries on `grid` ([`Instance::new`]). Errors when the
+    /// scenario holds fewer entries, or when the chosen entries do not make an instance (a cell
+    /// off the map or blocked, two starts or two goals on one cell, a goal that cannot be
+    /// reached), naming the line.
+    pub fn instance(&self, grid: &HostGrid, agents: usize) -> Result<Instance, FormatError> {
         let chosen = self.entries.get(..agents).ok_or_else(|| FormatError::TooManyAgents {
             path: self.path.clone(),
             held: self.entries.len(),
@@ -698,24 +707,57 @@ impl Scenario {
         })?;
         let starts: Vec<Cell> = chosen.iter().map(|e| e.start).collect();
         let goals: Vec<Cell> = chosen.iter().map(|e| e.goal).collect();
-        for (which, cells) in [("start", &starts), ("goal", &goals)] {
-            let mut seen = HashMap::with_capacity(cells.len());
-            for (agent, &cell) in cells.iter().enumerate() {
-                if let Some(&other) = seen.get(&cell) {
-                    return Err(FormatError::DuplicateCell {
-                        path: self.path.clone(),
-                        line: scen_line(agent),
-                        agent,
-                        other,
-                        which,
-                        x: cell.col,
-                        y: cell.row,
-                    });
-                }
-                seen.insert(cell, agent);
-            }
+        Instance::new(grid, starts, goals).map_err(|error| self.instance_error(grid, error))
+    }
+
+    /// `error` of [`Instance::new`] as the [`FormatError`] of the line it is about.
+    fn instance_error(&self, grid: &HostGrid, error: InstanceError) -> FormatError {
+        let path = self.path.clone();
+        match error {
+            InstanceError::OffMap { agent, which, cell, .. } => FormatError::CellOffMap {
+                path,
+                line: scen_line(agent),
+                agent,
+                which,
+                x: cell.col.into(),
+                y: cell.row.into(),
+                width: grid.width(),
+                height: grid.height(),
+            },
+            InstanceError::Blocked { agent, which, cell } => FormatError::CellBlocked {
+                path,
+                line: scen_line(agent),
+                agent,
+                which,
+                x: cell.col,
+                y: cell.row,
+            },
+            InstanceError::Duplicate {
+                which,
+                first,
+                second,
+                cell,
+            } => FormatError::DuplicateCell {
+                path,
+                line: scen_line(second),
+                agent: second,
+                other: first,
+                which,
+                x: cell.col,
+                y: cell.row,
+            },
+            InstanceError::Unreachable { agent, .. } => FormatError::Instance {
+                path,
+                line: scen_line(agent),
+                source: error,
+            },
+            // Not a single line's fault (not reached: starts and goals come in pairs).
+            InstanceError::CountMismatch { .. } => FormatError::Instance {
+                path,
+                line: scen_line(0),
+                source: error,
+            },
         }
-        Ok(Instance { starts, goals })
     }
 
     /// A scenario for `instance` on `grid`, whose map file is named `map_name`; agent `i` gets
@@ -729,12 +771,11 @@ impl Scenario {
         optimal_lengths: &[f64],
     ) -> Result<Self, FormatError> {
         let path = PathBuf::from(GENERATED);
-        let agents = instance.starts.len();
-        if instance.goals.len() != agents || optimal_lengths.len() != agents {
+        let agents = instance.agents();
+        if optimal_lengths.len() != agents {
             return Err(FormatError::LengthMismatch {
                 path,
-                starts: agents,
-                goals: instance.goals.len(),
+                agents,
                 lengths: optimal_lengths.len(),
             });
         }
@@ -742,9 +783,9 @@ impl Scenario {
         let map_height = u32::try_from(grid.height()).unwrap_or(u32::MAX);
         let mut entries = Vec::with_capacity(agents);
         for (agent, ((&start, &goal), &optimal_length)) in instance
-            .starts
+            .starts()
             .iter()
-            .zip(&instance.goals)
+            .zip(instance.goals())
             .zip(optimal_lengths)
             .enumerate()
         {
@@ -767,7 +808,7 @@ impl Scenario {
         }
         let scenario = Scenario { path, entries };
         scenario.validate(grid)?;
-        scenario.instance(agents)?;
+        scenario.instance(grid, agents)?;
         Ok(scenario)
     }
 }

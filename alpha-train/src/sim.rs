@@ -11,7 +11,7 @@ use alpha_core::{Action, Cell, CellSlot, HostGrid, Outcome, resolve_joint_move};
 use serde::{Deserialize, Serialize};
 
 use crate::blocking::BlockingDetector;
-use crate::instance::Instance;
+use crate::instance::{Instance, InstanceError};
 
 /// Step limit of a training episode (paper, appendix "Details & Settings").
 pub const TRAINING_STEP_LIMIT: usize = 256;
@@ -123,32 +123,16 @@ pub struct Simulator {
 }
 
 impl Simulator {
-    /// A simulator with every agent on its start. Fails if a start or goal is off the map or an
-    /// obstacle, or two agents share a start or a goal.
-    pub fn new(grid: HostGrid, instance: &Instance, rewards: Rewards) -> Result<Self, alpha_core::Error> {
+    /// A simulator with every agent on its start. Fails if `instance` does not fit `grid`
+    /// ([`Instance::check`]: it was made for another map).
+    pub fn new(grid: HostGrid, instance: &Instance, rewards: Rewards) -> Result<Self, InstanceError> {
+        instance.check(&grid)?;
         let n = instance.agents();
-        if instance.goals.len() != n {
-            return Err(alpha_core::Error::LengthMismatch {
-                agents: n,
-                got: instance.goals.len(),
-            });
-        }
-        for cells in [&instance.starts, &instance.goals] {
-            for (i, c) in cells.iter().enumerate() {
-                if !grid.is_free(*c) {
-                    grid.index(*c)?;
-                    return Err(alpha_core::Error::CellBlocked(*c));
-                }
-                if let Some(j) = cells[..i].iter().position(|d| d == c) {
-                    return Err(alpha_core::Error::DuplicatePosition { first: j, second: i });
-                }
-            }
-        }
         let cells = grid.cell_count();
         Ok(Simulator {
             grid: Box::new(grid),
-            goals: instance.goals.clone(),
-            positions: instance.starts.clone(),
+            goals: instance.goals().to_vec(),
+            positions: instance.starts().to_vec(),
             previous_actions: vec![Action::Wait; n],
             previous_cells: vec![None; n],
             rewards,

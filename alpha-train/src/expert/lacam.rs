@@ -18,15 +18,16 @@
 //! `f = g + h` (h: sum of goal distances) cannot beat the best solution are pruned.
 
 use std::collections::{HashMap, VecDeque};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use alpha_core::{Cell, HostGrid};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::deadline::Deadline;
 use super::{Plan, SolveOutcome, SolveReport};
-use crate::instance::Instance;
+use crate::instance::{Instance, InstanceError};
 use crate::policy::GoalFields;
 
 /// Settings of [`solve`].
@@ -81,15 +82,12 @@ impl Node {
 /// Solves `instance` on `grid` with LaCAM (or LaCAM\* when `config.star`).
 ///
 /// Returns [`SolveOutcome::Solved`] with a valid plan (padded with goals), [`SolveOutcome::
-/// NoSolution`] when the search space is exhausted without reaching the goals (also for an
-/// ill-formed instance: lengths differ, a cell off the map or blocked, a repeated start or goal,
-/// or a goal unreachable from its start), or [`SolveOutcome::Timeout`] when the time limit ran
-/// out before any solution. `expanded` counts low-level nodes popped.
+/// NoSolution`] when the search space is exhausted without reaching the goals,
+/// [`SolveOutcome::Timeout`] when the time limit ran out before any solution, or
+/// [`SolveOutcome::InvalidInstance`] when `instance` does not fit `grid` ([`Instance::check`]).
+/// `expanded` counts low-level nodes popped.
 pub fn solve(grid: &HostGrid, instance: &Instance, config: &LacamConfig) -> SolveReport {
-    let clock = Clock {
-        start: Instant::now(),
-        limit: config.time_limit,
-    };
+    let clock = Deadline::after(config.time_limit);
     let mut expanded = 0;
     let outcome = match Search::setup(grid, instance, config.seed, &clock) {
         Setup::Ready(mut search) => {
@@ -99,30 +97,21 @@ pub fn solve(grid: &HostGrid, instance: &Instance, config: &LacamConfig) -> Solv
             let _ = std::thread::Builder::new().spawn(move || drop(search));
             outcome
         }
-        Setup::Invalid => SolveOutcome::NoSolution,
+        Setup::Invalid(error) => SolveOutcome::InvalidInstance(error),
+        Setup::NoSolution => SolveOutcome::NoSolution,
         Setup::Timeout => SolveOutcome::Timeout,
     };
     SolveReport {
         outcome,
-        elapsed: clock.start.elapsed(),
+        elapsed: clock.elapsed(),
         expanded,
-    }
-}
-
-struct Clock {
-    start: Instant,
-    limit: Duration,
-}
-
-impl Clock {
-    fn expired(&self) -> bool {
-        self.start.elapsed() >= self.limit
     }
 }
 
 enum Setup {
     Ready(Box<Search>),
-    Invalid,
+    Invalid(InstanceError),
+    NoSolution,
     Timeout,
 }
 
@@ -337,27 +326,21 @@ struct Search {
 }
 
 impl Search {
-    fn setup(grid: &HostGrid, instance: &Instance, seed: u64, clock: &Clock) -> Setup {
-        let n = instance.agents();
-        if instance.goals.len() != n {
-            return Setup::Invalid;
+    fn setup(grid: &HostGrid, instance: &Instance, seed: u64, clock: &Deadline) -> Setup {
+        if let Err(error) = instance.check(grid) {
+            return Setup::Invalid(error);
         }
+        let n = instance.agents();
         let cells = grid.cell_count();
-        let to_index = |cells: &[Cell]| -> Option<Config> {
-            let mut seen = vec![false; grid.cell_count()];
-            let mut config = Vec::with_capacity(cells.len());
-            for &c in cells {
-                let i = grid.index(c).ok().filter(|&i| grid.is_free_index(i))?;
-                if std::mem::replace(&mut seen[i], true) {
-                    return None;
-                }
-                config.push(i as u32);
-            }
-            Some(config)
+        // Checked: every cell is on the map.
+        let to_index = |cells: &[Cell]| -> Config {
+            cells
+                .iter()
+                .filter_map(|&c| grid.index(c).ok())
+                .map(|i| i as u32)
+                .collect()
         };
-        let (Some(starts), Some(goals)) = (to_index(&instance.starts), to_index(&instance.goals)) else {
-            return Setup::Invalid;
-        };
+        let (starts, goals) = (to_index(instance.starts()), to_index(instance.goals()));
         let width = grid.width();
         let adj: Vec<Vec<u32>> = (0..cells)
             .map(|i| match grid.cell(i) {
@@ -369,17 +352,10 @@ impl Search {
                 _ => Vec::new(),
             })
             .collect();
-        let Ok(fields) = GoalFields::new(grid, &instance.goals) else {
-            return Setup::Invalid;
+        let Ok(fields) = GoalFields::new(grid, instance.goals()) else {
+            // Not reached: the check put every goal on a free cell of `grid`.
+            return Setup::NoSolution;
         };
-        if instance
-            .starts
-            .iter()
-            .enumerate()
-            .any(|(i, s)| fields.distance(i, *s) == alpha_core::UNREACHABLE)
-        {
-            return Setup::Invalid;
-        }
         if clock.expired() {
             return Setup::Timeout;
         }
@@ -466,7 +442,7 @@ impl Search {
     }
 
     /// LaCAM\*: `from → to` is a (new) edge; propagate cheaper g-costs from `from` onwards.
-    fn rewrite(&mut self, from: usize, to: usize, best: Option<usize>, open: &mut Vec<usize>, clock: &Clock) {
+    fn rewrite(&mut self, from: usize, to: usize, best: Option<usize>, open: &mut Vec<usize>, clock: &Deadline) {
         let cost = self.edge_cost(&self.nodes[from].config, &self.nodes[to].config);
         if !self.nodes[from].successors.iter().any(|&(s, _)| s == to) {
             self.nodes[from].successors.push((to, cost));
@@ -491,7 +467,7 @@ impl Search {
         }
     }
 
-    fn run(&mut self, grid: &HostGrid, star: bool, clock: &Clock, expanded: &mut u64) -> SolveOutcome {
+    fn run(&mut self, grid: &HostGrid, star: bool, clock: &Deadline, expanded: &mut u64) -> SolveOutcome {
         let root = self.add_node(self.starts.clone(), None, 0);
         let mut open = vec![root];
         let mut best: Option<usize> = None;

@@ -10,6 +10,7 @@
 //! forbidden, following allowed. Cost: 1 per agent per step, except waiting on the own goal
 //! (an agent's cost is the time it last arrives at its goal).
 
+pub mod deadline;
 pub mod lacam;
 pub mod odrm;
 pub mod plan_policy;
@@ -19,6 +20,8 @@ use std::time::Duration;
 
 use alpha_core::Cell;
 use serde::{Deserialize, Serialize};
+
+use crate::instance::InstanceError;
 
 /// A joint plan: `paths[i][t]` is agent i's cell at time t. Every path has the same length
 /// (makespan + 1), padded with the agent's goal; `paths[i][0]` is its start.
@@ -37,6 +40,8 @@ pub enum SolveOutcome {
     NoSolution,
     /// The time limit ran out before a plan was found.
     Timeout,
+    /// The instance does not fit the grid the solver was given (it was made for another map).
+    InvalidInstance(InstanceError),
 }
 
 /// What a solver reports besides its outcome.

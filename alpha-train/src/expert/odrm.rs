@@ -64,15 +64,17 @@
 //!
 //! Because of that counter the state space is unbounded, so on an instance without a solution
 //! the open list usually does not empty: the search ends with [`SolveOutcome::Timeout`].
-//! [`SolveOutcome::NoSolution`] is returned when a goal cannot be reached from its start at all,
-//! or when the open list does empty.
+//! [`SolveOutcome::NoSolution`] is returned when the open list does empty, and
+//! [`SolveOutcome::InvalidInstance`] when the instance does not fit the grid ([`Instance::check`];
+//! an instance made for this grid always fits, unreachable goals included).
 
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashMap};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use alpha_core::{Cell, HostGrid, UNREACHABLE, descend};
 
+use super::deadline::Deadline;
 use super::{Plan, SolveOutcome, SolveReport};
 use crate::instance::Instance;
 use crate::policy::GoalFields;
@@ -105,20 +107,26 @@ const CLOCK_EVERY: u64 = 64;
 /// search time, taken before the search's memory is freed (after a search of millions of nodes,
 /// freeing it adds up to a few tenths of a second).
 pub fn solve(grid: &HostGrid, instance: &Instance, config: &OdrmConfig) -> SolveReport {
-    let started = Instant::now();
-    let Some(Prepared { fields, goals, starts }) = prepare(grid, instance) else {
-        return SolveReport {
-            outcome: SolveOutcome::NoSolution,
-            elapsed: started.elapsed(),
-            expanded: 0,
-        };
+    let deadline = Deadline::after(config.time_limit);
+    let prepared = match instance.check(grid) {
+        Ok(()) => prepare(grid, instance),
+        Err(error) => Err(SolveOutcome::InvalidInstance(error)),
+    };
+    let Prepared { fields, goals, starts } = match prepared {
+        Ok(prepared) => prepared,
+        Err(outcome) => {
+            return SolveReport {
+                outcome,
+                elapsed: deadline.elapsed(),
+                expanded: 0,
+            };
+        }
     };
     let mut memo = Memo {
         steps: HashMap::new(),
         expanded: 0,
         pops: 0,
-        started,
-        limit: config.time_limit,
+        deadline,
     };
     let agents = starts.len();
     let pending = vec![0; agents];
@@ -138,7 +146,7 @@ pub fn solve(grid: &HostGrid, instance: &Instance, config: &OdrmConfig) -> Solve
     };
     // Measured before the search's memory is freed: after a long search, freeing millions of
     // nodes takes a further fraction of a second of the caller's time.
-    let elapsed = started.elapsed();
+    let elapsed = deadline.elapsed();
     let expanded = memo.expanded;
     drop(search);
     drop(memo);
@@ -156,22 +164,23 @@ struct Prepared {
     starts: Vec<u16>,
 }
 
-/// The [`Prepared`] data of every agent; `None` when some agent's goal is unreachable from its
-/// start (or a cell is off the map).
-fn prepare(grid: &HostGrid, instance: &Instance) -> Option<Prepared> {
-    let fields = GoalFields::new(grid, &instance.goals).ok()?;
+/// The [`Prepared`] data of every agent of `instance`, checked on `grid`. The error (not
+/// reached for a checked instance) is [`SolveOutcome::NoSolution`].
+fn prepare(grid: &HostGrid, instance: &Instance) -> Result<Prepared, SolveOutcome> {
+    let fields = GoalFields::new(grid, instance.goals()).map_err(|_| SolveOutcome::NoSolution)?;
+    let index = |cell: Cell| {
+        grid.index(cell)
+            .ok()
+            .and_then(|i| u16::try_from(i).ok())
+            .ok_or(SolveOutcome::NoSolution)
+    };
     let mut goals = Vec::with_capacity(instance.agents());
     let mut starts = Vec::with_capacity(instance.agents());
-    for (agent, (&start, &goal)) in instance.starts.iter().zip(&instance.goals).enumerate() {
-        let s = u16::try_from(grid.index(start).ok()?).ok()?;
-        let g = u16::try_from(grid.index(goal).ok()?).ok()?;
-        if !grid.is_free(start) || fields.distance(agent, start) == UNREACHABLE {
-            return None;
-        }
-        goals.push(g);
-        starts.push(s);
+    for (&start, &goal) in instance.starts().iter().zip(instance.goals()) {
+        goals.push(index(goal)?);
+        starts.push(index(start)?);
     }
-    Some(Prepared {
+    Ok(Prepared {
         fields: fields.into_fields(),
         goals,
         starts,
@@ -187,15 +196,14 @@ struct Memo {
     expanded: u64,
     /// Pops of all searches (for the clock).
     pops: u64,
-    started: Instant,
-    limit: Duration,
+    deadline: Deadline,
 }
 
 impl Memo {
     /// Counts a pop; true when the time limit has run out.
     fn tick(&mut self) -> bool {
         self.pops += 1;
-        self.pops % CLOCK_EVERY == 0 && self.started.elapsed() > self.limit
+        self.pops % CLOCK_EVERY == 0 && self.deadline.expired()
     }
 }
 

@@ -134,7 +134,7 @@ pub enum PlanError {
 /// and no two agents on one cell or swapping cells at any step. Following is allowed. Returns
 /// the first problem found (path shape first, then conflicts in time order).
 pub fn validate(grid: &HostGrid, instance: &Instance, plan: &Plan) -> Result<(), PlanError> {
-    if plan.paths.len() != instance.agents() || instance.goals.len() != instance.agents() {
+    if plan.paths.len() != instance.agents() {
         return Err(PlanError::AgentCount {
             agents: instance.agents(),
             paths: plan.paths.len(),
@@ -142,7 +142,7 @@ pub fn validate(grid: &HostGrid, instance: &Instance, plan: &Plan) -> Result<(),
     }
     let len = check_shape(plan)?;
     for (agent, path) in plan.paths.iter().enumerate() {
-        let (start, goal) = (instance.starts[agent], instance.goals[agent]);
+        let (start, goal) = (instance.starts()[agent], instance.goals()[agent]);
         if let Some(&cell) = path.first().filter(|&&c| c != start) {
             return Err(PlanError::WrongStart { agent, cell, start });
         }
@@ -225,13 +225,13 @@ pub fn metrics(grid: &HostGrid, instance: &Instance, plan: &Plan) -> Result<Plan
     let cells = grid.cell_count();
     let (mut field, mut queue) = (vec![0u16; cells], vec![0u16; cells]);
     for (agent, path) in plan.paths.iter().enumerate() {
-        let goal = instance.goals[agent];
+        let goal = instance.goals()[agent];
         let cost = path.iter().rposition(|&c| c != goal).map_or(0, |t| t + 1);
         out.sum_of_costs += cost;
         out.makespan = out.makespan.max(cost);
 
         distance_field(grid, goal, &mut field, &mut queue).map_err(|source| PlanError::Distance { agent, source })?;
-        let start = instance.starts[agent];
+        let start = instance.starts()[agent];
         let index = grid
             .index(start)
             .map_err(|source| PlanError::Distance { agent, source })?;
