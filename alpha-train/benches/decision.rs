@@ -28,14 +28,14 @@ fn decision(c: &mut Criterion) {
     let bytes = random_blob(&NetConfig::default(), 1, Precision::Int8).unwrap();
     let blob = Blob::read(&bytes).unwrap();
     let network = Network::new(&blob).unwrap();
-    let mut observer = TeamObserver::new(&grid, &instance.goals, Thinning::MedialAxis, 10).unwrap();
+    let mut observer = TeamObserver::new(&grid, instance.goals(), Thinning::MedialAxis, 10).unwrap();
     let sim = Simulator::new(grid.clone(), &instance, Default::default()).unwrap();
     let intents = observer.intents(&sim).unwrap();
     let agent = 0;
-    let cell = instance.starts[agent];
+    let cell = instance.starts()[agent];
     let (mut received, mut sensed) = (Vec::new(), Vec::new());
     received_records(&intents, agent, cell, &mut received);
-    visible_agents(&instance.starts, &instance.goals, agent, cell, &mut sensed);
+    visible_agents(instance.starts(), instance.goals(), agent, cell, &mut sensed);
     let input = observer
         .observe(&sim, &intents, agent)
         .unwrap()
@@ -68,7 +68,7 @@ fn decision(c: &mut Criterion) {
             full_layers: None,
         };
         let nodes = observer.map.graph.nodes();
-        let mut robot = Robot::new(&grid, nodes, &network, instance.goals[agent], config, buffers).unwrap();
+        let mut robot = Robot::new(&grid, nodes, &network, instance.goals()[agent], config, buffers).unwrap();
         c.bench_function(&format!("decision/robot_step_{name}_room_64x64_64_agents"), |b| {
             b.iter(|| {
                 let d = robot.step(black_box(cell), &sensed, &received).unwrap();

@@ -36,9 +36,9 @@ fn bfs(c: &mut Criterion) {
 fn joint_step(c: &mut Criterion) {
     let grid = generate(MapKind::Room, 64, 1).unwrap();
     let instance = sample_instance(&grid, 128, 1).unwrap();
-    let fields = GoalFields::new(&grid, &instance.goals).unwrap();
+    let fields = GoalFields::new(&grid, instance.goals()).unwrap();
     let actions: Vec<Action> = instance
-        .starts
+        .starts()
         .iter()
         .enumerate()
         .map(|(i, s)| shortest_path_action(&grid, &fields, i, *s))
@@ -50,8 +50,8 @@ fn joint_step(c: &mut Criterion) {
         b.iter(|| {
             resolve_joint_move(
                 black_box(&grid),
-                &instance.starts,
-                &instance.goals,
+                instance.starts(),
+                instance.goals(),
                 &actions,
                 &mut scratch,
                 &mut next,
@@ -63,13 +63,13 @@ fn joint_step(c: &mut Criterion) {
     let mut chosen = vec![Action::Wait; 128];
     c.bench_function("joint_step/policy_and_resolve_128_agents_room_64x64", |b| {
         b.iter(|| {
-            for (i, (a, s)) in chosen.iter_mut().zip(&instance.starts).enumerate() {
+            for (i, (a, s)) in chosen.iter_mut().zip(instance.starts()).enumerate() {
                 *a = shortest_path_action(&grid, &fields, i, *s);
             }
             resolve_joint_move(
                 &grid,
-                &instance.starts,
-                &instance.goals,
+                instance.starts(),
+                instance.goals(),
                 &chosen,
                 &mut scratch,
                 &mut next,

@@ -26,7 +26,7 @@ fn load(map: &str, agents: usize) -> (HostGrid, Instance) {
         .unwrap();
     let instance = Scenario::read(&dir.join(format!("{map}-random-1.scen")))
         .unwrap()
-        .instance(agents)
+        .instance(&grid, agents)
         .unwrap();
     (grid, instance)
 }
@@ -42,9 +42,9 @@ fn sum_of_costs(plan: &Plan) -> usize {
 }
 
 fn lower_bound(grid: &HostGrid, instance: &Instance) -> usize {
-    let fields = GoalFields::new(grid, &instance.goals).unwrap();
+    let fields = GoalFields::new(grid, instance.goals()).unwrap();
     (0..instance.agents())
-        .map(|i| usize::from(fields.distance(i, instance.starts[i])))
+        .map(|i| usize::from(fields.distance(i, instance.starts()[i])))
         .sum()
 }
 

@@ -18,23 +18,23 @@ fn observation(c: &mut Criterion) {
     let grid = generate(MapKind::Room, 64, 1).unwrap();
     let instance = sample_instance(&grid, 128, 1).unwrap();
     let map = MapFeatures::build(&grid, Thinning::MedialAxis).unwrap();
-    let fields = GoalFields::new(&grid, &instance.goals).unwrap();
+    let fields = GoalFields::new(&grid, instance.goals()).unwrap();
     let intents: Vec<_> = (0..128)
-        .map(|i| intent(&grid, fields.field(i).unwrap(), i as u16, instance.starts[i], 10).unwrap())
+        .map(|i| intent(&grid, fields.field(i).unwrap(), i as u16, instance.starts()[i], 10).unwrap())
         .collect();
     let visible: Vec<(Cell, Cell)> = instance
-        .starts
+        .starts()
         .iter()
         .copied()
-        .zip(instance.goals.iter().copied())
+        .zip(instance.goals().iter().copied())
         .collect();
     let cells = grid.cell_count();
     let (mut agent_field, mut queue) = (vec![0u16; cells], vec![0u16; cells]);
     let scales = FeatureScales::default();
     let agent = 0;
     let state = AgentState {
-        cell: instance.starts[agent],
-        goal: instance.goals[agent],
+        cell: instance.starts()[agent],
+        goal: instance.goals()[agent],
         previous_action: Action::Wait,
         previous_cell: None,
     };

@@ -52,6 +52,7 @@ fn sweep(_: &mut Criterion) {
                 SolveOutcome::Solved(_) => "solved",
                 SolveOutcome::NoSolution => "no solution",
                 SolveOutcome::Timeout => "timeout",
+                SolveOutcome::InvalidInstance(_) => "invalid instance",
             },
             report.elapsed.as_secs_f64(),
             report.expanded

@@ -246,10 +246,12 @@ fn caller_mistakes_are_errors() {
 fn the_reward_term_applies_only_to_agents_that_wait() {
     // Corridor: the ego (agent 0) stands between agent 1 and its goal.
     let grid = grid_from(&["......"]);
-    let instance = Instance {
-        starts: vec![Cell::new(0, 2), Cell::new(0, 4)],
-        goals: vec![Cell::new(0, 2), Cell::new(0, 0)],
-    };
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(0, 2), Cell::new(0, 4)],
+        vec![Cell::new(0, 2), Cell::new(0, 0)],
+    )
+    .unwrap();
     let rewards = Rewards::training();
     assert_eq!(rewards.blocking, -1.0);
     assert_eq!(rewards.blocking_tau, DEFAULT_TAU);
@@ -263,10 +265,12 @@ fn the_reward_term_applies_only_to_agents_that_wait() {
     assert_eq!(sim.blocking(), [1, 0]);
     // Face to face in the corridor, each blocks the other; agent 1 tries to walk through the
     // ego: a failed move, not a wait, so only the waiting ego pays, though both are labelled.
-    let face_to_face = Instance {
-        starts: vec![Cell::new(0, 2), Cell::new(0, 3)],
-        goals: vec![Cell::new(0, 5), Cell::new(0, 0)],
-    };
+    let face_to_face = Instance::new(
+        &grid,
+        vec![Cell::new(0, 2), Cell::new(0, 3)],
+        vec![Cell::new(0, 5), Cell::new(0, 0)],
+    )
+    .unwrap();
     let mut sim = Simulator::new(grid.clone(), &face_to_face, Rewards::training()).unwrap();
     let report = sim.step(&[Action::Wait, Action::Left]).unwrap();
     assert_eq!(
@@ -276,10 +280,12 @@ fn the_reward_term_applies_only_to_agents_that_wait() {
     assert_eq!(report.rewards, [-0.3f32 - 1.0, -2.0]);
     assert_eq!(sim.blocking(), [1, 1]);
     // The ego moves onto its goal, still in agent 1's way: labelled, not penalised.
-    let onto_goal = Instance {
-        starts: vec![Cell::new(0, 2), Cell::new(0, 5)],
-        goals: vec![Cell::new(0, 3), Cell::new(0, 0)],
-    };
+    let onto_goal = Instance::new(
+        &grid,
+        vec![Cell::new(0, 2), Cell::new(0, 5)],
+        vec![Cell::new(0, 3), Cell::new(0, 0)],
+    )
+    .unwrap();
     let mut sim = Simulator::new(grid.clone(), &onto_goal, Rewards::training()).unwrap();
     let report = sim.step(&[Action::Right, Action::Wait]).unwrap();
     assert_eq!(report.outcomes, [Outcome::ReachedGoal, Outcome::Waited]);

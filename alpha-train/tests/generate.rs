@@ -368,14 +368,14 @@ fn map_kind_names() {
 fn check_instance(grid: &HostGrid, agents: usize, seed: u64) {
     let instance = sample_instance(grid, agents, seed).unwrap();
     assert_eq!(instance.agents(), agents);
-    assert_eq!(instance.goals.len(), agents);
-    let starts: HashSet<Cell> = instance.starts.iter().copied().collect();
-    let goals: HashSet<Cell> = instance.goals.iter().copied().collect();
+    assert_eq!(instance.goals().len(), agents);
+    let starts: HashSet<Cell> = instance.starts().iter().copied().collect();
+    let goals: HashSet<Cell> = instance.goals().iter().copied().collect();
     assert_eq!(starts.len(), agents, "starts not distinct");
     assert_eq!(goals.len(), agents, "goals not distinct");
     let mut dist = vec![0; grid.cell_count()];
     let mut queue = vec![0; grid.cell_count()];
-    for (start, goal) in instance.starts.iter().zip(&instance.goals) {
+    for (start, goal) in instance.starts().iter().zip(instance.goals()) {
         assert!(grid.is_free(*start) && grid.is_free(*goal));
         assert_ne!(start, goal);
         distance_field(grid, *start, &mut dist, &mut queue).unwrap();

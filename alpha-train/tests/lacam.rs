@@ -5,7 +5,7 @@ use std::time::Duration;
 use alpha_core::{Cell, HostGrid};
 use alpha_train::expert::lacam::{LacamConfig, solve};
 use alpha_train::expert::{Plan, SolveOutcome};
-use alpha_train::instance::Instance;
+use alpha_train::instance::{Instance, InstanceError};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 
 mod common;
@@ -19,8 +19,8 @@ fn validate(grid: &HostGrid, instance: &Instance, plan: &Plan) {
     assert!(len >= 1, "empty path");
     for (i, path) in plan.paths.iter().enumerate() {
         assert_eq!(path.len(), len, "agent {i}: paths of unequal length");
-        assert_eq!(path[0], instance.starts[i], "agent {i}: wrong start");
-        assert_eq!(path[len - 1], instance.goals[i], "agent {i}: wrong goal");
+        assert_eq!(path[0], instance.starts()[i], "agent {i}: wrong start");
+        assert_eq!(path[len - 1], instance.goals()[i], "agent {i}: wrong goal");
         for (t, &c) in path.iter().enumerate() {
             assert!(grid.is_free(c), "agent {i} at t={t} on a blocked cell {c:?}");
         }
@@ -75,7 +75,7 @@ fn load(map: &str, scen: u32, agents: usize) -> (HostGrid, Instance) {
         .unwrap();
     let instance = Scenario::read(&dir.join(format!("{map}-random-{scen}.scen")))
         .unwrap()
-        .instance(agents)
+        .instance(&grid, agents)
         .unwrap();
     (grid, instance)
 }
@@ -96,10 +96,12 @@ fn grid_with(height: usize, width: usize, free: &[Cell]) -> HostGrid {
 fn swap_in_dead_end_corridor_has_no_solution() {
     let corridor: Vec<Cell> = (0..4).map(|c| Cell::new(0, c)).collect();
     let grid = grid_with(1, 4, &corridor);
-    let instance = Instance {
-        starts: vec![Cell::new(0, 1), Cell::new(0, 2)],
-        goals: vec![Cell::new(0, 2), Cell::new(0, 1)],
-    };
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(0, 1), Cell::new(0, 2)],
+        vec![Cell::new(0, 2), Cell::new(0, 1)],
+    )
+    .unwrap();
     for star in [false, true] {
         let report = solve(&grid, &instance, &config(star, 5_000, 1));
         assert_eq!(report.outcome, SolveOutcome::NoSolution, "star={star}");
@@ -111,10 +113,12 @@ fn swap_with_side_pocket_is_solved() {
     let mut free: Vec<Cell> = (0..5).map(|c| Cell::new(0, c)).collect();
     free.push(Cell::new(1, 2));
     let grid = grid_with(2, 5, &free);
-    let instance = Instance {
-        starts: vec![Cell::new(0, 0), Cell::new(0, 4)],
-        goals: vec![Cell::new(0, 4), Cell::new(0, 0)],
-    };
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(0, 0), Cell::new(0, 4)],
+        vec![Cell::new(0, 4), Cell::new(0, 0)],
+    )
+    .unwrap();
     for star in [false, true] {
         let report = solve(&grid, &instance, &config(star, 2_000, 3));
         let SolveOutcome::Solved(plan) = report.outcome else {
@@ -131,10 +135,7 @@ fn swap_with_side_pocket_is_solved() {
 #[test]
 fn trivial_instances() {
     let grid = HostGrid::new(3, 3).unwrap();
-    let at_goal = Instance {
-        starts: vec![Cell::new(0, 0)],
-        goals: vec![Cell::new(0, 0)],
-    };
+    let at_goal = Instance::new(&grid, vec![Cell::new(0, 0)], vec![Cell::new(0, 0)]).unwrap();
     let report = solve(&grid, &at_goal, &config(true, 500, 0));
     assert_eq!(
         report.outcome,
@@ -146,12 +147,19 @@ fn trivial_instances() {
     for c in [Cell::new(0, 1), Cell::new(1, 0), Cell::new(1, 1)] {
         walled.set_blocked(c, true).unwrap();
     }
-    let unreachable = Instance {
-        starts: vec![Cell::new(0, 0)],
-        goals: vec![Cell::new(2, 2)],
-    };
-    let report = solve(&walled, &unreachable, &config(false, 500, 0));
-    assert_eq!(report.outcome, SolveOutcome::NoSolution);
+    let unreachable = Instance::new(&walled, vec![Cell::new(0, 0)], vec![Cell::new(2, 2)]);
+    assert!(matches!(unreachable, Err(InstanceError::Unreachable { agent: 0, .. })));
+    // An instance of another map is reported as such, not as "no solution".
+    let open = Instance::new(&grid, vec![Cell::new(0, 0)], vec![Cell::new(2, 2)]).unwrap();
+    let report = solve(&walled, &open, &config(false, 500, 0));
+    assert!(
+        matches!(
+            report.outcome,
+            SolveOutcome::InvalidInstance(InstanceError::Unreachable { agent: 0, .. })
+        ),
+        "{:?}",
+        report.outcome
+    );
 }
 
 #[test]
@@ -183,6 +191,7 @@ fn every_map_valid_plan_or_timeout() {
                         eprintln!("{map} scen {scen} {agents} agents: timeout");
                     }
                     SolveOutcome::NoSolution => panic!("{map} scen {scen}: NoSolution"),
+                    SolveOutcome::InvalidInstance(e) => panic!("{map} scen {scen}: {e}"),
                 }
             }
         }

@@ -33,7 +33,8 @@ fn room(agents: usize) -> (HostGrid, Instance) {
     let grid = MovingAiMap::read(&fixture("room-32-32-4.map")).unwrap().grid().unwrap();
     let scen = Scenario::read(&fixture("room-32-32-4-random-1.scen")).unwrap();
     scen.validate(&grid).unwrap();
-    (grid, scen.instance(agents).unwrap())
+    let instance = scen.instance(&grid, agents).unwrap();
+    (grid, instance)
 }
 
 fn alpha() -> Command {
@@ -302,9 +303,9 @@ fn sim_runs_the_model_policy_at_both_precisions_without_collisions() {
 fn observation_sequences(agents: usize, steps: usize) -> Vec<Vec<NetworkInput>> {
     let (grid, instance) = room(agents);
     let scales = alpha_core::observation::FeatureScales::default();
-    let mut observer = TeamObserver::new(&grid, &instance.goals, Thinning::MedialAxis, 10).unwrap();
+    let mut observer = TeamObserver::new(&grid, instance.goals(), Thinning::MedialAxis, 10).unwrap();
     let mut sim = Simulator::new(grid.clone(), &instance, Default::default()).unwrap();
-    let mut policy = ShortestPath::new(&grid, &instance.goals).unwrap();
+    let mut policy = ShortestPath::new(&grid, instance.goals()).unwrap();
     let mut actions = vec![Action::Wait; agents];
     let mut sequences = vec![Vec::new(); agents];
     for _ in 0..steps {
@@ -466,7 +467,7 @@ fn robot_episode(bytes: &[u8], agents: usize, steps: usize, choice: ActionChoice
         &grid,
         map.graph.nodes(),
         &network,
-        &instance.goals,
+        instance.goals(),
         settings,
         &mut buffers,
     )

@@ -67,10 +67,12 @@ fn every_scen_loads_writes_back_identically_and_validates() {
             .and_then(|m| m.grid())
             .unwrap_or_else(|e| panic!("{e}"));
         scen.validate(&grid).unwrap_or_else(|e| panic!("{e}"));
-        let instance = scen.instance(scen.entries.len()).unwrap_or_else(|e| panic!("{e}"));
+        let instance = scen
+            .instance(&grid, scen.entries.len())
+            .unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(instance.agents(), scen.entries.len());
-        assert_eq!(instance.starts[0], first.start);
-        assert_eq!(instance.goals[0], first.goal);
+        assert_eq!(instance.starts()[0], first.start);
+        assert_eq!(instance.goals()[0], first.goal);
     }
 }
 
@@ -229,10 +231,10 @@ fn small_scen_parses_validates_and_round_trips() {
     assert_eq!(scen.entries[1].start, Cell::new(1, 1));
     assert_eq!(scen.entries[1].goal, Cell::new(2, 0));
     scen.validate(&small_grid()).expect("valid");
-    let instance = scen.instance(2).expect("instance");
-    assert_eq!(instance.starts, vec![Cell::new(0, 0), Cell::new(1, 1)]);
-    assert_eq!(instance.goals, vec![Cell::new(2, 3), Cell::new(2, 0)]);
-    assert_eq!(scen.instance(1).expect("one agent").agents(), 1);
+    let instance = scen.instance(&small_grid(), 2).expect("instance");
+    assert_eq!(instance.starts(), vec![Cell::new(0, 0), Cell::new(1, 1)]);
+    assert_eq!(instance.goals(), vec![Cell::new(2, 3), Cell::new(2, 0)]);
+    assert_eq!(scen.instance(&small_grid(), 1).expect("one agent").agents(), 1);
     let v10 = SCEN.replace("version 1\n", "version 1.0\r\n");
     assert_eq!(
         Scenario::parse(&v10, Path::new("a.scen")).expect("1.0").entries,
@@ -366,7 +368,7 @@ fn scen_cell_on_an_obstacle_is_an_error() {
 #[test]
 fn more_agents_than_the_scen_holds_is_an_error() {
     let scen = Scenario::parse(SCEN, Path::new("maps/bad.scen")).expect("parses");
-    let err = scen.instance(3).expect_err("too many");
+    let err = scen.instance(&small_grid(), 3).expect_err("too many");
     assert!(
         matches!(err, FormatError::TooManyAgents { held: 2, asked: 3, .. }),
         "{err:?}"
@@ -378,7 +380,7 @@ fn more_agents_than_the_scen_holds_is_an_error() {
 fn duplicate_start_or_goal_is_an_error() {
     let scen =
         Scenario::parse(&SCEN.replace("\t0\t2\t4.4", "\t3\t2\t4.4"), Path::new("maps/bad.scen")).expect("parses");
-    let err = scen.instance(2).expect_err("duplicate goal");
+    let err = scen.instance(&small_grid(), 2).expect_err("duplicate goal");
     assert!(
         matches!(
             err,
@@ -393,7 +395,7 @@ fn duplicate_start_or_goal_is_an_error() {
         "{err:?}"
     );
     assert!(err.to_string().starts_with("maps/bad.scen:3: "), "{err}");
-    scen.instance(1).expect("one agent has no duplicate");
+    scen.instance(&small_grid(), 1).expect("one agent has no duplicate");
 }
 
 #[test]
@@ -424,10 +426,12 @@ fn grid_round_trips_through_map_and_files() {
     // Only the map itself is left in the folder: no temporary file.
     assert_eq!(std::fs::read_dir(dir.path()).expect("list").count(), 1);
 
-    let instance = Instance {
-        starts: vec![Cell::new(0, 1), Cell::new(4, 0)],
-        goals: vec![Cell::new(4, 5), Cell::new(0, 6)],
-    };
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(0, 1), Cell::new(4, 0)],
+        vec![Cell::new(4, 5), Cell::new(0, 6)],
+    )
+    .unwrap();
     let scen = Scenario::from_instance(&instance, "small.map", &grid, &[9.0, 10.0]).expect("scen");
     assert_eq!(scen.entries[0].bucket, 2);
     assert_eq!(scen.entries[1].bucket, 2);
@@ -435,15 +439,9 @@ fn grid_round_trips_through_map_and_files() {
     scen.write(&scen_path).expect("write scen");
     let back = Scenario::read(&scen_path).expect("read scen");
     assert_eq!(back.entries, scen.entries);
-    assert_eq!(back.instance(2).expect("instance"), instance);
+    assert_eq!(back.instance(&grid, 2).expect("instance"), instance);
     back.validate(&grid).expect("valid");
 
-    let blocked = Instance {
-        starts: vec![Cell::new(0, 0)],
-        goals: vec![Cell::new(4, 5)],
-    };
-    let err = Scenario::from_instance(&blocked, "small.map", &grid, &[9.0]).expect_err("start on an obstacle");
-    assert!(matches!(err, FormatError::CellBlocked { line: 2, .. }), "{err:?}");
     let err = Scenario::from_instance(&instance, "small.map", &grid, &[9.0]).expect_err("lengths");
     assert!(matches!(err, FormatError::LengthMismatch { .. }), "{err:?}");
 }

@@ -8,7 +8,7 @@ use alpha_core::{Cell, HostGrid};
 use alpha_train::expert::odrm::{OdrmConfig, solve};
 use alpha_train::expert::{Plan, SolveOutcome};
 use alpha_train::generate::{MapKind, generate};
-use alpha_train::instance::{Instance, sample_instance};
+use alpha_train::instance::{Instance, InstanceError, sample_instance};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 
 mod common;
@@ -28,11 +28,10 @@ fn grid(rows: &[&str]) -> HostGrid {
 /// `(row, col)` of a start or goal.
 type At = (u16, u16);
 
-fn instance(pairs: &[(At, At)]) -> Instance {
-    Instance {
-        starts: pairs.iter().map(|p| Cell::from(p.0)).collect(),
-        goals: pairs.iter().map(|p| Cell::from(p.1)).collect(),
-    }
+fn instance(grid: &HostGrid, pairs: &[(At, At)]) -> Instance {
+    let starts = pairs.iter().map(|p| Cell::from(p.0)).collect();
+    let goals = pairs.iter().map(|p| Cell::from(p.1)).collect();
+    Instance::new(grid, starts, goals).unwrap()
 }
 
 /// Independent validator: panics on any violation; returns the sum of costs (an agent's cost is
@@ -47,8 +46,8 @@ fn validate(grid: &HostGrid, inst: &Instance, plan: &Plan) -> u64 {
     assert!(len >= 1);
     for (i, path) in plan.paths.iter().enumerate() {
         assert_eq!(path.len(), len, "agent {i}: paths of unequal length");
-        assert_eq!(path[0], inst.starts[i], "agent {i}: wrong start");
-        assert_eq!(path[len - 1], inst.goals[i], "agent {i}: does not end on its goal");
+        assert_eq!(path[0], inst.starts()[i], "agent {i}: wrong start");
+        assert_eq!(path[len - 1], inst.goals()[i], "agent {i}: does not end on its goal");
         for (t, c) in path.iter().enumerate() {
             assert!(
                 grid.contains(*c) && grid.is_free(*c),
@@ -80,7 +79,7 @@ fn validate(grid: &HostGrid, inst: &Instance, plan: &Plan) -> u64 {
     }
     plan.paths
         .iter()
-        .zip(&inst.goals)
+        .zip(inst.goals())
         .map(|(path, goal)| {
             let off = path.iter().rposition(|c| c != goal);
             off.map_or(0, |t| t as u64 + 1)
@@ -119,7 +118,7 @@ fn solved_cost(grid: &HostGrid, inst: &Instance, eps: f64) -> u64 {
 #[test]
 fn side_pocket_swap_is_optimal() {
     let g = grid(&["##.##", "....."]);
-    let inst = instance(&[((1, 0), (1, 4)), ((1, 4), (1, 0))]);
+    let inst = instance(&g, &[((1, 0), (1, 4)), ((1, 4), (1, 0))]);
     assert_eq!(solved_cost(&g, &inst, 1.0), 11);
     assert!(solved_cost(&g, &inst, 2.0) <= 22);
 }
@@ -138,7 +137,7 @@ fn side_pocket_swap_is_optimal() {
 #[test]
 fn corridor_with_passing_place_is_optimal() {
     let g = grid(&["##..##", "......"]);
-    let inst = instance(&[((1, 0), (1, 5)), ((1, 5), (1, 0))]);
+    let inst = instance(&g, &[((1, 0), (1, 5)), ((1, 5), (1, 0))]);
     assert_eq!(solved_cost(&g, &inst, 1.0), 12);
     assert!(solved_cost(&g, &inst, 2.0) <= 24);
 }
@@ -166,7 +165,10 @@ fn four_agents_crossing_a_plus_is_optimal() {
     let g = grid(&[
         "###.###", "###.###", "###.###", ".......", "###.###", "###.###", "###.###",
     ]);
-    let inst = instance(&[((2, 3), (6, 3)), ((1, 3), (5, 3)), ((3, 2), (3, 6)), ((3, 1), (3, 5))]);
+    let inst = instance(
+        &g,
+        &[((2, 3), (6, 3)), ((1, 3), (5, 3)), ((3, 2), (3, 6)), ((3, 1), (3, 5))],
+    );
     assert_eq!(solved_cost(&g, &inst, 1.0), 20);
     assert!(solved_cost(&g, &inst, 2.0) <= 40);
 }
@@ -183,7 +185,7 @@ fn four_agents_crossing_a_plus_is_optimal() {
 #[test]
 fn leaving_the_goal_is_paid() {
     let g = grid(&["#.#", "..."]);
-    let inst = instance(&[((1, 0), (1, 2)), ((1, 1), (1, 1))]);
+    let inst = instance(&g, &[((1, 0), (1, 2)), ((1, 1), (1, 1))]);
     assert_eq!(solved_cost(&g, &inst, 1.0), 4);
 }
 
@@ -212,7 +214,7 @@ fn independent_pairs_are_split() {
         pairs.push(((r, 0), (r, 4)));
         pairs.push(((r, 4), (r, 0)));
     }
-    let inst = instance(&pairs);
+    let inst = instance(&g, &pairs);
     for eps in [1.0, 2.0] {
         let report = solve(&g, &inst, &config(eps, 10));
         eprintln!("independent pairs, eps {eps}: {} expanded", report.expanded);
@@ -232,15 +234,18 @@ fn independent_pairs_are_split() {
 #[test]
 fn trivial_and_unreachable() {
     let g = grid(&["...", "###", "..."]);
-    let inst = instance(&[((0, 0), (0, 0))]);
+    let inst = instance(&g, &[((0, 0), (0, 0))]);
     assert_eq!(solved_cost(&g, &inst, 1.0), 0);
-    let inst = instance(&[((0, 0), (2, 0))]);
-    let report = solve(&g, &inst, &config(1.0, 1));
-    assert_eq!(report.outcome, SolveOutcome::NoSolution);
-    let empty = Instance {
-        starts: vec![],
-        goals: vec![],
-    };
+    let unreachable = Instance::new(&g, vec![Cell::new(0, 0)], vec![Cell::new(2, 0)]);
+    assert!(matches!(unreachable, Err(InstanceError::Unreachable { agent: 0, .. })));
+    // An instance of another map is reported as such, not as "no solution".
+    let open = grid(&["...", "...", "..."]);
+    let other = instance(&open, &[((0, 0), (2, 0))]);
+    assert!(matches!(
+        solve(&g, &other, &config(1.0, 1)).outcome,
+        SolveOutcome::InvalidInstance(InstanceError::Unreachable { agent: 0, .. })
+    ));
+    let empty = Instance::new(&g, vec![], vec![]).unwrap();
     assert!(matches!(
         solve(&g, &empty, &config(1.0, 1)).outcome,
         SolveOutcome::Solved(_)
@@ -275,6 +280,7 @@ fn time_limit_is_respected() {
         }
         SolveOutcome::Timeout => {}
         SolveOutcome::NoSolution => panic!("sampled instances are solvable"),
+        SolveOutcome::InvalidInstance(e) => panic!("sampled instances are valid: {e}"),
     }
 }
 
@@ -305,7 +311,7 @@ fn benchmark_map(name: &str) {
     for scen in 1..=3 {
         let s = Scenario::read(&dir.join(format!("{name}-random-{scen}.scen"))).unwrap();
         for agents in [4, 8] {
-            let inst = s.instance(agents).unwrap();
+            let inst = s.instance(&g, agents).unwrap();
             let report = solve(&g, &inst, &cfg);
             assert!(
                 report.elapsed <= cfg.time_limit + Duration::from_millis(400),
@@ -322,6 +328,7 @@ fn benchmark_map(name: &str) {
                     timeouts += 1;
                 }
                 SolveOutcome::NoSolution => panic!("{name} scen {scen}, {agents} agents: no solution"),
+                SolveOutcome::InvalidInstance(e) => panic!("{name} scen {scen}, {agents} agents: {e}"),
             }
         }
     }

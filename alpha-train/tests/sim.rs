@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use alpha_core::{Action, Cell, HostGrid, Outcome};
 use alpha_train::episode::{EpisodeRecord, run_episode};
-use alpha_train::instance::Instance;
+use alpha_train::instance::{Instance, InstanceError};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::ShortestPath;
 use alpha_train::sim::{EVALUATION_STEP_LIMIT, Rewards, Simulator, count_executed_collisions};
@@ -24,7 +24,7 @@ fn grid_from(rows: &[&str]) -> HostGrid {
 }
 
 fn shortest_path_episode(grid: &HostGrid, instance: &Instance, limit: usize) -> alpha_train::episode::Episode {
-    let mut policy = ShortestPath::new(grid, &instance.goals).unwrap();
+    let mut policy = ShortestPath::new(grid, instance.goals()).unwrap();
     run_episode(grid, instance, &mut policy, limit, true).unwrap()
 }
 
@@ -32,10 +32,12 @@ fn shortest_path_episode(grid: &HostGrid, instance: &Instance, limit: usize) -> 
 fn solved_episode_metrics() {
     // Two agents in an open 3×5 room, paths of length 4 and 2 that never meet.
     let grid = grid_from(&[".....", ".....", "....."]);
-    let instance = Instance {
-        starts: vec![Cell::new(0, 0), Cell::new(2, 0)],
-        goals: vec![Cell::new(0, 4), Cell::new(2, 2)],
-    };
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(0, 0), Cell::new(2, 0)],
+        vec![Cell::new(0, 4), Cell::new(2, 2)],
+    )
+    .unwrap();
     let episode = shortest_path_episode(&grid, &instance, EVALUATION_STEP_LIMIT);
     let m = &episode.metrics;
     assert!(m.success);
@@ -50,10 +52,12 @@ fn deadlocked_episode_metrics() {
     // Two agents facing each other in a one-wide corridor: shortest-path following swaps into
     // each other forever, the checker keeps them in place, the episode fails at the limit.
     let grid = grid_from(&["....."]);
-    let instance = Instance {
-        starts: vec![Cell::new(0, 1), Cell::new(0, 2)],
-        goals: vec![Cell::new(0, 4), Cell::new(0, 0)],
-    };
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(0, 1), Cell::new(0, 2)],
+        vec![Cell::new(0, 4), Cell::new(0, 0)],
+    )
+    .unwrap();
     let episode = shortest_path_episode(&grid, &instance, 20);
     let m = &episode.metrics;
     assert!(!m.success);
@@ -72,10 +76,12 @@ fn deadlocked_episode_metrics() {
 #[test]
 fn rewards_follow_table_one() {
     let grid = grid_from(&["...", "..@"]);
-    let instance = Instance {
-        starts: vec![Cell::new(0, 0), Cell::new(0, 2), Cell::new(1, 0), Cell::new(1, 1)],
-        goals: vec![Cell::new(0, 1), Cell::new(0, 2), Cell::new(1, 1), Cell::new(0, 0)],
-    };
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(0, 0), Cell::new(0, 2), Cell::new(1, 0), Cell::new(1, 1)],
+        vec![Cell::new(0, 1), Cell::new(0, 2), Cell::new(1, 1), Cell::new(0, 0)],
+    )
+    .unwrap();
     let mut sim = Simulator::new(grid, &instance, Rewards::default()).unwrap();
     // 0 moves onto its goal, 1 waits on its goal, 2 waits off its goal, 3 walks into the wall.
     let report = sim
@@ -86,18 +92,20 @@ fn rewards_follow_table_one() {
 }
 
 #[test]
-fn simulator_rejects_bad_instances() {
-    let grid = grid_from(&["..", ".@"]);
-    let on_wall = Instance {
-        starts: vec![Cell::new(1, 1)],
-        goals: vec![Cell::new(0, 0)],
-    };
-    assert!(Simulator::new(grid.clone(), &on_wall, Rewards::default()).is_err());
-    let same_goal = Instance {
-        starts: vec![Cell::new(0, 0), Cell::new(0, 1)],
-        goals: vec![Cell::new(1, 0), Cell::new(1, 0)],
-    };
-    assert!(Simulator::new(grid, &same_goal, Rewards::default()).is_err());
+fn simulator_rejects_an_instance_of_another_map() {
+    let open = grid_from(&["..", ".."]);
+    let walled = grid_from(&["..", ".@"]);
+    let instance = Instance::new(&open, vec![Cell::new(1, 1)], vec![Cell::new(0, 0)]).unwrap();
+    let err = Simulator::new(walled, &instance, Rewards::default()).unwrap_err();
+    assert_eq!(
+        err,
+        InstanceError::Blocked {
+            agent: 0,
+            which: "start",
+            cell: Cell::new(1, 1)
+        }
+    );
+    assert!(Simulator::new(open, &instance, Rewards::default()).is_ok());
 }
 
 #[test]
@@ -115,14 +123,14 @@ fn records_replay_to_the_same_states_and_survive_json() {
     let grid = MovingAiMap::read(&path).unwrap().grid().unwrap();
     let instance = Scenario::read(&dir.join("room-32-32-4-random-1.scen"))
         .unwrap()
-        .instance(40)
+        .instance(&grid, 40)
         .unwrap();
     let episode = shortest_path_episode(&grid, &instance, 100);
     let record = EpisodeRecord {
         map_name: "room-32-32-4.map".into(),
         map: MovingAiMap::from_grid(&grid).rows(),
-        starts: instance.starts.clone(),
-        goals: instance.goals.clone(),
+        starts: instance.starts().to_vec(),
+        goals: instance.goals().to_vec(),
         policy: "ShortestPath".into(),
         steps: episode.steps.clone().unwrap(),
         metrics: episode.metrics.clone(),
@@ -178,7 +186,7 @@ fn shortest_path_runs_on_every_benchmark_scenario_without_collisions() {
             .grid()
             .unwrap();
         scen.validate(&grid).unwrap();
-        let instance = scen.instance(scen.entries.len()).unwrap();
+        let instance = scen.instance(&grid, scen.entries.len()).unwrap();
         let episode = shortest_path_episode(&grid, &instance, EVALUATION_STEP_LIMIT);
         let m = &episode.metrics;
         assert_eq!(m.executed_collisions, 0, "{}", scen_path.display());
@@ -186,14 +194,11 @@ fn shortest_path_runs_on_every_benchmark_scenario_without_collisions() {
 
         // Alone, the first agent walks its shortest path: success in exactly its 4-connected
         // distance, never shorter than the scen's 8-connected optimal length.
-        let alone = Instance {
-            starts: vec![instance.starts[0]],
-            goals: vec![instance.goals[0]],
-        };
+        let alone = Instance::new(&grid, vec![instance.starts()[0]], vec![instance.goals()[0]]).unwrap();
         let solo = shortest_path_episode(&grid, &alone, EVALUATION_STEP_LIMIT).metrics;
-        let fields = alpha_train::policy::GoalFields::new(&grid, &alone.goals).unwrap();
+        let fields = alpha_train::policy::GoalFields::new(&grid, alone.goals()).unwrap();
         assert!(solo.success, "{}", scen_path.display());
-        assert_eq!(solo.makespan, usize::from(fields.distance(0, alone.starts[0])));
+        assert_eq!(solo.makespan, usize::from(fields.distance(0, alone.starts()[0])));
         assert!(solo.makespan as f64 + 1e-6 >= scen.entries[0].optimal_length);
     }
 }

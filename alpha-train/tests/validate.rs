@@ -36,10 +36,12 @@ fn plan(paths: &[&[(u16, u16)]]) -> Plan {
 
 /// The instance a plan's first and last cells describe.
 fn instance_of(plan: &Plan) -> Instance {
-    Instance {
-        starts: plan.paths.iter().map(|p| p[0]).collect(),
-        goals: plan.paths.iter().map(|p| *p.last().unwrap()).collect(),
-    }
+    Instance::new(
+        &grid(),
+        plan.paths.iter().map(|p| p[0]).collect(),
+        plan.paths.iter().map(|p| *p.last().unwrap()).collect(),
+    )
+    .unwrap()
 }
 
 fn check(plan: &Plan) -> Result<(), PlanError> {
@@ -132,8 +134,7 @@ fn jump() {
 #[test]
 fn wrong_start_and_wrong_end() {
     let p = plan(&[&[(0, 0), (0, 1)], &[(2, 0), (2, 1)]]);
-    let mut instance = instance_of(&p);
-    instance.starts[1] = Cell::new(2, 3);
+    let instance = Instance::new(&grid(), path(&[(0, 0), (2, 3)]), path(&[(0, 1), (2, 1)])).unwrap();
     assert_eq!(
         validate(&grid(), &instance, &p),
         Err(PlanError::WrongStart {
@@ -142,8 +143,7 @@ fn wrong_start_and_wrong_end() {
             start: Cell::new(2, 3)
         })
     );
-    let mut instance = instance_of(&p);
-    instance.goals[0] = Cell::new(0, 3);
+    let instance = Instance::new(&grid(), path(&[(0, 0), (2, 0)]), path(&[(0, 3), (2, 1)])).unwrap();
     assert_eq!(
         validate(&grid(), &instance, &p),
         Err(PlanError::WrongEnd {
@@ -188,20 +188,14 @@ fn unequal_lengths_and_empty_path() {
         })
     );
     let p = plan(&[&[(0, 0)], &[]]);
-    let instance = Instance {
-        starts: path(&[(0, 0), (2, 0)]),
-        goals: path(&[(0, 0), (2, 0)]),
-    };
+    let instance = Instance::new(&grid(), path(&[(0, 0), (2, 0)]), path(&[(0, 0), (2, 0)])).unwrap();
     assert_eq!(validate(&grid(), &instance, &p), Err(PlanError::EmptyPath { agent: 1 }));
 }
 
 #[test]
 fn wrong_agent_count() {
     let p = plan(&[&[(0, 0), (0, 1)]]);
-    let instance = Instance {
-        starts: path(&[(0, 0), (2, 0)]),
-        goals: path(&[(0, 1), (2, 1)]),
-    };
+    let instance = Instance::new(&grid(), path(&[(0, 0), (2, 0)]), path(&[(0, 1), (2, 1)])).unwrap();
     assert_eq!(
         validate(&grid(), &instance, &p),
         Err(PlanError::AgentCount { agents: 2, paths: 1 })
