@@ -8,38 +8,14 @@ use std::time::Duration;
 
 use alpha_core::HostGrid;
 use alpha_train::expert::lacam::{LacamConfig, solve};
-use alpha_train::expert::{Plan, SolveOutcome};
+use alpha_train::expert::SolveOutcome;
 use alpha_train::instance::Instance;
-use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::GoalFields;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 #[path = "../tests/common/mod.rs"]
 mod common;
-use common::maps_dir;
-
-fn load(map: &str, agents: usize) -> (HostGrid, Instance) {
-    let dir = maps_dir();
-    let grid = MovingAiMap::read(&dir.join(format!("{map}.map")))
-        .unwrap()
-        .grid()
-        .unwrap();
-    let instance = Scenario::read(&dir.join(format!("{map}-random-1.scen")))
-        .unwrap()
-        .instance(&grid, agents)
-        .unwrap();
-    (grid, instance)
-}
-
-fn sum_of_costs(plan: &Plan) -> usize {
-    plan.paths
-        .iter()
-        .map(|p| {
-            let goal = p[p.len() - 1];
-            p.iter().rposition(|&c| c != goal).map_or(0, |t| t + 1)
-        })
-        .sum()
-}
+use common::{benchmark_instance, sum_of_costs};
 
 fn lower_bound(grid: &HostGrid, instance: &Instance) -> usize {
     let fields = GoalFields::new(grid, instance.goals()).unwrap();
@@ -68,7 +44,7 @@ fn report(name: &str, grid: &HostGrid, instance: &Instance, config: &LacamConfig
 
 fn lacam(c: &mut Criterion) {
     let mut group = c.benchmark_group("lacam");
-    let (room, room_inst) = load("room-32-32-4", 64);
+    let (room, room_inst) = benchmark_instance("room-32-32-4", 1, 64);
     let first = LacamConfig {
         star: false,
         time_limit: Duration::from_secs(1),
@@ -91,7 +67,7 @@ fn lacam(c: &mut Criterion) {
     group.bench_function("room-32-32-4_64_star_1s", |b| {
         b.iter(|| solve(black_box(&room), &room_inst, &star))
     });
-    let (warehouse, wh_inst) = load("warehouse-10-20-10-2-1", 256);
+    let (warehouse, wh_inst) = benchmark_instance("warehouse-10-20-10-2-1", 1, 256);
     let plain = LacamConfig {
         star: false,
         time_limit: Duration::from_secs(10),

@@ -8,15 +8,8 @@ use alpha_train::blocking::{BlockingDetector, BlockingError, DEFAULT_TAU, blocke
 use alpha_train::instance::Instance;
 use alpha_train::sim::{Rewards, Simulator};
 
-fn grid_from(rows: &[&str]) -> HostGrid {
-    let mut g = HostGrid::new(rows.len(), rows[0].len()).unwrap();
-    for (r, line) in rows.iter().enumerate() {
-        for (c, ch) in line.bytes().enumerate() {
-            g.set_blocked(Cell::new(r as u16, c as u16), ch == b'@').unwrap();
-        }
-    }
-    g
-}
+mod common;
+use common::grid_from;
 
 /// Plain BFS path length from `from` to `to` avoiding obstacles and the cells in `agents`.
 fn path_length(grid: &HostGrid, agents: &[Cell], from: Cell, to: Cell) -> Option<usize> {

@@ -6,10 +6,9 @@ use alpha_core::{Cell, HostGrid};
 use alpha_train::expert::lacam::{LacamConfig, solve};
 use alpha_train::expert::{Plan, SolveOutcome};
 use alpha_train::instance::{Instance, InstanceError};
-use alpha_train::movingai::{MovingAiMap, Scenario};
 
 mod common;
-use common::maps_dir;
+use common::{benchmark_instance, maps_dir, sum_of_costs};
 
 /// Panics unless `plan` is a valid solution of `instance` on `grid`.
 fn validate(grid: &HostGrid, instance: &Instance, plan: &Plan) {
@@ -48,36 +47,12 @@ fn validate(grid: &HostGrid, instance: &Instance, plan: &Plan) {
     }
 }
 
-/// Sum of costs: each agent pays the time it last arrives at its goal.
-fn sum_of_costs(plan: &Plan) -> usize {
-    plan.paths
-        .iter()
-        .map(|p| {
-            let goal = p[p.len() - 1];
-            p.iter().rposition(|&c| c != goal).map_or(0, |t| t + 1)
-        })
-        .sum()
-}
-
 fn config(star: bool, ms: u64, seed: u64) -> LacamConfig {
     LacamConfig {
         star,
         time_limit: Duration::from_millis(ms),
         seed,
     }
-}
-
-fn load(map: &str, scen: u32, agents: usize) -> (HostGrid, Instance) {
-    let dir = maps_dir();
-    let grid = MovingAiMap::read(&dir.join(format!("{map}.map")))
-        .unwrap()
-        .grid()
-        .unwrap();
-    let instance = Scenario::read(&dir.join(format!("{map}-random-{scen}.scen")))
-        .unwrap()
-        .instance(&grid, agents)
-        .unwrap();
-    (grid, instance)
 }
 
 /// A grid with every cell blocked except `free`.
@@ -178,7 +153,7 @@ fn every_map_valid_plan_or_timeout() {
     for map in &maps {
         for scen in 1..=3 {
             for agents in [10, 50] {
-                let (grid, instance) = load(map, scen, agents);
+                let (grid, instance) = benchmark_instance(map, scen, agents);
                 let report = solve(&grid, &instance, &config(false, 1_000, scen.into()));
                 total += 1;
                 match report.outcome {
@@ -202,7 +177,7 @@ fn every_map_valid_plan_or_timeout() {
 
 #[test]
 fn time_limit_respected() {
-    let (grid, instance) = load("room-64-64-8", 1, 1000);
+    let (grid, instance) = benchmark_instance("room-64-64-8", 1, 1000);
     for star in [false, true] {
         let limit = Duration::from_millis(20);
         let report = solve(
@@ -232,7 +207,7 @@ fn time_limit_respected() {
 
 #[test]
 fn same_seed_same_plan() {
-    let (grid, instance) = load("random-32-32-20", 2, 50);
+    let (grid, instance) = benchmark_instance("random-32-32-20", 2, 50);
     let a = solve(&grid, &instance, &config(false, 5_000, 7));
     let b = solve(&grid, &instance, &config(false, 5_000, 7));
     assert!(matches!(a.outcome, SolveOutcome::Solved(_)));
@@ -251,7 +226,7 @@ fn star_no_worse_than_plain() {
         ("room-32-32-4", 1, 20),
         ("empty-32-32", 2, 30),
     ] {
-        let (grid, instance) = load(map, scen, agents);
+        let (grid, instance) = benchmark_instance(map, scen, agents);
         let plain = solve(&grid, &instance, &config(false, 2_000, 1));
         let star = solve(&grid, &instance, &config(true, 300, 1));
         let (SolveOutcome::Solved(p), SolveOutcome::Solved(s)) = (&plain.outcome, &star.outcome) else {

@@ -12,18 +12,7 @@ use alpha_train::instance::{Instance, InstanceError, sample_instance};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 
 mod common;
-use common::maps_dir;
-
-/// A grid from rows of `.` (free) and `#` (blocked).
-fn grid(rows: &[&str]) -> HostGrid {
-    let mut g = HostGrid::new(rows.len(), rows[0].len()).unwrap();
-    for (r, row) in rows.iter().enumerate() {
-        for (c, ch) in row.chars().enumerate() {
-            g.set_blocked(Cell::new(r as u16, c as u16), ch == '#').unwrap();
-        }
-    }
-    g
-}
+use common::{grid_from, maps_dir};
 
 /// `(row, col)` of a start or goal.
 type At = (u16, u16);
@@ -106,7 +95,7 @@ fn solved_cost(grid: &HostGrid, inst: &Instance, eps: f64) -> u64 {
 /// Two agents swap ends of a corridor with a one-cell side pocket above its middle.
 ///
 /// ```text
-/// ##.##     A: (1,0) -> (1,4), B: (1,4) -> (1,0); individual distances 4 + 4 = 8.
+/// @@.@@     A: (1,0) -> (1,4), B: (1,4) -> (1,0); individual distances 4 + 4 = 8.
 /// .....
 /// ```
 /// On a line they cannot swap, so one agent (say A) must enter the pocket (0,2) and come back:
@@ -117,7 +106,7 @@ fn solved_cost(grid: &HostGrid, inst: &Instance, eps: f64) -> u64 {
 /// Optimum 11 (also confirmed by a brute-force joint Dijkstra).
 #[test]
 fn side_pocket_swap_is_optimal() {
-    let g = grid(&["##.##", "....."]);
+    let g = grid_from(&["@@.@@", "....."]);
     let inst = instance(&g, &[((1, 0), (1, 4)), ((1, 4), (1, 0))]);
     assert_eq!(solved_cost(&g, &inst, 1.0), 11);
     assert!(solved_cost(&g, &inst, 2.0) <= 22);
@@ -126,7 +115,7 @@ fn side_pocket_swap_is_optimal() {
 /// A corridor with a two-cell passing place above its middle.
 ///
 /// ```text
-/// ##..##    A: (1,0) -> (1,5), B: (1,5) -> (1,0); distances 5 + 5 = 10.
+/// @@..@@    A: (1,0) -> (1,5), B: (1,5) -> (1,0); distances 5 + 5 = 10.
 /// ......
 /// ```
 /// One agent must leave row 1 to let the other pass: going up and coming back down is +2 moves,
@@ -136,7 +125,7 @@ fn side_pocket_swap_is_optimal() {
 /// Optimum 12 (confirmed by brute force).
 #[test]
 fn corridor_with_passing_place_is_optimal() {
-    let g = grid(&["##..##", "......"]);
+    let g = grid_from(&["@@..@@", "......"]);
     let inst = instance(&g, &[((1, 0), (1, 5)), ((1, 5), (1, 0))]);
     assert_eq!(solved_cost(&g, &inst, 1.0), 12);
     assert!(solved_cost(&g, &inst, 2.0) <= 24);
@@ -146,13 +135,13 @@ fn corridor_with_passing_place_is_optimal() {
 /// two right along the horizontal arm, one behind the other.
 ///
 /// ```text
-/// ###.###   n1: (2,3) -> (6,3)  n2: (1,3) -> (5,3)
-/// ###.###   w1: (3,2) -> (3,6)  w2: (3,1) -> (3,5)
-/// ###.###   every distance is 4: lower bound 16.
+/// @@@.@@@   n1: (2,3) -> (6,3)  n2: (1,3) -> (5,3)
+/// @@@.@@@   w1: (3,2) -> (3,6)  w2: (3,1) -> (3,5)
+/// @@@.@@@   every distance is 4: lower bound 16.
 /// .......
-/// ###.###
-/// ###.###
-/// ###.###
+/// @@@.@@@
+/// @@@.@@@
+/// @@@.@@@
 /// ```
 /// Every agent passes the centre C, one agent at a time. If agent i is on C at time τ_i, its cost
 /// is ≥ τ_i + d(C, goal_i) with d = 3 for n1, w1 and 2 for n2, w2: cost ≥ Σ τ_i + 10. The τ_i
@@ -162,8 +151,8 @@ fn corridor_with_passing_place_is_optimal() {
 /// brute force).
 #[test]
 fn four_agents_crossing_a_plus_is_optimal() {
-    let g = grid(&[
-        "###.###", "###.###", "###.###", ".......", "###.###", "###.###", "###.###",
+    let g = grid_from(&[
+        "@@@.@@@", "@@@.@@@", "@@@.@@@", ".......", "@@@.@@@", "@@@.@@@", "@@@.@@@",
     ]);
     let inst = instance(
         &g,
@@ -177,14 +166,14 @@ fn four_agents_crossing_a_plus_is_optimal() {
 /// goal (1,1) and must let A through the 1-wide corridor by using the pocket (0,1).
 ///
 /// ```text
-/// #.#      A: (1,0) -> (1,2), B: (1,1) -> (1,1).
+/// @.@      A: (1,0) -> (1,2), B: (1,1) -> (1,1).
 /// ...
 /// ```
 /// B steps up at t=1 (cost 1 for leaving), A passes to (1,1) at t=1 and (1,2) at t=2, B returns
 /// at t=2: B's last arrival is t=2, A's t=2: optimum 4.
 #[test]
 fn leaving_the_goal_is_paid() {
-    let g = grid(&["#.#", "..."]);
+    let g = grid_from(&["@.@", "..."]);
     let inst = instance(&g, &[((1, 0), (1, 2)), ((1, 1), (1, 1))]);
     assert_eq!(solved_cost(&g, &inst, 1.0), 4);
 }
@@ -192,10 +181,10 @@ fn leaving_the_goal_is_paid() {
 /// Four copies of the side-pocket swap (optimum 11 each), in separate pockets of one map.
 ///
 /// ```text
-/// ##.##
+/// @@.@@
 /// .....    A_k: (r,0) -> (r,4), B_k: (r,4) -> (r,0), r = 3k + 1
-/// #####
-/// ##.##
+/// @@@@@
+/// @@.@@
 /// .....
 /// ...
 /// ```
@@ -205,9 +194,9 @@ fn leaving_the_goal_is_paid() {
 #[test]
 fn independent_pairs_are_split() {
     let rows = [
-        "##.##", ".....", "#####", "##.##", ".....", "#####", "##.##", ".....", "#####", "##.##", ".....",
+        "@@.@@", ".....", "@@@@@", "@@.@@", ".....", "@@@@@", "@@.@@", ".....", "@@@@@", "@@.@@", ".....",
     ];
-    let g = grid(&rows);
+    let g = grid_from(&rows);
     let mut pairs = Vec::new();
     for k in 0..4u16 {
         let r = 3 * k + 1;
@@ -233,13 +222,13 @@ fn independent_pairs_are_split() {
 
 #[test]
 fn trivial_and_unreachable() {
-    let g = grid(&["...", "###", "..."]);
+    let g = grid_from(&["...", "@@@", "..."]);
     let inst = instance(&g, &[((0, 0), (0, 0))]);
     assert_eq!(solved_cost(&g, &inst, 1.0), 0);
     let unreachable = Instance::new(&g, vec![Cell::new(0, 0)], vec![Cell::new(2, 0)]);
     assert!(matches!(unreachable, Err(InstanceError::Unreachable { agent: 0, .. })));
     // An instance of another map is reported as such, not as "no solution".
-    let open = grid(&["...", "...", "..."]);
+    let open = grid_from(&["...", "...", "..."]);
     let other = instance(&open, &[((0, 0), (2, 0))]);
     assert!(matches!(
         solve(&g, &other, &config(1.0, 1)).outcome,

@@ -11,17 +11,7 @@ use alpha_train::policy::ShortestPath;
 use alpha_train::sim::{EVALUATION_STEP_LIMIT, Rewards, Simulator, count_executed_collisions};
 
 mod common;
-use common::maps_dir;
-
-fn grid_from(rows: &[&str]) -> HostGrid {
-    let mut g = HostGrid::new(rows.len(), rows[0].len()).unwrap();
-    for (r, line) in rows.iter().enumerate() {
-        for (c, ch) in line.bytes().enumerate() {
-            g.set_blocked(Cell::new(r as u16, c as u16), ch == b'@').unwrap();
-        }
-    }
-    g
-}
+use common::{benchmark_instance, grid_from, maps_dir};
 
 fn shortest_path_episode(grid: &HostGrid, instance: &Instance, limit: usize) -> alpha_train::episode::Episode {
     let mut policy = ShortestPath::new(grid, instance.goals()).unwrap();
@@ -118,13 +108,7 @@ fn the_collision_count_sees_vertex_and_swap_collisions() {
 
 #[test]
 fn records_replay_to_the_same_states_and_survive_json() {
-    let dir = maps_dir();
-    let path = dir.join("room-32-32-4.map");
-    let grid = MovingAiMap::read(&path).unwrap().grid().unwrap();
-    let instance = Scenario::read(&dir.join("room-32-32-4-random-1.scen"))
-        .unwrap()
-        .instance(&grid, 40)
-        .unwrap();
+    let (grid, instance) = benchmark_instance("room-32-32-4", 1, 40);
     let episode = shortest_path_episode(&grid, &instance, 100);
     let record = EpisodeRecord {
         map_name: "room-32-32-4.map".into(),

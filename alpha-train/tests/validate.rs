@@ -8,20 +8,16 @@ use alpha_train::expert::plan_policy::PlanPolicy;
 use alpha_train::expert::validate::{PlanError, PlanMetrics, action_labels, metrics, validate};
 use alpha_train::instance::Instance;
 
+mod common;
+use common::grid_from;
+
 /// ```text
 /// ....
 /// ..@.
 /// ....
 /// ```
 fn grid() -> HostGrid {
-    let rows = ["....", "..@.", "...."];
-    let mut g = HostGrid::new(rows.len(), rows[0].len()).unwrap();
-    for (r, line) in rows.iter().enumerate() {
-        for (c, ch) in line.bytes().enumerate() {
-            g.set_blocked(Cell::new(r as u16, c as u16), ch == b'@').unwrap();
-        }
-    }
-    g
+    grid_from(&["....", "..@.", "...."])
 }
 
 fn path(cells: &[(u16, u16)]) -> Vec<Cell> {

@@ -1,6 +1,14 @@
-//! Support shared by the integration tests and benchmarks of `alpha-train`.
+//! Support shared by the integration tests and benchmarks of `alpha-train`: the benchmark
+//! folder, grids from text rows, benchmark instances and plan costs.
+
+#![allow(dead_code, reason = "each test binary uses only some of the helpers")]
 
 use std::path::PathBuf;
+
+use alpha_core::{Cell, HostGrid};
+use alpha_train::expert::Plan;
+use alpha_train::instance::Instance;
+use alpha_train::movingai::{MovingAiMap, Scenario};
 
 /// The public MovingAI benchmark folder: `$ALPHA_MAPS_DIR`, else `shared/maps` beside the
 /// workspace. Panics, naming the path, when it is missing: a test must never pass silently
@@ -15,4 +23,42 @@ pub fn maps_dir() -> PathBuf {
         dir.display()
     );
     dir
+}
+
+/// A grid from rows of tile characters, row 0 first: `@` is an obstacle, any other character
+/// is free. Every row must be as long as the first.
+pub fn grid_from(rows: &[&str]) -> HostGrid {
+    let mut grid = HostGrid::new(rows.len(), rows[0].len()).unwrap();
+    for (r, line) in rows.iter().enumerate() {
+        assert_eq!(line.len(), rows[0].len(), "row {r} of {rows:?} is not as long as row 0");
+        for (c, ch) in line.bytes().enumerate() {
+            grid.set_blocked(Cell::new(r as u16, c as u16), ch == b'@').unwrap();
+        }
+    }
+    grid
+}
+
+/// The benchmark map `{map}.map` of [`maps_dir`] and the first `agents` agents of its scenario
+/// `{map}-random-{scen}.scen`.
+pub fn benchmark_instance(map: &str, scen: u32, agents: usize) -> (HostGrid, Instance) {
+    let dir = maps_dir();
+    let grid = MovingAiMap::read(&dir.join(format!("{map}.map")))
+        .and_then(|m| m.grid())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let instance = Scenario::read(&dir.join(format!("{map}-random-{scen}.scen")))
+        .and_then(|s| s.instance(&grid, agents))
+        .unwrap_or_else(|e| panic!("{e}"));
+    (grid, instance)
+}
+
+/// Sum of costs of `plan`: an agent's cost is the time it last arrives at its goal (the last
+/// cell of its path).
+pub fn sum_of_costs(plan: &Plan) -> usize {
+    plan.paths
+        .iter()
+        .map(|p| {
+            let goal = p[p.len() - 1];
+            p.iter().rposition(|&c| c != goal).map_or(0, |t| t + 1)
+        })
+        .sum()
 }
