@@ -7,8 +7,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use alpha_core::HostGrid;
-use alpha_train::expert::lacam::{LacamConfig, solve};
 use alpha_train::expert::SolveOutcome;
+use alpha_train::expert::lacam::{LacamConfig, solve};
 use alpha_train::instance::Instance;
 use alpha_train::policy::GoalFields;
 use criterion::{Criterion, criterion_group, criterion_main};

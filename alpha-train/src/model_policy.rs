@@ -25,7 +25,7 @@
 //! let network = Network::new(&blob)?;
 //! let map = MapFeatures::build(&grid, Thinning::MedialAxis)?;
 //! let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count(), network.needs_full_layers());
-//! let mut policy = ModelPolicy::new(&grid, map.graph.nodes(), &network, &instance.goals,
+//! let mut policy = ModelPolicy::new(&grid, map.graph.nodes(), &network, instance.goals(),
 //!                                   ModelSettings::default(), &mut buffers)?;
 //! let episode = run_episode(&grid, &instance, &mut policy, 512, false)?;
 //! ```

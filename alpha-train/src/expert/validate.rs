@@ -16,8 +16,7 @@ use crate::instance::Instance;
 /// the index into `paths[i]`; a move or swap at `time` goes from `time` to `time + 1`.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum PlanError {
-    /// The plan does not have one path per agent (also reported when the instance does not have
-    /// one goal per start).
+    /// The plan does not have one path per agent.
     #[error("the plan has {paths} paths for {agents} agents")]
     AgentCount {
         /// Agents of the instance.
