@@ -5,8 +5,8 @@ use std::collections::HashSet;
 
 use alpha_core::{Cell, HostGrid, UNREACHABLE, distance_field};
 use alpha_train::generate::{
-    GenerateError, MAX_SIZE, MIN_SIZE, MapKind, MazeParams, RandomParams, RoomParams, WarehouseParams, generate,
-    is_connected, maze_map, random_map, room_map, warehouse_map,
+    FreeSpace, GenerateError, MAX_SIZE, MIN_SIZE, MapKind, MazeParams, RandomParams, RoomParams, WarehouseParams,
+    free_space, generate, is_connected, maze_map, random_map, room_map, warehouse_map,
 };
 use alpha_train::instance::{SampleError, sample_instance};
 use proptest::prelude::*;
@@ -368,14 +368,14 @@ fn map_kind_names() {
 fn check_instance(grid: &HostGrid, agents: usize, seed: u64) {
     let instance = sample_instance(grid, agents, seed).unwrap();
     assert_eq!(instance.agents(), agents);
-    assert_eq!(instance.goals.len(), agents);
-    let starts: HashSet<Cell> = instance.starts.iter().copied().collect();
-    let goals: HashSet<Cell> = instance.goals.iter().copied().collect();
+    assert_eq!(instance.goals().len(), agents);
+    let starts: HashSet<Cell> = instance.starts().iter().copied().collect();
+    let goals: HashSet<Cell> = instance.goals().iter().copied().collect();
     assert_eq!(starts.len(), agents, "starts not distinct");
     assert_eq!(goals.len(), agents, "goals not distinct");
     let mut dist = vec![0; grid.cell_count()];
     let mut queue = vec![0; grid.cell_count()];
-    for (start, goal) in instance.starts.iter().zip(&instance.goals) {
+    for (start, goal) in instance.starts().iter().zip(instance.goals()) {
         assert!(grid.is_free(*start) && grid.is_free(*goal));
         assert_ne!(start, goal);
         distance_field(grid, *start, &mut dist, &mut queue).unwrap();
@@ -432,6 +432,8 @@ fn instances_on_split_maps_stay_in_their_region() {
         }
     }
     assert!(!is_connected(&grid));
+    assert_eq!(free_space(&grid), FreeSpace::Split { regions: 3 });
+    assert_eq!(free_space(&grid).to_string(), "split into 3 regions");
     for seed in 0..50 {
         check_instance(&grid, 5, seed);
         check_instance(&grid, 1, seed);
@@ -465,6 +467,9 @@ fn sampling_errors_and_edge_cases() {
         g
     };
     assert!(!is_connected(&blocked));
+    assert_eq!(free_space(&blocked), FreeSpace::NoFreeCell);
+    assert_eq!(free_space(&blocked).to_string(), "no free cell");
+    assert_eq!(free_space(&grid), FreeSpace::Connected);
     assert!(sample_instance(&blocked, 1, 0).is_err());
     // Different seeds give different instances.
     let room = generate(MapKind::Room, 40, 1).unwrap();

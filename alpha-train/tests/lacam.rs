@@ -5,11 +5,10 @@ use std::time::Duration;
 use alpha_core::{Cell, HostGrid};
 use alpha_train::expert::lacam::{LacamConfig, solve};
 use alpha_train::expert::{Plan, SolveOutcome};
-use alpha_train::instance::Instance;
-use alpha_train::movingai::{MovingAiMap, Scenario};
+use alpha_train::instance::{Instance, InstanceError};
 
 mod common;
-use common::maps_dir;
+use common::{benchmark_instance, maps_dir, sum_of_costs};
 
 /// Panics unless `plan` is a valid solution of `instance` on `grid`.
 fn validate(grid: &HostGrid, instance: &Instance, plan: &Plan) {
@@ -19,8 +18,8 @@ fn validate(grid: &HostGrid, instance: &Instance, plan: &Plan) {
     assert!(len >= 1, "empty path");
     for (i, path) in plan.paths.iter().enumerate() {
         assert_eq!(path.len(), len, "agent {i}: paths of unequal length");
-        assert_eq!(path[0], instance.starts[i], "agent {i}: wrong start");
-        assert_eq!(path[len - 1], instance.goals[i], "agent {i}: wrong goal");
+        assert_eq!(path[0], instance.starts()[i], "agent {i}: wrong start");
+        assert_eq!(path[len - 1], instance.goals()[i], "agent {i}: wrong goal");
         for (t, &c) in path.iter().enumerate() {
             assert!(grid.is_free(c), "agent {i} at t={t} on a blocked cell {c:?}");
         }
@@ -48,36 +47,12 @@ fn validate(grid: &HostGrid, instance: &Instance, plan: &Plan) {
     }
 }
 
-/// Sum of costs: each agent pays the time it last arrives at its goal.
-fn sum_of_costs(plan: &Plan) -> usize {
-    plan.paths
-        .iter()
-        .map(|p| {
-            let goal = p[p.len() - 1];
-            p.iter().rposition(|&c| c != goal).map_or(0, |t| t + 1)
-        })
-        .sum()
-}
-
 fn config(star: bool, ms: u64, seed: u64) -> LacamConfig {
     LacamConfig {
         star,
         time_limit: Duration::from_millis(ms),
         seed,
     }
-}
-
-fn load(map: &str, scen: u32, agents: usize) -> (HostGrid, Instance) {
-    let dir = maps_dir();
-    let grid = MovingAiMap::read(&dir.join(format!("{map}.map")))
-        .unwrap()
-        .grid()
-        .unwrap();
-    let instance = Scenario::read(&dir.join(format!("{map}-random-{scen}.scen")))
-        .unwrap()
-        .instance(agents)
-        .unwrap();
-    (grid, instance)
 }
 
 /// A grid with every cell blocked except `free`.
@@ -96,10 +71,12 @@ fn grid_with(height: usize, width: usize, free: &[Cell]) -> HostGrid {
 fn swap_in_dead_end_corridor_has_no_solution() {
     let corridor: Vec<Cell> = (0..4).map(|c| Cell::new(0, c)).collect();
     let grid = grid_with(1, 4, &corridor);
-    let instance = Instance {
-        starts: vec![Cell::new(0, 1), Cell::new(0, 2)],
-        goals: vec![Cell::new(0, 2), Cell::new(0, 1)],
-    };
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(0, 1), Cell::new(0, 2)],
+        vec![Cell::new(0, 2), Cell::new(0, 1)],
+    )
+    .unwrap();
     for star in [false, true] {
         let report = solve(&grid, &instance, &config(star, 5_000, 1));
         assert_eq!(report.outcome, SolveOutcome::NoSolution, "star={star}");
@@ -111,10 +88,12 @@ fn swap_with_side_pocket_is_solved() {
     let mut free: Vec<Cell> = (0..5).map(|c| Cell::new(0, c)).collect();
     free.push(Cell::new(1, 2));
     let grid = grid_with(2, 5, &free);
-    let instance = Instance {
-        starts: vec![Cell::new(0, 0), Cell::new(0, 4)],
-        goals: vec![Cell::new(0, 4), Cell::new(0, 0)],
-    };
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(0, 0), Cell::new(0, 4)],
+        vec![Cell::new(0, 4), Cell::new(0, 0)],
+    )
+    .unwrap();
     for star in [false, true] {
         let report = solve(&grid, &instance, &config(star, 2_000, 3));
         let SolveOutcome::Solved(plan) = report.outcome else {
@@ -131,10 +110,7 @@ fn swap_with_side_pocket_is_solved() {
 #[test]
 fn trivial_instances() {
     let grid = HostGrid::new(3, 3).unwrap();
-    let at_goal = Instance {
-        starts: vec![Cell::new(0, 0)],
-        goals: vec![Cell::new(0, 0)],
-    };
+    let at_goal = Instance::new(&grid, vec![Cell::new(0, 0)], vec![Cell::new(0, 0)]).unwrap();
     let report = solve(&grid, &at_goal, &config(true, 500, 0));
     assert_eq!(
         report.outcome,
@@ -146,12 +122,19 @@ fn trivial_instances() {
     for c in [Cell::new(0, 1), Cell::new(1, 0), Cell::new(1, 1)] {
         walled.set_blocked(c, true).unwrap();
     }
-    let unreachable = Instance {
-        starts: vec![Cell::new(0, 0)],
-        goals: vec![Cell::new(2, 2)],
-    };
-    let report = solve(&walled, &unreachable, &config(false, 500, 0));
-    assert_eq!(report.outcome, SolveOutcome::NoSolution);
+    let unreachable = Instance::new(&walled, vec![Cell::new(0, 0)], vec![Cell::new(2, 2)]);
+    assert!(matches!(unreachable, Err(InstanceError::Unreachable { agent: 0, .. })));
+    // An instance of another map is reported as such, not as "no solution".
+    let open = Instance::new(&grid, vec![Cell::new(0, 0)], vec![Cell::new(2, 2)]).unwrap();
+    let report = solve(&walled, &open, &config(false, 500, 0));
+    assert!(
+        matches!(
+            report.outcome,
+            SolveOutcome::InvalidInstance(InstanceError::Unreachable { agent: 0, .. })
+        ),
+        "{:?}",
+        report.outcome
+    );
 }
 
 #[test]
@@ -170,7 +153,7 @@ fn every_map_valid_plan_or_timeout() {
     for map in &maps {
         for scen in 1..=3 {
             for agents in [10, 50] {
-                let (grid, instance) = load(map, scen, agents);
+                let (grid, instance) = benchmark_instance(map, scen, agents);
                 let report = solve(&grid, &instance, &config(false, 1_000, scen.into()));
                 total += 1;
                 match report.outcome {
@@ -183,6 +166,7 @@ fn every_map_valid_plan_or_timeout() {
                         eprintln!("{map} scen {scen} {agents} agents: timeout");
                     }
                     SolveOutcome::NoSolution => panic!("{map} scen {scen}: NoSolution"),
+                    SolveOutcome::InvalidInstance(e) => panic!("{map} scen {scen}: {e}"),
                 }
             }
         }
@@ -193,7 +177,7 @@ fn every_map_valid_plan_or_timeout() {
 
 #[test]
 fn time_limit_respected() {
-    let (grid, instance) = load("room-64-64-8", 1, 1000);
+    let (grid, instance) = benchmark_instance("room-64-64-8", 1, 1000);
     for star in [false, true] {
         let limit = Duration::from_millis(20);
         let report = solve(
@@ -223,7 +207,7 @@ fn time_limit_respected() {
 
 #[test]
 fn same_seed_same_plan() {
-    let (grid, instance) = load("random-32-32-20", 2, 50);
+    let (grid, instance) = benchmark_instance("random-32-32-20", 2, 50);
     let a = solve(&grid, &instance, &config(false, 5_000, 7));
     let b = solve(&grid, &instance, &config(false, 5_000, 7));
     assert!(matches!(a.outcome, SolveOutcome::Solved(_)));
@@ -242,7 +226,7 @@ fn star_no_worse_than_plain() {
         ("room-32-32-4", 1, 20),
         ("empty-32-32", 2, 30),
     ] {
-        let (grid, instance) = load(map, scen, agents);
+        let (grid, instance) = benchmark_instance(map, scen, agents);
         let plain = solve(&grid, &instance, &config(false, 2_000, 1));
         let star = solve(&grid, &instance, &config(true, 300, 1));
         let (SolveOutcome::Solved(p), SolveOutcome::Solved(s)) = (&plain.outcome, &star.outcome) else {

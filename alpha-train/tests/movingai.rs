@@ -67,10 +67,12 @@ fn every_scen_loads_writes_back_identically_and_validates() {
             .and_then(|m| m.grid())
             .unwrap_or_else(|e| panic!("{e}"));
         scen.validate(&grid).unwrap_or_else(|e| panic!("{e}"));
-        let instance = scen.instance(scen.entries.len()).unwrap_or_else(|e| panic!("{e}"));
+        let instance = scen
+            .instance(&grid, scen.entries.len())
+            .unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(instance.agents(), scen.entries.len());
-        assert_eq!(instance.starts[0], first.start);
-        assert_eq!(instance.goals[0], first.goal);
+        assert_eq!(instance.starts()[0], first.start);
+        assert_eq!(instance.goals()[0], first.goal);
     }
 }
 
@@ -229,10 +231,10 @@ fn small_scen_parses_validates_and_round_trips() {
     assert_eq!(scen.entries[1].start, Cell::new(1, 1));
     assert_eq!(scen.entries[1].goal, Cell::new(2, 0));
     scen.validate(&small_grid()).expect("valid");
-    let instance = scen.instance(2).expect("instance");
-    assert_eq!(instance.starts, vec![Cell::new(0, 0), Cell::new(1, 1)]);
-    assert_eq!(instance.goals, vec![Cell::new(2, 3), Cell::new(2, 0)]);
-    assert_eq!(scen.instance(1).expect("one agent").agents(), 1);
+    let instance = scen.instance(&small_grid(), 2).expect("instance");
+    assert_eq!(instance.starts(), vec![Cell::new(0, 0), Cell::new(1, 1)]);
+    assert_eq!(instance.goals(), vec![Cell::new(2, 3), Cell::new(2, 0)]);
+    assert_eq!(scen.instance(&small_grid(), 1).expect("one agent").agents(), 1);
     let v10 = SCEN.replace("version 1\n", "version 1.0\r\n");
     assert_eq!(
         Scenario::parse(&v10, Path::new("a.scen")).expect("1.0").entries,
@@ -271,7 +273,10 @@ fn bad_number_is_an_error() {
         ),
         "{err:?}"
     );
-    assert_eq!(message, "maps/bad.scen:3: optimal-length `4.4x` is not a valid number");
+    assert_eq!(
+        message,
+        "maps/bad.scen:3:25: optimal-length `4.4x` is not a valid number"
+    );
     let (err, _) = scen_err(&SCEN.replace("\t1\t1\t0\t2\t", "\t1\t-1\t0\t2\t"));
     assert!(
         matches!(
@@ -363,7 +368,7 @@ fn scen_cell_on_an_obstacle_is_an_error() {
 #[test]
 fn more_agents_than_the_scen_holds_is_an_error() {
     let scen = Scenario::parse(SCEN, Path::new("maps/bad.scen")).expect("parses");
-    let err = scen.instance(3).expect_err("too many");
+    let err = scen.instance(&small_grid(), 3).expect_err("too many");
     assert!(
         matches!(err, FormatError::TooManyAgents { held: 2, asked: 3, .. }),
         "{err:?}"
@@ -375,7 +380,7 @@ fn more_agents_than_the_scen_holds_is_an_error() {
 fn duplicate_start_or_goal_is_an_error() {
     let scen =
         Scenario::parse(&SCEN.replace("\t0\t2\t4.4", "\t3\t2\t4.4"), Path::new("maps/bad.scen")).expect("parses");
-    let err = scen.instance(2).expect_err("duplicate goal");
+    let err = scen.instance(&small_grid(), 2).expect_err("duplicate goal");
     assert!(
         matches!(
             err,
@@ -390,7 +395,7 @@ fn duplicate_start_or_goal_is_an_error() {
         "{err:?}"
     );
     assert!(err.to_string().starts_with("maps/bad.scen:3: "), "{err}");
-    scen.instance(1).expect("one agent has no duplicate");
+    scen.instance(&small_grid(), 1).expect("one agent has no duplicate");
 }
 
 #[test]
@@ -421,10 +426,12 @@ fn grid_round_trips_through_map_and_files() {
     // Only the map itself is left in the folder: no temporary file.
     assert_eq!(std::fs::read_dir(dir.path()).expect("list").count(), 1);
 
-    let instance = Instance {
-        starts: vec![Cell::new(0, 1), Cell::new(4, 0)],
-        goals: vec![Cell::new(4, 5), Cell::new(0, 6)],
-    };
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(0, 1), Cell::new(4, 0)],
+        vec![Cell::new(4, 5), Cell::new(0, 6)],
+    )
+    .unwrap();
     let scen = Scenario::from_instance(&instance, "small.map", &grid, &[9.0, 10.0]).expect("scen");
     assert_eq!(scen.entries[0].bucket, 2);
     assert_eq!(scen.entries[1].bucket, 2);
@@ -432,15 +439,127 @@ fn grid_round_trips_through_map_and_files() {
     scen.write(&scen_path).expect("write scen");
     let back = Scenario::read(&scen_path).expect("read scen");
     assert_eq!(back.entries, scen.entries);
-    assert_eq!(back.instance(2).expect("instance"), instance);
+    assert_eq!(back.instance(&grid, 2).expect("instance"), instance);
     back.validate(&grid).expect("valid");
 
-    let blocked = Instance {
-        starts: vec![Cell::new(0, 0)],
-        goals: vec![Cell::new(4, 5)],
-    };
-    let err = Scenario::from_instance(&blocked, "small.map", &grid, &[9.0]).expect_err("start on an obstacle");
-    assert!(matches!(err, FormatError::CellBlocked { line: 2, .. }), "{err:?}");
     let err = Scenario::from_instance(&instance, "small.map", &grid, &[9.0]).expect_err("lengths");
     assert!(matches!(err, FormatError::LengthMismatch { .. }), "{err:?}");
+}
+
+#[test]
+fn a_long_bad_line_is_cut_in_the_message() {
+    let long = format!("type {}", "x".repeat(2_000_000));
+    let (err, message) = map_err(&format!("{long}\nheight 1\nwidth 1\nmap\n.\n"));
+    assert!(matches!(err, FormatError::BadHeader { line: 1, .. }), "{err:?}");
+    assert!(message.len() < 200, "{} bytes: {}", message.len(), &message[..200]);
+    assert!(message.ends_with("…` (2000005 characters)"), "{message}");
+
+    let field = "9".repeat(1_000_000) + "x";
+    let (err, message) = scen_err(&SCEN.replace("\t4.41421356", &format!("\t{field}")));
+    assert!(
+        matches!(
+            err,
+            FormatError::BadNumber {
+                line: 3,
+                column: 25,
+                field: "optimal-length",
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    assert!(message.len() < 200, "{} bytes", message.len());
+    assert!(
+        message.starts_with("maps/bad.scen:3:25: optimal-length `999"),
+        "{message}"
+    );
+}
+
+#[test]
+fn a_byte_order_mark_is_skipped_and_shown_where_it_is_wrong() {
+    let map = MovingAiMap::parse(&format!("\u{feff}{MAP}"), Path::new("maps/bom.map")).expect("parses");
+    assert_eq!(map, MovingAiMap::parse(MAP, Path::new("maps/bom.map")).unwrap());
+    let scen = Scenario::parse(&format!("\u{feff}{SCEN}"), Path::new("maps/bom.scen")).expect("parses");
+    assert_eq!(scen.entries.len(), 2);
+    // A mark anywhere else is named, not invisible.
+    let (_, message) = map_err("type octile\n\u{feff}height 3\nwidth 4\nmap\n");
+    assert_eq!(
+        message,
+        "maps/bad.map:2: expected `height N`, found `\\u{feff}height 3`"
+    );
+}
+
+#[test]
+fn invalid_utf8_names_the_line_and_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.map");
+    std::fs::write(&path, b"type octile\nheight 1\nwidth 3\nmap\n.\xff.\n").unwrap();
+    let err = MovingAiMap::read(&path).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            FormatError::InvalidUtf8 {
+                line: 5,
+                column: 2,
+                offset: 34,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    assert!(
+        err.to_string()
+            .ends_with("bad.map:5: invalid UTF-8 at byte 2 of the line (byte 34 of the file)"),
+        "{err}"
+    );
+    let path = dir.path().join("bad.scen");
+    std::fs::write(&path, b"version 1\n\xc3").unwrap();
+    let err = Scenario::read(&path).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            FormatError::InvalidUtf8 {
+                line: 2,
+                column: 1,
+                offset: 10,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn a_side_longer_than_a_grid_holds_is_named() {
+    let text = format!("type octile\nheight 1\nwidth 65536\nmap\n{}\n", ".".repeat(65536));
+    let map = MovingAiMap::parse(&text, Path::new("maps/long.map")).expect("parses");
+    let err = map.grid().expect_err("too long");
+    assert!(
+        matches!(
+            err,
+            FormatError::SideTooLong {
+                side: "width",
+                len: 65536,
+                max: 65535,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "maps/long.map: a width of 65536 cells exceeds the grid's longest side of 65535 cells"
+    );
+    let text = format!("type octile\nheight 1\nwidth 65535\nmap\n{}\n", ".".repeat(65535));
+    let map = MovingAiMap::parse(&text, Path::new("maps/long.map")).expect("parses");
+    assert_eq!(map.grid().expect("fits").width(), 65535);
+}
+
+#[test]
+fn an_io_error_states_its_cause_once() {
+    let err = MovingAiMap::read(Path::new("/nonexistent/x.map")).unwrap_err();
+    assert!(matches!(err, FormatError::Io { op: "read", .. }), "{err:?}");
+    assert_eq!(err.to_string(), "/nonexistent/x.map: cannot read");
+    let cause = std::error::Error::source(&err).expect("the I/O error is the source");
+    assert!(cause.is::<std::io::Error>());
 }

@@ -8,31 +8,19 @@ use alpha_core::{Cell, HostGrid};
 use alpha_train::expert::odrm::{OdrmConfig, solve};
 use alpha_train::expert::{Plan, SolveOutcome};
 use alpha_train::generate::{MapKind, generate};
-use alpha_train::instance::{Instance, sample_instance};
+use alpha_train::instance::{Instance, InstanceError, sample_instance};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 
 mod common;
-use common::maps_dir;
-
-/// A grid from rows of `.` (free) and `#` (blocked).
-fn grid(rows: &[&str]) -> HostGrid {
-    let mut g = HostGrid::new(rows.len(), rows[0].len()).unwrap();
-    for (r, row) in rows.iter().enumerate() {
-        for (c, ch) in row.chars().enumerate() {
-            g.set_blocked(Cell::new(r as u16, c as u16), ch == '#').unwrap();
-        }
-    }
-    g
-}
+use common::{grid_from, maps_dir};
 
 /// `(row, col)` of a start or goal.
 type At = (u16, u16);
 
-fn instance(pairs: &[(At, At)]) -> Instance {
-    Instance {
-        starts: pairs.iter().map(|p| Cell::from(p.0)).collect(),
-        goals: pairs.iter().map(|p| Cell::from(p.1)).collect(),
-    }
+fn instance(grid: &HostGrid, pairs: &[(At, At)]) -> Instance {
+    let starts = pairs.iter().map(|p| Cell::from(p.0)).collect();
+    let goals = pairs.iter().map(|p| Cell::from(p.1)).collect();
+    Instance::new(grid, starts, goals).unwrap()
 }
 
 /// Independent validator: panics on any violation; returns the sum of costs (an agent's cost is
@@ -47,8 +35,8 @@ fn validate(grid: &HostGrid, inst: &Instance, plan: &Plan) -> u64 {
     assert!(len >= 1);
     for (i, path) in plan.paths.iter().enumerate() {
         assert_eq!(path.len(), len, "agent {i}: paths of unequal length");
-        assert_eq!(path[0], inst.starts[i], "agent {i}: wrong start");
-        assert_eq!(path[len - 1], inst.goals[i], "agent {i}: does not end on its goal");
+        assert_eq!(path[0], inst.starts()[i], "agent {i}: wrong start");
+        assert_eq!(path[len - 1], inst.goals()[i], "agent {i}: does not end on its goal");
         for (t, c) in path.iter().enumerate() {
             assert!(
                 grid.contains(*c) && grid.is_free(*c),
@@ -80,7 +68,7 @@ fn validate(grid: &HostGrid, inst: &Instance, plan: &Plan) -> u64 {
     }
     plan.paths
         .iter()
-        .zip(&inst.goals)
+        .zip(inst.goals())
         .map(|(path, goal)| {
             let off = path.iter().rposition(|c| c != goal);
             off.map_or(0, |t| t as u64 + 1)
@@ -107,7 +95,7 @@ fn solved_cost(grid: &HostGrid, inst: &Instance, eps: f64) -> u64 {
 /// Two agents swap ends of a corridor with a one-cell side pocket above its middle.
 ///
 /// ```text
-/// ##.##     A: (1,0) -> (1,4), B: (1,4) -> (1,0); individual distances 4 + 4 = 8.
+/// @@.@@     A: (1,0) -> (1,4), B: (1,4) -> (1,0); individual distances 4 + 4 = 8.
 /// .....
 /// ```
 /// On a line they cannot swap, so one agent (say A) must enter the pocket (0,2) and come back:
@@ -118,8 +106,8 @@ fn solved_cost(grid: &HostGrid, inst: &Instance, eps: f64) -> u64 {
 /// Optimum 11 (also confirmed by a brute-force joint Dijkstra).
 #[test]
 fn side_pocket_swap_is_optimal() {
-    let g = grid(&["##.##", "....."]);
-    let inst = instance(&[((1, 0), (1, 4)), ((1, 4), (1, 0))]);
+    let g = grid_from(&["@@.@@", "....."]);
+    let inst = instance(&g, &[((1, 0), (1, 4)), ((1, 4), (1, 0))]);
     assert_eq!(solved_cost(&g, &inst, 1.0), 11);
     assert!(solved_cost(&g, &inst, 2.0) <= 22);
 }
@@ -127,7 +115,7 @@ fn side_pocket_swap_is_optimal() {
 /// A corridor with a two-cell passing place above its middle.
 ///
 /// ```text
-/// ##..##    A: (1,0) -> (1,5), B: (1,5) -> (1,0); distances 5 + 5 = 10.
+/// @@..@@    A: (1,0) -> (1,5), B: (1,5) -> (1,0); distances 5 + 5 = 10.
 /// ......
 /// ```
 /// One agent must leave row 1 to let the other pass: going up and coming back down is +2 moves,
@@ -137,8 +125,8 @@ fn side_pocket_swap_is_optimal() {
 /// Optimum 12 (confirmed by brute force).
 #[test]
 fn corridor_with_passing_place_is_optimal() {
-    let g = grid(&["##..##", "......"]);
-    let inst = instance(&[((1, 0), (1, 5)), ((1, 5), (1, 0))]);
+    let g = grid_from(&["@@..@@", "......"]);
+    let inst = instance(&g, &[((1, 0), (1, 5)), ((1, 5), (1, 0))]);
     assert_eq!(solved_cost(&g, &inst, 1.0), 12);
     assert!(solved_cost(&g, &inst, 2.0) <= 24);
 }
@@ -147,13 +135,13 @@ fn corridor_with_passing_place_is_optimal() {
 /// two right along the horizontal arm, one behind the other.
 ///
 /// ```text
-/// ###.###   n1: (2,3) -> (6,3)  n2: (1,3) -> (5,3)
-/// ###.###   w1: (3,2) -> (3,6)  w2: (3,1) -> (3,5)
-/// ###.###   every distance is 4: lower bound 16.
+/// @@@.@@@   n1: (2,3) -> (6,3)  n2: (1,3) -> (5,3)
+/// @@@.@@@   w1: (3,2) -> (3,6)  w2: (3,1) -> (3,5)
+/// @@@.@@@   every distance is 4: lower bound 16.
 /// .......
-/// ###.###
-/// ###.###
-/// ###.###
+/// @@@.@@@
+/// @@@.@@@
+/// @@@.@@@
 /// ```
 /// Every agent passes the centre C, one agent at a time. If agent i is on C at time τ_i, its cost
 /// is ≥ τ_i + d(C, goal_i) with d = 3 for n1, w1 and 2 for n2, w2: cost ≥ Σ τ_i + 10. The τ_i
@@ -163,10 +151,13 @@ fn corridor_with_passing_place_is_optimal() {
 /// brute force).
 #[test]
 fn four_agents_crossing_a_plus_is_optimal() {
-    let g = grid(&[
-        "###.###", "###.###", "###.###", ".......", "###.###", "###.###", "###.###",
+    let g = grid_from(&[
+        "@@@.@@@", "@@@.@@@", "@@@.@@@", ".......", "@@@.@@@", "@@@.@@@", "@@@.@@@",
     ]);
-    let inst = instance(&[((2, 3), (6, 3)), ((1, 3), (5, 3)), ((3, 2), (3, 6)), ((3, 1), (3, 5))]);
+    let inst = instance(
+        &g,
+        &[((2, 3), (6, 3)), ((1, 3), (5, 3)), ((3, 2), (3, 6)), ((3, 1), (3, 5))],
+    );
     assert_eq!(solved_cost(&g, &inst, 1.0), 20);
     assert!(solved_cost(&g, &inst, 2.0) <= 40);
 }
@@ -175,25 +166,25 @@ fn four_agents_crossing_a_plus_is_optimal() {
 /// goal (1,1) and must let A through the 1-wide corridor by using the pocket (0,1).
 ///
 /// ```text
-/// #.#      A: (1,0) -> (1,2), B: (1,1) -> (1,1).
+/// @.@      A: (1,0) -> (1,2), B: (1,1) -> (1,1).
 /// ...
 /// ```
 /// B steps up at t=1 (cost 1 for leaving), A passes to (1,1) at t=1 and (1,2) at t=2, B returns
 /// at t=2: B's last arrival is t=2, A's t=2: optimum 4.
 #[test]
 fn leaving_the_goal_is_paid() {
-    let g = grid(&["#.#", "..."]);
-    let inst = instance(&[((1, 0), (1, 2)), ((1, 1), (1, 1))]);
+    let g = grid_from(&["@.@", "..."]);
+    let inst = instance(&g, &[((1, 0), (1, 2)), ((1, 1), (1, 1))]);
     assert_eq!(solved_cost(&g, &inst, 1.0), 4);
 }
 
 /// Four copies of the side-pocket swap (optimum 11 each), in separate pockets of one map.
 ///
 /// ```text
-/// ##.##
+/// @@.@@
 /// .....    A_k: (r,0) -> (r,4), B_k: (r,4) -> (r,0), r = 3k + 1
-/// #####
-/// ##.##
+/// @@@@@
+/// @@.@@
 /// .....
 /// ...
 /// ```
@@ -203,16 +194,16 @@ fn leaving_the_goal_is_paid() {
 #[test]
 fn independent_pairs_are_split() {
     let rows = [
-        "##.##", ".....", "#####", "##.##", ".....", "#####", "##.##", ".....", "#####", "##.##", ".....",
+        "@@.@@", ".....", "@@@@@", "@@.@@", ".....", "@@@@@", "@@.@@", ".....", "@@@@@", "@@.@@", ".....",
     ];
-    let g = grid(&rows);
+    let g = grid_from(&rows);
     let mut pairs = Vec::new();
     for k in 0..4u16 {
         let r = 3 * k + 1;
         pairs.push(((r, 0), (r, 4)));
         pairs.push(((r, 4), (r, 0)));
     }
-    let inst = instance(&pairs);
+    let inst = instance(&g, &pairs);
     for eps in [1.0, 2.0] {
         let report = solve(&g, &inst, &config(eps, 10));
         eprintln!("independent pairs, eps {eps}: {} expanded", report.expanded);
@@ -231,16 +222,19 @@ fn independent_pairs_are_split() {
 
 #[test]
 fn trivial_and_unreachable() {
-    let g = grid(&["...", "###", "..."]);
-    let inst = instance(&[((0, 0), (0, 0))]);
+    let g = grid_from(&["...", "@@@", "..."]);
+    let inst = instance(&g, &[((0, 0), (0, 0))]);
     assert_eq!(solved_cost(&g, &inst, 1.0), 0);
-    let inst = instance(&[((0, 0), (2, 0))]);
-    let report = solve(&g, &inst, &config(1.0, 1));
-    assert_eq!(report.outcome, SolveOutcome::NoSolution);
-    let empty = Instance {
-        starts: vec![],
-        goals: vec![],
-    };
+    let unreachable = Instance::new(&g, vec![Cell::new(0, 0)], vec![Cell::new(2, 0)]);
+    assert!(matches!(unreachable, Err(InstanceError::Unreachable { agent: 0, .. })));
+    // An instance of another map is reported as such, not as "no solution".
+    let open = grid_from(&["...", "...", "..."]);
+    let other = instance(&open, &[((0, 0), (2, 0))]);
+    assert!(matches!(
+        solve(&g, &other, &config(1.0, 1)).outcome,
+        SolveOutcome::InvalidInstance(InstanceError::Unreachable { agent: 0, .. })
+    ));
+    let empty = Instance::new(&g, vec![], vec![]).unwrap();
     assert!(matches!(
         solve(&g, &empty, &config(1.0, 1)).outcome,
         SolveOutcome::Solved(_)
@@ -275,6 +269,7 @@ fn time_limit_is_respected() {
         }
         SolveOutcome::Timeout => {}
         SolveOutcome::NoSolution => panic!("sampled instances are solvable"),
+        SolveOutcome::InvalidInstance(e) => panic!("sampled instances are valid: {e}"),
     }
 }
 
@@ -305,7 +300,7 @@ fn benchmark_map(name: &str) {
     for scen in 1..=3 {
         let s = Scenario::read(&dir.join(format!("{name}-random-{scen}.scen"))).unwrap();
         for agents in [4, 8] {
-            let inst = s.instance(agents).unwrap();
+            let inst = s.instance(&g, agents).unwrap();
             let report = solve(&g, &inst, &cfg);
             assert!(
                 report.elapsed <= cfg.time_limit + Duration::from_millis(400),
@@ -322,6 +317,7 @@ fn benchmark_map(name: &str) {
                     timeouts += 1;
                 }
                 SolveOutcome::NoSolution => panic!("{name} scen {scen}, {agents} agents: no solution"),
+                SolveOutcome::InvalidInstance(e) => panic!("{name} scen {scen}, {agents} agents: {e}"),
             }
         }
     }

@@ -55,7 +55,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
             agents.saturating_sub(1)
         );
     }
-    let mut observer = TeamObserver::new(&grid, &instance.goals, args.skeleton.into(), args.horizon)
+    let mut observer = TeamObserver::new(&grid, instance.goals(), args.skeleton.into(), args.horizon)
         .map_err(|e| map_graph_error(e, &args.instance.map))?;
     let mut sim = Simulator::new(grid.clone(), &instance, Default::default())?;
     let time_limit = args.time_limit.unwrap_or(DEFAULT_PLANNING_TIME);
@@ -85,8 +85,8 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
         args.agent,
         cell.row,
         cell.col,
-        instance.goals[args.agent].row,
-        instance.goals[args.agent].col,
+        instance.goals()[args.agent].row,
+        instance.goals()[args.agent].col,
         args.steps
     );
     outln!(

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use alpha_core::{HostGrid, Thinning};
 use alpha_train::features::MapFeatures;
-use alpha_train::generate::{MapKind, generate, is_connected};
+use alpha_train::generate::{MapKind, free_space, generate};
 use alpha_train::movingai::MovingAiMap;
 use alpha_train::render::{Picture, Rgb};
 use clap::Subcommand;
@@ -118,11 +118,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
                 grid.width(),
                 grid.free_count(),
                 grid.obstacle_count() as f64 / grid.cell_count() as f64,
-                if is_connected(&grid) {
-                    "connected"
-                } else {
-                    "split into several regions"
-                }
+                free_space(&grid)
             );
             Ok(())
         }

@@ -8,13 +8,13 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use alpha_core::nn::Precision;
-use alpha_core::{HostGrid, Thinning, UNREACHABLE};
+use alpha_core::{HostGrid, Thinning};
 use alpha_train::expert::SolveOutcome;
 use alpha_train::expert::plan_policy::PlanPolicy;
 use alpha_train::features::MapFeatures;
 use alpha_train::instance::Instance;
 use alpha_train::movingai::{MovingAiMap, Scenario};
-use alpha_train::policy::{GoalFields, Policy, ShortestPath, Stay};
+use alpha_train::policy::{Policy, ShortestPath, Stay};
 use anyhow::anyhow;
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -165,7 +165,7 @@ impl InstanceArgs {
         let grid = read_grid(&self.map)?;
         let scen = Scenario::read(&self.scen)?;
         scen.validate(&grid)?;
-        let instance = scen.instance(self.agents)?;
+        let instance = scen.instance(&grid, self.agents)?;
         Ok((grid, instance))
     }
 }
@@ -289,32 +289,15 @@ fn make_policy(
     time_limit: Duration,
 ) -> anyhow::Result<(Box<dyn Policy>, Option<PlannerFailure>)> {
     let Some(solver) = name.solver() else {
-        return Ok((Box::new(ShortestPath::new(grid, &instance.goals)?), None));
+        return Ok((Box::new(ShortestPath::new(grid, instance.goals())?), None));
     };
     let report = solve::run_solver(solver, grid, instance, EXPERT_ODRM_EPS, time_limit, 0)?;
     match report.outcome {
         SolveOutcome::Solved(plan) => Ok((Box::new(PlanPolicy::new(grid, instance, plan)?), None)),
         SolveOutcome::Timeout => Ok((Box::new(Stay), Some(PlannerFailure::Timeout(time_limit)))),
-        SolveOutcome::NoSolution => Ok((Box::new(Stay), Some(no_solution_reason(grid, instance)?))),
+        SolveOutcome::NoSolution => Ok((Box::new(Stay), Some(PlannerFailure::NoSolution))),
+        SolveOutcome::InvalidInstance(e) => Ok((Box::new(Stay), Some(PlannerFailure::InvalidInstance(e.to_string())))),
     }
-}
-
-/// Tells an instance the planners cannot take (a goal unreachable from its start, which they
-/// report as no solution) from a search that found none.
-fn no_solution_reason(grid: &HostGrid, instance: &Instance) -> anyhow::Result<PlannerFailure> {
-    let fields = GoalFields::new(grid, &instance.goals)?;
-    let cut_off = instance
-        .starts
-        .iter()
-        .enumerate()
-        .find(|&(i, s)| fields.distance(i, *s) == UNREACHABLE);
-    Ok(match cut_off {
-        Some((i, s)) => PlannerFailure::InvalidInstance(format!(
-            "agent {i}'s goal (row {}, col {}) cannot be reached from its start (row {}, col {})",
-            instance.goals[i].row, instance.goals[i].col, s.row, s.col
-        )),
-        None => PlannerFailure::NoSolution,
-    })
 }
 
 /// Refuses `--time-limit` for a policy that does not plan.

@@ -220,7 +220,7 @@ fn model_info(path: &Path, agents: usize, nodes: usize, tensors: bool, out: &mut
 fn check_input(scales: &FeatureScales) -> anyhow::Result<NetworkInput> {
     let grid = generate(MapKind::Room, 20, 1)?;
     let instance = sample_instance(&grid, 8, 1)?;
-    let mut observer = TeamObserver::new(&grid, &instance.goals, Thinning::MedialAxis, DEFAULT_INTENT_HORIZON)?;
+    let mut observer = TeamObserver::new(&grid, instance.goals(), Thinning::MedialAxis, DEFAULT_INTENT_HORIZON)?;
     let sim = Simulator::new(grid.clone(), &instance, Default::default())?;
     let intents = observer.intents(&sim)?;
     Ok(observer.observe(&sim, &intents, 0)?.normalise(scales))

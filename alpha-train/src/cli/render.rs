@@ -58,7 +58,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
 /// is replaced by "embedded map" (the line numbers count the 4 header lines of a `.map` file).
 fn embedded_grid(record: &EpisodeRecord, path: &Path) -> anyhow::Result<HostGrid> {
     record.grid().map_err(|e| {
-        let message = error_message(&e);
+        let message = error_message(&anyhow::Error::new(e));
         let cause = message
             .strip_prefix(record.map_name.as_str())
             .map_or_else(|| message.clone(), |rest| format!("embedded map{rest}"));

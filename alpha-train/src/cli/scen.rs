@@ -41,9 +41,9 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
     } = args;
     let grid = read_grid(&map)?;
     let instance = sample_instance(&grid, agents, seed)?;
-    let fields = GoalFields::new(&grid, &instance.goals)?;
+    let fields = GoalFields::new(&grid, instance.goals())?;
     let lengths: Vec<f64> = instance
-        .starts
+        .starts()
         .iter()
         .enumerate()
         .map(|(i, s)| f64::from(fields.distance(i, *s)))

@@ -112,7 +112,7 @@ fn instances(args: &Args, grid: &HostGrid) -> anyhow::Result<Vec<(String, Instan
         .map(|path| {
             let scen = Scenario::read(path)?;
             scen.validate(grid)?;
-            Ok((path.display().to_string(), scen.instance(args.agents)?))
+            Ok((path.display().to_string(), scen.instance(grid, args.agents)?))
         })
         .collect()
 }
@@ -229,7 +229,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
                     &grid,
                     map.graph.nodes(),
                     network,
-                    &instance.goals,
+                    instance.goals(),
                     model.settings,
                     &mut buffers,
                 )
@@ -250,8 +250,8 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
             let record = EpisodeRecord {
                 map_name: args.map.display().to_string(),
                 map: MovingAiMap::from_grid(&grid).rows(),
-                starts: instance.starts.clone(),
-                goals: instance.goals.clone(),
+                starts: instance.starts().to_vec(),
+                goals: instance.goals().to_vec(),
                 policy: policy_name(&args.policy),
                 steps,
                 metrics: episode.metrics.clone(),

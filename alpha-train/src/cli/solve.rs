@@ -109,7 +109,9 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
     let time = report.elapsed.as_secs_f64();
     let (solved, paths, metrics) = match &report.outcome {
         SolveOutcome::Solved(plan) => (true, plan.paths.clone(), Some(metrics(&grid, &instance, plan)?)),
-        SolveOutcome::NoSolution | SolveOutcome::Timeout => (false, Vec::new(), None),
+        SolveOutcome::NoSolution | SolveOutcome::Timeout | SolveOutcome::InvalidInstance(_) => {
+            (false, Vec::new(), None)
+        }
     };
     outln!(
         out,
@@ -179,7 +181,7 @@ pub fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
             for k in &args.scens {
                 let scen = Scenario::read(&args.maps_dir.join(format!("{name}-random-{k}.scen")))?;
                 scen.validate(&grid)?;
-                let instance = scen.instance(agents)?;
+                let instance = scen.instance(&grid, agents)?;
                 let report = run_solver(args.solver, &grid, &instance, args.eps, args.time_limit, args.seed)?;
                 times.push(report.elapsed.as_secs_f64());
                 if let SolveOutcome::Solved(plan) = &report.outcome {
