@@ -215,6 +215,79 @@ fn bad_blobs_fail_naming_the_file() {
     assert!(stderr.contains("flipped.blob"), "{stderr}");
 }
 
+/// The CRC-32 (ISO-HDLC) of `bytes`, bit by bit: the blob trailer's checksum.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in bytes {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
+}
+
+/// `bytes` (a valid blob) with the first value of tensor `index` replaced by `value`, framed
+/// by hand (header, payload, CRC) because `encode` refuses such a body.
+fn with_value(bytes: &[u8], index: usize, value: f32) -> Vec<u8> {
+    use alpha_core::blob::{FORMAT_VERSION, MAGIC, TensorRecord};
+    let blob = Blob::read(bytes).unwrap();
+    let record = &blob.tensors()[index];
+    let mut data = record.data.to_vec();
+    data[..4].copy_from_slice(&value.to_le_bytes());
+    let mut body = blob.body().clone();
+    body.tensors[index] = TensorRecord::new(record.name, record.shape().unwrap(), record.scales, &data).unwrap();
+    let payload = postcard::to_allocvec(&body).unwrap();
+    let mut file = MAGIC.to_vec();
+    file.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    file.extend_from_slice(&(payload.len() as u32).to_le_bytes());
+    file.extend_from_slice(&payload);
+    file.extend_from_slice(&crc32(&payload).to_le_bytes());
+    file
+}
+
+#[test]
+fn blobs_with_non_finite_values_are_refused_by_check_and_sim() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n).display().to_string();
+    let f32_blob = random_blob(&NetConfig::default(), 3, Precision::F32).unwrap();
+    let int8_blob = random_blob(&NetConfig::default(), 3, Precision::Int8).unwrap();
+    // Tensor 0 is `cnn.conv1.weight`, tensor 1 its bias.
+    let cases = [
+        (
+            "nan-weight.blob",
+            with_value(&f32_blob, 0, f32::NAN),
+            "cnn.conv1.weight",
+        ),
+        ("nan-bias.blob", with_value(&int8_blob, 1, f32::NAN), "cnn.conv1.bias"),
+        (
+            "inf-bias.blob",
+            with_value(&f32_blob, 1, f32::INFINITY),
+            "cnn.conv1.bias",
+        ),
+    ];
+    for (name, file, tensor) in cases {
+        std::fs::write(d(name), &file).unwrap();
+        let stderr = fails(&["model", "check", &d(name)]);
+        assert!(stderr.contains(name) && stderr.contains(tensor), "{stderr}");
+        assert!(stderr.contains("not finite"), "{stderr}");
+        let stderr = fails(&[
+            "sim",
+            "--map",
+            fixture("room-32-32-4.map").to_str().unwrap(),
+            "--agents",
+            "4",
+            "--policy",
+            &format!("model:{}", d(name)),
+        ]);
+        assert!(stderr.contains(name) && stderr.contains(tensor), "{stderr}");
+    }
+}
+
 #[test]
 fn model_init_into_a_missing_folder_fails_and_leaves_nothing() {
     let dir = tempfile::tempdir().unwrap();
