@@ -27,6 +27,28 @@ pub enum Error {
         /// The longest side.
         max: usize,
     },
+    /// A row of a drawn map ([`Grid::from_rows`]) is longer or shorter than the first row.
+    ///
+    /// [`Grid::from_rows`]: crate::world::grid::Grid::from_rows
+    RaggedRow {
+        /// Index of the row, 0 at the top.
+        row: usize,
+        /// Its length in characters.
+        len: usize,
+        /// The length of the first row.
+        expected: usize,
+    },
+    /// A drawn map ([`Grid::from_rows`]) holds a character other than `.`, `@` and `T`.
+    ///
+    /// [`Grid::from_rows`]: crate::world::grid::Grid::from_rows
+    UnknownSymbol {
+        /// Row of the character, 0 at the top.
+        row: usize,
+        /// Column of the character, counted in characters.
+        col: usize,
+        /// The character.
+        symbol: char,
+    },
     /// A cell lies outside the map.
     CellOutOfMap(Cell),
     /// A cell that must be free is an obstacle.
@@ -115,6 +137,13 @@ impl core::fmt::Display for Error {
             Error::SideTooLong { side, max } => {
                 write!(f, "a side of {side} cells exceeds the longest side, {max}")
             }
+            Error::RaggedRow { row, len, expected } => {
+                write!(f, "map row {row} has {len} cells where the first row has {expected}")
+            }
+            Error::UnknownSymbol { row, col, symbol } => write!(
+                f,
+                "map row {row}, col {col}: {symbol:?} is neither '.' (free) nor '@' or 'T' (obstacle)"
+            ),
             Error::CellOutOfMap(c) => write!(f, "cell (row {}, col {}) is outside the map", c.row, c.col),
             Error::CellBlocked(c) => write!(f, "cell (row {}, col {}) is an obstacle", c.row, c.col),
             Error::BufferTooSmall { needed, got } => {

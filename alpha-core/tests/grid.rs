@@ -67,3 +67,68 @@ fn index_and_steps_follow_the_convention() {
         assert_eq!(Action::between(c, a.apply(c).unwrap()), Some(a));
     }
 }
+
+#[test]
+fn from_rows_reads_free_cells_and_both_obstacle_symbols() {
+    let g = HostGrid::from_rows(&["..@", "T.."]).unwrap();
+    assert_eq!((g.height(), g.width()), (2, 3));
+    let blocked: Vec<usize> = (0..g.cell_count()).filter(|i| !g.is_free_index(*i)).collect();
+    assert_eq!(blocked, [2, 3]);
+    assert_eq!(g, {
+        let mut by_hand = HostGrid::new(2, 3).unwrap();
+        by_hand.set_blocked(Cell::new(0, 2), true).unwrap();
+        by_hand.set_blocked(Cell::new(1, 0), true).unwrap();
+        by_hand
+    });
+    assert_eq!(FirmwareGrid::from_rows(&["."]).unwrap().free_count(), 1);
+}
+
+#[test]
+fn from_rows_errors_are_typed() {
+    assert_eq!(HostGrid::from_rows(&[]), Err(Error::EmptyGrid));
+    assert_eq!(HostGrid::from_rows(&["", ""]), Err(Error::EmptyGrid));
+    let long = ".".repeat(65);
+    let rows: Vec<&str> = vec![long.as_str(); 64];
+    assert_eq!(
+        FirmwareGrid::from_rows(&rows).map(|_| ()),
+        Err(Error::GridTooLarge {
+            cells: 4160,
+            capacity: 4096
+        })
+    );
+    let e = HostGrid::from_rows(&["...", "....", "..."]);
+    assert_eq!(
+        e,
+        Err(Error::RaggedRow {
+            row: 1,
+            len: 4,
+            expected: 3
+        })
+    );
+    assert_eq!(
+        e.unwrap_err().to_string(),
+        "map row 1 has 4 cells where the first row has 3"
+    );
+    // Lengths count characters, not bytes: "é" is one (unknown) cell.
+    let e = HostGrid::from_rows(&["...", ".é."]);
+    assert_eq!(
+        e,
+        Err(Error::UnknownSymbol {
+            row: 1,
+            col: 1,
+            symbol: 'é'
+        })
+    );
+    assert_eq!(
+        e.unwrap_err().to_string(),
+        "map row 1, col 1: 'é' is neither '.' (free) nor '@' or 'T' (obstacle)"
+    );
+    assert_eq!(
+        HostGrid::from_rows(&["..", ". "]),
+        Err(Error::UnknownSymbol {
+            row: 1,
+            col: 1,
+            symbol: ' '
+        })
+    );
+}

@@ -17,6 +17,31 @@ pub type FirmwareGrid = Grid<64>;
 ///
 /// Memory: `8 × WORDS + 4` bytes ([`HostGrid`]: 8 KiB, [`FirmwareGrid`]: 512 B). Cells are
 /// numbered row-major, `index = row × width + col`.
+///
+/// ```
+/// use alpha_core::{Action, Cell, Error, HostGrid};
+///
+/// // Two rows of three cells; `@` is an obstacle, row 0 is the top row.
+/// let grid = HostGrid::from_rows(&["..@", "..."])?;
+/// assert_eq!((grid.height(), grid.width()), (2, 3));
+/// assert!(!grid.is_free(Cell::new(0, 2)));
+/// assert_eq!(grid.free_count(), 5);
+///
+/// // Cells are numbered row-major; actions move between them.
+/// let cell = Cell::new(1, 2);
+/// assert_eq!(grid.index(cell)?, 5);
+/// assert_eq!(grid.step(cell, Action::Up), Some(Cell::new(0, 2))); // an obstacle: see is_free
+/// assert_eq!(grid.step(cell, Action::Right), None); // off the map
+/// assert_eq!(grid.free_neighbours(cell).collect::<Vec<_>>(), [Cell::new(1, 1)]);
+///
+/// // A drawing with another symbol, or rows of different lengths, is refused.
+/// assert_eq!(
+///     HostGrid::from_rows(&["..", ".x"]),
+///     Err(Error::UnknownSymbol { row: 1, col: 1, symbol: 'x' })
+/// );
+/// assert!(matches!(HostGrid::from_rows(&["...", ".."]), Err(Error::RaggedRow { row: 1, .. })));
+/// # Ok::<(), Error>(())
+/// ```
 #[derive(Clone, PartialEq, Eq)]
 pub struct Grid<const WORDS: usize> {
     height: u16,
@@ -52,18 +77,44 @@ impl<const WORDS: usize> Grid<WORDS> {
         }
         // Both sides are at most CAPACITY ≤ 65 536 cells: only a 1 × 65 536 grid has a side
         // that a `u16` coordinate cannot address.
-        let side = |side: usize| {
-            u16::try_from(side).map_err(|_| Error::SideTooLong {
-                side,
-                max: usize::from(u16::MAX),
-            })
-        };
         let (height, width) = (side(height)?, side(width)?);
         Ok(Grid {
             height,
             width,
             blocked: [0; WORDS],
         })
+    }
+
+    /// The grid drawn by `rows`, one string a row, top row first: `.` is a free cell, `@` or
+    /// `T` an obstacle (the symbols of MovingAI maps).
+    ///
+    /// Errors: no rows or an empty first row ([`Error::EmptyGrid`]), too many cells for the grid
+    /// type (see [`Grid::new`]), a row of another length than the first
+    /// ([`Error::RaggedRow`]), any other character ([`Error::UnknownSymbol`]).
+    pub fn from_rows(rows: &[&str]) -> Result<Self, Error> {
+        let width = rows.first().map_or(0, |row| row.chars().count());
+        let mut grid = Self::new(rows.len(), width)?;
+        for (r, row) in rows.iter().enumerate() {
+            let len = row.chars().count();
+            if len != width {
+                return Err(Error::RaggedRow {
+                    row: r,
+                    len,
+                    expected: width,
+                });
+            }
+            for (c, symbol) in row.chars().enumerate() {
+                let blocked = match symbol {
+                    '.' => false,
+                    '@' | 'T' => true,
+                    _ => return Err(Error::UnknownSymbol { row: r, col: c, symbol }),
+                };
+                // r < height and c < width, which `new` checked to fit `u16`.
+                let cell = Cell::new(side(r)?, side(c)?);
+                grid.set_blocked(cell, blocked)?;
+            }
+        }
+        Ok(grid)
     }
 
     /// Number of rows.
@@ -154,4 +205,12 @@ impl<const WORDS: usize> Grid<WORDS> {
     pub fn free_count(&self) -> usize {
         self.cell_count() - self.obstacle_count()
     }
+}
+
+/// `len` as a `u16` side or coordinate, or [`Error::SideTooLong`].
+fn side(len: usize) -> Result<u16, Error> {
+    u16::try_from(len).map_err(|_| Error::SideTooLong {
+        side: len,
+        max: usize::from(u16::MAX),
+    })
 }
