@@ -93,6 +93,28 @@ pub const MAX_JOINT_AGENTS: usize = u16::MAX as usize;
 /// Errors: mismatched slice lengths, a scratch buffer that is too short, more than
 /// [`MAX_JOINT_AGENTS`] agents, a position off the map or on an obstacle, two agents on one cell.
 /// On error `next` and `outcomes` hold no meaningful values.
+///
+/// ```
+/// use alpha_core::{Action, Blocked, Cell, CellSlot, HostGrid, Outcome, resolve_joint_move};
+///
+/// let grid = HostGrid::from_rows(&["....", "...."])?;
+/// let mut scratch = vec![CellSlot::EMPTY; grid.cell_count()];
+/// // Agents 0 and 1 try to swap cells; agent 2 follows agent 3, which moves away.
+/// let positions = [Cell::new(0, 0), Cell::new(0, 1), Cell::new(1, 1), Cell::new(1, 2)];
+/// let actions = [Action::Right, Action::Left, Action::Right, Action::Right];
+/// let goals = [Cell::new(0, 3); 4];
+/// let mut next = [Cell::new(0, 0); 4];
+/// let mut outcomes = [Outcome::Waited; 4];
+/// resolve_joint_move(&grid, &positions, &goals, &actions, &mut scratch, &mut next, &mut outcomes)?;
+///
+/// // The swap is a conflict: both agents stay where they are.
+/// assert_eq!(next[..2], positions[..2]);
+/// assert_eq!(outcomes[..2], [Outcome::Blocked(Blocked::Agent); 2]);
+/// // Moving into the cell that another agent leaves is allowed.
+/// assert_eq!(next[2..], [Cell::new(1, 2), Cell::new(1, 3)]);
+/// assert_eq!(outcomes[2..], [Outcome::Moved; 2]);
+/// # Ok::<(), alpha_core::Error>(())
+/// ```
 pub fn resolve_joint_move<const W: usize>(
     grid: &Grid<W>,
     positions: &[Cell],
