@@ -409,6 +409,39 @@ impl<'a> Blob<'a> {
     /// on the `&'static [u8]` of `include_bytes!`).
     ///
     /// Errors: the [`BlobError`] of the first failed check of the [module docs](self).
+    ///
+    /// ```
+    /// use alpha_core::blob::{self, Blob, BlobBody, BlobError, TensorRecord};
+    /// use alpha_core::nn::Precision;
+    /// use alpha_core::observation::FeatureScales;
+    /// use alpha_core::NetConfig;
+    ///
+    /// // A file for the default network with every value zero, as the trainer would write one.
+    /// let config = NetConfig::default();
+    /// let specs = config.tensors()?;
+    /// let zeros = vec![0u8; specs.iter().map(|s| 4 * s.shape.len()).max().unwrap_or(0)];
+    /// let body = BlobBody {
+    ///     config,
+    ///     scales: FeatureScales::default(),
+    ///     precision: Precision::F32,
+    ///     tensors: specs
+    ///         .iter()
+    ///         .map(|s| TensorRecord::new(s.name.as_str(), s.shape, &[], &zeros[..4 * s.shape.len()]))
+    ///         .collect::<Result<_, _>>()?,
+    /// };
+    /// let mut file = vec![0; blob::encoded_len(&body)?];
+    /// blob::encode(&body, &mut file)?;
+    ///
+    /// let weights = Blob::read(&file)?;
+    /// assert_eq!(weights.config(), &config);
+    /// assert_eq!(weights.tensors().len(), specs.len());
+    ///
+    /// // One flipped bit of the payload fails the CRC.
+    /// let mut corrupt = file.clone();
+    /// corrupt[blob::HEADER_LEN] ^= 1;
+    /// assert!(matches!(Blob::read(&corrupt), Err(BlobError::Checksum { .. })));
+    /// # Ok::<(), BlobError>(())
+    /// ```
     pub fn read(bytes: &'a [u8]) -> Result<Blob<'a>, BlobError> {
         let min = HEADER_LEN + TRAILER_LEN;
         let too_short = BlobError::TooShort { len: bytes.len(), min };
