@@ -114,6 +114,49 @@ pub struct Decision {
 }
 
 /// One robot's policy; see the [module docs](self).
+///
+/// ```
+/// use alpha_core::nn::Precision;
+/// use alpha_core::robot::{Robot, RobotBuffers, RobotConfig};
+/// use alpha_core::{Blob, Cell, HostGrid, Network, valid_actions};
+/// # use alpha_core::blob::{self, BlobBody, TensorRecord};
+/// # let config = alpha_core::NetConfig::default();
+/// # let specs = config.tensors()?;
+/// # let zeros = vec![0u8; specs.iter().map(|s| 4 * s.shape.len()).max().unwrap_or(0)];
+/// # let tensors = specs
+/// #     .iter()
+/// #     .map(|s| TensorRecord::new(s.name.as_str(), s.shape, &[], &zeros[..4 * s.shape.len()]));
+/// # let body = BlobBody {
+/// #     config,
+/// #     scales: Default::default(),
+/// #     precision: Precision::F32,
+/// #     tensors: tensors.collect::<Result<_, _>>()?,
+/// # };
+/// # let mut file = vec![0; blob::encoded_len(&body)?];
+/// # blob::encode(&body, &mut file)?;
+///
+/// // `file` holds an f32 weight blob (here every weight zero, built as in `Blob::read`'s example).
+/// let blob = Blob::read(&file)?;
+/// let network = Network::new(&blob)?;
+/// let grid = HostGrid::from_rows(&["....", ".@@.", "...."])?;
+/// let nodes = [Cell::new(0, 0), Cell::new(2, 3)]; // the map's skeleton nodes
+/// let cells = grid.cell_count();
+/// let buffers = RobotBuffers {
+///     goal_field: &mut vec![0; cells],
+///     agent_field: &mut vec![0; cells],
+///     queue: &mut vec![0; cells],
+///     full_layers: None,
+/// };
+/// let config = RobotConfig { precision: Precision::F32, ..RobotConfig::default() };
+/// let mut robot = Robot::new(&grid, &nodes, &network, Cell::new(2, 3), config, buffers)?;
+///
+/// // One step at (0, 0), with no other robot in sight and no intent record received.
+/// let position = Cell::new(0, 0);
+/// let decision = robot.step(position, &[], &[])?;
+/// assert!(valid_actions(&grid, position, None)?.is_valid(decision.action));
+/// assert_eq!(decision.intent, robot.intent(position)?);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 #[derive(Debug)]
 pub struct Robot<'a, const W: usize> {
     grid: &'a Grid<W>,
