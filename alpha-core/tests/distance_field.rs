@@ -1,17 +1,10 @@
 //! Distance fields against hand-computed values and an independent reference.
 
-use alpha_core::{Cell, Error, FirmwareGrid, HostGrid, UNREACHABLE, distance_field};
-use proptest::prelude::*;
+mod common;
 
-fn grid_from(rows: &[&str]) -> HostGrid {
-    let mut g = HostGrid::new(rows.len(), rows[0].len()).unwrap();
-    for (r, line) in rows.iter().enumerate() {
-        for (c, ch) in line.bytes().enumerate() {
-            g.set_blocked(Cell::new(r as u16, c as u16), ch == b'@').unwrap();
-        }
-    }
-    g
-}
+use alpha_core::{Cell, Error, FirmwareGrid, HostGrid, UNREACHABLE, distance_field};
+use common::grid_from;
+use proptest::prelude::*;
 
 #[test]
 fn corridor_around_a_wall() {

@@ -1,24 +1,17 @@
 //! The local view (field of view and goal vector) and the valid-action list, against
 //! hand-computed values and invariants.
 
+mod common;
+
 use alpha_core::capacity::{FOV_SIZE, MAX_AGENTS};
 use alpha_core::fov::{
     CHANNEL_AGENTS, CHANNEL_OBSTACLES, CHANNEL_OTHER_GOALS, CHANNEL_OWN_GOAL, FOV_RADIUS, FovPlane, project_offset,
 };
 use alpha_core::{Action, Cell, Error, HostGrid, LocalView, ValidActions, local_view, valid_actions};
+use common::{arb_grid, grid_from};
 use proptest::prelude::*;
 
 const R: i32 = FOV_RADIUS as i32;
-
-fn grid_from(rows: &[&str]) -> HostGrid {
-    let mut g = HostGrid::new(rows.len(), rows[0].len()).unwrap();
-    for (r, line) in rows.iter().enumerate() {
-        for (c, ch) in line.bytes().enumerate() {
-            g.set_blocked(Cell::new(r as u16, c as u16), ch == b'@').unwrap();
-        }
-    }
-    g
-}
 
 fn plane_where(f: impl Fn(usize, usize) -> bool) -> FovPlane {
     let mut p = [[0u8; FOV_SIZE]; FOV_SIZE];
@@ -285,23 +278,10 @@ fn no_immediate_back_step() {
     assert_eq!(v.to_array(), [true, false, true, false, false]);
 }
 
-/// Random grids of side 1..12 with about 25 % obstacles, and their obstacle flags.
-fn arb_grid() -> impl Strategy<Value = (HostGrid, Vec<bool>)> {
-    (1usize..12, 1usize..12).prop_flat_map(|(h, w)| {
-        proptest::collection::vec(proptest::bool::weighted(0.25), h * w).prop_map(move |blocked| {
-            let mut g = HostGrid::new(h, w).unwrap();
-            for (i, b) in blocked.iter().enumerate() {
-                g.set_blocked(g.cell(i).unwrap(), *b).unwrap();
-            }
-            (g, blocked)
-        })
-    })
-}
-
 proptest! {
     #[test]
     fn every_valid_move_is_free_in_map_and_not_back(
-        (g, blocked) in arb_grid(),
+        (g, blocked) in arb_grid(1),
         pick in any::<prop::sample::Index>(),
         previous in proptest::option::of((0u16..13, 0u16..13)),
         back in any::<Option<prop::sample::Index>>(),
@@ -333,7 +313,7 @@ proptest! {
 
     #[test]
     fn fov_matches_the_map_and_projections_hit_the_border(
-        (g, blocked) in arb_grid(),
+        (g, blocked) in arb_grid(1),
         pick in any::<prop::sample::Index>(),
         goals in proptest::collection::vec(any::<prop::sample::Index>(), 0..6),
     ) {

@@ -1,18 +1,11 @@
 //! Intent records and the path ahead against hand-computed values and path invariants.
 
+mod common;
+
 use alpha_core::capacity::{DEFAULT_INTENT_HORIZON, MAX_INTENT_HORIZON};
 use alpha_core::{Cell, Error, HostGrid, Intent, UNREACHABLE, distance_field, intent, path_ahead};
+use common::{arb_grid, grid_from};
 use proptest::prelude::*;
-
-fn grid_from(rows: &[&str]) -> HostGrid {
-    let mut g = HostGrid::new(rows.len(), rows[0].len()).unwrap();
-    for (r, line) in rows.iter().enumerate() {
-        for (c, ch) in line.bytes().enumerate() {
-            g.set_blocked(Cell::new(r as u16, c as u16), ch == b'@').unwrap();
-        }
-    }
-    g
-}
 
 fn field(g: &HostGrid, goal: Cell) -> Vec<u16> {
     let mut dist = vec![0; g.cell_count()];
@@ -200,23 +193,10 @@ fn record_is_serde_and_deterministic() {
     assert_eq!(out[0], Cell::new(1, 0));
 }
 
-/// Random grids of side 2..12 with about 25 % obstacles, and their obstacle flags.
-fn arb_grid() -> impl Strategy<Value = (HostGrid, Vec<bool>)> {
-    (2usize..12, 2usize..12).prop_flat_map(|(h, w)| {
-        proptest::collection::vec(proptest::bool::weighted(0.25), h * w).prop_map(move |blocked| {
-            let mut g = HostGrid::new(h, w).unwrap();
-            for (i, b) in blocked.iter().enumerate() {
-                g.set_blocked(g.cell(i).unwrap(), *b).unwrap();
-            }
-            (g, blocked)
-        })
-    })
-}
-
 proptest! {
     #[test]
     fn path_is_a_descending_4_connected_walk(
-        (g, blocked) in arb_grid(),
+        (g, blocked) in arb_grid(2),
         goal_pick in any::<prop::sample::Index>(),
         start_pick in any::<prop::sample::Index>(),
         horizon in 1usize..=MAX_INTENT_HORIZON,

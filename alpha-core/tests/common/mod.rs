@@ -1,23 +1,144 @@
-//! Test support shared by the network and robot tests: seeded random weight blobs.
+//! Test support shared by the test files: the seeded generator, drawn and random grids, the
+//! shared MovingAI maps, the weight quantizer and random weight blobs. Each file that uses it
+//! declares `mod common;`.
 #![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
 
 use alpha_core::blob::{BlobBody, TensorRecord, encode};
 use alpha_core::net_config::{NetConfig, Shape};
 use alpha_core::nn::Precision;
 use alpha_core::observation::FeatureScales;
+use alpha_core::{Cell, HostGrid};
+use proptest::prelude::*;
 
-/// A small seeded generator (SplitMix64), uniform in [−1, 1).
+// ---------------------------------------------------------------------------------------------
+// Randomness
+
+/// A small seeded generator (SplitMix64).
 pub struct Rng(pub u64);
 
 impl Rng {
-    pub fn next_f32(&mut self) -> f32 {
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+        z ^ (z >> 31)
     }
+
+    /// Uniform in [−1, 1) (24 random bits).
+    pub fn signed_f32(&mut self) -> f32 {
+        (self.next_u64() >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+    }
+
+    /// Uniform in [0, 1) (53 random bits).
+    pub fn unit_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in `lo..=hi`.
+    pub fn int(&mut self, lo: usize, hi: usize) -> usize {
+        lo + (self.next_u64() % (hi - lo + 1) as u64) as usize
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Grids and maps
+
+/// The grid drawn by `rows` (`.` free, `@` obstacle).
+pub fn grid_from(rows: &[&str]) -> HostGrid {
+    HostGrid::from_rows(rows).unwrap()
+}
+
+/// Random grids with sides in `min_side..12` and about 25 % obstacles, and their obstacle flags.
+pub fn arb_grid(min_side: usize) -> impl Strategy<Value = (HostGrid, Vec<bool>)> {
+    (min_side..12, min_side..12).prop_flat_map(|(h, w)| {
+        proptest::collection::vec(proptest::bool::weighted(0.25), h * w).prop_map(move |blocked| {
+            let mut g = HostGrid::new(h, w).unwrap();
+            for (i, b) in blocked.iter().enumerate() {
+                g.set_blocked(g.cell(i).unwrap(), *b).unwrap();
+            }
+            (g, blocked)
+        })
+    })
+}
+
+/// The shared MovingAI maps: `ALPHA_MAPS_DIR`, or `shared/maps` next to the workspace.
+pub fn maps_dir() -> PathBuf {
+    let dir = std::env::var_os("ALPHA_MAPS_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/maps").into());
+    assert!(
+        dir.is_dir(),
+        "map directory {} is missing (set ALPHA_MAPS_DIR)",
+        dir.display()
+    );
+    dir
+}
+
+/// The `.map` files of [`maps_dir`], sorted by name.
+pub fn map_paths() -> Vec<PathBuf> {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(maps_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "map"))
+        .collect();
+    paths.sort();
+    paths
+}
+
+/// A tiny MovingAI `.map` reader: four header lines, then rows; `.`, `G` and `S` are free.
+pub fn read_movingai(path: &Path) -> HostGrid {
+    let text = std::fs::read_to_string(path).unwrap();
+    let lines: Vec<&str> = text.lines().map(|l| l.trim_end_matches('\r')).collect();
+    assert_eq!(lines[0].trim(), "type octile", "{}", path.display());
+    let number = |line: &str, key: &str| {
+        let mut words = line.split_whitespace();
+        assert_eq!(words.next(), Some(key), "{}", path.display());
+        words.next().unwrap().parse::<usize>().unwrap()
+    };
+    let (height, width) = (number(lines[1], "height"), number(lines[2], "width"));
+    assert_eq!(lines[3].trim(), "map", "{}", path.display());
+    let mut grid = HostGrid::new(height, width).unwrap();
+    for r in 0..height {
+        let row = lines[4 + r].as_bytes();
+        assert_eq!(row.len(), width, "{} row {r}", path.display());
+        for (c, ch) in row.iter().enumerate() {
+            grid.set_blocked(Cell::new(r as u16, c as u16), !matches!(ch, b'.' | b'G' | b'S'))
+                .unwrap();
+        }
+    }
+    grid
+}
+
+// ---------------------------------------------------------------------------------------------
+// Weights
+
+/// The per-row int8 quantization of a `[rows, cols]` matrix, as the trainer writes it:
+/// `s = max |w| / 127`, `q = round(w / s)` (0 for an all-zero row). Returns the int8 bytes and
+/// the little-endian f32 scales.
+pub fn quantize_rows(values: &[f32], cols: usize) -> (Vec<u8>, Vec<u8>) {
+    let mut data = Vec::with_capacity(values.len());
+    let mut scales = Vec::new();
+    for row in values.chunks(cols) {
+        let s = row.iter().fold(0.0f32, |m, v| m.max(v.abs())) / 127.0;
+        scales.extend_from_slice(&s.to_le_bytes());
+        data.extend(row.iter().map(|v| {
+            if s == 0.0 {
+                0u8
+            } else {
+                (v / s).round().clamp(-127.0, 127.0) as i8 as u8
+            }
+        }));
+    }
+    (data, scales)
+}
+
+/// The little-endian bytes of f32 values.
+pub fn le_bytes(values: &[f32]) -> Vec<u8> {
+    values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
 /// Owned tensor bytes of one random model: (name, shape, scales, data).
@@ -33,25 +154,12 @@ pub fn random_tensors(config: &NetConfig, seed: u64, precision: Precision) -> Te
         match spec.shape {
             Shape::Matrix { rows, cols } => {
                 let bound = 1.0 / (spec.fan_in() as f32).sqrt();
-                let w: Vec<f32> = (0..rows * cols).map(|_| rng.next_f32() * bound).collect();
+                let w: Vec<f32> = (0..rows * cols).map(|_| rng.signed_f32() * bound).collect();
                 let shape = vec![rows as u32, cols as u32];
                 match precision {
-                    Precision::F32 => out.push((name, shape, vec![], w.iter().flat_map(|v| v.to_le_bytes()).collect())),
+                    Precision::F32 => out.push((name, shape, vec![], le_bytes(&w))),
                     Precision::Int8 => {
-                        let mut scales = Vec::new();
-                        let mut data = Vec::new();
-                        for row in w.chunks(cols) {
-                            let amax = row.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-                            let s = amax / 127.0;
-                            scales.extend_from_slice(&s.to_le_bytes());
-                            data.extend(row.iter().map(|v| {
-                                if s == 0.0 {
-                                    0u8
-                                } else {
-                                    (v / s).round().clamp(-127.0, 127.0) as i8 as u8
-                                }
-                            }));
-                        }
+                        let (data, scales) = quantize_rows(&w, cols);
                         out.push((name, shape, scales, data));
                     }
                 }
@@ -61,18 +169,13 @@ pub fn random_tensors(config: &NetConfig, seed: u64, precision: Precision) -> Te
                 let v: Vec<f32> = (0..len)
                     .map(|_| {
                         if gain {
-                            1.0 + 0.1 * rng.next_f32()
+                            1.0 + 0.1 * rng.signed_f32()
                         } else {
-                            0.1 * rng.next_f32()
+                            0.1 * rng.signed_f32()
                         }
                     })
                     .collect();
-                out.push((
-                    name,
-                    vec![len as u32],
-                    vec![],
-                    v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-                ));
+                out.push((name, vec![len as u32], vec![], le_bytes(&v)));
             }
         }
     }
