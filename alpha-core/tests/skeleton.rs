@@ -1,9 +1,12 @@
 //! Skeletons and map-graph nodes: hand-drawn maps, invariants on random maps, capacities, and
 //! every shared MovingAI map.
 
+mod common;
+
 use alpha_core::capacity::MAX_MAP_NODES;
 use alpha_core::skeleton::{SCRATCH_BYTES_PER_CELL, SKELETON_BYTES_PER_CELL};
 use alpha_core::{Cell, Error, HostGrid, MapGraph, SkeletonScratch, Thinning, skeletonize};
+use common::{map_paths, maps_dir, read_movingai};
 use proptest::prelude::*;
 
 const BOTH: [Thinning; 2] = [Thinning::MedialAxis, Thinning::ZhangSuen];
@@ -537,51 +540,9 @@ proptest! {
     }
 }
 
-/// The shared MovingAI maps: `ALPHA_MAPS_DIR`, or `shared/maps` next to the workspace.
-fn maps_dir() -> std::path::PathBuf {
-    let dir = std::env::var_os("ALPHA_MAPS_DIR")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/maps").into());
-    assert!(
-        dir.is_dir(),
-        "map directory {} is missing (set ALPHA_MAPS_DIR)",
-        dir.display()
-    );
-    dir
-}
-
-/// A tiny MovingAI `.map` reader: four header lines, then rows; `.`, `G` and `S` are free.
-fn read_movingai(path: &std::path::Path) -> HostGrid {
-    let text = std::fs::read_to_string(path).unwrap();
-    let lines: Vec<&str> = text.lines().map(|l| l.trim_end_matches('\r')).collect();
-    assert_eq!(lines[0].trim(), "type octile", "{}", path.display());
-    let number = |line: &str, key: &str| {
-        let mut words = line.split_whitespace();
-        assert_eq!(words.next(), Some(key), "{}", path.display());
-        words.next().unwrap().parse::<usize>().unwrap()
-    };
-    let (height, width) = (number(lines[1], "height"), number(lines[2], "width"));
-    assert_eq!(lines[3].trim(), "map", "{}", path.display());
-    let mut grid = HostGrid::new(height, width).unwrap();
-    for r in 0..height {
-        let row = lines[4 + r].as_bytes();
-        assert_eq!(row.len(), width, "{} row {r}", path.display());
-        for (c, ch) in row.iter().enumerate() {
-            grid.set_blocked(Cell::new(r as u16, c as u16), !matches!(ch, b'.' | b'G' | b'S'))
-                .unwrap();
-        }
-    }
-    grid
-}
-
 #[test]
 fn shared_maps() {
-    let mut paths: Vec<_> = std::fs::read_dir(maps_dir())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "map"))
-        .collect();
-    paths.sort();
+    let paths = map_paths();
     assert!(!paths.is_empty(), "no .map file in {}", maps_dir().display());
     for path in paths {
         let grid = read_movingai(&path);

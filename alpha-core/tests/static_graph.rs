@@ -2,11 +2,13 @@
 //! every node, on every benchmark map and on random small grids.
 
 use std::collections::VecDeque;
-use std::path::PathBuf;
+
+mod common;
 
 use alpha_core::capacity::{MAX_MAP_NODES, MAX_NODES};
 use alpha_core::static_graph::{EGO_TOKEN, GOAL_TOKEN, MAX_KEPT_NODES};
 use alpha_core::{Cell, Error, FirmwareGrid, Grid, HostGrid, NodeFeature, UNREACHABLE, distance_field, static_graph};
+use common::{Rng, grid_from, map_paths, maps_dir, read_movingai};
 use proptest::prelude::*;
 
 // ---------------------------------------------------------------------------------------------
@@ -144,61 +146,7 @@ fn check<const W: usize>(
 }
 
 // ---------------------------------------------------------------------------------------------
-// Maps and randomness
-
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-}
-
-fn maps_dir() -> PathBuf {
-    let dir = std::env::var("ALPHA_MAPS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/maps")));
-    assert!(
-        dir.is_dir(),
-        "benchmark maps not found at {} (set ALPHA_MAPS_DIR)",
-        dir.display()
-    );
-    dir
-}
-
-/// Minimal MovingAI `.map` reader: `.`, `G` and `S` are free, everything else is an obstacle.
-fn read_map(text: &str) -> HostGrid {
-    let mut lines = text.lines();
-    let (mut height, mut width) = (0, 0);
-    for line in lines.by_ref() {
-        let mut words = line.split_whitespace();
-        match (words.next(), words.next()) {
-            (Some("height"), Some(h)) => height = h.parse().unwrap(),
-            (Some("width"), Some(w)) => width = w.parse().unwrap(),
-            (Some("map"), None) => break,
-            _ => {}
-        }
-    }
-    let mut grid = HostGrid::new(height, width).unwrap();
-    let rows: Vec<&str> = lines.take(height).collect();
-    assert_eq!(rows.len(), height, "truncated map");
-    for (r, row) in rows.iter().enumerate() {
-        assert_eq!(row.len(), width, "row {r} has the wrong width");
-        for (c, ch) in row.bytes().enumerate() {
-            let free = matches!(ch, b'.' | b'G' | b'S');
-            grid.set_blocked(Cell::new(r as u16, c as u16), !free).unwrap();
-        }
-    }
-    grid
-}
+// Maps
 
 fn free_cells<const W: usize>(grid: &Grid<W>) -> Vec<Cell> {
     (0..grid.cell_count())
@@ -207,34 +155,22 @@ fn free_cells<const W: usize>(grid: &Grid<W>) -> Vec<Cell> {
         .collect()
 }
 
-fn grid_from(rows: &[&str]) -> HostGrid {
-    let mut g = HostGrid::new(rows.len(), rows[0].len()).unwrap();
-    for (r, line) in rows.iter().enumerate() {
-        for (c, ch) in line.bytes().enumerate() {
-            g.set_blocked(Cell::new(r as u16, c as u16), ch == b'@').unwrap();
-        }
-    }
-    g
-}
-
 // ---------------------------------------------------------------------------------------------
 // Tests
 
 #[test]
 fn every_feature_matches_brute_force_on_every_benchmark_map() {
-    let dir = maps_dir();
-    let mut maps: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "map"))
-        .collect();
-    maps.sort();
-    assert!(maps.len() >= 8, "expected the benchmark maps in {}", dir.display());
+    let maps = map_paths();
+    assert!(
+        maps.len() >= 8,
+        "expected the benchmark maps in {}",
+        maps_dir().display()
+    );
     let (mut selections, mut exclusions, mut cut_off_goals, mut checked) = (0, 0, 0, 0);
     // Every benchmark map is one connected region; each also runs split in two by a wall down
     // its middle column, for nodes the agent cannot reach and goals cut off from it.
     let grids = maps.iter().flat_map(|path| {
-        let grid = read_map(&std::fs::read_to_string(path).unwrap());
+        let grid = read_movingai(path);
         let mut split = grid.clone();
         for row in 0..grid.height() {
             split
@@ -245,7 +181,7 @@ fn every_feature_matches_brute_force_on_every_benchmark_map() {
     });
     for (m, grid) in grids.enumerate() {
         let free = free_cells(&grid);
-        let mut rng = SplitMix(0xA1FA + m as u64);
+        let mut rng = Rng(0xA1FA + m as u64);
         // The cells outside the largest connected component of the free space.
         let mut component = vec![usize::MAX; grid.cell_count()];
         let mut sizes = Vec::new();
