@@ -1,5 +1,7 @@
 //! The weight blob: round trips, corruption and truncation, typed errors, zero-copy reads.
 
+mod common;
+
 use alpha_core::ConfigError;
 use alpha_core::blob::{
     BLOB_SIZE, Blob, BlobBody, BlobError, FORMAT_VERSION, HEADER_LEN, MAGIC, TRAILER_LEN, TensorRecord, encode,
@@ -9,23 +11,7 @@ use alpha_core::capacity::MAX_NODES;
 use alpha_core::net_config::{NetConfig, Shape, TensorName};
 use alpha_core::nn::{Precision, Storage};
 use alpha_core::observation::FeatureScales;
-
-/// xorshift64*: deterministic pseudo-random bytes.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-    }
-
-    /// Uniform in [-1, 1).
-    fn unit(&mut self) -> f32 {
-        (self.next() >> 40) as f32 / (1u64 << 23) as f32 - 1.0
-    }
-}
+use common::Rng;
 
 /// The owned contents of a blob, from which a [`BlobBody`] borrows.
 struct Owned {
@@ -37,7 +23,7 @@ struct Owned {
 }
 
 fn owned(config: NetConfig, precision: Precision, seed: u64) -> Owned {
-    let mut rng = Rng(seed | 1);
+    let mut rng = Rng(seed);
     let tensors = config
         .tensors()
         .unwrap()
@@ -46,14 +32,14 @@ fn owned(config: NetConfig, precision: Precision, seed: u64) -> Owned {
             let (scales, data) = match (spec.shape, precision) {
                 (Shape::Matrix { rows, cols }, Precision::Int8) => {
                     let scales = (0..rows)
-                        .flat_map(|_| (rng.unit().abs() / 64.0).to_le_bytes())
+                        .flat_map(|_| (rng.signed_f32().abs() / 64.0).to_le_bytes())
                         .collect();
-                    let data = (0..rows * cols).map(|_| rng.next() as u8).collect();
+                    let data = (0..rows * cols).map(|_| rng.next_u64() as u8).collect();
                     (scales, data)
                 }
                 (shape, _) => (
                     Vec::new(),
-                    (0..shape.len()).flat_map(|_| rng.unit().to_le_bytes()).collect(),
+                    (0..shape.len()).flat_map(|_| rng.signed_f32().to_le_bytes()).collect(),
                 ),
             };
             (spec.name.as_str().to_owned(), spec.shape, scales, data)

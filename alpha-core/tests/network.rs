@@ -23,17 +23,17 @@ fn input(seed: u64, nodes: usize, agents: usize) -> NetworkInput {
         dynamic_tokens: [[0.0; 9]; MAX_AGENTS],
         dynamic_len: agents,
         fov: [[[0.0; FOV_SIZE]; FOV_SIZE]; 4],
-        vector: [rng.next_f32(), rng.next_f32(), rng.next_f32().abs(), 0.25],
+        vector: [rng.signed_f32(), rng.signed_f32(), rng.signed_f32().abs(), 0.25],
         valid: [true; 5],
     };
     for t in x.static_tokens.iter_mut().take(nodes) {
-        t.iter_mut().for_each(|v| *v = rng.next_f32());
+        t.iter_mut().for_each(|v| *v = rng.signed_f32());
     }
     for t in x.dynamic_tokens.iter_mut().take(agents) {
-        t.iter_mut().for_each(|v| *v = rng.next_f32());
+        t.iter_mut().for_each(|v| *v = rng.signed_f32());
     }
     for v in x.fov.iter_mut().flatten().flatten() {
-        *v = if rng.next_f32() > 0.6 { 1.0 } else { 0.0 };
+        *v = if rng.signed_f32() > 0.6 { 1.0 } else { 0.0 };
     }
     x
 }

@@ -11,6 +11,8 @@
 //! test prints its seed, and `ALPHA_TEST_SEED=<seed>` replays it (`ALPHA_TEST_TRIALS=<k>` runs
 //! `k` random shapes per test instead of 24).
 
+mod common;
+
 use std::ops::Range;
 
 use alpha_core::Error;
@@ -19,6 +21,7 @@ use alpha_core::nn::encoder::{EncoderScratch, EncoderWeights, FullLayerScratch, 
 use alpha_core::nn::focus::{FocusScratch, FocusWeights, focus};
 use alpha_core::nn::norm::{LAYER_NORM_EPS, layer_norm, softmax};
 use alpha_core::nn::{Matrix, Precision, Vector, math};
+use common::{Rng, le_bytes, quantize_rows};
 
 /// Random trials per property (plus the fixed extreme shapes); `ALPHA_TEST_TRIALS` overrides.
 const TRIALS: usize = 24;
@@ -58,29 +61,6 @@ const TOL_INT8: f64 = 0.02;
 
 // ---------------------------------------------------------------------------------------------
 // Randomness
-
-/// splitmix64.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [−1, 1).
-    fn unit(&mut self) -> f32 {
-        ((self.next_u64() >> 40) as f32) / (1u64 << 23) as f32 - 1.0
-    }
-
-    /// Uniform in `lo..=hi`.
-    fn range(&mut self, lo: usize, hi: usize) -> usize {
-        lo + (self.next_u64() % (hi - lo + 1) as u64) as usize
-    }
-}
 
 /// Prints the seed when the test fails (on drop during a panic).
 struct Seed(u64, &'static str);
@@ -129,27 +109,11 @@ struct Mat {
 
 impl Mat {
     fn from_values(rows: usize, cols: usize, values: &[f32]) -> Mat {
-        assert_eq!(values.len(), rows * cols);
-        let f32_bytes = values.iter().flat_map(|v| v.to_le_bytes()).collect();
-        let mut i8_bytes = Vec::with_capacity(rows * cols);
-        let mut scales = Vec::with_capacity(4 * rows);
-        for r in 0..rows {
-            let row = &values[r * cols..(r + 1) * cols];
-            let s = row.iter().fold(0.0f32, |m, v| m.max(v.abs())) / 127.0;
-            for v in row {
-                let q = if s == 0.0 {
-                    0
-                } else {
-                    (v / s).round().clamp(-127.0, 127.0) as i8
-                };
-                i8_bytes.push(q as u8);
-            }
-            scales.extend_from_slice(&s.to_le_bytes());
-        }
+        let (i8_bytes, scales) = quantize_rows(rows, cols, values);
         Mat {
             rows,
             cols,
-            f32_bytes,
+            f32_bytes: le_bytes(values),
             i8_bytes,
             scales,
         }
@@ -158,7 +122,7 @@ impl Mat {
     /// Entries uniform in `±gain / √cols`.
     fn random(rng: &mut Rng, rows: usize, cols: usize, gain: f32) -> Mat {
         let k = gain / (cols.max(1) as f32).sqrt();
-        let values: Vec<f32> = (0..rows * cols).map(|_| rng.unit() * k).collect();
+        let values: Vec<f32> = (0..rows * cols).map(|_| rng.signed_f32() * k).collect();
         Mat::from_values(rows, cols, &values)
     }
 
@@ -180,7 +144,7 @@ impl Vect {
     /// Entries `offset + uniform(±spread)`.
     fn random(rng: &mut Rng, len: usize, offset: f32, spread: f32) -> Vect {
         let bytes = (0..len)
-            .flat_map(|_| (offset + spread * rng.unit()).to_le_bytes())
+            .flat_map(|_| (offset + spread * rng.signed_f32()).to_le_bytes())
             .collect();
         Vect { len, bytes }
     }
@@ -313,13 +277,13 @@ fn shapes(rng: &mut Rng) -> Vec<Dims> {
         },
     ];
     for _ in 0..trials() {
-        let heads = rng.range(1, 16);
-        let dh = rng.range(1, MAX_HEAD_DIM.min(MAX_EMBED / heads));
+        let heads = rng.int(1, 16);
+        let dh = rng.int(1, MAX_HEAD_DIM.min(MAX_EMBED / heads));
         v.push(Dims {
-            n: rng.range(1, MAX_TOKENS),
+            n: rng.int(1, MAX_TOKENS),
             d: heads * dh,
             heads,
-            ffn: rng.range(1, MAX_FFN),
+            ffn: rng.int(1, MAX_FFN),
         });
     }
     v
@@ -327,13 +291,13 @@ fn shapes(rng: &mut Rng) -> Vec<Dims> {
 
 /// Tokens `[n, d]`, uniform in `±gain`.
 fn random_tokens(rng: &mut Rng, n: usize, d: usize, gain: f32) -> Vec<f32> {
-    (0..n * d).map(|_| gain * rng.unit()).collect()
+    (0..n * d).map(|_| gain * rng.signed_f32()).collect()
 }
 
 /// A weight gain (1 spreads the softmax, 3 sharpens it) and a token gain.
 fn gains(rng: &mut Rng) -> (f32, f32) {
-    let w = if rng.range(0, 1) == 0 { 1.0 } else { 3.0 };
-    (w, 0.5 + 2.5 * (rng.unit() + 1.0) / 2.0)
+    let w = if rng.int(0, 1) == 0 { 1.0 } else { 3.0 };
+    (w, 0.5 + 2.5 * (rng.signed_f32() + 1.0) / 2.0)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -829,8 +793,8 @@ fn focus_f32_matches_f64_reference() {
     for dims in shapes(&mut rng) {
         let (wg, xg) = gains(&mut rng);
         let set = FocusSet::random(&mut rng, dims.d, wg);
-        let w = set.view(rng.range(0, 1) == 1);
-        let ego = rng.range(0, dims.n - 1);
+        let w = set.view(rng.int(0, 1) == 1);
+        let ego = rng.int(0, dims.n - 1);
         let tokens = random_tokens(&mut rng, dims.n, dims.d, xg);
         let got = run_focus(Precision::F32, &w, &tokens, dims.n, dims.d, ego);
         let t64 = to64(&tokens);
@@ -867,7 +831,7 @@ fn encoder_layer_f32_matches_f64_reference() {
     for dims in shapes(&mut rng) {
         let (wg, xg) = gains(&mut rng);
         let set = EncoderSet::random(&mut rng, dims.d, dims.ffn, wg);
-        let w = set.view(rng.range(0, 1) == 1);
+        let w = set.view(rng.int(0, 1) == 1);
         let tokens = random_tokens(&mut rng, dims.n, dims.d, xg);
         let got = run_encoder(Precision::F32, &w, dims, &tokens);
         let t64 = to64(&tokens);
@@ -885,8 +849,8 @@ fn encoder_layer_ego_f32_matches_the_ego_row_of_the_f64_layer() {
     for dims in shapes(&mut rng) {
         let (wg, xg) = gains(&mut rng);
         let set = EncoderSet::random(&mut rng, dims.d, dims.ffn, wg);
-        let w = set.view(rng.range(0, 1) == 1);
-        let ego = rng.range(0, dims.n - 1);
+        let w = set.view(rng.int(0, 1) == 1);
+        let ego = rng.int(0, dims.n - 1);
         let tokens = random_tokens(&mut rng, dims.n, dims.d, xg);
         let got = run_ego(Precision::F32, &w, dims, &tokens, ego);
         let t64 = to64(&tokens);
@@ -946,7 +910,7 @@ fn focus_int8_is_bit_exact_and_close_to_f32() {
     for dims in shapes(&mut rng) {
         let (wg, xg) = gains(&mut rng);
         let set = FocusSet::random(&mut rng, dims.d, wg);
-        let ego = rng.range(0, dims.n - 1);
+        let ego = rng.int(0, dims.n - 1);
         let tokens = random_tokens(&mut rng, dims.n, dims.d, xg);
         let w8 = set.view(true);
         let got = run_focus(Precision::Int8, &w8, &tokens, dims.n, dims.d, ego);
@@ -992,7 +956,7 @@ fn encoder_layer_ego_int8_is_bit_exact_and_close_to_f32() {
     for dims in shapes(&mut rng) {
         let (wg, xg) = gains(&mut rng);
         let set = EncoderSet::random(&mut rng, dims.d, dims.ffn, wg);
-        let ego = rng.range(0, dims.n - 1);
+        let ego = rng.int(0, dims.n - 1);
         let tokens = random_tokens(&mut rng, dims.n, dims.d, xg);
         let w8 = set.view(true);
         let got = run_ego(Precision::Int8, &w8, dims, &tokens, ego);

@@ -9,6 +9,8 @@
 // The references index by hand on purpose: they mirror the formulas, not the library's loops.
 #![allow(clippy::needless_range_loop)]
 
+mod common;
+
 use std::ops::Range;
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
 
@@ -21,6 +23,7 @@ use alpha_core::nn::math;
 use alpha_core::nn::norm::{LAYER_NORM_EPS, layer_norm, layer_norm_in_place, relu, softmax};
 use alpha_core::nn::quant::quantize;
 use alpha_core::nn::{Matrix, Precision, Vector};
+use common::{Rng, le_bytes};
 
 const U: f64 = 1.0 / 16_777_216.0;
 
@@ -32,35 +35,15 @@ fn gamma(k: usize) -> f64 {
 // ---------------------------------------------------------------------------------------------
 // Random cases
 
-/// splitmix64.
-struct Rng(u64);
-
+/// The random values of the layer tests, on the shared generator.
 impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Uniform in `lo..=hi`.
-    fn int(&mut self, lo: usize, hi: usize) -> usize {
-        lo + (self.next_u64() % (hi - lo + 1) as u64) as usize
-    }
-
     fn chance(&mut self, p: f64) -> bool {
-        self.unit() < p
+        self.unit_f64() < p
     }
 
     /// A magnitude, log-uniform in [10⁻³, 10³].
     fn magnitude(&mut self) -> f32 {
-        10f64.powf(self.unit() * 6.0 - 3.0) as f32
+        10f64.powf(self.unit_f64() * 6.0 - 3.0) as f32
     }
 
     /// `n` values uniform in `[−scale, scale]`, a few of them exact zeros.
@@ -70,7 +53,7 @@ impl Rng {
                 if self.chance(0.05) {
                     0.0
                 } else {
-                    ((self.unit() * 2.0 - 1.0) * f64::from(scale)) as f32
+                    ((self.unit_f64() * 2.0 - 1.0) * f64::from(scale)) as f32
                 }
             })
             .collect()
@@ -114,10 +97,6 @@ fn check(name: &str, cases: usize, mut body: impl FnMut(&mut Rng)) {
 
 // ---------------------------------------------------------------------------------------------
 // Weights as a blob holds them
-
-fn le_bytes(v: &[f32]) -> Vec<u8> {
-    v.iter().flat_map(|x| x.to_le_bytes()).collect()
-}
 
 /// An f32 matrix `[rows, cols]` and its bytes.
 struct MatF32 {
@@ -216,10 +195,6 @@ impl MatI8 {
             .collect();
         MatF32::new(self.rows, self.cols, w)
     }
-}
-
-fn vector_bytes(v: &[f32]) -> Vec<u8> {
-    le_bytes(v)
 }
 
 fn view_vec(bytes: &[u8]) -> Vector<'_> {
@@ -416,7 +391,7 @@ fn linear_f32_matches_f64() {
         let m = MatF32::random(rng, rows, cols);
         let x = rng.vector(cols);
         let b = rng.vector(rows);
-        let bb = vector_bytes(&b);
+        let bb = le_bytes(&b);
         let with_bias = rng.chance(0.7);
         let bias = with_bias.then(|| view_vec(&bb));
         let range = row_range(rng, rows);
@@ -437,7 +412,7 @@ fn linear_f32_on_int8_storage_is_the_dequantized_f32() {
         let m = MatI8::random(rng, rows, cols);
         let d = m.dequantized();
         let x = rng.vector(cols);
-        let bb = vector_bytes(&rng.vector(rows));
+        let bb = le_bytes(&rng.vector(rows));
         let bias = view_vec(&bb);
         let range = row_range(rng, rows);
         let got = run_linear(Precision::F32, &m.view(), range.clone(), Some(&bias), &x).unwrap();
@@ -461,7 +436,7 @@ fn linear_int8_is_bit_exact() {
         let m = MatI8::random(rng, rows, cols);
         let x = rng.vector(cols);
         let b = rng.vector(rows);
-        let bb = vector_bytes(&b);
+        let bb = le_bytes(&b);
         let with_bias = rng.chance(0.7);
         let bias = with_bias.then(|| view_vec(&bb));
         let range = row_range(rng, rows);
@@ -489,7 +464,7 @@ fn linear_int8_within_bound_of_f32() {
         let mq = m.quantized();
         let x = rng.vector(cols);
         let b = rng.vector(rows);
-        let bb = vector_bytes(&b);
+        let bb = le_bytes(&b);
         let bias = view_vec(&bb);
         let y8 = run_linear(Precision::Int8, &mq.view(), 0..rows, Some(&bias), &x).unwrap();
         let y = run_linear(Precision::F32, &m.view(), 0..rows, Some(&bias), &x).unwrap();
@@ -683,7 +658,7 @@ fn conv2d_f32_matches_f64() {
         let m = MatF32::random(rng, s.out_channels, s.patch_len());
         let x = rng.vector(s.in_channels * s.height * s.width);
         let b = rng.vector(s.out_channels);
-        let y = run_conv(Precision::F32, &m.view(), &vector_bytes(&b), &s, &x).unwrap();
+        let y = run_conv(Precision::F32, &m.view(), &le_bytes(&b), &s, &x).unwrap();
         let want = conv_ref(|o, c| m.at(o, c), &b, &s, &x);
         assert_eq!(y.len(), want.len());
         for (i, (&got, &(v, abs))) in y.iter().zip(&want).enumerate() {
@@ -692,8 +667,8 @@ fn conv2d_f32_matches_f64() {
         }
         // f32 on int8 storage: the dequantized f32, bit for bit.
         let mq = MatI8::random(rng, s.out_channels, s.patch_len());
-        let got = run_conv(Precision::F32, &mq.view(), &vector_bytes(&b), &s, &x).unwrap();
-        let want = run_conv(Precision::F32, &mq.dequantized().view(), &vector_bytes(&b), &s, &x).unwrap();
+        let got = run_conv(Precision::F32, &mq.view(), &le_bytes(&b), &s, &x).unwrap();
+        let want = run_conv(Precision::F32, &mq.dequantized().view(), &le_bytes(&b), &s, &x).unwrap();
         same_bits("conv f32 on int8", &got, &want);
     });
 }
@@ -707,7 +682,7 @@ fn conv2d_int8_bit_exact_and_bounded() {
         let mq = m.quantized();
         let x = rng.vector(s.in_channels * s.height * s.width);
         let b = rng.vector(s.out_channels);
-        let bb = vector_bytes(&b);
+        let bb = le_bytes(&b);
         let y8 = run_conv(Precision::Int8, &mq.view(), &bb, &s, &x).unwrap();
         let yf = run_conv(Precision::F32, &m.view(), &bb, &s, &x).unwrap();
         let (qx, sx) = ref_quantize(&x);
@@ -780,7 +755,7 @@ fn layer_norm_matches_f64() {
         let x: Vec<f32> = rng.vector(n).iter().map(|v| v + offset).collect();
         let g = rng.values(n, 2.0);
         let b = rng.values(n, 2.0);
-        let (gb, bb) = (vector_bytes(&g), vector_bytes(&b));
+        let (gb, bb) = (le_bytes(&g), le_bytes(&b));
         let mut y = vec![f32::NAN; n];
         layer_norm(&x, &view_vec(&gb), &view_vec(&bb), &mut y).unwrap();
         let mut y2 = x.clone();
@@ -983,7 +958,7 @@ fn micromath_error_vs_libm() {
 fn sigmoid_and_tanh_match_f64() {
     check("sigmoid_tanh", 50, |rng| {
         for _ in 0..200 {
-            let x = ((rng.unit() * 2.0 - 1.0) * f64::from(rng.magnitude()).min(100.0)) as f32;
+            let x = ((rng.unit_f64() * 2.0 - 1.0) * f64::from(rng.magnitude()).min(100.0)) as f32;
             let xd = f64::from(x);
             close(
                 "sigmoid",
@@ -1026,7 +1001,7 @@ impl Lstm {
 }
 
 fn run_lstm(p: Precision, w_ih: &Matrix<'_>, w_hh: &Matrix<'_>, b: &[f32], x: &[f32], h: &mut [f32], c: &mut [f32]) {
-    let bb = vector_bytes(b);
+    let bb = le_bytes(b);
     let mut gates = vec![0.0; 4 * h.len() + 1];
     let mut q = vec![0i8; x.len() + h.len()];
     lstm_cell(p, w_ih, w_hh, &view_vec(&bb), x, h, c, &mut gates, &mut q).unwrap();
@@ -1150,9 +1125,9 @@ fn linear_errors() {
     let mut rng = Rng(1);
     let f = MatF32::random(&mut rng, 3, 4);
     let i = MatI8::random(&mut rng, 3, 4);
-    let bb = vector_bytes(&[1.0; 3]);
+    let bb = le_bytes(&[1.0; 3]);
     let b = view_vec(&bb);
-    let b2b = vector_bytes(&[1.0; 2]);
+    let b2b = le_bytes(&[1.0; 2]);
     let b2 = view_vec(&b2b);
     let (x, mut y, mut q) = ([1.0f32; 4], [0.0f32; 3], [0i8; 4]);
     for p in [Precision::F32, Precision::Int8] {
@@ -1249,7 +1224,7 @@ fn conv_errors() {
     };
     let w = MatI8::random(&mut rng, 3, 18);
     let wf = MatF32::random(&mut rng, 3, 18);
-    let bb = vector_bytes(&[0.5; 3]);
+    let bb = le_bytes(&[0.5; 3]);
     let b = view_vec(&bb);
     let x = vec![1.0f32; 40];
     let mut y = vec![0.0f32; 60];
@@ -1268,7 +1243,7 @@ fn conv_errors() {
             60,
             59,
         );
-        let b2b = vector_bytes(&[0.5; 2]);
+        let b2b = le_bytes(&[0.5; 2]);
         shape_err(
             conv2d(p, &w.view(), &view_vec(&b2b), &s, &x, &mut y, &mut q),
             "conv bias",
@@ -1322,9 +1297,9 @@ fn conv_errors() {
 
 #[test]
 fn norm_errors() {
-    let gb = vector_bytes(&[1.0; 4]);
+    let gb = le_bytes(&[1.0; 4]);
     let g = view_vec(&gb);
-    let g3b = vector_bytes(&[1.0; 3]);
+    let g3b = le_bytes(&[1.0; 3]);
     let g3 = view_vec(&g3b);
     let x = [1.0f32, 2.0, 3.0, 4.0];
     shape_err(layer_norm(&x, &g, &g, &mut [0.0; 3]), "layer norm output", 4, 3);
@@ -1341,7 +1316,7 @@ fn lstm_errors() {
     let wi = MatI8::random(&mut rng, 12, input);
     let wh = MatI8::random(&mut rng, 12, hidden);
     let wf = MatF32::random(&mut rng, 12, input);
-    let bb = vector_bytes(&[0.1; 12]);
+    let bb = le_bytes(&[0.1; 12]);
     let b = view_vec(&bb);
     let x = [1.0f32; 5];
     let (mut h, mut c, mut gates, mut q) = ([0.5f32; 3], [0.5f32; 3], [0.0f32; 12], [0i8; 8]);
@@ -1392,7 +1367,7 @@ fn lstm_errors() {
             8,
             12,
         );
-        let b11b = vector_bytes(&[0.1; 11]);
+        let b11b = le_bytes(&[0.1; 11]);
         shape_err(
             lstm_cell(
                 p,
@@ -1510,7 +1485,7 @@ fn layer_timing() {
             };
             let m = MatF32::random(&mut rng, co, s.patch_len());
             let mq = m.quantized();
-            let bb = vector_bytes(&rng.vector(co));
+            let bb = le_bytes(&rng.vector(co));
             let x = rng.vector(ci * side * side);
             let mut y = vec![0.0; co * s.out_height() * s.out_width()];
             let mut q = vec![0i8; x.len()];

@@ -124,19 +124,22 @@ pub fn read_movingai(path: &Path) -> HostGrid {
 /// The per-row int8 quantization of a `[rows, cols]` matrix, as the trainer writes it:
 /// `s = max |w| / 127`, `q = round(w / s)` (0 for an all-zero row). Returns the int8 bytes and
 /// the little-endian f32 scales.
-pub fn quantize_rows(values: &[f32], cols: usize) -> (Vec<u8>, Vec<u8>) {
-    let mut data = Vec::with_capacity(values.len());
-    let mut scales = Vec::new();
-    for row in values.chunks(cols) {
+pub fn quantize_rows(rows: usize, cols: usize, values: &[f32]) -> (Vec<u8>, Vec<u8>) {
+    assert_eq!(values.len(), rows * cols);
+    let mut data = Vec::with_capacity(rows * cols);
+    let mut scales = Vec::with_capacity(4 * rows);
+    for r in 0..rows {
+        let row = &values[r * cols..(r + 1) * cols];
         let s = row.iter().fold(0.0f32, |m, v| m.max(v.abs())) / 127.0;
-        scales.extend_from_slice(&s.to_le_bytes());
-        data.extend(row.iter().map(|v| {
-            if s == 0.0 {
-                0u8
+        for v in row {
+            let q = if s == 0.0 {
+                0
             } else {
-                (v / s).round().clamp(-127.0, 127.0) as i8 as u8
-            }
-        }));
+                (v / s).round().clamp(-127.0, 127.0) as i8
+            };
+            data.push(q as u8);
+        }
+        scales.extend_from_slice(&s.to_le_bytes());
     }
     (data, scales)
 }
@@ -164,7 +167,7 @@ pub fn random_tensors(config: &NetConfig, seed: u64, precision: Precision) -> Te
                 match precision {
                     Precision::F32 => out.push((name, shape, vec![], le_bytes(&w))),
                     Precision::Int8 => {
-                        let (data, scales) = quantize_rows(&w, cols);
+                        let (data, scales) = quantize_rows(rows, cols, &w);
                         out.push((name, shape, scales, data));
                     }
                 }
