@@ -3,16 +3,9 @@
 mod common;
 
 use alpha_core::capacity::{DEFAULT_INTENT_HORIZON, MAX_INTENT_HORIZON};
-use alpha_core::{Cell, Error, HostGrid, Intent, UNREACHABLE, distance_field, intent, path_ahead};
-use common::{arb_grid, grid_from};
+use alpha_core::{Cell, Error, HostGrid, Intent, UNREACHABLE, intent, path_ahead};
+use common::{arb_grid, field, grid_from};
 use proptest::prelude::*;
-
-fn field(g: &HostGrid, goal: Cell) -> Vec<u16> {
-    let mut dist = vec![0; g.cell_count()];
-    let mut queue = vec![0; g.cell_count()];
-    distance_field(g, goal, &mut dist, &mut queue).unwrap();
-    dist
-}
 
 fn corridor(len: usize) -> HostGrid {
     HostGrid::new(1, len).unwrap()

@@ -1,8 +1,11 @@
 //! Observation assembly and normalisation.
 
+mod common;
+
 use alpha_core::capacity::{MAX_AGENTS, MAX_NODES};
 use alpha_core::observation::{AgentState, FeatureScales, NetworkInput, Observation, ObservationScratch, observe};
-use alpha_core::{Action, Cell, Error, HostGrid, Intent, MapGraph, StaticGraph, distance_field, intent};
+use alpha_core::{Action, Cell, Error, HostGrid, Intent, MapGraph, StaticGraph, intent};
+use common::field;
 
 struct World {
     grid: HostGrid,
@@ -21,11 +24,6 @@ fn world() -> World {
     }
     let ego = Cell::new(5, 2);
     let goal = Cell::new(5, 13);
-    let field = |g: &HostGrid, c: Cell| {
-        let mut dist = vec![0; g.cell_count()];
-        distance_field(g, c, &mut dist, &mut vec![0; g.cell_count()]).unwrap();
-        dist
-    };
     let goal_field = field(&grid, goal);
     let own = intent(&grid, &goal_field, 0, ego, 10).unwrap();
     let others = [

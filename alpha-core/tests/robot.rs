@@ -9,7 +9,7 @@ use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::{ActionChoice, Robot, RobotBuffers, RobotConfig, veto};
 use alpha_core::{Action, Cell, Error, FirmwareGrid, HostGrid, Intent, MapGraph, intent};
-use common::random_blob;
+use common::{field, random_blob};
 
 #[test]
 fn one_robot_fits_128_kib_on_a_64_by_64_map() {
@@ -200,8 +200,7 @@ fn construction_errors_are_typed() {
     let mut owned = Buffers::new(cells);
     let b = owned.get();
     let robot = Robot::new(&m.grid, &m.nodes, &net, Cell::new(11, 11), f32, b).unwrap();
-    let mut field = vec![0; cells];
-    alpha_core::distance_field(&m.grid, Cell::new(11, 11), &mut field, &mut vec![0; cells]).unwrap();
+    let field = field(&m.grid, Cell::new(11, 11));
     assert_eq!(
         robot.intent(Cell::new(0, 0)).unwrap(),
         intent(&m.grid, &field, 0, Cell::new(0, 0), 10).unwrap()

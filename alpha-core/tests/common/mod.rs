@@ -1,6 +1,6 @@
-//! Test support shared by the test files: the seeded generator, drawn and random grids, the
-//! shared MovingAI maps, the weight quantizer and random weight blobs. Each file that uses it
-//! declares `mod common;`.
+//! Test support shared by the test files: the seeded generator, drawn and random grids, distance
+//! fields, the shared MovingAI maps, the weight quantizer and random weight blobs. Each file that
+//! uses it declares `mod common;`.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -9,7 +9,7 @@ use alpha_core::blob::{BlobBody, TensorRecord, encode};
 use alpha_core::net_config::{NetConfig, Shape};
 use alpha_core::nn::Precision;
 use alpha_core::observation::FeatureScales;
-use alpha_core::{Cell, HostGrid};
+use alpha_core::{Cell, HostGrid, distance_field};
 use proptest::prelude::*;
 
 // ---------------------------------------------------------------------------------------------
@@ -68,6 +68,14 @@ pub fn arb_grid(min_side: usize) -> impl Strategy<Value = (HostGrid, Vec<bool>)>
             (g, blocked)
         })
     })
+}
+
+/// The distance field of `source` on `grid`.
+pub fn field(grid: &HostGrid, source: Cell) -> Vec<u16> {
+    let mut dist = vec![0; grid.cell_count()];
+    let mut queue = vec![0; grid.cell_count()];
+    distance_field(grid, source, &mut dist, &mut queue).unwrap();
+    dist
 }
 
 /// The shared MovingAI maps: `ALPHA_MAPS_DIR`, or `shared/maps` next to the workspace.
