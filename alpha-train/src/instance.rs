@@ -54,7 +54,7 @@ pub enum InstanceError {
         cell: Cell,
     },
     /// Two agents share a start or a goal.
-    #[error("agent {second}: {which} {cell:?} is also agent {first}'s {which}")]
+    #[error("agent {second}: {which} (row {}, col {}) is also agent {first}'s {which}", cell.row, cell.col)]
     Duplicate {
         /// `start` or `goal`.
         which: &'static str,
@@ -66,7 +66,10 @@ pub enum InstanceError {
         cell: Cell,
     },
     /// A goal lies in another free region than its agent's start.
-    #[error("agent {agent}: goal {goal:?} cannot be reached from start {start:?}")]
+    #[error(
+        "agent {agent}: goal (row {}, col {}) cannot be reached from start (row {}, col {})",
+        goal.row, goal.col, start.row, start.col
+    )]
     Unreachable {
         /// The agent.
         agent: usize,

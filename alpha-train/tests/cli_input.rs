@@ -199,7 +199,6 @@ fn a_failed_expert_planner_is_reported_with_its_reason() {
         (&corridor, &swap, "2", "expert:odrm", "10s", "no solution"),
         (&corridor, &swap, "2", "expert:lacam", "10s", "no solution"),
         (&corridor, &swap, "2", "expert:lacam", "0s", "timeout"),
-        (&split, &cut_off, "1", "expert:lacam-star", "10s", "invalid instance"),
     ];
     for (map, scen, agents, policy, limit, reason) in cases {
         let args = [
@@ -222,8 +221,7 @@ fn a_failed_expert_planner_is_reported_with_its_reason() {
         );
         let expected = match reason {
             "timeout" => "time limit of",
-            "no solution" => "no solution exists",
-            _ => "cannot be reached from its start",
+            _ => "no solution exists",
         };
         assert!(text.contains(expected), "{policy} {limit}: {text}");
         let out = alpha().args(args).arg("--json").output().unwrap();
@@ -233,6 +231,23 @@ fn a_failed_expert_planner_is_reported_with_its_reason() {
     }
     let text = succeeds(&["sim", "--map", &corridor, "--scen", &swap, "--agents", "2"]);
     assert!(!text.contains("planner"), "shortest-path plans nothing: {text}");
+    // An instance whose goal is cut off from its start is refused when the scenario is read,
+    // before any planner runs, naming the scenario line.
+    let stderr = fails(&[
+        "sim",
+        "--map",
+        &split,
+        "--scen",
+        &cut_off,
+        "--agents",
+        "1",
+        "--policy",
+        "expert:lacam-star",
+    ]);
+    assert!(
+        stderr.contains("s.scen:2") && stderr.contains("cannot be reached from start (row 0, col 0)"),
+        "{stderr}"
+    );
 }
 
 #[test]

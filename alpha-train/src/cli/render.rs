@@ -3,11 +3,9 @@
 use std::path::{Path, PathBuf};
 
 use alpha_core::HostGrid;
-use alpha_train::episode::EpisodeRecord;
+use alpha_train::episode::{EpisodeRecord, RecordError};
 use alpha_train::render::{AnimationOptions, Trajectory};
 use anyhow::{Context, anyhow};
-
-use super::error_message;
 
 /// The arguments of `render`.
 #[derive(clap::Args, Debug)]
@@ -58,7 +56,10 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
 /// is replaced by "embedded map" (the line numbers count the 4 header lines of a `.map` file).
 fn embedded_grid(record: &EpisodeRecord, path: &Path) -> anyhow::Result<HostGrid> {
     record.grid().map_err(|e| {
-        let message = error_message(&anyhow::Error::new(e));
+        let message = match &e {
+            RecordError::Map(format) => format.to_string(),
+            other => other.to_string(),
+        };
         let cause = message
             .strip_prefix(record.map_name.as_str())
             .map_or_else(|| message.clone(), |rest| format!("embedded map{rest}"));
