@@ -160,7 +160,7 @@ pub struct Decision {
 #[derive(Debug)]
 pub struct Robot<'a, const W: usize> {
     grid: &'a Grid<W>,
-    map_nodes: &'a [crate::world::grid::Cell],
+    map_nodes: &'a [Cell],
     network: &'a Network<'a>,
     config: RobotConfig,
     goal: Cell,

@@ -507,10 +507,7 @@ impl<'a> Blob<'a> {
     /// Errors: [`BlobError::MissingTensor`]; [`BlobError::NotAMatrix`] for a vector.
     pub fn matrix(&self, name: &str) -> Result<Matrix<'a>, BlobError> {
         let (name, record) = self.find(name)?;
-        match record.shape() {
-            Some(Shape::Matrix { rows, cols }) => self.view_matrix(name, record, rows, cols),
-            _ => Err(BlobError::NotAMatrix { name }),
-        }
+        self.matrix_of(name, record)
     }
 
     /// The f32 vector `name` (bias, LayerNorm gain or shift), borrowed from the file.
@@ -518,28 +515,33 @@ impl<'a> Blob<'a> {
     /// Errors: [`BlobError::MissingTensor`]; [`BlobError::NotAVector`] for a matrix.
     pub fn vector(&self, name: &str) -> Result<Vector<'a>, BlobError> {
         let (name, record) = self.find(name)?;
-        match record.shape() {
-            Some(Shape::Vector { len }) => {
-                Vector::new(len, record.data).map_err(|_| data_length(name, record, 4 * len))
-            }
-            _ => Err(BlobError::NotAVector { name }),
-        }
+        vector_of(name, record)
     }
 
-    /// The view of a matrix record (its lengths were checked by [`Blob::read`]).
-    fn view_matrix(
-        &self,
-        name: TensorName,
-        record: &TensorRecord<'a>,
-        rows: usize,
-        cols: usize,
-    ) -> Result<Matrix<'a>, BlobError> {
+    /// The view of the matrix `record` (its lengths were checked by [`Blob::read`]).
+    fn matrix_of(&self, name: TensorName, record: &TensorRecord<'a>) -> Result<Matrix<'a>, BlobError> {
+        let Some(Shape::Matrix { rows, cols }) = record.shape() else {
+            return Err(BlobError::NotAMatrix { name });
+        };
         match self.body.precision {
             Precision::F32 => {
                 Matrix::new_f32(rows, cols, record.data).map_err(|_| data_length(name, record, 4 * rows * cols))
             }
             Precision::Int8 => Matrix::new_int8(rows, cols, record.data, record.scales)
                 .map_err(|_| data_length(name, record, rows * cols)),
+        }
+    }
+
+    /// The record of the tensor `spec` names, which must have the shape `spec` declares.
+    fn declared(&self, spec: &TensorSpec) -> Result<(TensorName, &TensorRecord<'a>), BlobError> {
+        let (name, record) = self.find(spec.name.as_str())?;
+        if record.shape() == Some(spec.shape) {
+            Ok((name, record))
+        } else {
+            Err(BlobError::NotAsDeclared {
+                name,
+                declared: spec.shape,
+            })
         }
     }
 
@@ -554,6 +556,14 @@ impl<'a> Blob<'a> {
             .ok_or(BlobError::MissingTensor { name })?;
         Ok((name, record))
     }
+}
+
+/// The view of the vector `record` (its length was checked by [`Blob::read`]).
+fn vector_of<'a>(name: TensorName, record: &TensorRecord<'a>) -> Result<Vector<'a>, BlobError> {
+    let Some(Shape::Vector { len }) = record.shape() else {
+        return Err(BlobError::NotAVector { name });
+    };
+    Vector::new(len, record.data).map_err(|_| data_length(name, record, 4 * len))
 }
 
 /// A [`BlobError::DataLength`] for `record`.
@@ -571,29 +581,13 @@ impl<'a> TensorSource<'a> for &Blob<'a> {
     type Error = BlobError;
 
     fn matrix(&mut self, spec: TensorSpec) -> Result<Matrix<'a>, BlobError> {
-        let (name, record) = self.find(spec.name.as_str())?;
-        match (record.shape(), spec.shape) {
-            (Some(found), Shape::Matrix { rows, cols }) if found == spec.shape => {
-                self.view_matrix(name, record, rows, cols)
-            }
-            _ => Err(BlobError::NotAsDeclared {
-                name,
-                declared: spec.shape,
-            }),
-        }
+        let (name, record) = self.declared(&spec)?;
+        self.matrix_of(name, record)
     }
 
     fn vector(&mut self, spec: TensorSpec) -> Result<Vector<'a>, BlobError> {
-        let (name, record) = self.find(spec.name.as_str())?;
-        match (record.shape(), spec.shape) {
-            (Some(found), Shape::Vector { len }) if found == spec.shape => {
-                Vector::new(len, record.data).map_err(|_| data_length(name, record, 4 * len))
-            }
-            _ => Err(BlobError::NotAsDeclared {
-                name,
-                declared: spec.shape,
-            }),
-        }
+        let (name, record) = self.declared(&spec)?;
+        vector_of(name, record)
     }
 
     fn name(&mut self, parts: core::fmt::Arguments<'_>) -> Result<TensorName, BlobError> {

@@ -129,8 +129,8 @@ impl<'a> Network<'a> {
     /// Errors: a tensor missing from the blob or not as its layer declares it (only possible for
     /// a blob that was not read with [`Blob::read`]).
     pub fn new(blob: &Blob<'a>) -> Result<Self, BlobError> {
+        // A `Blob` exists only once `Blob::read` validated its configuration.
         let config = *blob.config();
-        config.validate()?;
         Ok(Network {
             config,
             scales: *blob.feature_scales(),

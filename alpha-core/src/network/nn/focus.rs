@@ -44,10 +44,9 @@ impl<'a> FocusWeights<'a> {
         prefix: core::fmt::Arguments<'_>,
         d: usize,
     ) -> Result<Self, S::Error> {
-        let p = source.name(prefix)?;
         Ok(FocusWeights {
-            wq: source.read_matrix(format_args!("{p}.wq"), d, d)?,
-            wk: source.read_matrix(format_args!("{p}.wk"), d, d)?,
+            wq: source.read_matrix(format_args!("{prefix}.wq"), d, d)?,
+            wk: source.read_matrix(format_args!("{prefix}.wk"), d, d)?,
         })
     }
 }

@@ -152,7 +152,8 @@ pub(crate) fn for_each_dot_f32(
         return Ok(());
     }
     let cols = w.cols();
-    let outside = check_rows("matrix rows", w, &rows)?;
+    check_rows("matrix rows", w, &rows)?;
+    let outside = rows_outside("matrix rows", w, &rows);
     if cols == 0 {
         rows.for_each(|_| f(0.0));
         return Ok(());
@@ -197,7 +198,8 @@ pub(crate) fn for_each_dot_i8(
         return Ok(());
     }
     let cols = w.cols();
-    let outside = check_rows("matrix rows", w, &rows)?;
+    check_rows("matrix rows", w, &rows)?;
+    let outside = rows_outside("matrix rows", w, &rows);
     let scales = scales.get(4 * rows.start..4 * rows.end).ok_or(outside)?;
     if cols == 0 {
         scales.chunks_exact(4).for_each(|s| f(0, le_f32(s)));
@@ -240,18 +242,39 @@ pub(crate) fn check_int8_len(n: usize) -> Result<(), Error> {
     }
 }
 
-/// The one row-range check: `Err(ShapeMismatch)` unless `rows` ends within the matrix. On
-/// success it returns that same error, for the slice lookups that the check makes infallible.
-fn check_rows(what: &'static str, w: &Matrix<'_>, rows: &Range<usize>) -> Result<Error, Error> {
-    let outside = Error::ShapeMismatch {
+/// The error of a row range that leaves the matrix.
+fn rows_outside(what: &'static str, w: &Matrix<'_>, rows: &Range<usize>) -> Error {
+    Error::ShapeMismatch {
         what,
         expected: w.rows(),
         got: rows.end,
-    };
+    }
+}
+
+/// The one row-range check: `Err(ShapeMismatch)` unless `rows` ends within the matrix.
+fn check_rows(what: &'static str, w: &Matrix<'_>, rows: &Range<usize>) -> Result<(), Error> {
     if rows.end <= w.rows() {
-        Ok(outside)
+        Ok(())
     } else {
-        Err(outside)
+        Err(rows_outside(what, w, rows))
+    }
+}
+
+/// The shape checks of [`linear_rows`]: `inputs` values in, one output a row of `rows`, a bias
+/// (when given) of one value a row of `W`.
+fn check_linear(
+    w: &Matrix<'_>,
+    rows: &Range<usize>,
+    bias: Option<&Vector<'_>>,
+    inputs: usize,
+    outputs: usize,
+) -> Result<(), Error> {
+    check_len("linear input", w.cols(), inputs)?;
+    check_len("linear output", rows.len(), outputs)?;
+    check_rows("linear rows", w, rows)?;
+    match bias {
+        Some(b) => check_len("linear bias", w.rows(), b.len()),
+        None => Ok(()),
     }
 }
 
@@ -273,12 +296,7 @@ pub fn linear_rows(
     y: &mut [f32],
     q: &mut [i8],
 ) -> Result<(), Error> {
-    check_len("linear input", w.cols(), x.len())?;
-    check_len("linear output", rows.len(), y.len())?;
-    check_rows("linear rows", w, &rows)?;
-    if let Some(b) = bias {
-        check_len("linear bias", w.rows(), b.len())?;
-    }
+    check_linear(w, &rows, bias, x.len(), y.len())?;
     match p {
         Precision::F32 => match bias {
             Some(b) => {
@@ -322,12 +340,7 @@ pub fn linear_rows_quantized(
     sx: f32,
     y: &mut [f32],
 ) -> Result<(), Error> {
-    check_len("linear input", w.cols(), qx.len())?;
-    check_len("linear output", rows.len(), y.len())?;
-    check_rows("linear rows", w, &rows)?;
-    if let Some(b) = bias {
-        check_len("linear bias", w.rows(), b.len())?;
-    }
+    check_linear(w, &rows, bias, qx.len(), y.len())?;
     require_int8(w, "linear weights")?;
     check_int8_len(qx.len())?;
     int8_rows(w, rows, bias, qx, sx, y)
@@ -396,7 +409,8 @@ pub fn linear_transposed_rows(
 ) -> Result<(), Error> {
     check_len("transposed input", rows.len(), x.len())?;
     check_len("transposed output", w.cols(), y.len())?;
-    let outside = check_rows("transposed rows", w, &rows)?;
+    check_rows("transposed rows", w, &rows)?;
+    let outside = rows_outside("transposed rows", w, &rows);
     match p {
         Precision::F32 => {
             y.fill(0.0);

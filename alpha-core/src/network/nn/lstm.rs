@@ -48,11 +48,10 @@ impl<'a> LstmWeights<'a> {
         inputs: usize,
         hidden: usize,
     ) -> Result<Self, S::Error> {
-        let p = source.name(name)?;
         Ok(LstmWeights {
-            w_ih: source.read_matrix(format_args!("{p}.w_ih"), 4 * hidden, inputs)?,
-            w_hh: source.read_matrix(format_args!("{p}.w_hh"), 4 * hidden, hidden)?,
-            bias: source.read_vector(format_args!("{p}.bias"), 4 * hidden)?,
+            w_ih: source.read_matrix(format_args!("{name}.w_ih"), 4 * hidden, inputs)?,
+            w_hh: source.read_matrix(format_args!("{name}.w_hh"), 4 * hidden, hidden)?,
+            bias: source.read_vector(format_args!("{name}.bias"), 4 * hidden)?,
         })
     }
 }
