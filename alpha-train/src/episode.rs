@@ -6,6 +6,7 @@ use std::time::Instant;
 use alpha_core::{Action, Cell, CellSlot, HostGrid, Outcome, resolve_joint_move};
 use serde::{Deserialize, Serialize};
 
+use crate::file::{self, FileError};
 use crate::instance::{Instance, InstanceError};
 use crate::movingai::{FormatError, MovingAiMap};
 use crate::policy::{Policy, PolicyError};
@@ -16,16 +17,8 @@ use crate::sim::{EpisodeMetrics, Simulator};
 #[non_exhaustive]
 pub enum RecordError {
     /// Reading or writing the record file failed.
-    #[error("{}: cannot {op}", path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// What was being done: `read` or `write`.
-        op: &'static str,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] FileError),
     /// The file is not the JSON of an episode record.
     #[error("{}: not an episode record", path.display())]
     Json {
@@ -148,11 +141,7 @@ impl EpisodeRecord {
 
     /// Reads a record from a JSON file.
     pub fn read(path: &Path) -> Result<Self, RecordError> {
-        let bytes = std::fs::read(path).map_err(|source| RecordError::Io {
-            path: path.to_path_buf(),
-            op: "read",
-            source,
-        })?;
+        let bytes = file::read(path)?;
         serde_json::from_slice(&bytes).map_err(|source| RecordError::Json {
             path: path.to_path_buf(),
             source,
@@ -162,11 +151,7 @@ impl EpisodeRecord {
     /// Writes the record as JSON (to a temporary file first, then renamed into place).
     pub fn write(&self, path: &Path) -> Result<(), RecordError> {
         let text = serde_json::to_string(self).map_err(RecordError::Encode)?;
-        crate::atomic_file::write(path, text.as_bytes()).map_err(|source| RecordError::Io {
-            path: path.to_path_buf(),
-            op: "write",
-            source,
-        })
+        Ok(file::write(path, text.as_bytes())?)
     }
 }
 

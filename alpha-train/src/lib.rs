@@ -11,6 +11,7 @@ pub mod blocking;
 pub mod episode;
 pub mod expert;
 pub mod features;
+pub mod file;
 pub mod generate;
 pub mod instance;
 pub mod model;

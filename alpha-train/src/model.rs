@@ -31,6 +31,8 @@ use alpha_core::observation::FeatureScales;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::file::{self, FileError};
+
 /// Why [`quantize`] refused a matrix.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
@@ -102,16 +104,8 @@ pub enum ModelError {
         count: usize,
     },
     /// Reading or writing a blob file failed.
-    #[error("{}: cannot {op}", path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// What was being done: `read` or `write`.
-        op: &'static str,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] FileError),
     /// A blob file is corrupt, truncated or inconsistent.
     #[error("{}: not a valid blob", path.display())]
     InvalidBlob {
@@ -350,11 +344,7 @@ pub fn payload_bytes(config: &NetConfig, precision: Precision) -> Result<usize, 
 /// Errors name the file: it cannot be read, or it is not a valid blob (corrupt, truncated or
 /// inconsistent; the typed error says which).
 pub fn load(path: &Path) -> Result<Vec<u8>, ModelError> {
-    let bytes = std::fs::read(path).map_err(|source| ModelError::Io {
-        path: path.to_path_buf(),
-        op: "read",
-        source,
-    })?;
+    let bytes = file::read(path)?;
     Blob::read(&bytes).map_err(|source| ModelError::InvalidBlob {
         path: path.to_path_buf(),
         source,
@@ -367,9 +357,5 @@ pub fn load(path: &Path) -> Result<Vec<u8>, ModelError> {
 ///
 /// Errors name the file.
 pub fn write(path: &Path, bytes: &[u8]) -> Result<(), ModelError> {
-    crate::atomic_file::write(path, bytes).map_err(|source| ModelError::Io {
-        path: path.to_path_buf(),
-        op: "write",
-        source,
-    })
+    Ok(file::write(path, bytes)?)
 }

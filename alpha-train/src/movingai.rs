@@ -8,13 +8,13 @@
 //! names the file and, where it applies, the 1-based line; text quoted from the file is cut to
 //! [`EXCERPT_CHARS`] characters, with invisible characters escaped.
 
-use std::fs;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use alpha_core::{Cell, HostGrid};
 use thiserror::Error;
 
+use crate::file::{self, FileError};
 use crate::instance::{Instance, InstanceError};
 
 /// Path recorded for maps and scenarios built in memory rather than read from a file.
@@ -37,16 +37,8 @@ const BOM: char = '\u{feff}';
 #[non_exhaustive]
 pub enum FormatError {
     /// Reading or writing the file failed.
-    #[error("{}: cannot {op}", path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// What was being done: `read` or `write`.
-        op: &'static str,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] FileError),
     /// The file is not UTF-8 text.
     #[error(
         "{}:{line}: invalid UTF-8 at byte {column} of the line (byte {offset} of the file)",
@@ -311,11 +303,7 @@ fn tile_known(tile: char) -> bool {
 /// Reads `path` to a string; the error names the file, and for text that is not UTF-8 the
 /// line and byte of the first invalid byte.
 fn read_text(path: &Path) -> Result<String, FormatError> {
-    let bytes = fs::read(path).map_err(|source| FormatError::Io {
-        path: path.to_path_buf(),
-        op: "read",
-        source,
-    })?;
+    let bytes = file::read(path)?;
     String::from_utf8(bytes).map_err(|error| {
         let offset = error.utf8_error().valid_up_to();
         let before = &error.as_bytes()[..offset];
@@ -340,15 +328,6 @@ fn excerpt(text: &str) -> String {
     } else {
         format!("`{shown}`")
     }
-}
-
-/// Writes `text` through [`crate::atomic_file::write`], naming `path` in the error.
-fn write_atomic(path: &Path, text: &str) -> Result<(), FormatError> {
-    crate::atomic_file::write(path, text.as_bytes()).map_err(|source| FormatError::Io {
-        path: path.to_path_buf(),
-        op: "write",
-        source,
-    })
 }
 
 /// The lines of `text` without a leading byte-order mark, without `\r\n`/`\n` endings and
@@ -470,7 +449,7 @@ impl MovingAiMap {
 
     /// Writes the map to `path` atomically (temporary file in the same folder, then rename).
     pub fn write(&self, path: &Path) -> Result<(), FormatError> {
-        write_atomic(path, &self.to_text())
+        Ok(file::write(path, self.to_text().as_bytes())?)
     }
 
     /// The obstacle grid: `.`, `G` and `S` free, every other tile blocked.
@@ -647,7 +626,7 @@ impl Scenario {
 
     /// Writes the scenario to `path` atomically (temporary file in the same folder, then rename).
     pub fn write(&self, path: &Path) -> Result<(), FormatError> {
-        write_atomic(path, &self.to_text())
+        Ok(file::write(path, self.to_text().as_bytes())?)
     }
 
     /// Checks every entry against `grid`: the map size matches and each start and goal is on

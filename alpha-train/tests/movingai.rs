@@ -401,7 +401,7 @@ fn duplicate_start_or_goal_is_an_error() {
 #[test]
 fn io_error_names_the_file() {
     let err = MovingAiMap::read(Path::new("/nonexistent/x.map")).expect_err("missing");
-    assert!(matches!(err, FormatError::Io { .. }), "{err:?}");
+    assert!(matches!(err, FormatError::Io(_)), "{err:?}");
     assert!(err.to_string().starts_with("/nonexistent/x.map: "), "{err}");
 }
 
@@ -558,7 +558,7 @@ fn a_side_longer_than_a_grid_holds_is_named() {
 #[test]
 fn an_io_error_states_its_cause_once() {
     let err = MovingAiMap::read(Path::new("/nonexistent/x.map")).unwrap_err();
-    assert!(matches!(err, FormatError::Io { op: "read", .. }), "{err:?}");
+    assert!(matches!(&err, FormatError::Io(e) if e.op == "read"), "{err:?}");
     assert_eq!(err.to_string(), "/nonexistent/x.map: cannot read");
     let cause = std::error::Error::source(&err).expect("the I/O error is the source");
     assert!(cause.is::<std::io::Error>());

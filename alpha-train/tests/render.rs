@@ -443,12 +443,12 @@ fn missing_folder_is_an_error_and_leaves_no_file() {
     for name in ["episode.gif", "episode.svg", "episode.png"] {
         let path = dir.path().join("missing").join(name);
         let err = trajectory.write(&path, &options(10)).unwrap_err();
-        assert!(matches!(err, RenderError::Io { .. }), "{err}");
+        assert!(matches!(err, RenderError::Io(_)), "{err}");
         assert!(err.to_string().contains(&path.display().to_string()), "{err}");
         assert!(!path.exists());
     }
     let err = map_png(&grid, 10, &dir.path().join("missing/map.png")).unwrap_err();
-    assert!(matches!(err, RenderError::Io { .. }), "{err}");
+    assert!(matches!(err, RenderError::Io(_)), "{err}");
     assert!(entries(dir.path()).is_empty());
 }
 

@@ -144,8 +144,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
             "soc_lower_bound": metrics.map(|m| m.soc_lower_bound),
             "makespan_lower_bound": metrics.map(|m| m.makespan_lower_bound),
         });
-        alpha_train::atomic_file::write(path, json.to_string().as_bytes())
-            .with_context(|| format!("{}: cannot write", path.display()))?;
+        alpha_train::file::write(path, json.to_string().as_bytes())?;
     }
     Ok(())
 }

@@ -17,10 +17,11 @@
 mod raster;
 mod svg;
 
-use std::io;
 use std::path::{Path, PathBuf};
 
 use alpha_core::{Cell, HostGrid};
+
+use crate::file::{self, FileError};
 
 /// Colour of free cells.
 pub const FREE_COLOUR: Rgb = Rgb::new(0xff, 0xff, 0xff);
@@ -120,13 +121,8 @@ pub enum RenderError {
         reason: String,
     },
     /// Writing the file failed.
-    #[error("cannot write {path}")]
-    Io {
-        /// The requested output.
-        path: PathBuf,
-        /// The underlying error.
-        source: io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] FileError),
     /// The PNG encoder failed.
     #[error("cannot encode PNG {path}")]
     Png {
@@ -229,13 +225,13 @@ impl<'a> Picture<'a> {
         check_size(self.grid, self.cell_px, MAX_SIDE_PX, path)?;
         let canvas = raster::draw_picture(self);
         let bytes = raster::encode_png(&canvas, path)?;
-        write_atomic(path, &bytes)
+        Ok(file::write(path, &bytes)?)
     }
 
     /// Writes the picture as SVG (one unit per cell, `cell_px` pixels per unit).
     pub fn write_svg(&self, path: &Path) -> Result<(), RenderError> {
         check_size(self.grid, self.cell_px, MAX_SIDE_PX, path)?;
-        write_atomic(path, svg::picture(self).as_bytes())
+        Ok(file::write(path, svg::picture(self).as_bytes())?)
     }
 }
 
@@ -304,13 +300,13 @@ impl Trajectory<'_> {
     pub fn write_gif(&self, path: &Path, options: &AnimationOptions) -> Result<(), RenderError> {
         let cell_px = self.check(path, options, u32::from(u16::MAX).min(MAX_SIDE_PX))?;
         let bytes = raster::encode_gif(self, cell_px, options, path)?;
-        write_atomic(path, &bytes)
+        Ok(file::write(path, &bytes)?)
     }
 
     /// Writes an SVG that plays the episode with SMIL animations, looping forever.
     pub fn write_svg(&self, path: &Path, options: &AnimationOptions) -> Result<(), RenderError> {
         let cell_px = self.check(path, options, MAX_SIDE_PX)?;
-        write_atomic(path, svg::animation(self, cell_px, options).as_bytes())
+        Ok(file::write(path, svg::animation(self, cell_px, options).as_bytes())?)
     }
 
     /// Writes the last step as a PNG, trail included.
@@ -318,7 +314,7 @@ impl Trajectory<'_> {
         let cell_px = self.check(path, options, MAX_SIDE_PX)?;
         let frames = raster::Frames::new(self, cell_px, options.trail);
         let canvas = frames.frame(self.states.len() - 1).to_rgb(&frames.palette);
-        write_atomic(path, &raster::encode_png(&canvas, path)?)
+        Ok(file::write(path, &raster::encode_png(&canvas, path)?)?)
     }
 
     /// Checks the trajectory against its map and the picture size; returns the cell size.
@@ -394,12 +390,4 @@ fn check_size(grid: &HostGrid, cell_px: u32, max: u32, path: &Path) -> Result<()
         });
     }
     Ok(())
-}
-
-/// Writes `bytes` through [`crate::atomic_file::write`], naming `path` in the error.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RenderError> {
-    crate::atomic_file::write(path, bytes).map_err(|source| RenderError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
 }
