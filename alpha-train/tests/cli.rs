@@ -3,28 +3,10 @@
 
 use std::path::Path;
 
-use assert_cmd::Command;
-
-fn alpha() -> Command {
-    Command::cargo_bin("alpha").unwrap()
-}
+mod common;
+use common::{alpha, fails, write};
 
 const MAP: &str = "type octile\nheight 3\nwidth 4\nmap\n....\n.@@.\n....\n";
-
-fn write(dir: &Path, name: &str, text: &str) -> String {
-    let path = dir.join(name);
-    std::fs::write(&path, text).unwrap();
-    path.display().to_string()
-}
-
-/// Runs `alpha args…`, expects failure, and returns stderr.
-fn fails(args: &[&str]) -> String {
-    let out = alpha().args(args).output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(!out.status.success(), "alpha {args:?} should fail");
-    assert!(!stderr.contains("panicked"), "alpha {args:?} panicked: {stderr}");
-    stderr
-}
 
 #[test]
 fn a_first_session_works() {

@@ -3,46 +3,17 @@
 
 use std::path::Path;
 
-use assert_cmd::Command;
-
-fn alpha() -> Command {
-    Command::cargo_bin("alpha").unwrap()
-}
+mod common;
+use common::{alpha, fails, succeeds, write};
 
 /// A 3-cell corridor: two agents that must swap ends have no solution.
 const CORRIDOR: &str = "type octile\nheight 1\nwidth 3\nmap\n...\n";
 /// A corridor cut in two by an obstacle: a goal beyond it cannot be reached.
 const SPLIT: &str = "type octile\nheight 1\nwidth 3\nmap\n.@.\n";
 
-fn write(dir: &Path, name: &str, text: &str) -> String {
-    let path = dir.join(name);
-    std::fs::write(&path, text).unwrap();
-    path.display().to_string()
-}
-
 /// A `.scen` line on a 1 × 3 map called `map`: start (x `sx`, row 0), goal (x `gx`, row 0).
 fn scen_line(map: &str, sx: u32, gx: u32) -> String {
     format!("0\t{map}\t3\t1\t{sx}\t0\t{gx}\t0\t2\n")
-}
-
-/// Runs `alpha args…`, expects success, and returns stdout.
-fn succeeds(args: &[&str]) -> String {
-    let out = alpha().args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "alpha {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-/// Runs `alpha args…`, expects failure, and returns stderr.
-fn fails(args: &[&str]) -> String {
-    let out = alpha().args(args).output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(!out.status.success(), "alpha {args:?} should fail");
-    assert!(!stderr.contains("panicked"), "alpha {args:?} panicked: {stderr}");
-    stderr
 }
 
 /// A generated room map and a scenario of 4 agents on it, in `dir`.

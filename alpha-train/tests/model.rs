@@ -20,7 +20,9 @@ use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{Policy, ShortestPath};
 use alpha_train::sim::Simulator;
-use assert_cmd::Command;
+
+mod common;
+use common::{fails, succeeds};
 
 const FIXTURES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures");
 
@@ -35,31 +37,6 @@ fn room(agents: usize) -> (HostGrid, Instance) {
     scen.validate(&grid).unwrap();
     let instance = scen.instance(&grid, agents).unwrap();
     (grid, instance)
-}
-
-fn alpha() -> Command {
-    Command::cargo_bin("alpha").unwrap()
-}
-
-/// Runs `alpha args…`, expects success, and returns stdout.
-fn succeeds(args: &[&str]) -> String {
-    let out = alpha().args(args).output().unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(
-        out.status.success(),
-        "alpha {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    stdout
-}
-
-/// Runs `alpha args…`, expects failure without a panic, and returns stderr.
-fn fails(args: &[&str]) -> String {
-    let out = alpha().args(args).output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(!out.status.success(), "alpha {args:?} should fail");
-    assert!(!stderr.contains("panicked"), "alpha {args:?} panicked: {stderr}");
-    stderr
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -1,14 +1,16 @@
 //! Support shared by the integration tests and benchmarks of `alpha-train`: the benchmark
-//! folder, grids from text rows, benchmark instances and plan costs.
+//! folder, grids from text rows, benchmark instances and plan costs, and runs of the `alpha`
+//! command.
 
 #![allow(dead_code, reason = "each test binary uses only some of the helpers")]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use alpha_core::{Cell, HostGrid};
 use alpha_train::expert::Plan;
 use alpha_train::instance::Instance;
 use alpha_train::movingai::{MovingAiMap, Scenario};
+use assert_cmd::Command;
 
 /// The public MovingAI benchmark folder: `$ALPHA_MAPS_DIR`, else `shared/maps` beside the
 /// workspace. Panics, naming the path, when it is missing: a test must never pass silently
@@ -61,4 +63,36 @@ pub fn sum_of_costs(plan: &Plan) -> usize {
             p.iter().rposition(|&c| c != goal).map_or(0, |t| t + 1)
         })
         .sum()
+}
+
+/// The `alpha` command of this build.
+pub fn alpha() -> Command {
+    Command::cargo_bin("alpha").unwrap()
+}
+
+/// Runs `alpha args…`, expects success, and returns stdout.
+pub fn succeeds(args: &[&str]) -> String {
+    let out = alpha().args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "alpha {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Runs `alpha args…`, expects failure without a panic, and returns stderr.
+pub fn fails(args: &[&str]) -> String {
+    let out = alpha().args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "alpha {args:?} should fail");
+    assert!(!stderr.contains("panicked"), "alpha {args:?} panicked: {stderr}");
+    stderr
+}
+
+/// Writes `text` to the file `name` in `dir` and returns its path.
+pub fn write(dir: &Path, name: &str, text: &str) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
 }
