@@ -25,7 +25,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {}", cli::error_message(&e));
+            eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
     }

@@ -9,7 +9,7 @@ use alpha_train::movingai::MovingAiMap;
 use alpha_train::render::{Picture, Rgb};
 use clap::Subcommand;
 
-use super::{SkeletonArg, error_message, map_features, read_grid};
+use super::{SkeletonArg, map_features, read_grid};
 
 /// Colour of skeleton cells in `map show --nodes`.
 const SKELETON_COLOUR: Rgb = Rgb::new(158, 202, 225);
@@ -74,8 +74,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
             MovingAiMap::from_grid(&grid).write(&output)?;
             if let Err(e) = map_features(&grid, Thinning::MedialAxis, &output) {
                 eprintln!(
-                    "warning: {}; `sim --policy model:`, `features` and `map show --nodes` will refuse this map",
-                    error_message(&e)
+                    "warning: {e:#}; `sim --policy model:`, `features` and `map show --nodes` will refuse this map"
                 );
             }
             outln!(

@@ -128,23 +128,6 @@ pub fn run(cli: Cli, out: &mut String) -> anyhow::Result<()> {
     }
 }
 
-/// An error as one line: its message, then each cause that the text so far does not already
-/// hold (a typed error that prints its source, under a context that repeats it, shows it once).
-pub fn error_message(error: &anyhow::Error) -> String {
-    let mut text = String::new();
-    for cause in error.chain() {
-        let part = cause.to_string();
-        if text.contains(&part) {
-            continue;
-        }
-        if !text.is_empty() {
-            text.push_str(": ");
-        }
-        text.push_str(&part);
-    }
-    text
-}
-
 /// One instance: a map and the first agents of a scenario.
 #[derive(clap::Args, Debug)]
 struct InstanceArgs {
