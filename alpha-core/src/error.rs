@@ -171,8 +171,8 @@ impl core::fmt::Display for Error {
             }
             Error::TooManyMapNodes { nodes, capacity } => write!(
                 f,
-                "the map's skeleton has {nodes} graph nodes, more than the capacity of {capacity} \
-                 (MAX_MAP_NODES)"
+                "the map's skeleton has {nodes} graph nodes, more than the capacity ({capacity}, \
+                 MAX_MAP_NODES) of the map graph that the observation and the learned policy use"
             ),
             Error::Unreachable(c) => write!(
                 f,

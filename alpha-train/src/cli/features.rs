@@ -6,11 +6,11 @@ use alpha_core::Action;
 use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
 use alpha_train::features::{TeamObserver, features_json};
 use alpha_train::sim::Simulator;
-use anyhow::bail;
+use anyhow::{anyhow, bail};
 
 use super::{
     DEFAULT_PLANNING_TIME, InstanceArgs, PolicyName, SkeletonArg, check_time_limit, flag_name, make_policy,
-    map_graph_error, parse_duration,
+    parse_duration,
 };
 
 /// The arguments of `features`.
@@ -56,7 +56,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
         );
     }
     let mut observer = TeamObserver::new(&grid, instance.goals(), args.skeleton.into(), args.horizon)
-        .map_err(|e| map_graph_error(e, &args.instance.map))?;
+        .map_err(|e| anyhow!("{}: {e}", args.instance.map.display()))?;
     let mut sim = Simulator::new(grid.clone(), &instance, Default::default())?;
     let time_limit = args.time_limit.unwrap_or(DEFAULT_PLANNING_TIME);
     let (mut policy, failure) = make_policy(args.policy, &grid, &instance, time_limit)?;

@@ -12,7 +12,7 @@ use alpha_core::{HostGrid, Thinning};
 use alpha_train::expert::SolveOutcome;
 use alpha_train::expert::plan_policy::PlanPolicy;
 use alpha_train::features::MapFeatures;
-use alpha_train::instance::Instance;
+use alpha_train::instance::{Instance, InstanceError};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{Policy, ShortestPath, Stay};
 use anyhow::anyhow;
@@ -239,8 +239,8 @@ enum PlannerFailure {
     Timeout(Duration),
     /// The search space was exhausted.
     NoSolution,
-    /// The instance cannot be solved as given (a goal cut off from its start).
-    InvalidInstance(String),
+    /// The instance does not fit the map the planner was given.
+    InvalidInstance(InstanceError),
 }
 
 impl PlannerFailure {
@@ -279,7 +279,7 @@ fn make_policy(
         SolveOutcome::Solved(plan) => Ok((Box::new(PlanPolicy::new(grid, instance, plan)?), None)),
         SolveOutcome::Timeout => Ok((Box::new(Stay), Some(PlannerFailure::Timeout(time_limit)))),
         SolveOutcome::NoSolution => Ok((Box::new(Stay), Some(PlannerFailure::NoSolution))),
-        SolveOutcome::InvalidInstance(e) => Ok((Box::new(Stay), Some(PlannerFailure::InvalidInstance(e.to_string())))),
+        SolveOutcome::InvalidInstance(e) => Ok((Box::new(Stay), Some(PlannerFailure::InvalidInstance(e)))),
     }
 }
 
@@ -345,23 +345,10 @@ fn read_grid(path: &Path) -> anyhow::Result<HostGrid> {
     Ok(MovingAiMap::read(path)?.grid()?)
 }
 
-/// The skeleton and graph nodes of the map read from `path`; a map whose skeleton has more
-/// nodes than the map graph holds is an error that names the file and the capacity.
+/// The skeleton and graph nodes of the map read from `path`; an error (for example more nodes
+/// than the map graph holds) names the file.
 fn map_features(grid: &HostGrid, thinning: Thinning, path: &Path) -> anyhow::Result<MapFeatures> {
-    MapFeatures::build(grid, thinning).map_err(|e| map_graph_error(e, path))
-}
-
-/// `error` of building the map graph of the map read from `path`, with the file named and, when
-/// the skeleton overflowed the node capacity, the count spelled out.
-fn map_graph_error(error: alpha_core::Error, path: &Path) -> anyhow::Error {
-    match error {
-        alpha_core::Error::TooManyMapNodes { nodes, capacity } => anyhow!(
-            "{}: the skeleton of this map has {nodes} graph nodes, more than the capacity \
-             ({capacity}, MAX_MAP_NODES) of the map graph that the learned policy and the features use",
-            path.display()
-        ),
-        e => anyhow!("{}: {e}", path.display()),
-    }
+    MapFeatures::build(grid, thinning).map_err(|e| anyhow!("{}: {e}", path.display()))
 }
 
 /// A progress bar over `len` items called `what` (drawn on standard error, hidden when that is
