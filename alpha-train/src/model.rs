@@ -63,9 +63,6 @@ pub enum QuantizeError {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ModelError {
-    /// `alpha-core` refused a tensor view.
-    #[error(transparent)]
-    Core(#[from] alpha_core::Error),
     /// `alpha-core` refused the network configuration.
     #[error(transparent)]
     Config(#[from] alpha_core::ConfigError),
@@ -83,20 +80,6 @@ pub enum ModelError {
     /// [`quantize_blob`] was given an int8 blob.
     #[error("the blob is already int8")]
     AlreadyInt8,
-    /// A tensor dimension does not fit the blob's `u32`.
-    #[error("tensor {tensor}: dimension {len} exceeds the blob's u32 range")]
-    DimensionTooLarge {
-        /// The tensor's name.
-        tensor: String,
-        /// The dimension.
-        len: usize,
-    },
-    /// A tensor has more dimensions than a blob records.
-    #[error("tensor {tensor} has more than two dimensions")]
-    TooManyDimensions {
-        /// The tensor's name.
-        tensor: String,
-    },
     /// More tensors than a blob holds.
     #[error("more tensors than a blob holds ({count})")]
     TooManyTensors {
@@ -116,20 +99,12 @@ pub enum ModelError {
     },
 }
 
-/// `len` as a blob dimension of tensor `tensor`.
-fn dimension(tensor: &str, len: usize) -> Result<u32, ModelError> {
-    u32::try_from(len).map_err(|_| ModelError::DimensionTooLarge {
-        tensor: tensor.to_owned(),
-        len,
-    })
-}
-
 /// One tensor's bytes, owned, in blob layout (f32 little-endian, or int8 values and per-row f32
 /// scales).
 #[derive(Debug, Clone)]
 struct OwnedTensor {
     name: String,
-    shape: Vec<u32>,
+    shape: Shape,
     scales: Vec<u8>,
     data: Vec<u8>,
 }
@@ -168,7 +143,7 @@ pub fn random_blob(config: &NetConfig, seed: u64, precision: Precision) -> Resul
                 fan_in = spec.fan_in().max(1);
                 let bound = 1.0 / (fan_in as f32).sqrt();
                 let weights: Vec<f32> = (0..rows * cols).map(|_| rng.random_range(-bound..bound)).collect();
-                let shape = vec![dimension(&name, rows)?, dimension(&name, cols)?];
+                let shape = spec.shape;
                 match precision {
                     Precision::F32 => OwnedTensor {
                         name,
@@ -200,7 +175,7 @@ pub fn random_blob(config: &NetConfig, seed: u64, precision: Precision) -> Resul
                     (0..len).map(|_| rng.random_range(-bound..bound)).collect()
                 };
                 OwnedTensor {
-                    shape: vec![dimension(&name, len)?],
+                    shape: spec.shape,
                     name,
                     scales: Vec::new(),
                     data: f32_bytes(&values),
@@ -264,10 +239,10 @@ pub fn quantize_blob(bytes: &[u8]) -> Result<Vec<u8>, ModelError> {
         return Err(ModelError::AlreadyInt8);
     }
     let mut tensors = Vec::new();
-    for record in blob.tensors() {
-        let shape: Vec<u32> = record.shape.iter().copied().collect();
-        let (scales, data) = match record.shape() {
-            Some(Shape::Matrix { rows, cols }) => {
+    // A blob that was read holds its configuration's tensors, in order.
+    for (spec, record) in blob.config().tensors()?.iter().zip(blob.tensors()) {
+        let (scales, data) = match spec.shape {
+            Shape::Matrix { rows, cols } => {
                 let (data, scales) =
                     quantize(&f32_values(record.data), rows, cols).map_err(|source| ModelError::Quantize {
                         tensor: record.name.to_owned(),
@@ -279,7 +254,7 @@ pub fn quantize_blob(bytes: &[u8]) -> Result<Vec<u8>, ModelError> {
         };
         tensors.push(OwnedTensor {
             name: record.name.to_owned(),
-            shape,
+            shape: spec.shape,
             scales,
             data,
         });
@@ -301,18 +276,7 @@ fn encode_tensors(
         tensors: Default::default(),
     };
     for t in tensors {
-        let mut record = TensorRecord {
-            name: &t.name,
-            shape: Default::default(),
-            scales: &t.scales,
-            data: &t.data,
-        };
-        for &dim in &t.shape {
-            record
-                .shape
-                .push(dim)
-                .map_err(|_| ModelError::TooManyDimensions { tensor: t.name.clone() })?;
-        }
+        let record = TensorRecord::new(&t.name, t.shape, &t.scales, &t.data)?;
         body.tensors
             .push(record)
             .map_err(|_| ModelError::TooManyTensors { count: tensors.len() })?;
