@@ -103,11 +103,17 @@ impl<'a> Weights<'a> {
             let p = config.encoder_prefix(branch.graph);
             for k in 0..config.focus_layers {
                 let layer = FocusWeights::read(source, format_args!("{p}.focus{k}"), d)?;
-                branch.focus.push(layer).map_err(|_| ConfigError::TooManyTensors)?;
+                branch
+                    .focus
+                    .push(layer)
+                    .map_err(|_| layers_out_of_range("focus_layers", config.focus_layers, MAX_FOCUS_LAYERS))?;
             }
             for k in 0..config.encoder_layers {
                 let layer = EncoderWeights::read(source, format_args!("{p}.encoder{k}"), d, ffn)?;
-                branch.encoders.push(layer).map_err(|_| ConfigError::TooManyTensors)?;
+                branch
+                    .encoders
+                    .push(layer)
+                    .map_err(|_| layers_out_of_range("encoder_layers", config.encoder_layers, MAX_ENCODER_LAYERS))?;
             }
             if config.share_encoder {
                 shared = Some(branch.clone());
@@ -128,6 +134,17 @@ impl<'a> Weights<'a> {
             value: Linear::read(source, format_args!("value"), 1, h)?,
             blocking: Linear::read(source, format_args!("blocking"), 1, h)?,
         })
+    }
+}
+
+/// The error of more layers than a branch holds (a configuration that skipped
+/// [`NetConfig::validate`]).
+fn layers_out_of_range(field: &'static str, value: u8, max: usize) -> ConfigError {
+    ConfigError::OutOfRange {
+        field,
+        value: usize::from(value),
+        min: 0,
+        max,
     }
 }
 

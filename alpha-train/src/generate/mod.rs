@@ -136,7 +136,7 @@ pub fn generate(kind: MapKind, size: usize, seed: u64) -> Result<HostGrid, Gener
 
 /// Whether `grid` has at least one free cell and all its free cells form one 4-connected region.
 pub fn is_connected(grid: &HostGrid) -> bool {
-    Canvas::from_grid(grid).components().count() == 1
+    free_space(grid) == FreeSpace::Connected
 }
 
 /// How the free cells of a map hang together; its `Display` is the phrase `alpha map info`
