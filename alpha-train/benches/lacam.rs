@@ -20,7 +20,7 @@ use common::{benchmark_instance, sum_of_costs};
 fn lower_bound(grid: &HostGrid, instance: &Instance) -> usize {
     let fields = GoalFields::new(grid, instance.goals()).unwrap();
     (0..instance.agents())
-        .map(|i| usize::from(fields.distance(i, instance.starts()[i])))
+        .map(|i| usize::from(fields.distance(grid, i, instance.starts()[i])))
         .sum()
 }
 

@@ -336,11 +336,13 @@ impl BlockingDetector {
     /// The agents inside the field of view of `cell` (the agent on `cell` included), in
     /// row-major order of their cells.
     fn in_view<'a>(&'a self, grid: &'a HostGrid, cell: Cell) -> impl Iterator<Item = usize> + 'a {
-        let (r, c) = (usize::from(cell.row), usize::from(cell.col));
-        let rows = r.saturating_sub(FOV_RADIUS)..(r + FOV_RADIUS + 1).min(grid.height());
-        let cols = c.saturating_sub(FOV_RADIUS)..(c + FOV_RADIUS + 1).min(grid.width());
-        let width = grid.width();
-        rows.flat_map(move |row| cols.clone().map(move |col| row * width + col))
+        // The field of view is 9 × 9: its radius fits `u16`.
+        let radius = u16::try_from(FOV_RADIUS).unwrap_or(u16::MAX);
+        let rows = cell.row.saturating_sub(radius)..=cell.row.saturating_add(radius);
+        let cols = cell.col.saturating_sub(radius)..=cell.col.saturating_add(radius);
+        // Cells off the map have no index and drop out.
+        rows.flat_map(move |row| cols.clone().map(move |col| Cell::new(row, col)))
+            .filter_map(|c| grid.index(c).ok())
             .filter_map(|i| self.occupant.get(i).copied())
             .filter(|a| *a != EMPTY)
             .map(|a| a as usize)

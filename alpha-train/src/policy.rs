@@ -64,7 +64,6 @@ pub enum PolicyError {
 /// from `cell` to agent i's goal. Computed once per episode, 2 bytes per cell per agent.
 #[derive(Debug, Clone)]
 pub struct GoalFields {
-    width: usize,
     fields: Vec<Vec<u16>>,
 }
 
@@ -79,19 +78,16 @@ impl GoalFields {
             distance_field(grid, *goal, &mut field, &mut queue)?;
             fields.push(field);
         }
-        Ok(GoalFields {
-            width: grid.width(),
-            fields,
-        })
+        Ok(GoalFields { fields })
     }
 
-    /// Distance from `cell` to agent `agent`'s goal ([`UNREACHABLE`] if none).
-    pub fn distance(&self, agent: usize, cell: Cell) -> u16 {
-        let i = usize::from(cell.row) * self.width + usize::from(cell.col);
-        self.fields
-            .get(agent)
-            .and_then(|f| f.get(i))
-            .copied()
+    /// Distance from `cell` of `grid` (the grid the fields were computed on) to agent `agent`'s
+    /// goal ([`UNREACHABLE`] if none, or for a cell off the map).
+    pub fn distance(&self, grid: &HostGrid, agent: usize, cell: Cell) -> u16 {
+        let field = self.fields.get(agent);
+        grid.index(cell)
+            .ok()
+            .and_then(|i| field?.get(i).copied())
             .unwrap_or(UNREACHABLE)
     }
 

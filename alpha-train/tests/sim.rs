@@ -182,7 +182,7 @@ fn shortest_path_runs_on_every_benchmark_scenario_without_collisions() {
         let solo = shortest_path_episode(&grid, &alone, EVALUATION_STEP_LIMIT).metrics;
         let fields = alpha_train::policy::GoalFields::new(&grid, alone.goals()).unwrap();
         assert!(solo.success, "{}", scen_path.display());
-        assert_eq!(solo.makespan, usize::from(fields.distance(0, alone.starts()[0])));
+        assert_eq!(solo.makespan, usize::from(fields.distance(&grid, 0, alone.starts()[0])));
         assert!(solo.makespan as f64 + 1e-6 >= scen.entries[0].optimal_length);
     }
 }

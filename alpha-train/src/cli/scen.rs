@@ -46,7 +46,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
         .starts()
         .iter()
         .enumerate()
-        .map(|(i, s)| f64::from(fields.distance(i, *s)))
+        .map(|(i, s)| f64::from(fields.distance(&grid, i, *s)))
         .collect();
     let name = map
         .file_name()
