@@ -160,7 +160,11 @@ fn open_map(out: &mut String, grid: &HostGrid, cell_px: u32) -> fmt::Result {
     // Obstacles as horizontal runs, one sub-path each.
     let mut d = String::new();
     for row in 0..h {
-        let blocked = |col: usize| !grid.is_free_index(row * w + col);
+        // Grid sides fit in u16 (`Error::SideTooLong`), so the conversions cannot fail on a grid's own cells.
+        let blocked = |col: usize| match (u16::try_from(row), u16::try_from(col)) {
+            (Ok(r), Ok(c)) => !grid.is_free(Cell::new(r, c)),
+            _ => true,
+        };
         let mut col = 0;
         while col < w {
             if blocked(col) {
