@@ -70,16 +70,21 @@ pub struct RobotConfig {
     pub choice: ActionChoice,
     /// Cells of the shortest path summarised by the intent record.
     pub horizon: usize,
+    /// Whether the collision checker ([`veto`]) runs on the proposed action. On for a robot;
+    /// off only to reproduce the paper's environment, where the simulator alone settles
+    /// conflicts (then [`Decision::vetoed`] is always false and `action == proposed`).
+    pub collision_checker: bool,
 }
 
 impl Default for RobotConfig {
-    /// Robot 0, int8, greedy, the default horizon.
+    /// Robot 0, int8, greedy, the default horizon, the collision checker on.
     fn default() -> Self {
         RobotConfig {
             id: 0,
             precision: Precision::Int8,
             choice: ActionChoice::Greedy,
             horizon: DEFAULT_INTENT_HORIZON,
+            collision_checker: true,
         }
     }
 }
@@ -295,7 +300,7 @@ impl<'a, const W: usize> Robot<'a, W> {
         let input = observation.normalise(self.network.feature_scales());
         let output = self.decide(&input)?;
         let proposed = self.choose(&output.logits, &input.valid);
-        let vetoed = veto(position, proposed, self.config.id, sensed, received);
+        let vetoed = self.config.collision_checker && veto(position, proposed, self.config.id, sensed, received);
         let action = if vetoed { Action::Wait } else { proposed };
         self.last_position = Some(position);
         self.last_action = action;

@@ -60,6 +60,7 @@ fn decision(c: &mut Criterion) {
             precision,
             choice: ActionChoice::Greedy,
             horizon: 10,
+            collision_checker: true,
         };
         let buffers = RobotBuffers {
             goal_field: &mut goal_field,

@@ -1,7 +1,7 @@
 //! Running an episode, and its record: a JSON file that replays to the same states.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use alpha_core::{Action, Cell, CellSlot, HostGrid, Outcome, resolve_joint_move};
 use serde::{Deserialize, Serialize};
@@ -160,8 +160,11 @@ impl EpisodeRecord {
 pub struct Episode {
     /// The metrics.
     pub metrics: EpisodeMetrics,
-    /// Wall time per joint step, policy included, in microseconds.
+    /// Wall time per joint step, policy and simulator, in microseconds.
     pub step_time_us: f64,
+    /// Of that, the policy's share (choosing the team's actions), in microseconds per step; the
+    /// simulator's is [`EpisodeMetrics::sim_time_us`].
+    pub policy_time_us: f64,
     /// The joint steps, when recording was asked for.
     pub steps: Option<Vec<RecordedStep>>,
 }
@@ -178,8 +181,11 @@ pub fn run_episode(
     let mut actions = vec![Action::Wait; instance.agents()];
     let mut steps = record.then(Vec::new);
     let start = Instant::now();
+    let mut policy_time = Duration::ZERO;
     while !sim.solved() && sim.steps() < limit {
+        let choosing = Instant::now();
         policy.act(&sim, &mut actions)?;
+        policy_time += choosing.elapsed();
         let report = sim.step(&actions)?;
         if let Some(steps) = steps.as_mut() {
             steps.push(RecordedStep {
@@ -189,10 +195,11 @@ pub fn run_episode(
         }
     }
     let metrics = sim.metrics(limit);
-    let step_time_us = start.elapsed().as_secs_f64() * 1e6 / sim.steps().max(1) as f64;
+    let per_step = |time: Duration| time.as_secs_f64() * 1e6 / sim.steps().max(1) as f64;
     Ok(Episode {
         metrics,
-        step_time_us,
+        step_time_us: per_step(start.elapsed()),
+        policy_time_us: per_step(policy_time),
         steps,
     })
 }

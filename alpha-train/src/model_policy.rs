@@ -106,15 +106,19 @@ pub struct ModelSettings {
     pub choice: ActionChoice,
     /// Cells of the shortest path summarised by an intent record.
     pub horizon: usize,
+    /// Whether each robot's own collision checker runs (the `onboard` protocol, as deployed);
+    /// off, the simulator's resolver alone settles conflicts (the paper's environment).
+    pub collision_checker: bool,
 }
 
 impl Default for ModelSettings {
-    /// Int8, greedy, the default intent horizon: what the robot runs.
+    /// Int8, greedy, the default intent horizon, the collision checker on: what the robot runs.
     fn default() -> Self {
         ModelSettings {
             precision: Precision::Int8,
             choice: ActionChoice::Greedy,
             horizon: DEFAULT_INTENT_HORIZON,
+            collision_checker: true,
         }
     }
 }
@@ -198,6 +202,7 @@ impl<'a> ModelPolicy<'a> {
                 precision: settings.precision,
                 choice: settings.choice,
                 horizon: settings.horizon,
+                collision_checker: settings.collision_checker,
             };
             let robot = Robot::new(grid, map_nodes, network, *goal, config, robot_buffers)
                 .map_err(|source| ModelPolicyError::Robot { robot: i, source })?;

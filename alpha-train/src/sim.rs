@@ -7,7 +7,7 @@
 
 use std::time::{Duration, Instant};
 
-use alpha_core::{Action, Cell, CellSlot, HostGrid, Outcome, resolve_joint_move};
+use alpha_core::{Action, Blocked, Cell, CellSlot, HostGrid, Outcome, resolve_joint_move};
 use serde::{Deserialize, Serialize};
 
 use crate::blocking::BlockingDetector;
@@ -119,6 +119,8 @@ pub struct Simulator {
     steps: usize,
     executed_collisions: usize,
     attempted_collisions: usize,
+    agent_stops: usize,
+    costs: Vec<usize>,
     elapsed: Duration,
 }
 
@@ -145,6 +147,8 @@ impl Simulator {
             steps: 0,
             executed_collisions: 0,
             attempted_collisions: 0,
+            agent_stops: 0,
+            costs: vec![0; n],
             elapsed: Duration::ZERO,
         })
     }
@@ -223,6 +227,24 @@ impl Simulator {
             }
         }
         self.attempted_collisions += self.outcomes.iter().filter(|o| o.collided()).count();
+        self.agent_stops += self
+            .outcomes
+            .iter()
+            .filter(|o| **o == Outcome::Blocked(Blocked::Agent))
+            .count();
+        // An agent's cost is the last step it was off its goal, before or after the step.
+        let step = self.steps + 1;
+        for (((cost, before), after), goal) in self
+            .costs
+            .iter_mut()
+            .zip(&self.positions)
+            .zip(&self.next)
+            .zip(&self.goals)
+        {
+            if before != goal || after != goal {
+                *cost = step;
+            }
+        }
         for ((previous, before), after) in self.previous_cells.iter_mut().zip(&self.positions).zip(&self.next) {
             *previous = (before != after).then_some(*before);
         }
@@ -247,8 +269,10 @@ impl Simulator {
             success,
             arrival_rate: self.arrived() as f64 / n as f64,
             attempted_collisions: self.attempted_collisions,
+            agent_stops: self.agent_stops,
             executed_collisions: self.executed_collisions,
-            step_time_us: if self.steps == 0 {
+            sum_of_costs: self.costs.iter().sum(),
+            sim_time_us: if self.steps == 0 {
                 0.0
             } else {
                 self.elapsed.as_secs_f64() * 1e6 / self.steps as f64
@@ -292,10 +316,22 @@ pub struct EpisodeMetrics {
     pub arrival_rate: f64,
     /// Moves that the collision checker refused (obstacle, map edge or agent conflict).
     pub attempted_collisions: usize,
+    /// Of those, the moves refused because of another agent (vertex or swap conflict): how often
+    /// the simulator's resolver had to stop a collision. 0 when every robot's own collision
+    /// checker is on and correct.
+    #[serde(default)]
+    pub agent_stops: usize,
     /// Collisions that happened in the executed states (always 0 unless the checker is broken).
     pub executed_collisions: usize,
-    /// Wall time of the simulator's joint step (resolver and bookkeeping), microseconds per step.
-    pub step_time_us: f64,
+    /// Sum of costs: for each agent, the last step after which it arrived on its goal and
+    /// stayed (0 for an agent that started there and never left); an agent off its goal at the
+    /// end counts every step of the episode.
+    #[serde(default)]
+    pub sum_of_costs: usize,
+    /// Wall time of the simulator's joint step alone (resolver and bookkeeping, not the policy),
+    /// microseconds per step.
+    #[serde(alias = "step_time_us")]
+    pub sim_time_us: f64,
 }
 
 /// Means over several episodes: the paper's MS, AR and SR columns.

@@ -35,6 +35,34 @@ fn solved_episode_metrics() {
     assert_eq!(m.steps, 4);
     assert_eq!(m.arrival_rate, 1.0);
     assert_eq!(m.executed_collisions, 0);
+    assert_eq!(m.sum_of_costs, 4 + 2, "each agent costs the step it arrived for good");
+    assert_eq!(m.agent_stops, 0);
+}
+
+#[test]
+fn sum_of_costs_counts_the_last_arrival() {
+    // Agent 0 starts on its goal and must step aside for agent 1 to pass in a corridor with a
+    // side pocket; its cost is the step it came back, not 0.
+    let grid = grid_from(&["....", "@.@@"]);
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(0, 1), Cell::new(0, 0)],
+        vec![Cell::new(0, 1), Cell::new(0, 3)],
+    )
+    .unwrap();
+    let mut sim = Simulator::new(grid, &instance, Rewards::default()).unwrap();
+    for actions in [
+        [Action::Down, Action::Wait],
+        [Action::Wait, Action::Right],
+        [Action::Up, Action::Right],
+        [Action::Wait, Action::Right],
+    ] {
+        sim.step(&actions).unwrap();
+    }
+    let m = sim.metrics(10);
+    assert!(m.success);
+    assert_eq!(m.sum_of_costs, 3 + 4);
+    assert_eq!(m.agent_stops, 0);
 }
 
 #[test]
@@ -54,6 +82,15 @@ fn deadlocked_episode_metrics() {
     assert_eq!(m.makespan, 20, "a failure counts as the step limit");
     assert_eq!(m.arrival_rate, 0.0);
     assert_eq!(m.attempted_collisions, 40);
+    assert_eq!(
+        m.agent_stops, 40,
+        "every refused move was refused because of the other agent"
+    );
+    assert_eq!(
+        m.sum_of_costs,
+        2 * 20,
+        "an agent off its goal at the end counts every step"
+    );
     assert_eq!(m.executed_collisions, 0);
     let steps = episode.steps.unwrap();
     assert!(

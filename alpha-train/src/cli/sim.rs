@@ -259,14 +259,15 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
             record.write(path)?;
         }
         metrics.push(episode.metrics);
-        times.push(episode.step_time_us);
+        times.push((episode.step_time_us, episode.policy_time_us));
         labels.push(label.clone());
         vetoes.push(episode_vetoes);
         failures.push(failure);
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let summary = Summary::of(&metrics, &times);
+    let step_times: Vec<f64> = times.iter().map(|t| t.0).collect();
+    let summary = Summary::of(&metrics, &step_times);
     let total_vetoes: Option<usize> = model.as_ref().map(|_| vetoes.iter().flatten().sum());
     let plans = matches!(&args.policy, PolicyArg::Builtin(name) if name.solver().is_some());
     let total_failures: Option<usize> = plans.then(|| failures.iter().flatten().count());
@@ -276,11 +277,19 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
             .zip(&metrics)
             .zip(&vetoes)
             .zip(&failures)
-            .map(|(((l, m), v), f)| {
+            .zip(&times)
+            .map(|((((l, m), v), f), (step, policy))| {
                 let failure = f
                     .as_ref()
                     .map(|f| serde_json::json!({"reason": f.kind(), "message": f.describe()}));
-                serde_json::json!({"instance": l, "metrics": m, "vetoes": v, "planner_failure": failure})
+                serde_json::json!({
+                    "instance": l,
+                    "metrics": m,
+                    "step_time_us": step,
+                    "policy_time_us": policy,
+                    "vetoes": v,
+                    "planner_failure": failure,
+                })
             })
             .collect();
         outln!(
