@@ -1,8 +1,9 @@
 //! `alpha-train`: the host side of alpha-rs.
 //!
 //! Map files and generators, instance sampling, the multi-agent simulator, pictures, weight
-//! blobs ([`model`]) and the learned policy in the simulator ([`model_policy`]), and the `alpha`
-//! command. Every observation and every joint move goes through `alpha-core`.
+//! blobs ([`model`]) and the learned policy in the simulator ([`model_policy`]), SVG line charts
+//! of evaluation results ([`plot`]), and the `alpha` command. Every observation and every joint
+//! move goes through `alpha-core`.
 
 #![deny(clippy::unwrap_used, clippy::expect_used)]
 
@@ -17,6 +18,7 @@ pub mod instance;
 pub mod model;
 pub mod model_policy;
 pub mod movingai;
+pub mod plot;
 pub mod policy;
 pub mod render;
 pub mod sim;
