@@ -286,16 +286,16 @@ impl Axis {
     }
 }
 
-/// A rounded tick step for a raw one: 1, 2 or 5 times a power of ten, with that power.
+/// A rounded tick step near a raw one: 1, 2 or 5 times a power of ten (the nearest on a log
+/// scale), with that power.
 fn nice_step(raw: f64) -> (f64, i32) {
     let mut exponent = raw.log10().floor() as i32;
-    let magnitude = 10f64.powi(exponent);
-    let fraction = raw / magnitude;
-    let multiple = if fraction <= 1.0 {
+    let fraction = raw / 10f64.powi(exponent);
+    let multiple = if fraction < 1.5 {
         1.0
-    } else if fraction <= 2.0 {
+    } else if fraction < 3.0 {
         2.0
-    } else if fraction <= 5.0 {
+    } else if fraction < 7.0 {
         5.0
     } else {
         exponent += 1;
@@ -559,7 +559,7 @@ fn draw(figure: &Figure, options: &PlotOptions) -> Result<String, fmt::Error> {
         panel_count * (left + plot_width) + (panel_count - 1.0) * gap
     };
 
-    let spacing = font * 1.5;
+    let spacing = font * 1.2;
     let mut entries: Vec<Entry> = labels
         .iter()
         .enumerate()
