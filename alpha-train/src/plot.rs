@@ -613,6 +613,11 @@ fn draw(figure: &Figure, options: &PlotOptions) -> Result<String, fmt::Error> {
     )?;
 
     let panels_x = (OUTER + (inner_width - panels_width) / 2.0).round();
+    let shared = Shared {
+        figure,
+        labels: &labels,
+        font,
+    };
     for (index, (panel, (x_axis, y_axis))) in figure.panels.iter().zip(&axes).enumerate() {
         let area = Area {
             x: panels_x + index as f64 * (left + plot_width + gap) + left,
@@ -621,19 +626,7 @@ fn draw(figure: &Figure, options: &PlotOptions) -> Result<String, fmt::Error> {
             height: plot_height,
             margin: left,
         };
-        let y_label = (index == 0).then_some(figure.y_label.as_str());
-        draw_panel(
-            &mut out,
-            index,
-            panel,
-            x_axis,
-            y_axis,
-            &area,
-            &figure.x_label,
-            y_label,
-            &labels,
-            font,
-        )?;
+        draw_panel(&mut out, &shared, index, panel, (x_axis, y_axis), &area)?;
     }
 
     if !entries.is_empty() {
@@ -676,19 +669,22 @@ fn dash_attribute(dash: &str) -> String {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What every panel draws with: the figure's labels, the legend's order and the font size.
+struct Shared<'a> {
+    figure: &'a Figure,
+    labels: &'a [&'a str],
+    font: f64,
+}
+
 fn draw_panel(
     out: &mut String,
+    shared: &Shared<'_>,
     index: usize,
     panel: &Panel,
-    x_axis: &Axis,
-    y_axis: &Axis,
+    (x_axis, y_axis): (&Axis, &Axis),
     area: &Area,
-    x_label: &str,
-    y_label: Option<&str>,
-    labels: &[&str],
-    font: f64,
 ) -> fmt::Result {
+    let Shared { figure, labels, font } = *shared;
     let Area {
         x, y, width, height, ..
     } = *area;
@@ -741,11 +737,11 @@ fn draw_panel(
     }
     writeln!(out, r#""/>"#)?;
 
-    // Labels left to right, each kept only when clear of the last kept one.
+    // Labels left to right, each kept only when half an em or more clear of the last kept one.
     let mut last_right = f64::NEG_INFINITY;
     for (px, label) in &x_ticks {
         let half = text_width(label, font) / 2.0;
-        if px - half < last_right + 4.0 {
+        if px - half < last_right + font * 0.6 {
             continue;
         }
         last_right = px + half;
@@ -770,14 +766,14 @@ fn draw_panel(
         r#"<text class="x-label" x="{:.2}" y="{:.2}" text-anchor="middle" fill="{INK}">{}</text>"#,
         x + width / 2.0,
         bottom + TICK + font * 2.6,
-        escape(&fit(x_label, width, font))
+        escape(&fit(&figure.x_label, width, font))
     )?;
-    if let Some(y_label) = y_label {
+    if index == 0 {
         let (lx, ly) = (x - area.margin + font * 1.1, y + height / 2.0);
         writeln!(
             out,
             r#"<text class="y-label" x="{lx:.2}" y="{ly:.2}" text-anchor="middle" transform="rotate(-90 {lx:.2} {ly:.2})" fill="{INK}">{}</text>"#,
-            escape(&fit(y_label, height, font))
+            escape(&fit(&figure.y_label, height, font))
         )?;
     }
 
