@@ -1,15 +1,20 @@
 //! Map generators and instance sampling: sizes, connectivity (against an independent flood
-//! fill), determinism, room-map statistics, and instance invariants.
+//! fill), determinism, room-map statistics (density, detour, loops between rooms), the mean
+//! detour, and instance invariants.
 
 use std::collections::HashSet;
 
 use alpha_core::{Cell, HostGrid, UNREACHABLE, distance_field};
 use alpha_train::generate::{
-    FreeSpace, GenerateError, MAX_SIZE, MIN_SIZE, MapKind, MazeParams, RandomParams, RoomParams, WarehouseParams,
-    free_space, generate, is_connected, maze_map, random_map, room_map, warehouse_map,
+    DoorRule, FreeSpace, GenerateError, MAX_SIZE, MIN_SIZE, MapKind, MazeParams, RandomParams, RoomParams,
+    WarehouseParams, free_space, generate, is_connected, maze_map, mean_detour, random_map, room_layout, room_map,
+    warehouse_map,
 };
 use alpha_train::instance::{SampleError, sample_instance};
 use proptest::prelude::*;
+
+mod common;
+use common::grid_from;
 
 const SIZES: [usize; 5] = [8, 10, 20, 40, 64];
 
@@ -161,7 +166,10 @@ fn maps_are_pinned() {
     assert_eq!(prints, PINNED);
 }
 
-const PINNED: [u64; 4] = [
+/// Room (paper's doors), room-tree (the earlier room generator's maps, unchanged), random,
+/// warehouse, maze.
+const PINNED: [u64; 5] = [
+    0x0b9f_2c33_580e_460b,
     0x1ef6_ba64_b061_46c5,
     0x05f4_0a67_d757_8e6b,
     0xb596_83a9_6da9_73e5,
@@ -207,6 +215,82 @@ fn room_maps_look_like_rooms() {
             picture(&grid)
         );
     }
+}
+
+/// Rooms over 40 seeds per side: the paper's doors (the default) give connected maps with
+/// short detours and loops between rooms; the tree variant gives no loop and longer detours.
+#[test]
+fn room_doors_make_loops_and_short_detours() {
+    const SEEDS: u64 = 40;
+    const PAIRS: usize = 300;
+    let tree = RoomParams {
+        doors: DoorRule::Tree,
+        ..RoomParams::default()
+    };
+    for size in [20, 40, 60] {
+        let (mut detour, mut tree_detour, mut cycles, mut with_loops, mut obstacles) = (0.0, 0.0, 0, 0, 0.0);
+        for seed in 0..SEEDS {
+            let layout = room_layout(size, seed, &RoomParams::default()).unwrap();
+            check_map(&layout.grid, MapKind::Room, size, seed);
+            assert_eq!(layout, room_layout(size, seed, &RoomParams::default()).unwrap());
+            assert_eq!(layout.grid, generate(MapKind::Room, size, seed).unwrap());
+            let loops = layout.independent_cycles();
+            cycles += loops;
+            with_loops += usize::from(loops >= 1);
+            detour += mean_detour(&layout.grid, PAIRS, seed).unwrap();
+            obstacles += density(&layout.grid);
+
+            let tree_layout = room_layout(size, seed, &tree).unwrap();
+            check_map(&tree_layout.grid, MapKind::RoomTree, size, seed);
+            assert_eq!(tree_layout.grid, generate(MapKind::RoomTree, size, seed).unwrap());
+            assert_eq!(tree_layout.independent_cycles(), 0, "tree {size} seed {seed}");
+            assert_eq!(
+                tree_layout.doors.len() + 1,
+                tree_layout.rooms,
+                "tree {size} seed {seed}"
+            );
+            tree_detour += mean_detour(&tree_layout.grid, PAIRS, seed).unwrap();
+        }
+        let maps = SEEDS as f64;
+        let (detour, tree_detour) = (detour / maps, tree_detour / maps);
+        eprintln!(
+            "room {size}×{size}, {SEEDS} seeds: mean detour {detour:.3} (tree {tree_detour:.3}), \
+             independent cycles {:.2} a map, {with_loops} maps with loops, obstacle density {:.3}",
+            cycles as f64 / maps,
+            obstacles / maps
+        );
+        assert!(
+            detour < tree_detour,
+            "room {size}: detour {detour} against tree {tree_detour}"
+        );
+        if size == 40 {
+            assert!(detour <= 1.65, "room 40: mean detour {detour}");
+        }
+        if size >= 40 {
+            assert!(
+                4 * with_loops >= 3 * SEEDS as usize,
+                "room {size}: {with_loops} maps with loops"
+            );
+        }
+    }
+}
+
+#[test]
+fn mean_detour_is_path_over_manhattan() {
+    let open = HostGrid::new(12, 9).unwrap();
+    assert_eq!(mean_detour(&open, 100, 3), Some(1.0));
+    // A U of 7 cells: from one tip to the other is 2 by Manhattan distance, 6 by the path. Over
+    // its 42 ordered pairs the ratio averages 76/63 ≈ 1.206.
+    let u = grid_from(&[".@.", ".@.", "..."]);
+    let detour = mean_detour(&u, 4000, 1).unwrap();
+    assert!((detour - 76.0 / 63.0).abs() < 0.03, "{detour}");
+    assert_eq!(mean_detour(&u, 4000, 1), Some(detour), "not deterministic");
+    assert_eq!(mean_detour(&u, 0, 1), None);
+    let single = grid_from(&["@.@"]);
+    assert_eq!(mean_detour(&single, 10, 1), None);
+    // Two cells that cannot reach each other: no pair to measure.
+    let split = grid_from(&[".@."]);
+    assert_eq!(mean_detour(&split, 10, 1), None);
 }
 
 #[test]
@@ -361,7 +445,9 @@ fn map_kind_names() {
     assert_eq!(MapKind::Room.to_string(), "room");
     let err = "city".parse::<MapKind>().unwrap_err();
     assert_eq!(err, GenerateError::UnknownKind("city".to_owned()));
-    assert!(err.to_string().contains("room, random, warehouse or maze"));
+    assert!(err.to_string().contains("room, room-tree, random, warehouse or maze"));
+    assert_eq!("room-tree".parse::<MapKind>().unwrap(), MapKind::RoomTree);
+    assert_eq!(serde_json::to_string(&MapKind::RoomTree).unwrap(), "\"room-tree\"");
 }
 
 #[allow(clippy::unwrap_used, reason = "a test helper: a failure is a test failure")]

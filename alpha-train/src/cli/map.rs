@@ -4,12 +4,17 @@ use std::path::{Path, PathBuf};
 
 use alpha_core::{HostGrid, Thinning};
 use alpha_train::features::MapFeatures;
-use alpha_train::generate::{MapKind, free_space, generate};
+use alpha_train::generate::{MapKind, free_space, generate, mean_detour};
 use alpha_train::movingai::MovingAiMap;
 use alpha_train::render::{Picture, Rgb};
 use clap::Subcommand;
 
 use super::{SkeletonArg, map_features, read_grid};
+
+/// Random pairs of free cells behind the mean detour `map info` prints.
+const DETOUR_PAIRS: usize = 2000;
+/// Seed of those pairs.
+const DETOUR_SEED: u64 = 0;
 
 /// Colour of skeleton cells in `map show --nodes`.
 const SKELETON_COLOUR: Rgb = Rgb::new(158, 202, 225);
@@ -22,8 +27,9 @@ pub enum Args {
     /// Generate a seeded map (the same seed always gives the same map) and write it as a
     /// MovingAI `.map` file. All free cells of a generated map form one connected region.
     Gen {
-        /// Map family: room (the paper's room-like maps), random (obstacle density 0.2),
-        /// warehouse (shelf blocks and aisles) or maze (corridors).
+        /// Map family: room (the paper's room-like maps, doors at random, rooms in loops),
+        /// room-tree (the same rooms joined as a tree, one way into each), random (obstacle
+        /// density 0.2), warehouse (shelf blocks and aisles) or maze (corridors).
         #[arg(long, value_parser = parse_kind)]
         kind: MapKind,
         /// Side of the square map, in cells.
@@ -54,7 +60,8 @@ pub enum Args {
         #[arg(long, value_enum, default_value_t = SkeletonArg::Medial)]
         skeleton: SkeletonArg,
     },
-    /// Print a map's size, free cells and obstacle density.
+    /// Print a map's size, free cells, obstacle density, connectivity and mean detour (shortest
+    /// path over Manhattan distance, averaged over random pairs of free cells).
     Info {
         /// The `.map` file.
         map: PathBuf,
@@ -119,6 +126,13 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
                 grid.obstacle_count() as f64 / grid.cell_count() as f64,
                 free_space(&grid)
             );
+            match mean_detour(&grid, DETOUR_PAIRS, DETOUR_SEED) {
+                Some(detour) => outln!(
+                    out,
+                    "mean detour {detour:.2} ({DETOUR_PAIRS} random pairs of free cells, seed {DETOUR_SEED})"
+                ),
+                None => outln!(out, "mean detour: no pair of connected free cells"),
+            }
             Ok(())
         }
     }

@@ -1,4 +1,5 @@
-//! Seeded map generators: room-like, random, warehouse and maze maps.
+//! Seeded map generators: room-like, random, warehouse and maze maps, and the mean detour that
+//! tells how roundabout a map's shortest paths are.
 //!
 //! Every generator makes a square `size × size` [`HostGrid`] with
 //! [`MIN_SIZE`]` ≤ size ≤ `[`MAX_SIZE`], draws all its randomness from
@@ -11,7 +12,8 @@
 //!
 //! | kind | function | algorithm (parameters) |
 //! |------|----------|------------------------|
-//! | [`MapKind::Room`] | [`room_map`] | border walls, about `size / line_spacing` full wall lines each way, some segments removed, doors until connected ([`RoomParams`]) |
+//! | [`MapKind::Room`] | [`room_map`] | border walls, about `size / line_spacing` full wall lines each way, some segments removed, doors at random in wall segments until connected, loops between rooms ([`RoomParams`]) |
+//! | [`MapKind::RoomTree`] | [`room_map`] | the same walls, doors only between rooms not yet connected: a tree of rooms ([`DoorRule::Tree`]) |
 //! | [`MapKind::Random`] | [`random_map`] | each cell an obstacle with probability `density`, largest free region kept ([`RandomParams`]) |
 //! | [`MapKind::Warehouse`] | [`warehouse_map`] | rows of shelf blocks between aisles, free margin ([`WarehouseParams`]) |
 //! | [`MapKind::Maze`] | [`maze_map`] | randomized depth-first search on a coarse lattice plus a few loops ([`MazeParams`]) |
@@ -27,7 +29,7 @@ mod warehouse;
 use core::fmt;
 use core::str::FromStr;
 
-use alpha_core::HostGrid;
+use alpha_core::{HostGrid, UNREACHABLE, distance_field};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -35,7 +37,7 @@ use serde::{Deserialize, Serialize};
 pub(crate) use canvas::Canvas;
 pub use maze::{MazeParams, maze_map};
 pub use random::{RandomParams, random_map};
-pub use room::{RoomParams, room_map};
+pub use room::{DoorRule, RoomLayout, RoomParams, room_layout, room_map};
 pub use warehouse::{WarehouseParams, warehouse_map};
 
 /// Smallest side of a generated map.
@@ -48,8 +50,13 @@ pub const MAX_SIZE: usize = 256;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum MapKind {
-    /// Room-like maps: rooms of varying number, size and shape joined by narrow doors.
+    /// Room-like maps, the paper's: rooms of varying number, size and shape joined by narrow
+    /// doors opened at random, so rooms have several ways in ([`DoorRule::Random`]).
     Room,
+    /// Room-like maps whose rooms form a tree: one door into every room but the first, long
+    /// detours ([`DoorRule::Tree`]). Named `room-tree`.
+    #[serde(rename = "room-tree")]
+    RoomTree,
     /// PRIMAL-style random obstacles.
     Random,
     /// Shelf blocks separated by one-cell aisles.
@@ -60,12 +67,19 @@ pub enum MapKind {
 
 impl MapKind {
     /// All kinds, in declaration order.
-    pub const ALL: [MapKind; 4] = [MapKind::Room, MapKind::Random, MapKind::Warehouse, MapKind::Maze];
+    pub const ALL: [MapKind; 5] = [
+        MapKind::Room,
+        MapKind::RoomTree,
+        MapKind::Random,
+        MapKind::Warehouse,
+        MapKind::Maze,
+    ];
 
-    /// The kind's name: `room`, `random`, `warehouse` or `maze`.
+    /// The kind's name: `room`, `room-tree`, `random`, `warehouse` or `maze`.
     pub const fn as_str(self) -> &'static str {
         match self {
             MapKind::Room => "room",
+            MapKind::RoomTree => "room-tree",
             MapKind::Random => "random",
             MapKind::Warehouse => "warehouse",
             MapKind::Maze => "maze",
@@ -82,7 +96,7 @@ impl fmt::Display for MapKind {
 impl FromStr for MapKind {
     type Err = GenerateError;
 
-    /// Parses `room`, `random`, `warehouse` or `maze` (ASCII case-insensitive).
+    /// Parses `room`, `room-tree`, `random`, `warehouse` or `maze` (ASCII case-insensitive).
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         MapKind::ALL
             .into_iter()
@@ -114,8 +128,8 @@ pub enum GenerateError {
         /// What is wrong.
         message: String,
     },
-    /// A map kind name that is not `room`, `random`, `warehouse` or `maze`.
-    #[error("unknown map kind {0:?}: expected room, random, warehouse or maze")]
+    /// A map kind name that is not `room`, `room-tree`, `random`, `warehouse` or `maze`.
+    #[error("unknown map kind {0:?}: expected room, room-tree, random, warehouse or maze")]
     UnknownKind(String),
     /// The grid rejected the map (not expected for sizes within range).
     #[error("grid error: {0}")]
@@ -128,6 +142,14 @@ pub enum GenerateError {
 pub fn generate(kind: MapKind, size: usize, seed: u64) -> Result<HostGrid, GenerateError> {
     match kind {
         MapKind::Room => room_map(size, seed, &RoomParams::default()),
+        MapKind::RoomTree => room_map(
+            size,
+            seed,
+            &RoomParams {
+                doors: DoorRule::Tree,
+                ..RoomParams::default()
+            },
+        ),
         MapKind::Random => random_map(size, seed, &RandomParams::default()),
         MapKind::Warehouse => warehouse_map(size, seed, &WarehouseParams::default()),
         MapKind::Maze => maze_map(size, seed, &MazeParams::default()),
@@ -172,6 +194,40 @@ pub fn free_space(grid: &HostGrid) -> FreeSpace {
         1 => FreeSpace::Connected,
         regions => FreeSpace::Split { regions },
     }
+}
+
+/// The mean detour of `grid`: over `pairs` random pairs of distinct free cells, the mean of
+/// the shortest-path (BFS, 4-connected) distance between the two cells divided by their
+/// Manhattan distance. 1 on an open map; the longer the way round walls, the higher.
+///
+/// The pairs are drawn from `seed`, uniformly and independently: the first cell among all free
+/// cells, the second among the others. Pairs whose cells cannot reach each other (a split map)
+/// are left out of the mean. `None` when no pair could be measured: `pairs` is 0, fewer than 2
+/// free cells, or every pair drawn was split. One BFS per pair.
+pub fn mean_detour(grid: &HostGrid, pairs: usize, seed: u64) -> Option<f64> {
+    let free: Vec<usize> = (0..grid.cell_count()).filter(|&i| grid.is_free_index(i)).collect();
+    if free.len() < 2 {
+        return None;
+    }
+    let mut rng = seeded_rng(seed);
+    let mut dist = vec![0; grid.cell_count()];
+    let mut queue = vec![0; grid.cell_count()];
+    let (mut sum, mut measured) = (0.0, 0usize);
+    for _ in 0..pairs {
+        let first = below(&mut rng, free.len());
+        let second = (first + 1 + below(&mut rng, free.len() - 1)) % free.len();
+        let (a, b) = (free[first], free[second]);
+        let (Some(from), Some(to)) = (grid.cell(a), grid.cell(b)) else {
+            continue;
+        };
+        distance_field(grid, from, &mut dist, &mut queue).ok()?;
+        if dist[b] == UNREACHABLE {
+            continue;
+        }
+        sum += f64::from(dist[b]) / f64::from(from.manhattan(to));
+        measured += 1;
+    }
+    (measured > 0).then(|| sum / measured as f64)
 }
 
 /// Checks `size` against [`MIN_SIZE`]`..=`[`MAX_SIZE`].
