@@ -12,7 +12,7 @@ const MAP: &str = "type octile\nheight 3\nwidth 4\nmap\n....\n.@@.\n....\n";
 fn a_first_session_works() {
     let dir = tempfile::tempdir().unwrap();
     let d = |n: &str| dir.path().join(n).display().to_string();
-    for kind in ["room", "random", "warehouse", "maze"] {
+    for kind in ["room", "room-tree", "random", "warehouse", "maze"] {
         alpha()
             .args([
                 "map",
@@ -46,7 +46,12 @@ fn a_first_session_works() {
         .success();
     let info = alpha().args(["map", "info", &d("m.map")]).output().unwrap();
     assert!(info.status.success());
-    assert!(String::from_utf8_lossy(&info.stdout).contains("free space connected"));
+    let info = String::from_utf8_lossy(&info.stdout);
+    assert!(info.contains("free space connected"), "{info}");
+    assert!(
+        info.contains("mean detour ") && info.contains("(2000 random pairs of free cells, seed 0)"),
+        "{info}"
+    );
     alpha()
         .args(["map", "show", &d("m.map"), "-o", &d("m.svg")])
         .assert()

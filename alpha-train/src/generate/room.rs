@@ -11,15 +11,14 @@ use super::{GenerateError, MapKind, below, check_probability, check_size, invali
 /// How [`room_map`] opens the doors between rooms.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum DoorRule {
-    /// The paper's: the wall segments are visited in random order and each one that separates
-    /// two rooms gets one door at a random cell, until all free space is connected. A door may
-    /// join rooms that are already connected, so the rooms form loops and most rooms have
-    /// several ways in.
+    /// The paper's: repeatedly one door at a random cell of a random wall segment between two
+    /// rooms, until all free space is connected. Doors also join rooms already connected, so
+    /// the rooms form loops and most rooms have several ways in.
     #[default]
     Random,
     /// Randomized Kruskal: wall cells between two regions, in random order, each opened only
-    /// when its regions are not yet connected. The rooms form a tree: one way into every room
-    /// but the first, long detours.
+    /// when its regions are not yet connected. The rooms form a tree: one way from any room to
+    /// any other, long detours.
     Tree,
 }
 
@@ -212,10 +211,12 @@ impl Segment {
         }
     }
 
-    /// The cells on either side of cell `i` of the segment, across the line.
-    fn across(&self, canvas: &Canvas, i: usize) -> (usize, usize) {
+    /// The two cells beside the segment's first cell, across the line (lines keep off the
+    /// border, so both are on the map).
+    fn beside(&self, canvas: &Canvas) -> (usize, usize) {
         let step = if self.horizontal { canvas.width } else { 1 };
-        (i - step, i + step)
+        let first = self.cell(canvas, 0);
+        (first - step, first + step)
     }
 }
 
@@ -230,7 +231,7 @@ fn open_segment_doors(
 ) -> Vec<(usize, usize)> {
     // The cells beside a segment, on each side, lie in one room: no other line runs there.
     let sides = |segment: &Segment| {
-        let (a, b) = segment.across(canvas, segment.cell(canvas, 0));
+        let (a, b) = segment.beside(canvas);
         (rooms.label[a], rooms.label[b])
     };
     let between: Vec<(Segment, (usize, usize))> = kept
