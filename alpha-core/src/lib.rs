@@ -22,7 +22,11 @@
 //!    network's normalised [`NetworkInput`].
 //! 4. [`network`]: the [`NetConfig`] and its tensor table, the weight [`Blob`], the layers of
 //!    [`network::nn`] and the assembled [`Network`] (one forward pass).
-//! 5. [`robot`]: [`Robot`], the per-robot decision API that runs all of the above.
+//! 5. [`shield`]: [`pibt_step`], one step of PIBT over every agent's ranked actions, which turns
+//!    them into a collision-free joint move, and [`update_priorities`], PIBT's priority rule.
+//!    Uses only [`world`].
+//! 6. [`robot`]: [`Robot`], the per-robot decision API that runs the world, map, observation and
+//!    network layers.
 //!
 //! Besides: [`capacity`], every fixed capacity and what it costs; [`error`], the error of the
 //! lower layers (it depends on [`Cell`] alone).
@@ -36,6 +40,7 @@ pub mod map;
 pub mod network;
 pub mod observation;
 pub mod robot;
+pub mod shield;
 pub mod world;
 
 pub use error::Error;
@@ -50,6 +55,9 @@ pub use network::{blob, config as net_config, nn};
 pub use observation::{
     Intent, LocalView, NetworkInput, NodeFeature, Observation, StaticGraph, fov, intent, local_view, observe,
     path_ahead, static_graph,
+};
+pub use shield::{
+    FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, pibt, pibt_step, update_priorities,
 };
 pub use world::{
     Action, Blocked, Cell, CellSlot, FirmwareGrid, Grid, HostGrid, MAX_CELLS, Outcome, UNREACHABLE, ValidActions,

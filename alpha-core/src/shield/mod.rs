@@ -1,0 +1,14 @@
+//! Layer 5, the shield: turns every agent's ranked actions into a collision-free joint move.
+//!
+//! A learned policy proposes moves that collide. Where the world's
+//! [`resolve_joint_move`](crate::resolve_joint_move) keeps colliding agents in place (the paper's
+//! environment), the shield plans the joint move so that no collision arises: [`pibt_step`] is one
+//! step of PIBT (priority inheritance with backtracking, Okumura et al., IJCAI 2019) over the
+//! agents' preference lists, and [`update_priorities`] is PIBT's priority rule. Depends only on
+//! [`world`](crate::world).
+
+pub mod pibt;
+
+pub use pibt::{
+    FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, pibt_step, update_priorities,
+};
