@@ -1,7 +1,13 @@
 //! Policies: what every agent chooses to do at each step.
 
-use alpha_core::{Action, Cell, HostGrid, UNREACHABLE, descend, distance_field};
+use alpha_core::{
+    Action, Cell, HostGrid, HostPibtScratch, PibtSlot, Preferences, UNREACHABLE, descend, distance_field, pibt_step,
+    update_priorities,
+};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
+use crate::generate::shuffle_prefix;
 use crate::sim::Simulator;
 
 /// A decision rule for the whole team, called once per joint step.
@@ -47,6 +53,9 @@ pub enum PolicyError {
         /// The simulator's goal of the agent (`None`: the simulator has no such agent).
         expected: Option<Cell>,
     },
+    /// The PIBT shield refused the team's state.
+    #[error("the PIBT shield failed")]
+    Shield(#[source] alpha_core::Error),
     /// A robot's decision failed.
     #[error("robot {robot}: {stage} failed")]
     Robot {
@@ -132,6 +141,101 @@ impl Policy for ShortestPath {
             *action = shortest_path_action(sim.grid(), &self.fields, i, *cell);
         }
         Ok(())
+    }
+}
+
+/// Agent `agent`'s five actions on `cell` ranked by the distance of the cell each leads to from
+/// the agent's goal, shortest first: waiting is ranked by the distance of `cell` itself, like any
+/// other candidate cell, a cell cut off from the goal comes after every reachable one, and a move
+/// off the map or into an obstacle comes last. Ties are broken by a uniformly random order of the
+/// five actions, drawn from `rng` (five draws a call).
+pub fn shortest_path_preferences(
+    grid: &HostGrid,
+    fields: &GoalFields,
+    agent: usize,
+    cell: Cell,
+    rng: &mut ChaCha8Rng,
+) -> Preferences {
+    let mut ranked = Action::ALL;
+    shuffle_prefix(rng, &mut ranked, Action::ALL.len());
+    // A stable sort keeps the random order among equal distances.
+    ranked.sort_by_key(|action| {
+        grid.step(cell, *action)
+            .filter(|c| grid.is_free(*c))
+            .map_or(u32::MAX, |c| u32::from(fields.distance(grid, agent, c)))
+    });
+    ranked
+}
+
+/// Plain PIBT with shortest-path preferences: the classical decentralized baseline that every
+/// learned policy must beat. Each step every agent ranks its actions with
+/// [`shortest_path_preferences`] (ties in a random order from a ChaCha8 stream seeded once per
+/// episode: the same seed gives the same episode), alpha-core's [`pibt_step`] turns the rankings
+/// into a collision-free joint move, and [`update_priorities`] applies PIBT's priority rule to the
+/// cells the agents move to (every priority starts at 0).
+#[derive(Debug, Clone)]
+pub struct Pibt {
+    fields: GoalFields,
+    goals: Vec<Cell>,
+    rng: ChaCha8Rng,
+    priorities: Vec<u32>,
+    preferences: Vec<Preferences>,
+    next: Vec<Cell>,
+    cells: Vec<PibtSlot>,
+    scratch: Box<HostPibtScratch>,
+}
+
+impl Pibt {
+    /// Precomputes every agent's goal field; `seed` seeds the tie-breaks of the episode.
+    pub fn new(grid: &HostGrid, goals: &[Cell], seed: u64) -> Result<Self, alpha_core::Error> {
+        let n = goals.len();
+        Ok(Pibt {
+            fields: GoalFields::new(grid, goals)?,
+            goals: goals.to_vec(),
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            priorities: vec![0; n],
+            preferences: vec![Action::ALL; n],
+            next: vec![Cell::new(0, 0); n],
+            cells: vec![PibtSlot::EMPTY; grid.cell_count()],
+            scratch: Box::new(HostPibtScratch::new()),
+        })
+    }
+
+    /// The agents' PIBT priorities after the last step (see [`pibt_step`] for the order).
+    pub fn priorities(&self) -> &[u32] {
+        &self.priorities
+    }
+}
+
+impl Policy for Pibt {
+    fn act(&mut self, sim: &Simulator, actions: &mut [Action]) -> Result<(), PolicyError> {
+        let positions = sim.positions();
+        let n = self.goals.len();
+        if positions.len() != n || actions.len() != n {
+            return Err(PolicyError::TeamSize {
+                policy: n,
+                agents: positions.len(),
+                actions: actions.len(),
+            });
+        }
+        let grid = sim.grid();
+        for (agent, (preferences, cell)) in self.preferences.iter_mut().zip(positions).enumerate() {
+            *preferences = shortest_path_preferences(grid, &self.fields, agent, *cell, &mut self.rng);
+        }
+        pibt_step(
+            grid,
+            positions,
+            &self.preferences,
+            &self.priorities,
+            &mut self.cells,
+            &mut self.scratch,
+            actions,
+        )
+        .map_err(PolicyError::Shield)?;
+        for ((next, cell), action) in self.next.iter_mut().zip(positions).zip(actions.iter()) {
+            *next = grid.step(*cell, *action).unwrap_or(*cell);
+        }
+        update_priorities(&self.next, &self.goals, &mut self.priorities).map_err(PolicyError::Shield)
     }
 }
 

@@ -451,3 +451,32 @@ fn sweep_prints_one_row_per_map_and_team_size() {
     let stderr = fails(&["sweep", "--maps-dir", fixtures, "--maps", "nowhere", "--scens", "1"]);
     assert!(stderr.contains("nowhere.map"), "{stderr}");
 }
+
+#[test]
+fn sim_runs_the_pibt_baseline() {
+    let fixtures = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures");
+    let map = format!("{fixtures}/room-32-32-4.map");
+    let scen = format!("{fixtures}/room-32-32-4-random-1.scen");
+    let run = |seed: &str| {
+        let out = alpha()
+            .args([
+                "sim", "--map", &map, "--scen", &scen, "--agents", "32", "--policy", "pibt",
+            ])
+            .args(["--seed", seed, "--json"])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        json["episodes"][0]["metrics"].clone()
+    };
+    let metrics = run("3");
+    assert_eq!(metrics["success"], true, "{metrics}");
+    assert_eq!(metrics["executed_collisions"], 0, "{metrics}");
+    assert_eq!(
+        run("3")["makespan"],
+        metrics["makespan"],
+        "the same seed, the same episode"
+    );
+    let stderr = fails(&["sim", "--map", &map, "--agents", "2", "--policy", "pibbt"]);
+    assert!(stderr.contains("pibt"), "the error lists the policies: {stderr}");
+}

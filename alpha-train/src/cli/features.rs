@@ -24,7 +24,7 @@ pub struct Args {
     /// Simulator steps to run first.
     #[arg(long, default_value_t = 0)]
     steps: usize,
-    /// The policy that acts during those steps.
+    /// The policy that acts during those steps (pibt breaks its ties with seed 0).
     #[arg(long, value_enum, default_value_t = PolicyName::ShortestPath)]
     policy: PolicyName,
     /// Planning time limit of an `expert:` policy (default 10s).
@@ -59,7 +59,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
         .map_err(|e| anyhow!("{}: {e}", args.instance.map.display()))?;
     let mut sim = Simulator::new(grid.clone(), &instance, Default::default())?;
     let time_limit = args.time_limit.unwrap_or(DEFAULT_PLANNING_TIME);
-    let (mut policy, failure) = make_policy(args.policy, &grid, &instance, time_limit)?;
+    let (mut policy, failure) = make_policy(args.policy, &grid, &instance, time_limit, 0)?;
     if let Some(failure) = failure {
         eprintln!(
             "warning: the planner of {} failed ({}): every agent waits",

@@ -14,7 +14,7 @@ use alpha_train::expert::plan_policy::PlanPolicy;
 use alpha_train::features::MapFeatures;
 use alpha_train::instance::{Instance, InstanceError};
 use alpha_train::movingai::{MovingAiMap, Scenario};
-use alpha_train::policy::{Policy, ShortestPath, Stay};
+use alpha_train::policy::{Pibt, Policy, ShortestPath, Stay};
 use anyhow::anyhow;
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -203,6 +203,8 @@ impl From<SkeletonArg> for Thinning {
 enum PolicyName {
     /// Every agent follows its own shortest path and waits when blocked (the naive baseline).
     ShortestPath,
+    /// Plain PIBT with shortest-path preferences (the classical decentralized baseline).
+    Pibt,
     /// Execute a LaCAM* plan (the instance is solved first, within `--time-limit`).
     #[value(name = "expert:lacam-star")]
     ExpertLacamStar,
@@ -218,7 +220,7 @@ impl PolicyName {
     /// The planner of an `expert:` policy; `None` for a policy that does not plan.
     fn solver(self) -> Option<SolverName> {
         match self {
-            PolicyName::ShortestPath => None,
+            PolicyName::ShortestPath | PolicyName::Pibt => None,
             PolicyName::ExpertLacamStar => Some(SolverName::LacamStar),
             PolicyName::ExpertLacam => Some(SolverName::Lacam),
             PolicyName::ExpertOdrm => Some(SolverName::Odrm),
@@ -264,15 +266,21 @@ impl PlannerFailure {
 }
 
 /// The policy of `--policy` and, for an `expert:` policy whose planner gave no plan, why: then
-/// every agent waits, so the episode counts as a failure.
+/// every agent waits, so the episode counts as a failure. `seed` seeds `pibt`'s tie-breaks.
 fn make_policy(
     name: PolicyName,
     grid: &HostGrid,
     instance: &Instance,
     time_limit: Duration,
+    seed: u64,
 ) -> anyhow::Result<(Box<dyn Policy>, Option<PlannerFailure>)> {
     let Some(solver) = name.solver() else {
-        return Ok((Box::new(ShortestPath::new(grid, instance.goals())?), None));
+        let goals = instance.goals();
+        let policy: Box<dyn Policy> = match name {
+            PolicyName::Pibt => Box::new(Pibt::new(grid, goals, seed)?),
+            _ => Box::new(ShortestPath::new(grid, goals)?),
+        };
+        return Ok((policy, None));
     };
     let report = solve::run_solver(solver, grid, instance, EXPERT_ODRM_EPS, time_limit, 0)?;
     match report.outcome {

@@ -39,7 +39,9 @@ fn parse_policy(s: &str) -> Result<PolicyArg, String> {
         return Ok(PolicyArg::Model(PathBuf::from(path)));
     }
     PolicyName::from_str(s, false).map(PolicyArg::Builtin).map_err(|_| {
-        format!("'{s}' is not a policy: use shortest-path, expert:lacam-star, expert:lacam, expert:odrm or model:FILE")
+        format!(
+            "'{s}' is not a policy: use shortest-path, pibt, expert:lacam-star, expert:lacam, expert:odrm or model:FILE"
+        )
     })
 }
 
@@ -63,14 +65,16 @@ pub struct Args {
     /// Without `--scen`: number of random instances to sample.
     #[arg(long, default_value_t = 1, value_parser = parse_count, conflicts_with = "scen")]
     instances: usize,
-    /// Without `--scen`: seed of the first sampled instance (instance k uses seed + k).
+    /// Without `--scen`: seed of the first sampled instance (instance k uses seed + k). With
+    /// `--policy pibt`, episode k also seeds its tie-breaks with seed + k.
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Number of agents.
     #[arg(long, value_parser = parse_count)]
     agents: usize,
     /// The policy that acts for every agent: shortest-path (each agent follows its own shortest
-    /// path, waiting when blocked), expert:lacam-star, expert:lacam, expert:odrm (execute the
+    /// path, waiting when blocked), pibt (plain PIBT with shortest-path preferences, ties broken
+    /// at random with `--seed`), expert:lacam-star, expert:lacam, expert:odrm (execute the
     /// planner's plan, solved first within `--time-limit`), or model:FILE (the learned policy with
     /// the weights of blob FILE, one decentralized robot per agent).
     #[arg(long, default_value = "shortest-path", value_parser = parse_policy)]
@@ -220,7 +224,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
     let mut labels = Vec::new();
     let mut vetoes = Vec::new();
     let mut failures = Vec::new();
-    for (label, instance) in &episodes {
+    for (k, (label, instance)) in episodes.iter().enumerate() {
         let record = args.record.is_some();
         let (episode, episode_vetoes, failure) = match (&args.policy, &model, &network, &map_features) {
             (PolicyArg::Model(_), Some(model), Some(network), Some(map)) => {
@@ -239,7 +243,8 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
                 (episode, Some(policy.vetoes()), None)
             }
             (PolicyArg::Builtin(name), ..) => {
-                let (mut policy, failure) = make_policy(*name, &grid, instance, time_limit)?;
+                let (mut policy, failure) =
+                    make_policy(*name, &grid, instance, time_limit, args.seed.wrapping_add(k as u64))?;
                 let episode = run_episode(&grid, instance, policy.as_mut(), args.max_steps, record)
                     .with_context(|| label.clone())?;
                 (episode, None, failure)

@@ -1,0 +1,111 @@
+//! The `pibt` baseline: plain PIBT with shortest-path preferences solves the fixture room map's
+//! 32-agent instance that shortest-path following does not solve as fast, never collides, and
+//! replays the same episode from the same seed.
+
+use alpha_core::{Action, Cell, HostGrid};
+use alpha_train::episode::{Episode, run_episode};
+use alpha_train::instance::Instance;
+use alpha_train::movingai::{MovingAiMap, Scenario};
+use alpha_train::policy::{GoalFields, Pibt, Policy, PolicyError, ShortestPath, shortest_path_preferences};
+use alpha_train::sim::{EVALUATION_STEP_LIMIT, Simulator};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+mod common;
+use common::grid_from;
+
+/// The fixture room map and the first `agents` agents of its scenario.
+fn fixture(agents: usize) -> (HostGrid, Instance) {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures");
+    let grid = MovingAiMap::read(format!("{dir}/room-32-32-4.map").as_ref())
+        .and_then(|m| m.grid())
+        .unwrap();
+    let instance = Scenario::read(format!("{dir}/room-32-32-4-random-1.scen").as_ref())
+        .unwrap()
+        .instance(&grid, agents)
+        .unwrap();
+    (grid, instance)
+}
+
+fn pibt_episode(grid: &HostGrid, instance: &Instance, seed: u64) -> Episode {
+    let mut policy = Pibt::new(grid, instance.goals(), seed).unwrap();
+    run_episode(grid, instance, &mut policy, EVALUATION_STEP_LIMIT, true).unwrap()
+}
+
+#[test]
+fn pibt_solves_the_fixture_room_with_32_agents_without_a_collision() {
+    let (grid, instance) = fixture(32);
+    let pibt = pibt_episode(&grid, &instance, 1);
+    let m = &pibt.metrics;
+    assert!(m.success, "SR 0, AR {}", m.arrival_rate);
+    assert_eq!(m.executed_collisions, 0);
+    assert_eq!(m.attempted_collisions, 0, "the shield's moves never need the resolver");
+
+    let mut shortest = ShortestPath::new(&grid, instance.goals()).unwrap();
+    let baseline = run_episode(&grid, &instance, &mut shortest, EVALUATION_STEP_LIMIT, false).unwrap();
+    assert!(
+        !baseline.metrics.success || baseline.metrics.makespan > m.makespan,
+        "shortest-path: solved in {} steps, pibt in {}",
+        baseline.metrics.makespan,
+        m.makespan
+    );
+}
+
+#[test]
+fn the_same_seed_gives_the_same_episode() {
+    let (grid, instance) = fixture(32);
+    let a = pibt_episode(&grid, &instance, 7);
+    let b = pibt_episode(&grid, &instance, 7);
+    assert_eq!(a.metrics.makespan, b.metrics.makespan);
+    assert_eq!(a.steps, b.steps);
+}
+
+#[test]
+fn preferences_rank_cells_by_distance_and_invalid_moves_last() {
+    // Goal at the right end of a corridor with a wall above the agent's cell.
+    let grid = grid_from(&["@@.", "..."]);
+    let goal = Cell::new(1, 2);
+    let fields = GoalFields::new(&grid, &[goal]).unwrap();
+    for seed in 0..20 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let ranked = shortest_path_preferences(&grid, &fields, 0, Cell::new(1, 1), &mut rng);
+        // Right (distance 0), wait (1), left (2); then up (an obstacle) and down (off the map)
+        // in a random order.
+        assert_eq!(ranked[..3], [Action::Right, Action::Wait, Action::Left], "seed {seed}");
+    }
+    // Equal distances are ordered at random: above the goal, down (0), wait (1), then left and
+    // right (2 each) in either order, and up (off the map) last.
+    let grid = grid_from(&["...", "..."]);
+    let fields = GoalFields::new(&grid, &[Cell::new(1, 1)]).unwrap();
+    let thirds: Vec<Action> = (0..20)
+        .map(|seed| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let ranked = shortest_path_preferences(&grid, &fields, 0, Cell::new(0, 1), &mut rng);
+            assert_eq!(
+                [ranked[0], ranked[1], ranked[4]],
+                [Action::Down, Action::Wait, Action::Up]
+            );
+            ranked[2]
+        })
+        .collect();
+    assert!(
+        thirds.contains(&Action::Left) && thirds.contains(&Action::Right),
+        "{thirds:?}"
+    );
+}
+
+#[test]
+fn a_team_of_another_size_is_refused() {
+    let (grid, instance) = fixture(4);
+    let mut policy = Pibt::new(&grid, &instance.goals()[..3], 0).unwrap();
+    let sim = Simulator::new(grid, &instance, Default::default()).unwrap();
+    let mut actions = [Action::Wait; 4];
+    assert!(matches!(
+        policy.act(&sim, &mut actions),
+        Err(PolicyError::TeamSize {
+            policy: 3,
+            agents: 4,
+            actions: 4
+        })
+    ));
+}
