@@ -2,8 +2,8 @@
 //! inputs, and property tests of its guarantees on random maps, teams and preference lists.
 
 use alpha_core::{
-    Action, Cell, CellSlot, Error, HostGrid, HostPibtScratch, Outcome, PibtScratch, PibtSlot, Preferences, pibt_step,
-    resolve_joint_move, update_priorities,
+    Action, Cell, CellSlot, Error, FirmwarePibtScratch, HostGrid, HostPibtScratch, Outcome, PibtScratch, PibtSlot,
+    Preferences, pibt_step, resolve_joint_move, update_priorities,
 };
 use proptest::prelude::*;
 
@@ -199,6 +199,13 @@ fn refused_inputs() {
         ),
         Err(Error::TooManyAgents { agents: 3, capacity: 2 })
     );
+}
+
+#[test]
+fn the_scratch_costs_seven_bytes_an_agent() {
+    assert_eq!(size_of::<FirmwarePibtScratch>(), 896);
+    assert_eq!(size_of::<HostPibtScratch>(), 7 * 4096);
+    assert_eq!(size_of::<PibtSlot>(), 4);
 }
 
 /// A random team on `grid`: distinct free start cells (up to `max_agents`), random preference
