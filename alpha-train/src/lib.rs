@@ -10,6 +10,7 @@
 pub mod atomic_file;
 pub mod blocking;
 pub mod episode;
+pub mod eval;
 pub mod expert;
 pub mod features;
 pub mod file;

@@ -27,6 +27,7 @@ macro_rules! outln {
     }};
 }
 
+mod eval;
 mod features;
 mod map;
 mod model;
@@ -112,6 +113,19 @@ enum Command {
     /// Create, describe, check and quantize network weight blobs.
     #[command(subcommand)]
     Model(model::Args),
+    /// Evaluate policies side by side on a suite of instances: a row per policy, a column per
+    /// team size, SR / AR / MS as the paper's table, with sum of costs over its lower bound,
+    /// collisions, vetoes and time per agent-step. Every finished episode is appended to
+    /// DIR/episodes.csv at once: a killed run continues with --resume; --shard I/N runs a slice
+    /// of it and `alpha eval merge` joins the slices.
+    ///
+    ///   alpha eval --suite paper-room --policy shortest-path --policy pibt --policy expert:lacam --out runs/paper
+    ///   alpha eval --suite paper-room --policy model:alpha.blob@int8@paper --out runs/alpha --gifs 2
+    ///   alpha eval --suite movingai --maps-dir ../shared/maps --policy pibt --out runs/mai --shard 0/4
+    ///   alpha eval merge runs/mai-0 runs/mai-1 runs/mai-2 runs/mai-3 -o runs/mai
+    ///   alpha eval instances --suite paper-room -o instances/   (then --suite dir:instances)
+    #[command(verbatim_doc_comment)]
+    Eval(Box<eval::Args>),
 }
 
 /// Runs the parsed command, appending its output text to `out`.
@@ -125,6 +139,7 @@ pub fn run(cli: Cli, out: &mut String) -> anyhow::Result<()> {
         Command::Features(args) => features::run(args, out),
         Command::Render(args) => render::run(args, out),
         Command::Model(args) => model::run(args, out),
+        Command::Eval(args) => eval::run(*args, out),
     }
 }
 

@@ -1,0 +1,257 @@
+//! The policies an evaluation compares: their `--policy` spelling, their identity in the tables,
+//! and how each one is made for an episode.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use alpha_core::Blob;
+use alpha_core::nn::Precision;
+use alpha_core::robot::ActionChoice;
+use serde::{Deserialize, Serialize};
+
+use crate::model::{self, ModelError};
+
+/// A planner whose plan an `expert:` policy executes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Expert {
+    /// LaCAM, first solution.
+    Lacam,
+    /// LaCAM*, refined until the time limit.
+    LacamStar,
+    /// ODrM* with inflation [`EXPERT_ODRM_EPS`].
+    Odrm,
+}
+
+/// ODrM*'s inflation in an `expert:odrm` policy.
+pub const EXPERT_ODRM_EPS: f64 = 2.0;
+
+impl Expert {
+    /// The `expert:` suffix: `lacam`, `lacam-star` or `odrm`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Expert::Lacam => "lacam",
+            Expert::LacamStar => "lacam-star",
+            Expert::Odrm => "odrm",
+        }
+    }
+}
+
+/// How a learned policy's proposals become moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Protocol {
+    /// The paper's environment: the robots' own collision checker is off and the simulator's
+    /// resolver settles every conflict (comparable with the paper's table).
+    Paper,
+    /// As deployed: each robot's own collision checker is on; the simulator's resolver should
+    /// never have to stop a collision.
+    Onboard,
+}
+
+impl Protocol {
+    /// `paper` or `onboard`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Protocol::Paper => "paper",
+            Protocol::Onboard => "onboard",
+        }
+    }
+}
+
+/// A learned policy: a blob and how its robots run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelSpec {
+    /// The blob file.
+    pub path: PathBuf,
+    /// Arithmetic of the forward pass.
+    pub precision: Precision,
+    /// Greedy or seeded sampled actions.
+    pub choice: ActionChoice,
+    /// How proposals become moves.
+    pub protocol: Protocol,
+}
+
+/// One `--policy` of `alpha eval`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PolicySpec {
+    /// Every agent follows its own shortest path and waits when blocked.
+    ShortestPath,
+    /// PIBT alone, one step at a time with shortest-path preferences.
+    Pibt,
+    /// Execute an expert planner's plan, solved first within the time limit.
+    Expert(Expert),
+    /// The learned policy.
+    Model(ModelSpec),
+}
+
+/// The `--policy` values, for messages.
+pub const POLICY_HELP: &str = "shortest-path, pibt, expert:lacam, expert:lacam-star, expert:odrm or \
+     model:FILE[@f32|@int8][@greedy|@sampled:SEED][@paper|@onboard]";
+
+impl PolicySpec {
+    /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
+    /// in any order: `@f32` / `@int8` (default int8), `@greedy` / `@sampled:SEED` (default
+    /// greedy), `@paper` / `@onboard` (default onboard).
+    pub fn parse(s: &str) -> Result<PolicySpec, String> {
+        match s {
+            "shortest-path" => return Ok(PolicySpec::ShortestPath),
+            "pibt" => return Ok(PolicySpec::Pibt),
+            "expert:lacam" => return Ok(PolicySpec::Expert(Expert::Lacam)),
+            "expert:lacam-star" => return Ok(PolicySpec::Expert(Expert::LacamStar)),
+            "expert:odrm" => return Ok(PolicySpec::Expert(Expert::Odrm)),
+            _ => {}
+        }
+        let Some(rest) = s.strip_prefix("model:") else {
+            return Err(format!("'{s}' is not a policy: use {POLICY_HELP}"));
+        };
+        let mut spec = ModelSpec {
+            path: PathBuf::new(),
+            precision: Precision::Int8,
+            choice: ActionChoice::Greedy,
+            protocol: Protocol::Onboard,
+        };
+        // Options are taken from the end, so that a file name may itself hold an `@`.
+        let mut path = rest;
+        while let Some((head, option)) = path.rsplit_once('@') {
+            match option {
+                "f32" => spec.precision = Precision::F32,
+                "int8" => spec.precision = Precision::Int8,
+                "greedy" => spec.choice = ActionChoice::Greedy,
+                "paper" => spec.protocol = Protocol::Paper,
+                "onboard" => spec.protocol = Protocol::Onboard,
+                _ => match option.strip_prefix("sampled:") {
+                    Some(seed) => {
+                        let seed = seed
+                            .parse()
+                            .map_err(|_| format!("'{s}': @sampled:SEED needs an integer seed, not '{seed}'"))?;
+                        spec.choice = ActionChoice::Sampled { seed };
+                    }
+                    None if option.is_empty() || head.is_empty() => {
+                        return Err(format!("'{s}': '@{option}' is not a model option ({POLICY_HELP})"));
+                    }
+                    None => break,
+                },
+            }
+            path = head;
+        }
+        if path.is_empty() {
+            return Err(format!("'{s}': model: needs a blob file, e.g. model:alpha.blob@int8"));
+        }
+        spec.path = PathBuf::from(path);
+        Ok(PolicySpec::Model(spec))
+    }
+
+    /// Whether the policy plans first (and so takes `--time-limit`).
+    pub fn plans(&self) -> bool {
+        matches!(self, PolicySpec::Expert(_))
+    }
+}
+
+impl fmt::Display for PolicySpec {
+    /// The canonical spelling, every model option written out: the policy's name in tables.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PolicySpec::ShortestPath => f.write_str("shortest-path"),
+            PolicySpec::Pibt => f.write_str("pibt"),
+            PolicySpec::Expert(e) => write!(f, "expert:{}", e.as_str()),
+            PolicySpec::Model(m) => {
+                let precision = match m.precision {
+                    Precision::F32 => "f32",
+                    Precision::Int8 => "int8",
+                };
+                write!(f, "model:{}@{precision}@", m.path.display())?;
+                match m.choice {
+                    ActionChoice::Greedy => f.write_str("greedy")?,
+                    ActionChoice::Sampled { seed } => write!(f, "sampled:{seed}")?,
+                }
+                write!(f, "@{}", m.protocol.as_str())
+            }
+        }
+    }
+}
+
+/// A policy ready to run: its spec, its blob (for a model) and its identity.
+#[derive(Debug, Clone)]
+pub struct LoadedPolicy {
+    /// What was asked for.
+    pub spec: PolicySpec,
+    /// The name in tables ([`PolicySpec`]'s `Display`).
+    pub label: String,
+    /// A model's blob at the run's precision (an f32 blob quantized in memory for an int8 run).
+    pub blob: Option<Vec<u8>>,
+    /// CRC-32 of the blob file as stored, in hex: which weights made a row.
+    pub checksum: String,
+    /// The planner's time limit of an `expert:` policy.
+    pub time_limit: Option<Duration>,
+}
+
+/// Why a policy could not be loaded.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LoadError {
+    /// The blob file is unreadable or malformed.
+    #[error("{path}: {source}")]
+    Model {
+        /// The blob file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: Box<ModelError>,
+    },
+    /// The blob file is not a valid blob.
+    #[error("{path}: {source}")]
+    Blob {
+        /// The blob file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: alpha_core::BlobError,
+    },
+}
+
+impl LoadedPolicy {
+    /// Loads a model's blob (quantizing an f32 blob for an int8 run); `time_limit` is kept for an
+    /// `expert:` policy only.
+    pub fn load(spec: PolicySpec, time_limit: Duration) -> Result<LoadedPolicy, LoadError> {
+        let label = spec.to_string();
+        let time_limit = spec.plans().then_some(time_limit);
+        let (blob, checksum) = match &spec {
+            PolicySpec::Model(m) => {
+                let (bytes, checksum) = load_blob(&m.path, m.precision)?;
+                (Some(bytes), checksum)
+            }
+            _ => (None, String::new()),
+        };
+        Ok(LoadedPolicy {
+            spec,
+            label,
+            blob,
+            checksum,
+            time_limit,
+        })
+    }
+}
+
+/// The blob at `path` at `precision`, and the stored file's CRC-32.
+fn load_blob(path: &Path, precision: Precision) -> Result<(Vec<u8>, String), LoadError> {
+    let model_error = |source| LoadError::Model {
+        path: path.to_path_buf(),
+        source: Box::new(source),
+    };
+    let bytes = model::load(path).map_err(model_error)?;
+    let checksum = format!("{:08x}", crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(&bytes));
+    let stored = Blob::read(&bytes)
+        .map_err(|source| LoadError::Blob {
+            path: path.to_path_buf(),
+            source,
+        })?
+        .precision();
+    let bytes = if precision == Precision::Int8 && stored == Precision::F32 {
+        model::quantize_blob(&bytes).map_err(model_error)?
+    } else {
+        bytes
+    };
+    Ok((bytes, checksum))
+}

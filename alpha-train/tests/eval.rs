@@ -1,0 +1,446 @@
+//! The evaluation harness: the same table whatever the thread count, after a kill and a resume,
+//! or from shards joined by merge; rows equal to `alpha sim`'s; `dir:` suites and their bad
+//! inputs; the two protocols of a learned policy.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use alpha_core::NetConfig;
+use alpha_core::nn::Precision;
+use alpha_train::eval::outputs::{merge, write_instances};
+use alpha_train::eval::run::{EPISODES_FILE, RunOptions, Shard};
+use alpha_train::eval::{EpisodeRow, LoadedPolicy, PolicySpec, Suite, episodes, run};
+use alpha_train::model;
+
+mod common;
+use common::{fails, maps_dir, succeeds, write};
+
+/// A small suite: generated room maps at side 20 with 4 and 8 agents, and the fixture map with
+/// two of its MovingAI scenarios.
+fn small_suite(dir: &Path) -> Suite {
+    let maps = maps_dir();
+    let text = format!(
+        r#"
+name = "small"
+
+[[block]]
+kind = "room"
+size = 20
+instances = 3
+seed = 5
+agents = [4, 8]
+
+[[block]]
+map = "{maps}/room-32-32-4.map"
+scens = ["{maps}/room-32-32-4-random-1.scen", "{maps}/room-32-32-4-random-2.scen"]
+agents = [8]
+"#,
+        maps = maps.display()
+    );
+    let path = write(dir, "small.toml", &text);
+    Suite::read(Path::new(&path)).unwrap()
+}
+
+/// A random-weight model blob in `dir`.
+fn random_model(dir: &Path) -> PathBuf {
+    let path = dir.join("random.blob");
+    let bytes = model::random_blob(&NetConfig::default(), 3, Precision::F32).unwrap();
+    model::write(&path, &bytes).unwrap();
+    path
+}
+
+fn policies(specs: &[&str]) -> Vec<LoadedPolicy> {
+    specs
+        .iter()
+        .map(|s| LoadedPolicy::load(PolicySpec::parse(s).unwrap(), Duration::from_secs(5)).unwrap())
+        .collect()
+}
+
+fn options(out: &Path, threads: usize) -> RunOptions {
+    RunOptions {
+        out: out.to_path_buf(),
+        threads,
+        resume: false,
+        shard: None,
+        progress: false,
+    }
+}
+
+fn untimed(rows: &[EpisodeRow]) -> Vec<EpisodeRow> {
+    rows.iter().map(EpisodeRow::without_timings).collect()
+}
+
+const POLICIES: [&str; 3] = ["shortest-path", "pibt", "expert:lacam"];
+
+#[test]
+fn thread_count_resume_and_shards_give_one_table() {
+    let tmp = tempfile::tempdir().unwrap();
+    let suite = small_suite(tmp.path());
+    let policies = policies(&POLICIES);
+    let jobs = suite.episodes().len() * policies.len();
+    assert_eq!(jobs, (3 * 2 + 2) * 3);
+
+    let one = run(&suite, &policies, &options(&tmp.path().join("one"), 1)).unwrap();
+    let two = run(&suite, &policies, &options(&tmp.path().join("two"), 2)).unwrap();
+    assert_eq!(one.len(), jobs);
+    assert_eq!(untimed(&one), untimed(&two), "1 and 2 threads give the same rows");
+    assert!(one.iter().any(|r| r.success) && one.iter().any(|r| !r.success));
+    assert!(one.iter().all(|r| r.executed_collisions == 0));
+
+    // A killed run: some finished rows, then half a row without its newline.
+    let killed = tmp.path().join("killed");
+    run(&suite, &policies, &options(&killed, 2)).unwrap();
+    let csv = killed.join(EPISODES_FILE);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let kept = lines[..10].join("\n");
+    let half = &lines[10][..lines[10].len() / 2];
+    std::fs::write(&csv, format!("{kept}\n{half}")).unwrap();
+    let again = run(&suite, &policies, &options(&killed, 2));
+    assert!(
+        again.is_err(),
+        "a folder with a run is not overwritten without --resume"
+    );
+    let resumed = run(
+        &suite,
+        &policies,
+        &RunOptions {
+            resume: true,
+            ..options(&killed, 2)
+        },
+    )
+    .unwrap();
+    assert_eq!(untimed(&resumed), untimed(&one), "kill and resume give the same rows");
+    let kept_rows = episodes::read_rows(&csv).unwrap();
+    assert_eq!(kept_rows.len(), jobs);
+
+    // Three shards, merged.
+    let shards: Vec<PathBuf> = (0..3).map(|i| tmp.path().join(format!("shard-{i}"))).collect();
+    for (i, dir) in shards.iter().enumerate() {
+        let rows = run(
+            &suite,
+            &policies,
+            &RunOptions {
+                shard: Some(Shard { index: i, count: 3 }),
+                ..options(dir, 1)
+            },
+        )
+        .unwrap();
+        assert_eq!(rows.len(), jobs / 3);
+    }
+    let (_, merged, missing) = merge(&shards).unwrap();
+    assert_eq!(missing, 0);
+    assert_eq!(untimed(&merged), untimed(&one), "shards merged give the same rows");
+    let (_, partial, missing) = merge(&shards[..2]).unwrap();
+    assert_eq!(missing, jobs / 3);
+    assert_eq!(partial.len(), jobs - jobs / 3);
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_same_table() {
+    let tmp = tempfile::tempdir().unwrap();
+    let blob = random_model(tmp.path());
+    let text =
+        "name = \"kill\"\nstep_limit = 48\n\n[[block]]\nkind = \"room\"\nsize = 20\ninstances = 6\nagents = [8, 16]\n";
+    let suite_file = write(tmp.path(), "kill.toml", text);
+    let policy = format!("model:{}@f32", blob.display());
+    let args = |out: &Path| {
+        vec![
+            "eval".to_owned(),
+            "--suite-file".to_owned(),
+            suite_file.clone(),
+            "--policy".to_owned(),
+            policy.clone(),
+            "--policy".to_owned(),
+            "shortest-path".to_owned(),
+            "--threads".to_owned(),
+            "1".to_owned(),
+            "--out".to_owned(),
+            out.display().to_string(),
+        ]
+    };
+    let whole = tmp.path().join("whole");
+    let killed = tmp.path().join("killed");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_alpha"))
+        .args(args(&killed))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let csv = killed.join(EPISODES_FILE);
+    let lines = || std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count());
+    while lines() < 6 {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it could be killed"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = episodes::read_rows(&csv).unwrap().len();
+    assert!(before < 24, "killed before the end ({before} rows)");
+    let mut resume = args(&killed);
+    resume.push("--resume".to_owned());
+    let resume: Vec<&str> = resume.iter().map(String::as_str).collect();
+    succeeds(&resume);
+    let whole_args = args(&whole);
+    succeeds(&whole_args.iter().map(String::as_str).collect::<Vec<_>>());
+    let a = episodes::read_rows(&csv).unwrap();
+    let b = episodes::read_rows(&whole.join(EPISODES_FILE)).unwrap();
+    assert_eq!(a.len(), 24);
+    assert_eq!(untimed(&a), untimed(&b), "kill and resume give the table of one run");
+    let summary = |dir: &Path| {
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        json["cells"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| {
+                (
+                    c["success_rate"].clone(),
+                    c["arrival_rate"].clone(),
+                    c["makespan"].clone(),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(summary(&killed), summary(&whole));
+}
+
+#[test]
+fn resume_refuses_another_suite() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut suite = small_suite(tmp.path());
+    let policies = policies(&["shortest-path"]);
+    let out = tmp.path().join("run");
+    run(&suite, &policies, &options(&out, 1)).unwrap();
+    suite.truncate_instances(1);
+    let err = run(
+        &suite,
+        &policies,
+        &RunOptions {
+            resume: true,
+            ..options(&out, 1)
+        },
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("another suite"), "{err}");
+}
+
+#[test]
+fn written_instances_run_back_and_rows_equal_alpha_sim() {
+    let tmp = tempfile::tempdir().unwrap();
+    let suite = small_suite(tmp.path());
+    let instances = tmp.path().join("instances");
+    let scens = write_instances(&suite, &instances).unwrap();
+    assert_eq!(scens, suite.episodes().len());
+    let dir_suite = Suite::named(&format!("dir:{}", instances.display()), &maps_dir(), None).unwrap();
+    assert_eq!(dir_suite.blocks.len(), 2, "the maps of a block form one block again");
+    assert_eq!(
+        dir_suite.episodes().len(),
+        suite.episodes().len(),
+        "every scenario runs once"
+    );
+    let policy = policies(&["shortest-path"]);
+    let rows = run(&dir_suite, &policy, &options(&tmp.path().join("run"), 2)).unwrap();
+    let original = run(&suite, &policy, &options(&tmp.path().join("orig"), 2)).unwrap();
+    let outcome = |r: &EpisodeRow| {
+        (
+            r.agents,
+            r.success,
+            r.makespan,
+            r.sum_of_costs,
+            r.lower_bound,
+            r.agent_stops,
+        )
+    };
+    let mut a: Vec<_> = rows.iter().map(outcome).collect();
+    let mut b: Vec<_> = original.iter().map(outcome).collect();
+    a.sort_unstable();
+    b.sort_unstable();
+    assert_eq!(a, b, "the written instances are the suite's instances");
+
+    for row in rows.iter().step_by(3) {
+        let (stem, _) = row.instance.rsplit_once('-').unwrap();
+        let map = instances.join(format!("{stem}.map"));
+        let scen = instances.join(&row.instance);
+        let out = succeeds(&[
+            "sim",
+            "--map",
+            map.to_str().unwrap(),
+            "--scen",
+            scen.to_str().unwrap(),
+            "--agents",
+            &row.agents.to_string(),
+            "--json",
+        ]);
+        let json: serde_json::Value = serde_json::from_str(&out).unwrap();
+        let m = &json["episodes"][0]["metrics"];
+        assert_eq!(
+            m["makespan"].as_u64().unwrap() as usize,
+            row.makespan,
+            "{}",
+            row.instance
+        );
+        assert_eq!(m["steps"].as_u64().unwrap() as usize, row.steps);
+        assert_eq!(m["success"].as_bool().unwrap(), row.success);
+        assert_eq!(m["sum_of_costs"].as_u64().unwrap() as usize, row.sum_of_costs);
+        assert_eq!(m["agent_stops"].as_u64().unwrap() as usize, row.agent_stops);
+        assert_eq!(
+            m["attempted_collisions"].as_u64().unwrap() as usize,
+            row.attempted_collisions
+        );
+        assert!((m["arrival_rate"].as_f64().unwrap() - row.arrival_rate).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn learned_policy_protocols() {
+    let tmp = tempfile::tempdir().unwrap();
+    let blob = random_model(tmp.path());
+    let text = r#"
+name = "tiny"
+step_limit = 24
+
+[[block]]
+kind = "room"
+size = 20
+instances = 2
+agents = [16]
+"#;
+    let suite = Suite::read(Path::new(&write(tmp.path(), "tiny.toml", text))).unwrap();
+    let specs = [
+        format!("model:{}@paper", blob.display()),
+        format!("model:{}@onboard", blob.display()),
+    ];
+    let policies: Vec<LoadedPolicy> = specs
+        .iter()
+        .map(|s| LoadedPolicy::load(PolicySpec::parse(s).unwrap(), Duration::ZERO).unwrap())
+        .collect();
+    let rows = run(&suite, &policies, &options(&tmp.path().join("run"), 2)).unwrap();
+    let paper: Vec<&EpisodeRow> = rows.iter().filter(|r| r.policy.ends_with("@paper")).collect();
+    let onboard: Vec<&EpisodeRow> = rows.iter().filter(|r| r.policy.ends_with("@onboard")).collect();
+    assert_eq!((paper.len(), onboard.len()), (2, 2));
+    assert!(
+        paper.iter().all(|r| r.vetoes == 0),
+        "the robots' checker never ran under `paper`"
+    );
+    assert!(
+        paper.iter().map(|r| r.agent_stops).sum::<usize>() > 0,
+        "random weights collide, and the simulator stopped them"
+    );
+    assert!(
+        onboard.iter().all(|r| r.agent_stops == 0),
+        "under `onboard` the robots stop every collision"
+    );
+    assert!(onboard.iter().map(|r| r.vetoes).sum::<usize>() > 0);
+    assert!(rows.iter().all(|r| r.checksum.len() == 8));
+}
+
+#[test]
+fn dir_suites_refuse_broken_folders() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    write(dir, "a.map", "type octile\nheight 2\nwidth 3\nmap\n...\n...\n");
+    write(
+        dir,
+        "a-1.scen",
+        "version 1\n0\ta.map\t3\t2\t0\t0\t2\t1\t3\n0\ta.map\t3\t2\t2\t0\t0\t1\t3\n",
+    );
+    let suite = Suite::named(&format!("dir:{}", dir.display()), Path::new("."), None).unwrap();
+    assert_eq!(suite.blocks.len(), 1);
+    assert_eq!(
+        suite.blocks[0].agents,
+        vec![2],
+        "without --agents, every line of the scenario"
+    );
+
+    write(dir, "orphan-1.scen", "version 1\n");
+    let err = Suite::named(&format!("dir:{}", dir.display()), Path::new("."), None).unwrap_err();
+    assert!(err.to_string().contains("orphan-1.scen"), "{err}");
+    std::fs::remove_file(dir.join("orphan-1.scen")).unwrap();
+
+    write(dir, "b.map", "type octile\nheight 2\nwidth 3\nmap\n..\n...\n");
+    write(dir, "b.scen", "version 1\n");
+    let err = Suite::named(&format!("dir:{}", dir.display()), Path::new("."), None).unwrap_err();
+    assert!(err.to_string().contains("b.map"), "{err}");
+}
+
+#[test]
+fn cli_runs_a_suite_and_writes_its_tables() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let maps = maps_dir();
+    let stdout = succeeds(&[
+        "eval",
+        "--suite",
+        "movingai",
+        "--maps-dir",
+        maps.to_str().unwrap(),
+        "--agents",
+        "8",
+        "--instances",
+        "2",
+        "--policy",
+        "shortest-path",
+        "--policy",
+        "pibt",
+        "--out",
+        out.to_str().unwrap(),
+        "--threads",
+        "2",
+        "--gifs",
+        "1",
+    ]);
+    assert!(stdout.contains("| `pibt` |"), "{stdout}");
+    assert!(stdout.contains("## den312d"), "{stdout}");
+    for file in ["episodes.csv", "summary.md", "summary.json", "run.json"] {
+        assert!(out.join(file).is_file(), "{file} missing");
+    }
+    let rows = episodes::read_rows(&out.join(EPISODES_FILE)).unwrap();
+    assert_eq!(rows.len(), 5 * 2 * 2);
+    let gifs = std::fs::read_dir(out.join("gifs")).map(|d| d.count()).unwrap_or(0);
+    let failed_cells = {
+        let mut cells: Vec<(String, String)> = rows
+            .iter()
+            .filter(|r| !r.success)
+            .map(|r| (r.policy.clone(), r.block.clone()))
+            .collect();
+        cells.sort();
+        cells.dedup();
+        cells.len()
+    };
+    assert_eq!(gifs, failed_cells, "one GIF per cell with a failure");
+    for plot in ["success_rate.svg", "arrival_rate.svg", "makespan.svg"] {
+        let text = std::fs::read_to_string(out.join(plot)).unwrap();
+        let svg = roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{plot}: {e}"));
+        let lines = |panel: &str| {
+            svg.descendants()
+                .filter(|n| n.has_tag_name("polyline") && n.attribute("data-panel") == Some(panel))
+                .count()
+        };
+        assert_eq!(lines("0"), 2, "{plot}: one line per policy in the first panel");
+        assert_eq!(lines("4"), 2, "{plot}: one line per policy in the last panel");
+    }
+
+    let err = fails(&[
+        "eval",
+        "--suite",
+        "movingai",
+        "--maps-dir",
+        maps.to_str().unwrap(),
+        "--policy",
+        "shortest-path",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(err.contains("--resume"), "{err}");
+    let err = fails(&["eval", "--policy", "model:", "--out", "x"]);
+    assert!(err.contains("blob file"), "{err}");
+    let err = fails(&["eval", "--policy", "pibt", "--out", "x", "--shard", "3/3"]);
+    assert!(err.contains("shard"), "{err}");
+    let err = fails(&["eval", "--suite", "nope", "--policy", "pibt", "--out", "x"]);
+    assert!(err.contains("unknown suite"), "{err}");
+}
