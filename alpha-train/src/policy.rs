@@ -100,6 +100,16 @@ impl GoalFields {
             .unwrap_or(UNREACHABLE)
     }
 
+    /// The length of a shortest path from each agent's cell in `cells` (its start, say) to its
+    /// goal: the single-agent lower bounds, [`UNREACHABLE`] where there is none.
+    pub fn path_lengths(&self, grid: &HostGrid, cells: &[Cell]) -> Vec<u16> {
+        cells
+            .iter()
+            .enumerate()
+            .map(|(agent, cell)| self.distance(grid, agent, *cell))
+            .collect()
+    }
+
     /// Agent `agent`'s field, indexed by row-major cell index.
     pub fn field(&self, agent: usize) -> Option<&[u16]> {
         self.fields.get(agent).map(Vec::as_slice)

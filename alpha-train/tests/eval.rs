@@ -9,7 +9,7 @@ use alpha_core::NetConfig;
 use alpha_core::nn::Precision;
 use alpha_train::eval::outputs::{merge, write_instances};
 use alpha_train::eval::run::{EPISODES_FILE, RunOptions, Shard};
-use alpha_train::eval::{EpisodeRow, LoadedPolicy, PolicySpec, Suite, episodes, run};
+use alpha_train::eval::{EpisodeOutcome, EpisodeRow, LoadedPolicy, PolicySpec, Suite, episodes, run};
 use alpha_train::model;
 
 mod common;
@@ -337,6 +337,30 @@ agents = [16]
     );
     assert!(onboard.iter().map(|r| r.vetoes).sum::<usize>() > 0);
     assert!(rows.iter().all(|r| r.checksum.len() == 8));
+}
+
+#[test]
+fn a_model_on_more_agents_than_a_robot_hears_is_reported_not_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let blob = random_model(tmp.path());
+    let text =
+        "name = \"big\"\nstep_limit = 8\n\n[[block]]\nkind = \"random\"\nsize = 20\ninstances = 1\nagents = [130]\n";
+    let suite = Suite::read(Path::new(&write(tmp.path(), "big.toml", text))).unwrap();
+    let specs = [format!("model:{}", blob.display()), "pibt".to_owned()];
+    let policies: Vec<LoadedPolicy> = specs
+        .iter()
+        .map(|s| LoadedPolicy::load(PolicySpec::parse(s).unwrap(), Duration::ZERO).unwrap())
+        .collect();
+    let out = tmp.path().join("run");
+    let rows = run(&suite, &policies, &options(&out, 1)).unwrap();
+    assert_eq!(rows[0].outcome, EpisodeOutcome::Unsupported);
+    assert!(rows[0].note.contains("130 agents"), "{}", rows[0].note);
+    assert_eq!(rows[1].outcome, EpisodeOutcome::Failed);
+    let cells = alpha_train::eval::outputs::write_tables(&out, "big", &rows).unwrap();
+    assert_eq!((cells[0].episodes, cells[0].unsupported), (0, 1));
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("| n/a |"), "{summary}");
+    assert!(summary.contains("episodes the policy cannot run"), "{summary}");
 }
 
 #[test]

@@ -42,11 +42,10 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
     let grid = read_grid(&map)?;
     let instance = sample_instance(&grid, agents, seed)?;
     let fields = GoalFields::new(&grid, instance.goals())?;
-    let lengths: Vec<f64> = instance
-        .starts()
-        .iter()
-        .enumerate()
-        .map(|(i, s)| f64::from(fields.distance(&grid, i, *s)))
+    let lengths: Vec<f64> = fields
+        .path_lengths(&grid, instance.starts())
+        .into_iter()
+        .map(f64::from)
         .collect();
     let name = map
         .file_name()

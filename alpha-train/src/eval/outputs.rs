@@ -310,11 +310,10 @@ pub fn write_instances(suite: &Suite, dir: &Path) -> Result<usize, EvalError> {
             path: map_path.clone(),
             message: e.to_string(),
         })?;
-        let lengths: Vec<f64> = instance
-            .starts()
-            .iter()
-            .enumerate()
-            .map(|(i, s)| f64::from(fields.distance(&grid, i, *s)))
+        let lengths: Vec<f64> = fields
+            .path_lengths(&grid, instance.starts())
+            .into_iter()
+            .map(f64::from)
             .collect();
         let scen = Scenario::from_instance(&instance, &map_name, &grid, &lengths)?;
         scen.write(&dir.join(format!("{stem}-{}.scen", spec.agents)))?;

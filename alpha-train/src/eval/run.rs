@@ -376,11 +376,10 @@ fn run_job(
     };
     let (grid, instance) = spec.build(suite)?;
     let fields = GoalFields::new(&grid, instance.goals()).map_err(|e| episode_error(e.into()))?;
-    let lower_bound: usize = instance
-        .starts()
-        .iter()
-        .enumerate()
-        .map(|(i, start)| usize::from(fields.distance(&grid, i, *start)))
+    let lower_bound: usize = fields
+        .path_lengths(&grid, instance.starts())
+        .into_iter()
+        .map(usize::from)
         .sum();
     let mut row = EpisodeRow {
         episode: spec.index,

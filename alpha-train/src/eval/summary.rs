@@ -124,6 +124,7 @@ pub fn markdown(suite: &str, cells: &[CellSummary]) -> String {
             cells
                 .iter()
                 .find(|c| c.policy == policy && &c.block == block && c.agents == agents)
+                .map(|c| (c.episodes > 0).then_some(c))
         };
         let episodes = cells
             .iter()
@@ -132,50 +133,45 @@ pub fn markdown(suite: &str, cells: &[CellSummary]) -> String {
             .max()
             .unwrap_or(0);
         let _ = writeln!(out, "## {block} ({episodes} instances per cell)\n");
-        header(&mut out, &teams);
-        for policy in &policies {
-            let _ = write!(out, "| `{policy}` |");
-            for &agents in &teams {
-                match cell(policy, agents) {
-                    Some(c) if c.episodes > 0 => {
-                        let _ = write!(
-                            out,
-                            " {:.2} / {:.2} / {:.1} |",
-                            c.success_rate, c.arrival_rate, c.makespan
-                        );
-                    }
-                    Some(_) => out.push_str(" n/a |"),
-                    None => out.push_str(" |"),
-                }
-            }
-            out.push('\n');
-        }
-        out.push('\n');
-        header(&mut out, &teams);
-        for policy in &policies {
-            let _ = write!(out, "| `{policy}` |");
-            for &agents in &teams {
-                match cell(policy, agents) {
-                    Some(c) if c.episodes > 0 => {
-                        let soc = c.soc_ratio.map_or_else(|| "–".to_owned(), |r| format!("{r:.2}"));
-                        let _ = write!(
-                            out,
-                            " {soc} · {:.2} µs |",
-                            c.policy_us_per_agent_step + c.sim_us_per_agent_step
-                        );
-                    }
-                    Some(_) => out.push_str(" n/a |"),
-                    None => out.push_str(" |"),
-                }
-            }
-            out.push('\n');
-        }
-        out.push('\n');
+        table(&mut out, &policies, &teams, &cell, |c| {
+            format!("{:.2} / {:.2} / {:.1}", c.success_rate, c.arrival_rate, c.makespan)
+        });
+        table(&mut out, &policies, &teams, &cell, |c| {
+            let soc = c.soc_ratio.map_or_else(|| "–".to_owned(), |r| format!("{r:.2}"));
+            format!("{soc} · {:.2} µs", c.policy_us_per_agent_step + c.sim_us_per_agent_step)
+        });
     }
     checks(&mut out, cells);
     out
 }
 
+/// A table of a row per policy and a column per team size; `cell` gives `None` where the policy
+/// has no such cell, `Some(None)` where it could run none of its episodes (`n/a`).
+fn table<'a>(
+    out: &mut String,
+    policies: &[String],
+    teams: &[usize],
+    cell: &dyn Fn(&str, usize) -> Option<Option<&'a CellSummary>>,
+    text: impl Fn(&CellSummary) -> String,
+) {
+    header(out, teams);
+    for policy in policies {
+        let _ = write!(out, "| `{policy}` |");
+        for &agents in teams {
+            match cell(policy, agents) {
+                Some(Some(c)) => {
+                    let _ = write!(out, " {} |", text(c));
+                }
+                Some(None) => out.push_str(" n/a |"),
+                None => out.push_str(" |"),
+            }
+        }
+        out.push('\n');
+    }
+    out.push('\n');
+}
+
+/// The header rows of a [`table`].
 fn header(out: &mut String, teams: &[usize]) {
     out.push_str("| policy |");
     for agents in teams {
