@@ -276,6 +276,24 @@ impl<'a, const W: usize> Robot<'a, W> {
     ///
     /// Errors: those of [`observe`] and [`Network::forward`].
     pub fn step(&mut self, position: Cell, sensed: &[(Cell, Cell)], received: &[Intent]) -> Result<Decision, Error> {
+        self.step_with(position, sensed, received, None)
+            .map(|(decision, _)| decision)
+    }
+
+    /// [`step`](Self::step) for the trainer: also returns the [`NetworkInput`] the step built
+    /// (the sample to store), and with `forced = Some(a)` executes `a` instead of the policy's
+    /// choice (teacher forcing along a demonstration). The network still runs and advances the
+    /// LSTM state; `proposed` is the policy's choice, `action` is `a` (not vetoed, not checked
+    /// against the valid actions), and `a` is what the next step sees as the previous action.
+    ///
+    /// Errors: those of [`step`](Self::step).
+    pub fn step_with(
+        &mut self,
+        position: Cell,
+        sensed: &[(Cell, Cell)],
+        received: &[Intent],
+        forced: Option<Action>,
+    ) -> Result<(Decision, NetworkInput), Error> {
         let own = self.intent(position)?;
         let state = AgentState {
             cell: position,
@@ -300,17 +318,30 @@ impl<'a, const W: usize> Robot<'a, W> {
         let input = observation.normalise(self.network.feature_scales());
         let output = self.decide(&input)?;
         let proposed = self.choose(&output.logits, &input.valid);
-        let vetoed = self.config.collision_checker && veto(position, proposed, self.config.id, sensed, received);
-        let action = if vetoed { Action::Wait } else { proposed };
+        let (action, vetoed) = match forced {
+            Some(action) => (action, false),
+            None => {
+                let vetoed =
+                    self.config.collision_checker && veto(position, proposed, self.config.id, sensed, received);
+                (if vetoed { Action::Wait } else { proposed }, vetoed)
+            }
+        };
         self.last_position = Some(position);
         self.last_action = action;
-        Ok(Decision {
+        let decision = Decision {
             action,
             proposed,
             vetoed,
             intent: own,
             output,
-        })
+        };
+        Ok((decision, input))
+    }
+
+    /// The LSTM state after the last step (zero after [`new`](Self::new) and
+    /// [`reset`](Self::reset)): what the trainer stores with each sample.
+    pub fn lstm_state(&self) -> &LstmState {
+        &self.lstm
     }
 
     /// Runs the network on a prepared input, advancing the LSTM state.

@@ -3,8 +3,9 @@
 mod common;
 
 use alpha_core::blob::Blob;
+use alpha_core::capacity::MAX_HIDDEN;
 use alpha_core::net_config::NetConfig;
-use alpha_core::network::Network;
+use alpha_core::network::{LstmState, Network, Workspace};
 use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::{ActionChoice, Robot, RobotBuffers, RobotConfig, veto};
@@ -234,4 +235,53 @@ fn a_two_layer_network_needs_the_full_layer_buffer() {
     let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, RobotConfig::default(), b).unwrap();
     let d = robot.step(Cell::new(0, 0), &[], &[]).unwrap();
     assert!(d.output.logits.iter().all(|l| l.is_finite()));
+}
+
+#[test]
+fn step_with_returns_the_input_and_forces_the_action() {
+    let m = map();
+    let bytes = random_blob(&NetConfig::default(), 5, Precision::F32);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let goal = Cell::new(10, 10);
+    let config = RobotConfig {
+        precision: Precision::F32,
+        ..RobotConfig::default()
+    };
+    let (mut free_owned, mut forced_owned) = (Buffers::new(m.grid.cell_count()), Buffers::new(m.grid.cell_count()));
+    let mut free = Robot::new(&m.grid, &m.nodes, &net, goal, config, free_owned.get()).unwrap();
+    let mut forced = Robot::new(&m.grid, &m.nodes, &net, goal, config, forced_owned.get()).unwrap();
+    let position = Cell::new(2, 2);
+    let plain = free.step(position, &[], &[]).unwrap();
+    // Teacher forcing: the same decision, with the forced action executed and remembered.
+    let (d, input) = forced.step_with(position, &[], &[], Some(Action::Down)).unwrap();
+    assert_eq!(d.proposed, plain.proposed);
+    assert_eq!(d.output, plain.output);
+    assert_eq!((d.action, d.vetoed), (Action::Down, false));
+    assert_eq!(free.lstm_state(), forced.lstm_state());
+    // The input is the one the network ran on: its forward from a zero state gives the output.
+    let mut state = LstmState::default();
+    let out = net
+        .forward(Precision::F32, &input, &mut state, &mut Workspace::default())
+        .unwrap();
+    assert_eq!(out, d.output);
+    assert_eq!(&state, forced.lstm_state());
+    // The next step sees the forced action as the previous action (the goal vector's last entry).
+    let next = Cell::new(3, 2);
+    let (_, after) = forced.step_with(next, &[], &[], None).unwrap();
+    assert_eq!(after.vector[3], Action::Down.index() as f32 / 4.0);
+}
+
+#[test]
+fn lstm_state_is_built_from_given_values() {
+    let state = LstmState::new(&[1.0, 2.0], &[3.0, 4.0]).unwrap();
+    assert_eq!(&state.hidden()[..3], &[1.0, 2.0, 0.0]);
+    assert_eq!(&state.cell()[..3], &[3.0, 4.0, 0.0]);
+    assert_eq!(LstmState::new(&[], &[]).unwrap(), LstmState::default());
+    assert!(matches!(LstmState::new(&[1.0], &[]), Err(Error::ShapeMismatch { .. })));
+    let long = vec![0.0; MAX_HIDDEN + 1];
+    assert!(matches!(
+        LstmState::new(&long, &long),
+        Err(Error::CapacityExceeded { .. })
+    ));
 }

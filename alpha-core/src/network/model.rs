@@ -66,9 +66,42 @@ impl Default for LstmState {
 }
 
 impl LstmState {
+    /// A state with the given hidden and cell vectors (the trainer's stored state, or one
+    /// restored from a log), the rest zero: `h` and `c` are the first `hidden` values.
+    ///
+    /// Errors: [`Error::ShapeMismatch`] if `h` and `c` differ in length;
+    /// [`Error::CapacityExceeded`] beyond [`MAX_HIDDEN`] values.
+    pub fn new(h: &[f32], c: &[f32]) -> Result<Self, Error> {
+        if h.len() != c.len() {
+            return Err(Error::ShapeMismatch {
+                what: "lstm cell vector (the hidden vector's length)",
+                expected: h.len(),
+                got: c.len(),
+            });
+        }
+        let mut state = LstmState::default();
+        let (hs, cs) = (state.h.get_mut(..h.len()), state.c.get_mut(..c.len()));
+        match (hs, cs) {
+            (Some(hs), Some(cs)) => {
+                hs.copy_from_slice(h);
+                cs.copy_from_slice(c);
+                Ok(state)
+            }
+            _ => Err(Error::CapacityExceeded {
+                what: "lstm state values",
+                capacity: MAX_HIDDEN,
+            }),
+        }
+    }
+
     /// The hidden vector (the first `hidden` values are used).
     pub fn hidden(&self) -> &[f32] {
         &self.h
+    }
+
+    /// The cell vector (the first `hidden` values are used).
+    pub fn cell(&self) -> &[f32] {
+        &self.c
     }
 }
 
