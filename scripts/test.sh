@@ -24,3 +24,19 @@ cargo test --workspace --locked
 echo "== the layers with micromath's approximations (their measured error bounds)"
 cargo clippy -p alpha-core --all-targets --locked --features micromath -- -D warnings
 cargo test -p alpha-core --locked --features micromath --test nn_layers --test nn_attention --test network
+
+echo "== the trainer on libtorch (alpha-train's torch feature): PyTorch in a virtual environment of its own"
+# tch 0.26 links the libtorch of PyTorch 2.13.0; the environment is reused while its version is right.
+TORCH_VERSION=2.13.0
+VENV=.venv-torch
+if ! "$VENV/bin/python" -c "import sys, torch; sys.exit(torch.__version__.split('+')[0] != '$TORCH_VERSION')" 2>/dev/null; then
+  rm -rf "$VENV"
+  python3 -m venv "$VENV"
+  "$VENV/bin/pip" install --quiet "torch==$TORCH_VERSION"
+fi
+TORCH_LIB="$("$VENV/bin/python" -c "import os, torch; print(os.path.join(os.path.dirname(torch.__file__), 'lib'))" 2>/dev/null)"
+export LIBTORCH_USE_PYTORCH=1
+export PATH="$PWD/$VENV/bin:$PATH"
+export LD_LIBRARY_PATH="$TORCH_LIB${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+cargo clippy -p alpha-train --all-targets --locked --features torch -- -D warnings
+cargo test -p alpha-train --locked --features torch --test train

@@ -23,3 +23,5 @@ pub mod plot;
 pub mod policy;
 pub mod render;
 pub mod sim;
+#[cfg(feature = "torch")]
+pub mod train;

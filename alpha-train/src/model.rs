@@ -86,6 +86,28 @@ pub enum ModelError {
         /// Tensors given.
         count: usize,
     },
+    /// [`f32_blob`] was given no values for a tensor of the configuration.
+    #[error("no values for tensor {name}")]
+    MissingTensor {
+        /// The tensor's name.
+        name: String,
+    },
+    /// [`f32_blob`] was given a tensor the configuration does not declare (or one twice).
+    #[error("tensor {name} is not in the configuration's table, or given twice")]
+    UnexpectedTensor {
+        /// The tensor's name.
+        name: String,
+    },
+    /// [`f32_blob`] was given the wrong number of values for a tensor.
+    #[error("tensor {name} has {expected} values, got {got}")]
+    TensorLength {
+        /// The tensor's name.
+        name: String,
+        /// Values its shape holds.
+        expected: usize,
+        /// Values given.
+        got: usize,
+    },
     /// Reading or writing a blob file failed.
     #[error(transparent)]
     Io(#[from] FileError),
@@ -185,6 +207,138 @@ pub fn random_blob(config: &NetConfig, seed: u64, precision: Precision) -> Resul
         tensors.push(tensor);
     }
     encode_tensors(config, &FeatureScales::default(), precision, &tensors)
+}
+
+/// One tensor's values by name: f32, row-major in the blob's layout (`[rows, cols]` as
+/// [`NetConfig::tensors`] declares it, the graph embeddings `[features, d]`). What the trainer
+/// exports to and imports from a blob.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedTensor {
+    /// Dotted name, as in [`NetConfig::tensors`].
+    pub name: String,
+    /// Its values, `shape.len()` of them.
+    pub values: Vec<f32>,
+}
+
+/// Builds an f32 blob file from named tensors: the one way the trainer exports a network, so
+/// that export is a copy. `tensors` may come in any order; every tensor of
+/// `config.tensors()` must be there once with its number of values, and nothing else. The result
+/// is validated with [`Blob::read`] (which refuses non-finite values).
+///
+/// Errors: an invalid configuration, a missing, unexpected or mis-sized tensor, or the blob
+/// error of a non-finite value.
+pub fn f32_blob(config: &NetConfig, scales: &FeatureScales, tensors: &[NamedTensor]) -> Result<Vec<u8>, ModelError> {
+    let specs = config.tensors()?;
+    let mut given: std::collections::HashMap<&str, &NamedTensor> = std::collections::HashMap::new();
+    for t in tensors {
+        let declared = specs.iter().any(|s| s.name.as_str() == t.name);
+        if !declared || given.insert(t.name.as_str(), t).is_some() {
+            return Err(ModelError::UnexpectedTensor { name: t.name.clone() });
+        }
+    }
+    let mut owned = Vec::with_capacity(specs.len());
+    for spec in &specs {
+        let name = spec.name.as_str();
+        let t = given
+            .get(name)
+            .ok_or_else(|| ModelError::MissingTensor { name: name.to_owned() })?;
+        if t.values.len() != spec.shape.len() {
+            return Err(ModelError::TensorLength {
+                name: name.to_owned(),
+                expected: spec.shape.len(),
+                got: t.values.len(),
+            });
+        }
+        owned.push(OwnedTensor {
+            name: name.to_owned(),
+            shape: spec.shape,
+            scales: Vec::new(),
+            data: f32_bytes(&t.values),
+        });
+    }
+    let bytes = encode_tensors(config, scales, Precision::F32, &owned)?;
+    Blob::read(&bytes)?;
+    Ok(bytes)
+}
+
+/// A blob's contents as named f32 tensors: what [`f32_blob`] takes, for importing a blob into the
+/// trainer (resuming, fine-tuning, tests).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BlobTensors {
+    /// The network configuration.
+    pub config: NetConfig,
+    /// The feature scales.
+    pub scales: FeatureScales,
+    /// The precision the blob was stored at.
+    pub precision: Precision,
+    /// Every tensor in blob order; int8 matrices dequantized (`q · s`, the weight the int8
+    /// kernels use).
+    pub tensors: Vec<NamedTensor>,
+}
+
+/// Reads every tensor of the blob `bytes` as f32 values; see [`BlobTensors`].
+///
+/// Errors: `bytes` is not a valid blob ([`Blob::read`]'s error).
+pub fn blob_tensors(bytes: &[u8]) -> Result<BlobTensors, ModelError> {
+    let blob = Blob::read(bytes)?;
+    let tensors = blob
+        .tensors()
+        .iter()
+        .map(|record| {
+            let values = if record.scales.is_empty() {
+                f32_values(record.data)
+            } else {
+                let scales = f32_values(record.scales);
+                let cols = record.data.len() / scales.len().max(1);
+                record
+                    .data
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &q)| f32::from(q as i8) * scales.get(i / cols.max(1)).copied().unwrap_or(0.0))
+                    .collect()
+            };
+            NamedTensor {
+                name: record.name.to_owned(),
+                values,
+            }
+        })
+        .collect();
+    Ok(BlobTensors {
+        config: *blob.config(),
+        scales: *blob.feature_scales(),
+        precision: blob.precision(),
+        tensors,
+    })
+}
+
+/// One row of the machine-readable tensor table ([`tensor_table`], `alpha model info --json`).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct TensorInfo {
+    /// Dotted name.
+    pub name: String,
+    /// `[rows, cols]` for a matrix, `[len]` for a vector, as stored.
+    pub shape: Vec<usize>,
+    /// Whether the matrix is stored `[inputs, outputs]` (the graph embeddings).
+    pub transposed: bool,
+}
+
+/// The tensor table of `config` in blob order, names and stored shapes: the contract a trainer
+/// outside this crate builds its network from.
+///
+/// Errors: an invalid configuration.
+pub fn tensor_table(config: &NetConfig) -> Result<Vec<TensorInfo>, ModelError> {
+    Ok(config
+        .tensors()?
+        .iter()
+        .map(|spec| TensorInfo {
+            name: spec.name.as_str().to_owned(),
+            shape: match spec.shape {
+                Shape::Matrix { rows, cols } => vec![rows, cols],
+                Shape::Vector { len } => vec![len],
+            },
+            transposed: spec.transposed,
+        })
+        .collect())
 }
 
 /// Quantizes the row-major `rows × cols` f32 matrix `weights` to int8, symmetric per row (see

@@ -15,7 +15,9 @@ use alpha_core::robot::ActionChoice;
 use alpha_core::{Action, Cell, HostGrid, Thinning};
 use alpha_train::features::{MapFeatures, TeamObserver};
 use alpha_train::instance::Instance;
-use alpha_train::model::{load, quantize, quantize_blob, random_blob};
+use alpha_train::model::{
+    ModelError, NamedTensor, blob_tensors, f32_blob, load, quantize, quantize_blob, random_blob, tensor_table,
+};
 use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{Policy, ShortestPath};
@@ -102,6 +104,61 @@ fn random_blobs_are_seeded_and_quantize_blob_matches_the_int8_init() {
     assert!(bias.iter().all(|b| b.abs() <= bound) && bias.iter().any(|b| b != 0.0));
 }
 
+#[test]
+fn f32_blob_rebuilds_a_blob_from_its_named_tensors_and_checks_them() {
+    let config = NetConfig::default();
+    let bytes = random_blob(&config, 3, Precision::F32).unwrap();
+    let read = blob_tensors(&bytes).unwrap();
+    assert_eq!((read.config, read.precision), (config, Precision::F32));
+    let table = tensor_table(&config).unwrap();
+    let names: Vec<&str> = read.tensors.iter().map(|t| t.name.as_str()).collect();
+    assert_eq!(names, table.iter().map(|t| t.name.as_str()).collect::<Vec<_>>());
+    let embed = table.iter().find(|t| t.name == "static.embed.weight").unwrap();
+    assert_eq!((embed.shape.as_slice(), embed.transposed), ([5, 64].as_slice(), true));
+    // Any order gives the same bytes.
+    let mut reversed = read.tensors.clone();
+    reversed.reverse();
+    assert_eq!(f32_blob(&config, &read.scales, &reversed).unwrap(), bytes);
+    // int8 reads back as its dequantized weights.
+    let int8 = blob_tensors(&quantize_blob(&bytes).unwrap()).unwrap();
+    let (a, b) = (&read.tensors[0].values, &int8.tensors[0].values);
+    let scale = a.iter().fold(0.0f32, |m, v| m.max(v.abs())) / 127.0;
+    assert!(a.iter().zip(b).all(|(x, y)| (x - y).abs() <= scale));
+
+    let mut short = read.tensors.clone();
+    let missing = short.pop().unwrap().name;
+    assert!(
+        matches!(f32_blob(&config, &read.scales, &short), Err(ModelError::MissingTensor { name }) if name == missing)
+    );
+    let mut extra = read.tensors.clone();
+    extra.push(NamedTensor {
+        name: "nope".into(),
+        values: vec![0.0],
+    });
+    assert!(matches!(
+        f32_blob(&config, &read.scales, &extra),
+        Err(ModelError::UnexpectedTensor { .. })
+    ));
+    let mut twice = read.tensors.clone();
+    twice.push(read.tensors[0].clone());
+    assert!(matches!(
+        f32_blob(&config, &read.scales, &twice),
+        Err(ModelError::UnexpectedTensor { .. })
+    ));
+    let mut sized = read.tensors.clone();
+    sized[1].values.push(0.0);
+    assert!(matches!(
+        f32_blob(&config, &read.scales, &sized),
+        Err(ModelError::TensorLength { .. })
+    ));
+    let mut nan = read.tensors;
+    nan[2].values[0] = f32::NAN;
+    assert!(matches!(
+        f32_blob(&config, &read.scales, &nan),
+        Err(ModelError::Blob(_))
+    ));
+}
+
 // ---------------------------------------------------------------------------------------------
 // The `alpha model` commands
 
@@ -136,6 +193,14 @@ fn model_init_info_check_and_quantize() {
     ]);
     assert!(info.contains(&format!("{}", config.macs(128, 20))), "{info}");
     assert!(info.contains("lstm.w_ih") && info.contains("384×96"), "{info}");
+    let json: serde_json::Value = serde_json::from_str(&succeeds(&["model", "info", &d("m.blob"), "--json"])).unwrap();
+    assert_eq!(json["parameters"], config.parameters().unwrap());
+    assert_eq!(json["config"]["hidden"], 96);
+    assert_eq!(
+        serde_json::to_value(tensor_table(&config).unwrap()).unwrap(),
+        json["tensors"]
+    );
+    assert_eq!(json["tensors"][0]["name"], "cnn.conv1.weight");
     let stderr = fails(&["model", "info", &d("m.blob"), "--agents", "129"]);
     assert!(stderr.contains("--agents 129"), "{stderr}");
     let check = succeeds(&["model", "check", &d("m.blob")]);

@@ -46,6 +46,7 @@ pub enum Args {
     ///
     ///   alpha model info m.blob
     ///   alpha model info m.blob --agents 128 --nodes 50 --tensors
+    ///   alpha model info m.blob --json
     #[command(verbatim_doc_comment)]
     Info {
         /// The blob file.
@@ -59,6 +60,10 @@ pub enum Args {
         /// Also list every tensor: name, shape, storage and bytes.
         #[arg(long)]
         tensors: bool,
+        /// Print the configuration, the feature scales, the parameter count and the tensor
+        /// table (name, stored shape, transposed) as one JSON object instead.
+        #[arg(long)]
+        json: bool,
     },
     /// Validate a blob (magic, version, checksum, every shape against the configuration) and
     /// run one forward pass on a generated observation at every precision the blob supports.
@@ -110,7 +115,9 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
             agents,
             nodes,
             tensors,
+            json: false,
         } => model_info(&blob, agents, nodes, tensors, out),
+        Args::Info { blob, json: true, .. } => model_info_json(&blob, out),
         Args::Check { blob } => model_check(&blob, out),
         Args::Quantize { input, output } => {
             let bytes = model::load(&input)?;
@@ -212,6 +219,24 @@ fn model_info(path: &Path, agents: usize, nodes: usize, tensors: bool, out: &mut
             );
         }
     }
+    Ok(())
+}
+
+/// `model info --json`: the configuration, the feature scales, the parameter count and
+/// [`model::tensor_table`], one JSON object.
+fn model_info_json(path: &Path, out: &mut String) -> anyhow::Result<()> {
+    let bytes = model::load(path)?;
+    let blob = Blob::read(&bytes).map_err(blob_error(path))?;
+    let config = *blob.config();
+    let scales = blob.feature_scales();
+    let value = serde_json::json!({
+        "precision": flag_name(&PrecisionArg::from(blob.precision())),
+        "config": config,
+        "feature_scales": { "distance": scales.distance, "variance": scales.variance },
+        "parameters": config.parameters()?,
+        "tensors": model::tensor_table(&config)?,
+    });
+    outln!(out, "{}", serde_json::to_string_pretty(&value)?);
     Ok(())
 }
 

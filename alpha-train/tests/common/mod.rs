@@ -6,10 +6,16 @@
 
 use std::path::{Path, PathBuf};
 
-use alpha_core::{Cell, HostGrid};
+use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
+use alpha_core::observation::{FeatureScales, NetworkInput};
+use alpha_core::{Action, Cell, HostGrid, Thinning};
 use alpha_train::expert::Plan;
-use alpha_train::instance::Instance;
+use alpha_train::features::TeamObserver;
+use alpha_train::generate::{MapKind, generate};
+use alpha_train::instance::{Instance, sample_instance};
 use alpha_train::movingai::{MovingAiMap, Scenario};
+use alpha_train::policy::{Policy, ShortestPath};
+use alpha_train::sim::Simulator;
 use assert_cmd::Command;
 
 /// The public MovingAI benchmark folder: `$ALPHA_MAPS_DIR`, else `shared/maps` beside the
@@ -95,4 +101,38 @@ pub fn write(dir: &Path, name: &str, text: &str) -> String {
     let path = dir.join(name);
     std::fs::write(&path, text).unwrap();
     path.display().to_string()
+}
+
+/// Every agent's network input (default feature scales) at each of the first `steps` steps of
+/// an episode on a generated map: `agents` agents on a `kind` map of side `side` (map and
+/// instance seeded with `seed`) follow their shortest paths, one agent in five taking a random
+/// action instead each step, so that waits, detours and previous actions vary.
+pub fn episode_inputs(kind: MapKind, side: usize, agents: usize, seed: u64, steps: usize) -> Vec<NetworkInput> {
+    let grid = generate(kind, side, seed).unwrap();
+    let instance = sample_instance(&grid, agents, seed).unwrap();
+    let mut observer =
+        TeamObserver::new(&grid, instance.goals(), Thinning::MedialAxis, DEFAULT_INTENT_HORIZON).unwrap();
+    let mut sim = Simulator::new(grid.clone(), &instance, Default::default()).unwrap();
+    let mut policy = ShortestPath::new(&grid, instance.goals()).unwrap();
+    let mut actions = vec![Action::Wait; agents];
+    let mut rng = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut inputs = Vec::new();
+    for _ in 0..steps {
+        let intents = observer.intents(&sim).unwrap();
+        for agent in 0..agents {
+            let observation = observer.observe(&sim, &intents, agent).unwrap();
+            inputs.push(observation.normalise(&FeatureScales::default()));
+        }
+        policy.act(&sim, &mut actions).unwrap();
+        for action in &mut actions {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            if rng % 5 == 0 {
+                *action = Action::ALL[(rng >> 8) as usize % Action::ALL.len()];
+            }
+        }
+        sim.step(&actions).unwrap();
+    }
+    inputs
 }
