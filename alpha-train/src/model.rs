@@ -17,6 +17,11 @@
 //! - any other bias: uniform in `±1/√fan-in` of its layer, the matrix just before it in the
 //!   table (for `lstm.bias`, `lstm.w_hh`).
 //!
+//! # Named tensors ([`f32_blob`], [`blob_tensors`], [`tensor_table`])
+//! The trainer's side of the contract: a blob built from tensors given by name (the export of
+//! a trained network), a blob's tensors read back as named f32 values (its import), and the
+//! table of names and stored shapes a configuration declares.
+//!
 //! # Quantization ([`quantize`])
 //! Symmetric, one scale per row (output channel): `s = max|w| / 127`,
 //! `q = round(w / s)` (half away from zero) clamped to `±127`, so the weight the int8 kernels

@@ -143,7 +143,8 @@ fn trained_net(vs: &nn::VarStore, inputs: &[NetworkInput]) -> AlphaNet {
     let net = AlphaNet::new(&vs.root(), &NetConfig::default(), 11).unwrap();
     let mut opt = nn::Adam::default().build(vs, 1e-3).unwrap();
     let batch = Batch::new(&inputs[..128], Device::Cpu).unwrap();
-    let target = Tensor::randint(ACTIONS as i64, [128], (Kind::Int64, Device::Cpu));
+    let labels: Vec<i64> = (0..128).map(|i| i * 7 % ACTIONS as i64).collect();
+    let target = Tensor::from_slice(&labels);
     for _ in 0..5 {
         let state = LstmBatch::zeros(128, 96, Device::Cpu);
         let out = net.forward(&batch, &state).unwrap();
@@ -203,6 +204,14 @@ fn padding_and_batch_neighbours_do_not_change_an_output() {
     let alone = tch_outputs(&net, std::slice::from_ref(small), &states[..1]);
     let padded = tch_outputs(&net, &[small.clone(), large.clone()], &states);
     assert!(worst_error(&padded[0], &alone[0]) < 1e-5);
+    // The new states read back as alpha-core states.
+    let batch = Batch::new([small, large], Device::Cpu).unwrap();
+    let state = LstmBatch::from_states(&states, 96, Device::Cpu).unwrap();
+    let out = tch::no_grad(|| net.forward(&batch, &state)).unwrap();
+    let back = out.state.to_states().unwrap();
+    assert_eq!(back[1].hidden()[..96], row(&out, 1).1[..]);
+    assert_eq!(back[1].cell()[..96], row(&out, 1).2[..]);
+    assert!(back[1].hidden()[96..].iter().all(|&v| v == 0.0));
 }
 
 #[test]
