@@ -124,26 +124,41 @@ impl Encoder {
     /// `x` `[B, N, d]`, `mask` `[B, N]`. With `ego` (`[B]`, the last layer of a graph) only the
     /// ego token's output, `[B, d]`; without, every token's, `[B, N, d]`.
     pub(crate) fn forward(&self, x: &Tensor, mask: &Tensor, ego: Option<&Tensor>) -> Tensor {
-        let size = x.size();
+        let l = self.ln1.forward(x);
+        let x = match ego {
+            Some(ego) => gather_ego(x, ego) + self.attend_ego(&l, mask, ego).linear(&self.wo, Some(&self.bo)),
+            None => x + self.attend_all(&l, mask).linear(&self.wo, Some(&self.bo)),
+        };
+        &x + self.ffn2.forward(&self.ffn1.forward(&self.ln2.forward(&x)).relu())
+    }
+
+    /// Every token's concatenated heads `z`, `[B, N, d]`, from the LN1 outputs `l`.
+    fn attend_all(&self, l: &Tensor, mask: &Tensor) -> Tensor {
+        let size = l.size();
         let (b, n, d) = (size[0], size[1], size[2]);
         let dh = d / self.heads;
-        let l = self.ln1.forward(x);
-        let (query_src, residual) = match ego {
-            Some(ego) => (gather_ego(&l, ego).unsqueeze(1), gather_ego(x, ego).unsqueeze(1)),
-            None => (l.shallow_clone(), x.shallow_clone()),
-        };
-        let split = |t: Tensor| t.view([b, -1, self.heads, dh]).transpose(1, 2);
-        let q = split(query_src.linear(&self.wq, Some(&self.bq)));
+        let split = |t: Tensor| t.view([b, n, self.heads, dh]).transpose(1, 2);
+        let q = split(l.linear(&self.wq, Some(&self.bq)));
         let k = split(l.linear(&self.wk, Some(&self.bk)));
         let v = split(l.linear(&self.wv, Some(&self.bv)));
         let scores = q.matmul(&k.transpose(-2, -1)) / (dh as f64).sqrt();
         let z = masked_softmax(&scores, &mask.view([b, 1, 1, n])).matmul(&v);
-        let z = z.transpose(1, 2).contiguous().view([b, -1, d]);
-        let x = residual + z.linear(&self.wo, Some(&self.bo));
-        let y = &x + self.ffn2.forward(&self.ffn1.forward(&self.ln2.forward(&x)).relu());
-        match ego {
-            Some(_) => y.squeeze_dim(1),
-            None => y,
-        }
+        z.transpose(1, 2).contiguous().view([b, n, d])
+    }
+
+    /// The ego token's concatenated heads `z`, `[B, d]`, without a key or a value of any token
+    /// (`alpha-core`'s ego form): per head `r_h = W_K,hᵀ q_h`, `s_hj = r_h · l_j / √dh` (the
+    /// term `q_h · b_K,h` is common to every `j` and cancels in the softmax),
+    /// `m_h = Σ_j β_hj l_j`, `z_h = W_V,h m_h + b_V,h`.
+    fn attend_ego(&self, l: &Tensor, mask: &Tensor, ego: &Tensor) -> Tensor {
+        let size = l.size();
+        let (b, n, d) = (size[0], size[1], size[2]);
+        let (h, dh) = (self.heads, d / self.heads);
+        let q = gather_ego(l, ego).linear(&self.wq, Some(&self.bq)).view([b, h, 1, dh]);
+        let r = q.matmul(&self.wk.view([h, dh, d])).squeeze_dim(2);
+        let scores = r.matmul(&l.transpose(1, 2)) / (dh as f64).sqrt();
+        let m = masked_softmax(&scores, &mask.view([b, 1, n])).matmul(l);
+        let z = self.wv.view([h, dh, d]).matmul(&m.unsqueeze(-1)).squeeze_dim(-1) + self.bv.view([h, dh]);
+        z.view([b, d])
     }
 }
