@@ -23,8 +23,9 @@
 //! 4. [`network`]: the [`NetConfig`] and its tensor table, the weight [`Blob`], the layers of
 //!    [`network::nn`] and the assembled [`Network`] (one forward pass).
 //! 5. [`shield`]: [`pibt_step`], one step of PIBT over every agent's ranked actions, which turns
-//!    them into a collision-free joint move, and [`update_priorities`], PIBT's priority rule.
-//!    Uses only [`world`].
+//!    them into a collision-free joint move, [`update_priorities`], PIBT's priority rule,
+//!    [`ranked_actions`], a learned policy's preferences, and [`ShieldNode`], the same step as a
+//!    message exchange between neighbouring robots. Uses only [`world`].
 //! 6. [`robot`]: [`Robot`], the per-robot decision API that runs the world, map, observation and
 //!    network layers.
 //!
@@ -57,7 +58,8 @@ pub use observation::{
     path_ahead, static_graph,
 };
 pub use shield::{
-    FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, pibt, pibt_step, update_priorities,
+    FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, ShieldNode, ShieldRecord, pibt,
+    pibt_step, ranked_actions, update_priorities,
 };
 pub use world::{
     Action, Blocked, Cell, CellSlot, FirmwareGrid, Grid, HostGrid, MAX_CELLS, Outcome, UNREACHABLE, ValidActions,

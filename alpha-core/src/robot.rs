@@ -45,6 +45,7 @@ use crate::observation::intent::{Intent, intent};
 use crate::observation::{AgentState, NetworkInput, ObservationScratch, observe};
 use crate::world::distance_field::distance_field;
 use crate::world::grid::{Action, Cell, Grid};
+use crate::world::valid_actions::ValidActions;
 
 /// How a robot picks its action from the policy logits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -112,6 +113,8 @@ pub struct Decision {
     pub proposed: Action,
     /// Whether the collision checker turned `proposed` into a wait.
     pub vetoed: bool,
+    /// The valid actions the policy chose from (the mask of its softmax).
+    pub valid: ValidActions,
     /// The robot's intent record for this step, to broadcast.
     pub intent: Intent,
     /// The network's outputs.
@@ -308,6 +311,7 @@ impl<'a, const W: usize> Robot<'a, W> {
             action,
             proposed,
             vetoed,
+            valid: observation.valid,
             intent: own,
             output,
         })
@@ -359,6 +363,15 @@ impl<'a, const W: usize> Robot<'a, W> {
             }
         };
         Action::from_index(index).unwrap_or(Action::Wait)
+    }
+
+    /// Tells the robot the action it executed when a shield outside it replaced its
+    /// [`Decision::action`] (the simulator's PIBT shield, or a [`ShieldNode`](crate::ShieldNode)
+    /// exchange): the next step's previous-action feature is this action. Call it after
+    /// [`step`](Self::step) and before the next one; without a call the robot assumes it executed
+    /// its decision.
+    pub fn set_executed(&mut self, action: Action) {
+        self.last_action = action;
     }
 
     /// A uniform draw in [0, 1) from the robot's SplitMix64 generator (24 random bits).

@@ -8,7 +8,7 @@ use alpha_core::{
 use proptest::prelude::*;
 
 mod common;
-use common::{Rng, arb_grid, field, grid_from};
+use common::{arb_grid, field, grid_from, random_team};
 
 /// The shield's actions for one step.
 fn shield(grid: &HostGrid, positions: &[Cell], preferences: &[Preferences], priorities: &[u32]) -> Vec<Action> {
@@ -206,37 +206,6 @@ fn the_scratch_costs_seven_bytes_an_agent() {
     assert_eq!(size_of::<FirmwarePibtScratch>(), 896);
     assert_eq!(size_of::<HostPibtScratch>(), 7 * 4096);
     assert_eq!(size_of::<PibtSlot>(), 4);
-}
-
-/// A random team on `grid`: distinct free start cells (up to `max_agents`), random preference
-/// lists (permutations of the five actions) and priorities from a small range, so that ties are
-/// common.
-fn random_team(grid: &HostGrid, seed: u64, max_agents: usize) -> (Vec<Cell>, Vec<Preferences>, Vec<u32>) {
-    let mut rng = Rng(seed);
-    let mut free: Vec<Cell> = (0..grid.cell_count())
-        .filter_map(|i| grid.cell(i))
-        .filter(|c| grid.is_free(*c))
-        .collect();
-    for i in (1..free.len()).rev() {
-        free.swap(i, rng.below(i + 1));
-    }
-    let agents = if free.is_empty() {
-        0
-    } else {
-        rng.int(1, free.len().min(max_agents))
-    };
-    let positions = free[..agents].to_vec();
-    let preferences = (0..agents)
-        .map(|_| {
-            let mut p = Action::ALL;
-            for i in (1..5).rev() {
-                p.swap(i, rng.below(i + 1));
-            }
-            p
-        })
-        .collect();
-    let priorities = (0..agents).map(|_| rng.below(4) as u32).collect();
-    (positions, preferences, priorities)
 }
 
 proptest! {

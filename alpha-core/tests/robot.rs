@@ -235,3 +235,35 @@ fn a_two_layer_network_needs_the_full_layer_buffer() {
     let d = robot.step(Cell::new(0, 0), &[], &[]).unwrap();
     assert!(d.output.logits.iter().all(|l| l.is_finite()));
 }
+
+#[test]
+fn set_executed_is_the_previous_action_of_the_next_step() {
+    // Three identical robots take one step at (2, 2). One is told it executed its own decision
+    // (no change), one that it executed another action (as a shield may decide): only that one's
+    // next outputs differ, since its previous-action feature differs.
+    let m = map();
+    let bytes = random_blob(&NetConfig::default(), 5, Precision::F32);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let config = RobotConfig {
+        precision: Precision::F32,
+        collision_checker: false,
+        ..RobotConfig::default()
+    };
+    let mut owned: Vec<Buffers> = (0..3).map(|_| Buffers::new(m.grid.cell_count())).collect();
+    let mut robots: Vec<_> = owned
+        .iter_mut()
+        .map(|b| Robot::new(&m.grid, &m.nodes, &net, Cell::new(10, 10), config, b.get()).unwrap())
+        .collect();
+    let here = Cell::new(2, 2);
+    let first: Vec<_> = robots.iter_mut().map(|r| r.step(here, &[], &[]).unwrap()).collect();
+    assert_eq!(first[0], first[1]);
+    let decided = first[0].action;
+    assert_eq!(first[0].valid, alpha_core::valid_actions(&m.grid, here, None).unwrap());
+    let other = Action::ALL.into_iter().find(|a| *a != decided).unwrap();
+    robots[1].set_executed(decided);
+    robots[2].set_executed(other);
+    let next: Vec<_> = robots.iter_mut().map(|r| r.step(here, &[], &[]).unwrap()).collect();
+    assert_eq!(next[0].output.logits, next[1].output.logits);
+    assert_ne!(next[0].output.logits, next[2].output.logits);
+}

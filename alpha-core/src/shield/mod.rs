@@ -4,11 +4,17 @@
 //! [`resolve_joint_move`](crate::resolve_joint_move) keeps colliding agents in place (the paper's
 //! environment), the shield plans the joint move so that no collision arises: [`pibt_step`] is one
 //! step of PIBT (priority inheritance with backtracking, Okumura et al., IJCAI 2019) over the
-//! agents' preference lists, and [`update_priorities`] is PIBT's priority rule. Depends only on
-//! [`world`](crate::world).
+//! agents' preference lists, and [`update_priorities`] is PIBT's priority rule.
+//! [`ranked_actions`] makes a learned policy's preference list from its probabilities (CS-PIBT),
+//! and [`distributed`] runs the same step as a message exchange between neighbouring robots
+//! ([`ShieldNode`]). Depends only on [`world`](crate::world).
 
+pub mod distributed;
 pub mod pibt;
+pub mod preferences;
 
+pub use distributed::{MIN_RADIUS, ShieldNode, ShieldRecord};
 pub use pibt::{
     FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, pibt_step, update_priorities,
 };
+pub use preferences::ranked_actions;

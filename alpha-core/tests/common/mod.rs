@@ -9,7 +9,7 @@ use alpha_core::blob::{BlobBody, TensorRecord, encode};
 use alpha_core::net_config::{NetConfig, Shape};
 use alpha_core::nn::Precision;
 use alpha_core::observation::FeatureScales;
-use alpha_core::{Cell, HostGrid, distance_field};
+use alpha_core::{Action, Cell, HostGrid, Preferences, distance_field};
 use proptest::prelude::*;
 
 // ---------------------------------------------------------------------------------------------
@@ -222,4 +222,38 @@ pub fn random_blob(config: &NetConfig, seed: u64, precision: Precision) -> Vec<u
     let len = encode(&body, &mut out).unwrap();
     out.truncate(len);
     out
+}
+
+// ---------------------------------------------------------------------------------------------
+// Teams for the shield
+
+/// A random team on `grid`: distinct free start cells (up to `max_agents`), random preference
+/// lists (permutations of the five actions) and priorities from a small range, so that ties are
+/// common.
+pub fn random_team(grid: &HostGrid, seed: u64, max_agents: usize) -> (Vec<Cell>, Vec<Preferences>, Vec<u32>) {
+    let mut rng = Rng(seed);
+    let mut free: Vec<Cell> = (0..grid.cell_count())
+        .filter_map(|i| grid.cell(i))
+        .filter(|c| grid.is_free(*c))
+        .collect();
+    for i in (1..free.len()).rev() {
+        free.swap(i, rng.below(i + 1));
+    }
+    let agents = if free.is_empty() {
+        0
+    } else {
+        rng.int(1, free.len().min(max_agents))
+    };
+    let positions = free[..agents].to_vec();
+    let preferences = (0..agents)
+        .map(|_| {
+            let mut p = Action::ALL;
+            for i in (1..5).rev() {
+                p.swap(i, rng.below(i + 1));
+            }
+            p
+        })
+        .collect();
+    let priorities = (0..agents).map(|_| rng.below(4) as u32).collect();
+    (positions, preferences, priorities)
 }
