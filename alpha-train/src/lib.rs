@@ -22,4 +22,5 @@ pub mod movingai;
 pub mod plot;
 pub mod policy;
 pub mod render;
+pub mod shield;
 pub mod sim;

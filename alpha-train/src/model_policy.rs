@@ -8,8 +8,16 @@
 //!    inside its `FOV_SIZE × FOV_SIZE` field of view, as (cell, goal)) and the records it
 //!    receives: the other robots' broadcasts, nearest first by Manhattan distance, at most
 //!    `MAX_AGENTS − 1` ([`received_records`], the rule the simulator's observations use).
-//!    Its own collision checker may turn the chosen move into a wait (a veto, counted by
-//!    [`ModelPolicy::vetoes`]).
+//! 3. The [`Shield`] of [`ModelSettings`]: under [`Shield::Veto`] each robot's own collision
+//!    checker may turn the chosen move into a wait (a veto, counted by [`ModelPolicy::vetoes`]);
+//!    under [`Shield::None`] the chosen moves go to the simulator as they are; under
+//!    [`Shield::Pibt`] (CS-PIBT) the robots' checkers are off, each robot's actions ranked by its
+//!    policy ([`ranked_actions`]: its chosen action, greedy or sampled, then the other valid
+//!    actions by probability, invalid ones last) go through one [`pibt_step`] with PIBT's
+//!    priorities, and each robot is told the move it executes ([`Robot::set_executed`]), so that
+//!    its next previous-action feature is that move. The robots compute the same step by
+//!    messages with [`alpha_core::ShieldNode`] (see [`crate::shield::exchange`]); the simulator
+//!    runs the centralized form, which gives the same moves.
 //!
 //! Each robot keeps its own memory (LSTM state, its previous action and the cell it left): the
 //! simulator's `previous_actions` and `previous_cells` are not used.
@@ -30,15 +38,21 @@
 //! let episode = run_episode(&grid, &instance, &mut policy, 512, false)?;
 //! ```
 
+use std::time::{Duration, Instant};
+
 use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
 use alpha_core::network::Network;
 use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::{ActionChoice, Decision, Robot, RobotBuffers, RobotConfig};
-use alpha_core::{Action, Cell, HostGrid, Intent, MAX_CELLS};
+use alpha_core::{
+    Action, Cell, HostGrid, HostPibtScratch, Intent, MAX_CELLS, PibtSlot, Preferences, pibt_step, ranked_actions,
+    update_priorities,
+};
 
 use crate::features::{received_records, visible_agents};
 use crate::policy::{Policy, PolicyError};
+use crate::shield::Shield;
 use crate::sim::Simulator;
 
 /// A robot on a host-sized grid ([`HostGrid`]).
@@ -106,21 +120,31 @@ pub struct ModelSettings {
     pub choice: ActionChoice,
     /// Cells of the shortest path summarised by an intent record.
     pub horizon: usize,
-    /// Whether each robot's own collision checker runs (the `onboard` protocol, as deployed);
-    /// off, the simulator's resolver alone settles conflicts (the paper's environment).
-    pub collision_checker: bool,
+    /// How proposals become moves (see the [module](self)): each robot's own collision checker
+    /// runs only under [`Shield::Veto`].
+    pub shield: Shield,
 }
 
 impl Default for ModelSettings {
-    /// Int8, greedy, the default intent horizon, the collision checker on: what the robot runs.
+    /// Int8, greedy, the default intent horizon, the robots' veto: what the robot runs today.
     fn default() -> Self {
         ModelSettings {
             precision: Precision::Int8,
             choice: ActionChoice::Greedy,
             horizon: DEFAULT_INTENT_HORIZON,
-            collision_checker: true,
+            shield: Shield::Veto,
         }
     }
+}
+
+/// The state of the PIBT shield across the steps of an episode.
+#[derive(Debug)]
+struct PibtShield {
+    priorities: Vec<u32>,
+    preferences: Vec<Preferences>,
+    next: Vec<Cell>,
+    cells: Vec<PibtSlot>,
+    scratch: Box<HostPibtScratch>,
 }
 
 /// Why [`ModelPolicy::new`] could not build the team.
@@ -168,6 +192,8 @@ pub struct ModelPolicy<'a> {
     received: Vec<Intent>,
     sensed: Vec<(Cell, Cell)>,
     vetoes: usize,
+    pibt: Option<PibtShield>,
+    shield_time: Duration,
 }
 
 impl<'a> ModelPolicy<'a> {
@@ -202,7 +228,7 @@ impl<'a> ModelPolicy<'a> {
                 precision: settings.precision,
                 choice: settings.choice,
                 horizon: settings.horizon,
-                collision_checker: settings.collision_checker,
+                collision_checker: settings.shield == Shield::Veto,
             };
             let robot = Robot::new(grid, map_nodes, network, *goal, config, robot_buffers)
                 .map_err(|source| ModelPolicyError::Robot { robot: i, source })?;
@@ -215,7 +241,21 @@ impl<'a> ModelPolicy<'a> {
             received: Vec::new(),
             sensed: Vec::new(),
             vetoes: 0,
+            pibt: (settings.shield == Shield::Pibt).then(|| PibtShield {
+                priorities: vec![0; goals.len()],
+                preferences: vec![Action::ALL; goals.len()],
+                next: vec![Cell::new(0, 0); goals.len()],
+                cells: vec![PibtSlot::EMPTY; grid.cell_count()],
+                scratch: Box::new(HostPibtScratch::new()),
+            }),
+            shield_time: Duration::ZERO,
         })
+    }
+
+    /// Wall time spent in the PIBT shield so far (ranking the actions, the PIBT steps and the
+    /// priority updates); zero under the other shields.
+    pub fn shield_time(&self) -> Duration {
+        self.shield_time
     }
 
     /// Moves the robots' own collision checkers turned into waits, summed over every robot and
@@ -239,7 +279,8 @@ impl<'a> ModelPolicy<'a> {
         &self.robots
     }
 
-    /// Forgets every robot's memory (LSTM state, last action and cell) and the veto count.
+    /// Forgets every robot's memory (LSTM state, last action and cell), the veto count, the
+    /// shield's priorities and its time.
     pub fn reset(&mut self) {
         for robot in &mut self.robots {
             robot.reset();
@@ -247,6 +288,10 @@ impl<'a> ModelPolicy<'a> {
         self.broadcasts.clear();
         self.decisions.clear();
         self.vetoes = 0;
+        self.shield_time = Duration::ZERO;
+        if let Some(pibt) = &mut self.pibt {
+            pibt.priorities.fill(0);
+        }
     }
 }
 
@@ -298,6 +343,36 @@ impl Policy for ModelPolicy<'_> {
             *action = decision.action;
             self.decisions.push(decision);
         }
+        let Some(pibt) = &mut self.pibt else {
+            return Ok(());
+        };
+        let start = Instant::now();
+        for (preferences, d) in pibt.preferences.iter_mut().zip(&self.decisions) {
+            *preferences = ranked_actions(d.proposed, &d.output.logits, d.valid);
+        }
+        let grid = sim.grid();
+        pibt_step(
+            grid,
+            positions,
+            &pibt.preferences,
+            &pibt.priorities,
+            &mut pibt.cells,
+            &mut pibt.scratch,
+            actions,
+        )
+        .map_err(PolicyError::Shield)?;
+        for (((next, cell), action), robot) in pibt
+            .next
+            .iter_mut()
+            .zip(positions)
+            .zip(actions.iter())
+            .zip(&mut self.robots)
+        {
+            *next = grid.step(*cell, *action).unwrap_or(*cell);
+            robot.set_executed(*action);
+        }
+        update_priorities(&pibt.next, goals, &mut pibt.priorities).map_err(PolicyError::Shield)?;
+        self.shield_time += start.elapsed();
         Ok(())
     }
 }

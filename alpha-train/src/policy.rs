@@ -4,6 +4,8 @@ use alpha_core::{
     Action, Cell, HostGrid, HostPibtScratch, PibtSlot, Preferences, UNREACHABLE, descend, distance_field, pibt_step,
     update_priorities,
 };
+use std::time::{Duration, Instant};
+
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -119,26 +121,72 @@ pub fn shortest_path_action(grid: &HostGrid, fields: &GoalFields, agent: usize, 
         .map_or(Action::Wait, |field| descend(grid, field, cell))
 }
 
-/// The naive baseline: every agent steps along its own shortest path and ignores the others;
-/// when the collision checker blocks it, it simply stays that step.
+/// The naive baseline: every agent steps along its own shortest path and ignores the others.
+/// Without a veto the simulator's collision checker keeps a blocked agent in place that step
+/// (shield `none`); with the veto (shield `veto`, the robots' rule of
+/// [`alpha_core::robot::veto`] with the agents' shortest-path moves as their announcements) a
+/// move into a cell another agent occupies, or that a lower-index agent moves into, becomes a
+/// wait.
 #[derive(Debug, Clone)]
 pub struct ShortestPath {
     fields: GoalFields,
+    veto: bool,
+    vetoes: usize,
+    proposed: Vec<Cell>,
 }
 
 impl ShortestPath {
-    /// Precomputes every agent's goal field.
+    /// Precomputes every agent's goal field; the simulator settles conflicts (shield `none`).
     pub fn new(grid: &HostGrid, goals: &[Cell]) -> Result<Self, alpha_core::Error> {
         Ok(ShortestPath {
             fields: GoalFields::new(grid, goals)?,
+            veto: false,
+            vetoes: 0,
+            proposed: Vec::new(),
         })
+    }
+
+    /// As [`ShortestPath::new`], with the robots' veto (shield `veto`).
+    pub fn with_veto(grid: &HostGrid, goals: &[Cell]) -> Result<Self, alpha_core::Error> {
+        Ok(ShortestPath {
+            veto: true,
+            ..ShortestPath::new(grid, goals)?
+        })
+    }
+
+    /// Moves the veto turned into waits, summed over every agent and step so far.
+    pub fn vetoes(&self) -> usize {
+        self.vetoes
     }
 }
 
 impl Policy for ShortestPath {
     fn act(&mut self, sim: &Simulator, actions: &mut [Action]) -> Result<(), PolicyError> {
-        for (i, (action, cell)) in actions.iter_mut().zip(sim.positions()).enumerate() {
-            *action = shortest_path_action(sim.grid(), &self.fields, i, *cell);
+        let (grid, positions) = (sim.grid(), sim.positions());
+        for (i, (action, cell)) in actions.iter_mut().zip(positions).enumerate() {
+            *action = shortest_path_action(grid, &self.fields, i, *cell);
+        }
+        if !self.veto {
+            return Ok(());
+        }
+        self.proposed.clear();
+        self.proposed.extend(
+            positions
+                .iter()
+                .zip(actions.iter())
+                .map(|(cell, action)| grid.step(*cell, *action).unwrap_or(*cell)),
+        );
+        for (i, action) in actions.iter_mut().enumerate() {
+            let target = self.proposed[i];
+            if *action == Action::Wait || target == positions[i] {
+                continue;
+            }
+            let occupied = positions.iter().enumerate().any(|(j, c)| j != i && *c == target);
+            let announced = self.proposed[..i].iter().any(|c| *c == target);
+            if occupied || announced {
+                *action = Action::Wait;
+                self.vetoes += 1;
+            }
         }
         Ok(())
     }
@@ -167,8 +215,8 @@ pub fn shortest_path_preferences(
     ranked
 }
 
-/// Plain PIBT with shortest-path preferences: the classical decentralized baseline that every
-/// learned policy must beat. Each step every agent ranks its actions with
+/// Plain PIBT with shortest-path preferences (shortest-path under shield `pibt`): the classical
+/// decentralized baseline that every learned policy must beat. Each step every agent ranks its actions with
 /// [`shortest_path_preferences`] (ties in a random order from a ChaCha8 stream seeded once per
 /// episode: the same seed gives the same episode), alpha-core's [`pibt_step`] turns the rankings
 /// into a collision-free joint move, and [`update_priorities`] applies PIBT's priority rule to the
@@ -183,6 +231,7 @@ pub struct Pibt {
     next: Vec<Cell>,
     cells: Vec<PibtSlot>,
     scratch: Box<HostPibtScratch>,
+    shield_time: Duration,
 }
 
 impl Pibt {
@@ -198,12 +247,19 @@ impl Pibt {
             next: vec![Cell::new(0, 0); n],
             cells: vec![PibtSlot::EMPTY; grid.cell_count()],
             scratch: Box::new(HostPibtScratch::new()),
+            shield_time: Duration::ZERO,
         })
     }
 
     /// The agents' PIBT priorities after the last step (see [`pibt_step`] for the order).
     pub fn priorities(&self) -> &[u32] {
         &self.priorities
+    }
+
+    /// Wall time spent in the shield so far: the PIBT steps and the priority updates (not the
+    /// preferences).
+    pub fn shield_time(&self) -> Duration {
+        self.shield_time
     }
 }
 
@@ -222,6 +278,7 @@ impl Policy for Pibt {
         for (agent, (preferences, cell)) in self.preferences.iter_mut().zip(positions).enumerate() {
             *preferences = shortest_path_preferences(grid, &self.fields, agent, *cell, &mut self.rng);
         }
+        let start = Instant::now();
         pibt_step(
             grid,
             positions,
@@ -235,7 +292,9 @@ impl Policy for Pibt {
         for ((next, cell), action) in self.next.iter_mut().zip(positions).zip(actions.iter()) {
             *next = grid.step(*cell, *action).unwrap_or(*cell);
         }
-        update_priorities(&self.next, &self.goals, &mut self.priorities).map_err(PolicyError::Shield)
+        update_priorities(&self.next, &self.goals, &mut self.priorities).map_err(PolicyError::Shield)?;
+        self.shield_time += start.elapsed();
+        Ok(())
     }
 }
 

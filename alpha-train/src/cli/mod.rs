@@ -120,7 +120,7 @@ enum Command {
     /// of it and `alpha eval merge` joins the slices.
     ///
     ///   alpha eval --suite paper-room --policy shortest-path --policy pibt --policy expert:lacam --out runs/paper
-    ///   alpha eval --suite paper-room --policy model:alpha.blob@int8@paper --out runs/alpha --gifs 2
+    ///   alpha eval --suite paper-room --policy model:alpha.blob@int8@none --policy model:alpha.blob@int8@pibt --out runs/alpha --gifs 2
     ///   alpha eval --suite movingai --maps-dir ../shared/maps --policy pibt --out runs/mai --shard 0/4
     ///   alpha eval merge runs/mai-0 runs/mai-1 runs/mai-2 runs/mai-3 -o runs/mai
     ///   alpha eval instances --suite paper-room -o instances/   (then --suite dir:instances)

@@ -1,6 +1,7 @@
 //! `alpha sim`: run a policy on one or many instances and print MS, AR and SR.
 
 use std::path::{Path, PathBuf};
+use std::str::FromStr;
 use std::time::Duration;
 
 use alpha_core::blob::Blob;
@@ -13,6 +14,8 @@ use alpha_train::instance::{Instance, sample_instance};
 use alpha_train::model;
 use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
 use alpha_train::movingai::{MovingAiMap, Scenario};
+use alpha_train::policy::ShortestPath;
+use alpha_train::shield::Shield;
 use alpha_train::sim::{EVALUATION_STEP_LIMIT, Summary};
 use anyhow::{Context, anyhow, bail};
 use clap::ValueEnum;
@@ -87,6 +90,13 @@ pub struct Args {
     /// mixes in its id) instead of taking the most likely one.
     #[arg(long)]
     sample_seed: Option<u64>,
+    /// How proposals become moves, for model:FILE and shortest-path: none (the paper's
+    /// environment: the simulator keeps colliding agents in place), veto (each robot's own
+    /// checker turns a move into an occupied or lower-id-announced cell into a wait) or pibt
+    /// (CS-PIBT: one PIBT step over the actions ranked by the policy). Default veto for model:FILE,
+    /// none for shortest-path; shortest-path with pibt is --policy pibt.
+    #[arg(long, value_parser = Shield::from_str)]
+    shield: Option<Shield>,
     /// Step limit of an episode.
     #[arg(long, default_value_t = EVALUATION_STEP_LIMIT, value_parser = parse_count)]
     max_steps: usize,
@@ -152,6 +162,7 @@ impl SimModel {
             settings: ModelSettings {
                 precision,
                 choice,
+                shield: args.shield.unwrap_or(Shield::Veto),
                 ..ModelSettings::default()
             },
             quantized,
@@ -166,8 +177,9 @@ impl SimModel {
         };
         let quantized = if self.quantized { ", quantized in memory" } else { "" };
         format!(
-            "{}{quantized}, {choice}",
-            flag_name(&PrecisionArg::from(self.settings.precision))
+            "{}{quantized}, {choice}, shield {}",
+            flag_name(&PrecisionArg::from(self.settings.precision)),
+            self.settings.shield
         )
     }
 }
@@ -179,6 +191,11 @@ fn check_flags(args: &Args) -> anyhow::Result<()> {
         PolicyArg::Builtin(name) => {
             if args.precision.is_some() || args.sample_seed.is_some() {
                 bail!("--precision and --sample-seed apply only to --policy model:FILE");
+            }
+            match (name, args.shield) {
+                (_, None) | (PolicyName::ShortestPath, _) | (PolicyName::Pibt, Some(Shield::Pibt)) => {}
+                (PolicyName::Pibt, Some(_)) => bail!("--policy pibt is shortest-path with --shield pibt"),
+                _ => bail!("--shield applies only to --policy model:FILE, shortest-path and pibt"),
             }
             match name.solver() {
                 Some(_) => Ok(()),
@@ -242,9 +259,19 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
                     run_episode(&grid, instance, &mut policy, args.max_steps, record).with_context(|| label.clone())?;
                 (episode, Some(policy.vetoes()), None)
             }
+            (PolicyArg::Builtin(PolicyName::ShortestPath), ..) if args.shield == Some(Shield::Veto) => {
+                let mut policy = ShortestPath::with_veto(&grid, instance.goals())?;
+                let episode =
+                    run_episode(&grid, instance, &mut policy, args.max_steps, record).with_context(|| label.clone())?;
+                (episode, Some(policy.vetoes()), None)
+            }
             (PolicyArg::Builtin(name), ..) => {
+                let name = match (name, args.shield) {
+                    (PolicyName::ShortestPath, Some(Shield::Pibt)) => PolicyName::Pibt,
+                    _ => *name,
+                };
                 let (mut policy, failure) =
-                    make_policy(*name, &grid, instance, time_limit, args.seed.wrapping_add(k as u64))?;
+                    make_policy(name, &grid, instance, time_limit, args.seed.wrapping_add(k as u64))?;
                 let episode = run_episode(&grid, instance, policy.as_mut(), args.max_steps, record)
                     .with_context(|| label.clone())?;
                 (episode, None, failure)
@@ -273,7 +300,8 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
     bar.finish_and_clear();
     let step_times: Vec<f64> = times.iter().map(|t| t.0).collect();
     let summary = Summary::of(&metrics, &step_times);
-    let total_vetoes: Option<usize> = model.as_ref().map(|_| vetoes.iter().flatten().sum());
+    let vetoed = vetoes.iter().any(Option::is_some);
+    let total_vetoes: Option<usize> = vetoed.then(|| vetoes.iter().flatten().sum());
     let plans = matches!(&args.policy, PolicyArg::Builtin(name) if name.solver().is_some());
     let total_failures: Option<usize> = plans.then(|| failures.iter().flatten().count());
     if args.json {
@@ -308,9 +336,11 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
             }))?
         );
     } else {
-        let how = model
-            .as_ref()
-            .map_or_else(String::new, |m| format!(" ({})", m.describe()));
+        let how = match (&model, args.shield) {
+            (Some(m), _) => format!(" ({})", m.describe()),
+            (None, Some(shield)) => format!(" (shield {shield})"),
+            (None, None) => String::new(),
+        };
         outln!(
             out,
             "map {}  agents {}  policy {}{how}  episodes {}  step limit {}",
@@ -326,7 +356,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
             }
         }
         if metrics.len() > 1 {
-            let veto_head = if model.is_some() {
+            let veto_head = if vetoed {
                 format!(" {:>7}", "vetoes")
             } else {
                 String::new()

@@ -84,6 +84,10 @@ pub struct EpisodeRow {
     pub policy_us_per_agent_step: f64,
     /// Wall time of the simulator per agent-step, microseconds (varies between runs).
     pub sim_us_per_agent_step: f64,
+    /// Wall time of the PIBT shield per agent-step, microseconds, part of the policy's (0 for
+    /// the other shields; varies between runs; absent in the rows of earlier runs).
+    #[serde(default)]
+    pub shield_us_per_agent_step: f64,
     /// Wall time of an expert's planner, seconds (0 for other policies; varies between runs).
     pub planner_s: f64,
     /// Why an episode is unsupported or a planner failed; empty otherwise.
@@ -96,6 +100,7 @@ impl EpisodeRow {
         EpisodeRow {
             policy_us_per_agent_step: 0.0,
             sim_us_per_agent_step: 0.0,
+            shield_us_per_agent_step: 0.0,
             planner_s: 0.0,
             ..self.clone()
         }

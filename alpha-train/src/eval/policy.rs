@@ -11,6 +11,7 @@ use alpha_core::robot::ActionChoice;
 use serde::{Deserialize, Serialize};
 
 use crate::model::{self, ModelError};
+use crate::shield::Shield;
 
 /// A planner whose plan an `expert:` policy executes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -38,28 +39,6 @@ impl Expert {
     }
 }
 
-/// How a learned policy's proposals become moves.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Protocol {
-    /// The paper's environment: the robots' own collision checker is off and the simulator's
-    /// resolver settles every conflict (comparable with the paper's table).
-    Paper,
-    /// As deployed: each robot's own collision checker is on; the simulator's resolver should
-    /// never have to stop a collision.
-    Onboard,
-}
-
-impl Protocol {
-    /// `paper` or `onboard`.
-    pub const fn as_str(self) -> &'static str {
-        match self {
-            Protocol::Paper => "paper",
-            Protocol::Onboard => "onboard",
-        }
-    }
-}
-
 /// A learned policy: a blob and how its robots run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelSpec {
@@ -70,16 +49,16 @@ pub struct ModelSpec {
     /// Greedy or seeded sampled actions.
     pub choice: ActionChoice,
     /// How proposals become moves.
-    pub protocol: Protocol,
+    pub shield: Shield,
 }
 
 /// One `--policy` of `alpha eval`.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PolicySpec {
-    /// Every agent follows its own shortest path and waits when blocked.
-    ShortestPath,
-    /// PIBT alone, one step at a time with shortest-path preferences.
-    Pibt,
+    /// Every agent follows its own shortest path, through a shield: `none` (the simulator
+    /// stops collisions), `veto` (a blocked agent waits) or `pibt` (plain PIBT with
+    /// shortest-path preferences, spelled `pibt`).
+    ShortestPath(Shield),
     /// Execute an expert planner's plan, solved first within the time limit.
     Expert(Expert),
     /// The learned policy.
@@ -87,17 +66,20 @@ pub enum PolicySpec {
 }
 
 /// The `--policy` values, for messages.
-pub const POLICY_HELP: &str = "shortest-path, pibt, expert:lacam, expert:lacam-star, expert:odrm or \
-     model:FILE[@f32|@int8][@greedy|@sampled:SEED][@paper|@onboard]";
+pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt, expert:lacam, expert:lacam-star, \
+     expert:odrm or model:FILE[@f32|@int8][@greedy|@sampled:SEED][@none|@veto|@pibt]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
     /// in any order: `@f32` / `@int8` (default int8), `@greedy` / `@sampled:SEED` (default
-    /// greedy), `@paper` / `@onboard` (default onboard).
+    /// greedy), the shield `@none` / `@veto` / `@pibt` (default veto; `@paper` is accepted for
+    /// `@none` and `@onboard` for `@veto`, the names of earlier runs). `shortest-path` takes a
+    /// shield too (default none); `shortest-path@pibt` is `pibt`.
     pub fn parse(s: &str) -> Result<PolicySpec, String> {
         match s {
-            "shortest-path" => return Ok(PolicySpec::ShortestPath),
-            "pibt" => return Ok(PolicySpec::Pibt),
+            "shortest-path" | "shortest-path@none" => return Ok(PolicySpec::ShortestPath(Shield::None)),
+            "shortest-path@veto" => return Ok(PolicySpec::ShortestPath(Shield::Veto)),
+            "pibt" | "shortest-path@pibt" => return Ok(PolicySpec::ShortestPath(Shield::Pibt)),
             "expert:lacam" => return Ok(PolicySpec::Expert(Expert::Lacam)),
             "expert:lacam-star" => return Ok(PolicySpec::Expert(Expert::LacamStar)),
             "expert:odrm" => return Ok(PolicySpec::Expert(Expert::Odrm)),
@@ -110,7 +92,7 @@ impl PolicySpec {
             path: PathBuf::new(),
             precision: Precision::Int8,
             choice: ActionChoice::Greedy,
-            protocol: Protocol::Onboard,
+            shield: Shield::Veto,
         };
         // Options are taken from the end, so that a file name may itself hold an `@`.
         let mut path = rest;
@@ -119,8 +101,9 @@ impl PolicySpec {
                 "f32" => spec.precision = Precision::F32,
                 "int8" => spec.precision = Precision::Int8,
                 "greedy" => spec.choice = ActionChoice::Greedy,
-                "paper" => spec.protocol = Protocol::Paper,
-                "onboard" => spec.protocol = Protocol::Onboard,
+                "none" | "paper" => spec.shield = Shield::None,
+                "veto" | "onboard" => spec.shield = Shield::Veto,
+                "pibt" => spec.shield = Shield::Pibt,
                 _ => match option.strip_prefix("sampled:") {
                     Some(seed) => {
                         let seed = seed
@@ -147,14 +130,24 @@ impl PolicySpec {
     pub fn plans(&self) -> bool {
         matches!(self, PolicySpec::Expert(_))
     }
+
+    /// The shield of a shortest-path or model policy (`None` for an expert's plan).
+    pub fn shield(&self) -> Option<Shield> {
+        match self {
+            PolicySpec::ShortestPath(shield) => Some(*shield),
+            PolicySpec::Model(m) => Some(m.shield),
+            PolicySpec::Expert(_) => None,
+        }
+    }
 }
 
 impl fmt::Display for PolicySpec {
     /// The canonical spelling, every model option written out: the policy's name in tables.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            PolicySpec::ShortestPath => f.write_str("shortest-path"),
-            PolicySpec::Pibt => f.write_str("pibt"),
+            PolicySpec::ShortestPath(Shield::None) => f.write_str("shortest-path"),
+            PolicySpec::ShortestPath(Shield::Veto) => f.write_str("shortest-path@veto"),
+            PolicySpec::ShortestPath(Shield::Pibt) => f.write_str("pibt"),
             PolicySpec::Expert(e) => write!(f, "expert:{}", e.as_str()),
             PolicySpec::Model(m) => {
                 let precision = match m.precision {
@@ -166,7 +159,7 @@ impl fmt::Display for PolicySpec {
                     ActionChoice::Greedy => f.write_str("greedy")?,
                     ActionChoice::Sampled { seed } => write!(f, "sampled:{seed}")?,
                 }
-                write!(f, "@{}", m.protocol.as_str())
+                write!(f, "@{}", m.shield)
             }
         }
     }

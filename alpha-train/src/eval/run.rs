@@ -4,6 +4,7 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
+use std::time::Duration;
 
 use alpha_core::capacity::MAX_AGENTS;
 use alpha_core::{Blob, HostGrid, Network, Thinning};
@@ -12,7 +13,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::episodes::{self, EpisodeOutcome, EpisodeRow, EpisodesError};
-use super::policy::{EXPERT_ODRM_EPS, Expert, LoadedPolicy, PolicySpec, Protocol};
+use super::policy::{EXPERT_ODRM_EPS, Expert, LoadedPolicy, PolicySpec};
 use super::suite::{EpisodeSpec, Suite, SuiteError};
 use crate::episode::{Episode, EpisodeError, RecordedStep, run_episode};
 use crate::expert::plan_policy::PlanPolicy;
@@ -22,6 +23,7 @@ use crate::file::{self, FileError};
 use crate::instance::Instance;
 use crate::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
 use crate::policy::{GoalFields, Pibt, Policy, ShortestPath, Stay};
+use crate::shield::Shield;
 use crate::sim::EpisodeMetrics;
 
 /// `episodes.csv` in a run's folder.
@@ -407,25 +409,26 @@ fn run_job(
         vetoes_per_agent_step: 0.0,
         policy_us_per_agent_step: 0.0,
         sim_us_per_agent_step: 0.0,
+        shield_us_per_agent_step: 0.0,
         planner_s: 0.0,
         note: String::new(),
     };
     let limit = block.step_limit;
     let mut planner_failure = None;
-    let result: Option<(Episode, usize)> = match &policy.spec {
-        PolicySpec::ShortestPath => {
-            let mut p = ShortestPath::new(&grid, instance.goals()).map_err(|e| episode_error(e.into()))?;
-            Some((
-                episode(&grid, &instance, &mut p, limit, record).map_err(episode_error)?,
-                0,
-            ))
-        }
-        PolicySpec::Pibt => {
+    let result: Option<(Episode, usize, Duration)> = match &policy.spec {
+        PolicySpec::ShortestPath(Shield::Pibt) => {
             let mut p = Pibt::new(&grid, instance.goals(), spec.index as u64).map_err(|e| episode_error(e.into()))?;
-            Some((
-                episode(&grid, &instance, &mut p, limit, record).map_err(episode_error)?,
-                0,
-            ))
+            let episode = episode(&grid, &instance, &mut p, limit, record).map_err(episode_error)?;
+            Some((episode, 0, p.shield_time()))
+        }
+        PolicySpec::ShortestPath(shield) => {
+            let mut p = match shield {
+                Shield::Veto => ShortestPath::with_veto(&grid, instance.goals()),
+                _ => ShortestPath::new(&grid, instance.goals()),
+            }
+            .map_err(|e| episode_error(e.into()))?;
+            let episode = episode(&grid, &instance, &mut p, limit, record).map_err(episode_error)?;
+            Some((episode, p.vetoes(), Duration::ZERO))
         }
         PolicySpec::Expert(expert) => {
             let time_limit = policy.time_limit.unwrap_or_default();
@@ -466,6 +469,7 @@ fn run_job(
             Some((
                 episode(&grid, &instance, p.as_mut(), limit, record).map_err(episode_error)?,
                 0,
+                Duration::ZERO,
             ))
         }
         PolicySpec::Model(model) => match (&runner.network, unsupported(&grid, &instance)) {
@@ -478,7 +482,7 @@ fn run_job(
                 let settings = ModelSettings {
                     precision: model.precision,
                     choice: model.choice,
-                    collision_checker: model.protocol == Protocol::Onboard,
+                    shield: model.shield,
                     ..ModelSettings::default()
                 };
                 let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count(), network.needs_full_layers());
@@ -492,12 +496,11 @@ fn run_job(
                 )
                 .map_err(|e| episode_error(e.into()))?;
                 let episode = episode(&grid, &instance, &mut p, limit, record).map_err(episode_error)?;
-                let vetoes = p.vetoes();
-                Some((episode, vetoes))
+                Some((episode, p.vetoes(), p.shield_time()))
             }
         },
     };
-    let Some((episode, vetoes)) = result else {
+    let Some((episode, vetoes, shield_time)) = result else {
         return Ok((row, None));
     };
     let m = &episode.metrics;
@@ -527,6 +530,7 @@ fn run_job(
     row.vetoes_per_agent_step = vetoes as f64 / agent_steps;
     row.policy_us_per_agent_step = episode.policy_time_us / spec.agents.max(1) as f64;
     row.sim_us_per_agent_step = m.sim_time_us / spec.agents.max(1) as f64;
+    row.shield_us_per_agent_step = shield_time.as_secs_f64() * 1e6 / agent_steps;
     let metrics = episode.metrics;
     let recorded = episode.steps.map(|steps| Recorded {
         grid,

@@ -6,6 +6,8 @@ use std::fmt::Write as _;
 use serde::Serialize;
 
 use super::episodes::{EpisodeOutcome, EpisodeRow};
+use super::policy::PolicySpec;
+use crate::shield::Shield;
 
 /// The means of one (policy, block, team size) cell.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -30,7 +32,7 @@ pub struct CellSummary {
     pub soc_ratio: Option<f64>,
     /// Executed collisions, summed: must be 0.
     pub executed_collisions: usize,
-    /// The simulator's resolver stops, summed (0 expected for `onboard` rows).
+    /// The simulator's resolver stops, summed (0 expected under the `veto` and `pibt` shields).
     pub agent_stops: usize,
     /// Mean vetoes of the robots' checker per agent-step.
     pub vetoes_per_agent_step: f64,
@@ -38,6 +40,8 @@ pub struct CellSummary {
     pub policy_us_per_agent_step: f64,
     /// Mean wall time of the simulator per agent-step, microseconds.
     pub sim_us_per_agent_step: f64,
+    /// Mean wall time of the PIBT shield per agent-step, microseconds (part of the policy's).
+    pub shield_us_per_agent_step: f64,
     /// Mean planner time of an expert, seconds.
     pub planner_s: f64,
     /// Episodes whose planner ran out of time (counted as failures).
@@ -84,6 +88,7 @@ fn summarise(policy: String, block: String, agents: usize, all: &[&EpisodeRow]) 
         vetoes_per_agent_step: mean(&|r| r.vetoes_per_agent_step),
         policy_us_per_agent_step: mean(&|r| r.policy_us_per_agent_step),
         sim_us_per_agent_step: mean(&|r| r.sim_us_per_agent_step),
+        shield_us_per_agent_step: mean(&|r| r.shield_us_per_agent_step),
         planner_s: mean(&|r| r.planner_s),
         planner_timeouts: counted
             .iter()
@@ -105,8 +110,9 @@ fn unique<T: PartialEq + Clone>(items: impl Iterator<Item = T>) -> Vec<T> {
 
 /// `summary.md`: the paper's layout, a block per map, a row per policy, a column per team size
 /// with `SR / AR / MS`; then per block the sum of costs over its bound and the time per
-/// agent-step; then the checks (executed collisions, resolver stops under `onboard`, planner
-/// timeouts, unsupported episodes).
+/// agent-step, and the vetoes and the PIBT shield's time per agent-step; then the checks
+/// (executed collisions, resolver stops under the `veto` and `pibt` shields, planner timeouts,
+/// unsupported episodes).
 pub fn markdown(suite: &str, cells: &[CellSummary]) -> String {
     let mut out = String::new();
     let policies = unique(cells.iter().map(|c| c.policy.clone()));
@@ -116,7 +122,8 @@ pub fn markdown(suite: &str, cells: &[CellSummary]) -> String {
         out,
         "Each cell: SR / AR / MS (success rate, arrival rate, mean makespan; a failure counts the step \
          limit). Second table: mean sum of costs over its lower bound on the solved episodes · wall time \
-         of policy + simulator per agent-step.\n"
+         of policy + simulator per agent-step. Third table: vetoes per agent-step · wall time of the PIBT \
+         shield per agent-step (part of the policy's).\n"
     );
     for block in &blocks {
         let teams = unique(cells.iter().filter(|c| &c.block == block).map(|c| c.agents));
@@ -171,6 +178,25 @@ pub fn markdown(suite: &str, cells: &[CellSummary]) -> String {
             out.push('\n');
         }
         out.push('\n');
+        header(&mut out, &teams);
+        for policy in &policies {
+            let _ = write!(out, "| `{policy}` |");
+            for &agents in &teams {
+                match cell(policy, agents) {
+                    Some(c) if c.episodes > 0 => {
+                        let _ = write!(
+                            out,
+                            " {:.3} · {:.3} µs |",
+                            c.vetoes_per_agent_step, c.shield_us_per_agent_step
+                        );
+                    }
+                    Some(_) => out.push_str(" n/a |"),
+                    None => out.push_str(" |"),
+                }
+            }
+            out.push('\n');
+        }
+        out.push('\n');
     }
     checks(&mut out, cells);
     out
@@ -200,18 +226,15 @@ fn checks(out: &mut String, cells: &[CellSummary]) {
             "- **BUG: {collisions} executed collisions** (the simulator's resolver let agents collide)."
         );
     }
-    for c in cells
-        .iter()
-        .filter(|c| c.policy.ends_with("@onboard") && c.agent_stops > 0)
-    {
+    for c in cells.iter().filter(|c| shielded(&c.policy) && c.agent_stops > 0) {
         let _ = writeln!(
             out,
             "- **BUG: `{}` on {} with {} agents: the simulator had to stop {} collisions** that the \
-             robots' own checker let through.",
+             shield let through.",
             c.policy, c.block, c.agents, c.agent_stops
         );
     }
-    for c in cells.iter().filter(|c| c.policy.ends_with("@onboard")) {
+    for c in cells.iter().filter(|c| shield_of(&c.policy) == Some(Shield::Veto)) {
         if c.vetoes_per_agent_step > 0.0 {
             let _ = writeln!(
                 out,
@@ -234,4 +257,14 @@ fn checks(out: &mut String, cells: &[CellSummary]) {
             c.policy, c.block, c.agents, c.unsupported
         );
     }
+}
+
+/// The shield of a row's policy, from its label.
+fn shield_of(label: &str) -> Option<Shield> {
+    PolicySpec::parse(label).ok().and_then(|spec| spec.shield())
+}
+
+/// Whether a row's shield must stop every collision itself (`veto` and `pibt`).
+fn shielded(label: &str) -> bool {
+    matches!(shield_of(label), Some(Shield::Veto | Shield::Pibt))
 }
