@@ -311,32 +311,64 @@ instances = 2
 agents = [16]
 "#;
     let suite = Suite::read(Path::new(&write(tmp.path(), "tiny.toml", text))).unwrap();
+    // `@paper` and `@onboard` are the old names of `@none` and `@veto`.
     let specs = [
         format!("model:{}@paper", blob.display()),
         format!("model:{}@onboard", blob.display()),
+        format!("model:{}@pibt", blob.display()),
+        format!("model:{}@sampled:3@pibt", blob.display()),
+        "shortest-path@veto".to_owned(),
+        "shortest-path@pibt".to_owned(),
     ];
     let policies: Vec<LoadedPolicy> = specs
         .iter()
         .map(|s| LoadedPolicy::load(PolicySpec::parse(s).unwrap(), Duration::ZERO).unwrap())
         .collect();
+    let labels: Vec<&str> = policies.iter().map(|p| p.label.as_str()).collect();
+    let name = blob.display();
+    assert_eq!(
+        labels,
+        [
+            format!("model:{name}@int8@greedy@none"),
+            format!("model:{name}@int8@greedy@veto"),
+            format!("model:{name}@int8@greedy@pibt"),
+            format!("model:{name}@int8@sampled:3@pibt"),
+            "shortest-path@veto".to_owned(),
+            "pibt".to_owned(),
+        ]
+    );
     let rows = run(&suite, &policies, &options(&tmp.path().join("run"), 2)).unwrap();
-    let paper: Vec<&EpisodeRow> = rows.iter().filter(|r| r.policy.ends_with("@paper")).collect();
-    let onboard: Vec<&EpisodeRow> = rows.iter().filter(|r| r.policy.ends_with("@onboard")).collect();
-    assert_eq!((paper.len(), onboard.len()), (2, 2));
+    let of = |suffix: &str| -> Vec<&EpisodeRow> { rows.iter().filter(|r| r.policy.ends_with(suffix)).collect() };
+    let (none, veto, pibt) = (of("greedy@none"), of("greedy@veto"), of("@pibt"));
+    assert_eq!((none.len(), veto.len(), pibt.len()), (2, 2, 4));
     assert!(
-        paper.iter().all(|r| r.vetoes == 0),
-        "the robots' checker never ran under `paper`"
+        none.iter().all(|r| r.vetoes == 0),
+        "the robots' checker never ran under `none`"
     );
     assert!(
-        paper.iter().map(|r| r.agent_stops).sum::<usize>() > 0,
+        none.iter().map(|r| r.agent_stops).sum::<usize>() > 0,
         "random weights collide, and the simulator stopped them"
     );
     assert!(
-        onboard.iter().all(|r| r.agent_stops == 0),
-        "under `onboard` the robots stop every collision"
+        veto.iter().all(|r| r.agent_stops == 0),
+        "under `veto` the robots stop every collision"
     );
-    assert!(onboard.iter().map(|r| r.vetoes).sum::<usize>() > 0);
-    assert!(rows.iter().all(|r| r.checksum.len() == 8));
+    assert!(veto.iter().map(|r| r.vetoes).sum::<usize>() > 0);
+    assert!(
+        pibt.iter()
+            .all(|r| r.agent_stops == 0 && r.vetoes == 0 && r.executed_collisions == 0),
+        "under `pibt` the shield plans collision-free moves: nothing to stop, nothing vetoed"
+    );
+    assert!(pibt.iter().all(|r| r.shield_us_per_agent_step > 0.0));
+    let sp_veto = of("shortest-path@veto");
+    assert!(sp_veto.iter().all(|r| r.agent_stops == 0));
+    assert!(
+        rows.iter()
+            .filter(|r| r.policy.starts_with("model:"))
+            .all(|r| r.checksum.len() == 8)
+    );
+    let summary = alpha_train::eval::summary::markdown("tiny", &alpha_train::eval::summary::cells(&rows));
+    assert!(!summary.contains("BUG"), "{summary}");
 }
 
 #[test]

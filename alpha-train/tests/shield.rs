@@ -1,0 +1,137 @@
+//! The shields: two convoys meeting head-on deadlock under the veto and pass under PIBT; the
+//! decentralized PIBT step gives the centralized moves on room maps with 16 to 128 agents, and
+//! what its exchange costs (run with `--nocapture` for the table).
+
+use alpha_core::{Action, Cell, HostPibtScratch, PibtSlot, ShieldNode, pibt_step, update_priorities};
+use alpha_train::episode::run_episode;
+use alpha_train::generate::{MapKind, generate};
+use alpha_train::instance::{Instance, sample_instance};
+use alpha_train::policy::{GoalFields, Pibt, ShortestPath, shortest_path_preferences};
+use alpha_train::shield::{ExchangeCost, exchange};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+mod common;
+use common::grid_from;
+
+#[test]
+fn two_convoys_head_on_deadlock_under_the_veto_and_pass_under_pibt() {
+    // A corridor with a side pocket between two open areas; the convoys of three start in it,
+    // nose to nose two cells apart, each bound for the area behind the other.
+    let grid = grid_from(&["....@@@@@@@@@....", ".................", "....@@@@.@@@@...."]);
+    let starts: Vec<Cell> = [4, 5, 6, 10, 11, 12].iter().map(|&c| Cell::new(1, c)).collect();
+    let goals = vec![
+        Cell::new(0, 14),
+        Cell::new(1, 15),
+        Cell::new(2, 16),
+        Cell::new(0, 2),
+        Cell::new(1, 1),
+        Cell::new(2, 0),
+    ];
+    let instance = Instance::new(&grid, starts, goals).unwrap();
+    let limit = 100;
+
+    let mut veto = ShortestPath::with_veto(&grid, instance.goals()).unwrap();
+    let vetoed = run_episode(&grid, &instance, &mut veto, limit, false).unwrap();
+    assert!(
+        !vetoed.metrics.success,
+        "the leaders meet nose to nose and wait forever"
+    );
+    assert_eq!(vetoed.metrics.agent_stops, 0, "the veto stopped every collision itself");
+    assert!(veto.vetoes() >= 2 * (limit - 5));
+
+    for seed in 0..5 {
+        let mut pibt = Pibt::new(&grid, instance.goals(), seed).unwrap();
+        let passed = run_episode(&grid, &instance, &mut pibt, limit, false).unwrap();
+        assert!(
+            passed.metrics.success,
+            "seed {seed}: under PIBT one convoy backs out and lets the other pass"
+        );
+        assert_eq!(passed.metrics.agent_stops, 0);
+        assert_eq!(passed.metrics.executed_collisions, 0);
+        assert!(passed.metrics.makespan < 40, "seed {seed}: {}", passed.metrics.makespan);
+    }
+}
+
+/// Mean and largest value.
+fn mean_max(values: &[usize]) -> (f64, usize) {
+    let max = values.iter().copied().max().unwrap_or(0);
+    (values.iter().sum::<usize>() as f64 / values.len().max(1) as f64, max)
+}
+
+/// PIBT episodes with shortest-path preferences on room maps of side 40: every step both forms
+/// run and must agree; returns each step's exchange cost.
+fn decentralized_episodes(agents: usize, instances: u64, steps: usize, radius: u16) -> Vec<ExchangeCost> {
+    let mut costs = Vec::new();
+    for seed in 0..instances {
+        let grid = generate(MapKind::Room, 40, seed).unwrap();
+        let instance = sample_instance(&grid, agents, seed).unwrap();
+        let fields = GoalFields::new(&grid, instance.goals()).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut positions = instance.starts().to_vec();
+        let mut priorities = vec![0; agents];
+        let mut cells = vec![PibtSlot::EMPTY; grid.cell_count()];
+        let mut scratch = Box::new(HostPibtScratch::new());
+        let mut nodes = vec![ShieldNode::new(); agents];
+        let (mut central, mut local) = (vec![Action::Wait; agents], vec![Action::Wait; agents]);
+        for step in 0..steps {
+            let preferences: Vec<_> = (0..agents)
+                .map(|i| shortest_path_preferences(&grid, &fields, i, positions[i], &mut rng))
+                .collect();
+            pibt_step(
+                &grid,
+                &positions,
+                &preferences,
+                &priorities,
+                &mut cells,
+                &mut scratch,
+                &mut central,
+            )
+            .unwrap();
+            let cost = exchange(
+                &grid,
+                &positions,
+                &preferences,
+                &priorities,
+                radius,
+                &mut nodes,
+                &mut cells,
+                &mut local,
+            )
+            .unwrap();
+            assert_eq!(local, central, "{agents} agents, seed {seed}, step {step}");
+            costs.push(cost);
+            for (cell, action) in positions.iter_mut().zip(&central) {
+                *cell = grid.step(*cell, *action).unwrap();
+            }
+            update_priorities(&positions, instance.goals(), &mut priorities).unwrap();
+            if positions == instance.goals() {
+                break;
+            }
+        }
+    }
+    costs
+}
+
+#[test]
+fn decentralized_pibt_equals_the_centralized_step_and_its_cost() {
+    println!(
+        "| agents | steps | rounds per step (mean / max) | messages per step (mean / max) | records per message |"
+    );
+    println!("|---:|---:|---:|---:|---:|");
+    for agents in [16, 32, 64, 128] {
+        let costs = decentralized_episodes(agents, 2, 150, alpha_core::shield::MIN_RADIUS);
+        let rounds: Vec<usize> = costs.iter().map(|c| c.rounds).collect();
+        let messages: Vec<usize> = costs.iter().map(|c| c.messages).collect();
+        let records: usize = costs.iter().map(|c| c.records).sum();
+        let (rounds_mean, rounds_max) = mean_max(&rounds);
+        let (messages_mean, messages_max) = mean_max(&messages);
+        println!(
+            "| {agents} | {} | {rounds_mean:.1} / {rounds_max} | {messages_mean:.1} / {messages_max} | {:.1} |",
+            costs.len(),
+            records as f64 / messages.iter().sum::<usize>().max(1) as f64
+        );
+        assert!(rounds.iter().all(|&r| (1..=agents).contains(&r)));
+        assert!(costs.iter().all(|c| c.messages >= agents));
+    }
+}
