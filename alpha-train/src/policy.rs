@@ -182,7 +182,7 @@ impl Policy for ShortestPath {
                 continue;
             }
             let occupied = positions.iter().enumerate().any(|(j, c)| j != i && *c == target);
-            let announced = self.proposed[..i].iter().any(|c| *c == target);
+            let announced = self.proposed[..i].contains(&target);
             if occupied || announced {
                 *action = Action::Wait;
                 self.vetoes += 1;
