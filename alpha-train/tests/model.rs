@@ -319,7 +319,10 @@ fn sim_runs_the_model_policy_at_both_precisions_without_collisions() {
         text.contains("executed collisions 0") && text.contains("vetoes"),
         "{text}"
     );
-    assert!(text.contains(&format!("policy {policy} (int8, greedy)")), "{text}");
+    assert!(
+        text.contains(&format!("policy {policy} (int8, greedy, shield veto)")),
+        "{text}"
+    );
     // An f32 blob runs at int8 after an in-memory quantization.
     let f32_blob = dir.path().join("f.blob").display().to_string();
     succeeds(&["model", "init", "--seed", "1", "--precision", "f32", "-o", &f32_blob]);
