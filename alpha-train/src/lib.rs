@@ -22,6 +22,7 @@ pub mod movingai;
 pub mod plot;
 pub mod policy;
 pub mod render;
+pub mod shield;
 pub mod sim;
 #[cfg(feature = "torch")]
 pub mod train;
