@@ -40,7 +40,7 @@ use crate::capacity::{FOV_CHANNELS, FOV_SIZE, MAX_AGENTS, MAX_NODES};
 use crate::error::Error;
 use crate::observation::fov::{LocalView, local_view};
 use crate::observation::intent::Intent;
-use crate::observation::static_graph::{StaticGraph, static_graph};
+use crate::observation::static_graph::{NodeFeature, StaticGraph, static_graph};
 use crate::world::grid::{Action, Cell, Grid};
 use crate::world::valid_actions::{ValidActions, valid_actions};
 
@@ -181,53 +181,105 @@ pub struct NetworkInput {
 impl Observation {
     /// The normalised network input.
     pub fn normalise(&self, scales: &FeatureScales) -> NetworkInput {
-        let d = scales.distance;
-        let mut static_tokens = [[0.0; STATIC_FEATURES]; MAX_NODES];
-        for (token, node) in static_tokens.iter_mut().zip(self.static_graph.nodes()) {
-            *token = [
-                f32::from(node.rel_col) / d,
-                f32::from(node.rel_row) / d,
-                f32::from(node.na) / d,
-                f32::from(node.dg) / d,
-                f32::from(node.od) / d,
-            ];
+        // The heapless vectors hold at most MAX_NODES and MAX_AGENTS entries: nothing is cut.
+        assemble(
+            self.static_graph.nodes(),
+            self.static_graph.ego(),
+            &self.intents,
+            &self.local,
+            self.valid.to_array(),
+            scales,
+        )
+    }
+}
+
+impl NetworkInput {
+    /// The normalised network input of an observation given by its parts, as a stored
+    /// demonstration keeps them: the static tokens (`nodes`, ego token at `ego`), the intent
+    /// records (the agent's own first), the local view and the valid actions. The same arithmetic
+    /// as [`Observation::normalise`], so a reader of stored parts gets the input the robot saw.
+    ///
+    /// Errors: [`Error::CapacityExceeded`] for more than [`MAX_NODES`] nodes or an `ego` past
+    /// them, [`Error::TooManyAgents`] for more than [`MAX_AGENTS`] records.
+    pub fn from_parts(
+        nodes: &[NodeFeature],
+        ego: usize,
+        intents: &[Intent],
+        local: &LocalView,
+        valid: [bool; 5],
+        scales: &FeatureScales,
+    ) -> Result<NetworkInput, Error> {
+        if nodes.len() > MAX_NODES || ego >= nodes.len() {
+            return Err(Error::CapacityExceeded {
+                what: "static graph nodes (or the ego token's index)",
+                capacity: MAX_NODES,
+            });
         }
-        let mut dynamic_tokens = [[0.0; DYNAMIC_FEATURES]; MAX_AGENTS];
-        let (ego_row, ego_col) = self
-            .intents
-            .first()
-            .map_or((0.0, 0.0), |own| (f32::from(own.cell.row), f32::from(own.cell.col)));
-        for (token, r) in dynamic_tokens.iter_mut().zip(&self.intents) {
-            *token = [
-                (f32::from(r.cell.col) - ego_col) / d,
-                (f32::from(r.cell.row) - ego_row) / d,
-                (r.mean_col - ego_col) / d,
-                r.var_col / scales.variance,
-                (r.mean_row - ego_row) / d,
-                r.var_row / scales.variance,
-                r.dir_col,
-                r.dir_row,
-                r.mag / d,
-            ];
+        if intents.len() > MAX_AGENTS {
+            return Err(Error::TooManyAgents {
+                agents: intents.len(),
+                capacity: MAX_AGENTS,
+            });
         }
-        let mut fov = [[[0.0; FOV_SIZE]; FOV_SIZE]; FOV_CHANNELS];
-        for (plane, raw) in fov.iter_mut().zip(&self.local.channels) {
-            for (row, raw_row) in plane.iter_mut().zip(raw) {
-                for (v, r) in row.iter_mut().zip(raw_row) {
-                    *v = f32::from(*r);
-                }
+        Ok(assemble(nodes, ego, intents, local, valid, scales))
+    }
+}
+
+/// Normalises the parts of an observation whose lengths fit the capacities (longer slices would
+/// be cut by the zips: both callers check or guarantee them).
+fn assemble(
+    nodes: &[NodeFeature],
+    ego: usize,
+    intents: &[Intent],
+    local: &LocalView,
+    valid: [bool; 5],
+    scales: &FeatureScales,
+) -> NetworkInput {
+    let d = scales.distance;
+    let mut static_tokens = [[0.0; STATIC_FEATURES]; MAX_NODES];
+    for (token, node) in static_tokens.iter_mut().zip(nodes) {
+        *token = [
+            f32::from(node.rel_col) / d,
+            f32::from(node.rel_row) / d,
+            f32::from(node.na) / d,
+            f32::from(node.dg) / d,
+            f32::from(node.od) / d,
+        ];
+    }
+    let mut dynamic_tokens = [[0.0; DYNAMIC_FEATURES]; MAX_AGENTS];
+    let (ego_row, ego_col) = intents
+        .first()
+        .map_or((0.0, 0.0), |own| (f32::from(own.cell.row), f32::from(own.cell.col)));
+    for (token, r) in dynamic_tokens.iter_mut().zip(intents) {
+        *token = [
+            (f32::from(r.cell.col) - ego_col) / d,
+            (f32::from(r.cell.row) - ego_row) / d,
+            (r.mean_col - ego_col) / d,
+            r.var_col / scales.variance,
+            (r.mean_row - ego_row) / d,
+            r.var_row / scales.variance,
+            r.dir_col,
+            r.dir_row,
+            r.mag / d,
+        ];
+    }
+    let mut fov = [[[0.0; FOV_SIZE]; FOV_SIZE]; FOV_CHANNELS];
+    for (plane, raw) in fov.iter_mut().zip(&local.channels) {
+        for (row, raw_row) in plane.iter_mut().zip(raw) {
+            for (v, r) in row.iter_mut().zip(raw_row) {
+                *v = f32::from(*r);
             }
         }
-        let [dx, dy, distance, previous] = self.local.vector;
-        NetworkInput {
-            static_tokens,
-            static_len: self.static_graph.nodes().len(),
-            static_ego: self.static_graph.ego(),
-            dynamic_tokens,
-            dynamic_len: self.intents.len(),
-            fov,
-            vector: [dx, dy, distance / d, previous / 4.0],
-            valid: self.valid.to_array(),
-        }
+    }
+    let [dx, dy, distance, previous] = local.vector;
+    NetworkInput {
+        static_tokens,
+        static_len: nodes.len().min(MAX_NODES),
+        static_ego: ego,
+        dynamic_tokens,
+        dynamic_len: intents.len().min(MAX_AGENTS),
+        fov,
+        vector: [dx, dy, distance / d, previous / 4.0],
+        valid,
     }
 }
