@@ -18,40 +18,93 @@ const MAX_LINKS: usize = 40;
 ///   bits are checked explicitly, so a read-only file is refused even for a user (root) whom
 ///   the system would let write it.
 pub fn write(path: &Path, bytes: &[u8]) -> io::Result<()> {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let target = resolve_links(path)?;
-    let permissions = match fs::metadata(&target) {
-        Ok(metadata) => {
-            check_writable(path, &target, &metadata)?;
-            Some(metadata.permissions())
-        }
-        Err(error) if error.kind() == io::ErrorKind::NotFound => None,
-        Err(error) => return Err(error),
-    };
-    let name = target
-        .file_name()
-        .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "path names no file"))?;
-    let dir = parent_dir(&target);
-    let unique = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let tmp = dir.join(format!(
-        ".{}.{}-{unique}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = fs::File::create_new(&tmp)
-        .and_then(|mut file| {
-            if let Some(permissions) = permissions {
-                file.set_permissions(permissions)?;
+    let mut writer = AtomicWriter::create(path)?;
+    writer.write_all(bytes)?;
+    writer.commit()
+}
+
+/// A file written in pieces (a stream too large to hold in memory) that appears at its path
+/// only on [`AtomicWriter::commit`], with the guarantees of [`write`]: until then the target is
+/// left as it was, and a writer dropped without a commit removes its temporary file.
+#[derive(Debug)]
+pub struct AtomicWriter {
+    target: PathBuf,
+    tmp: PathBuf,
+    file: Option<io::BufWriter<fs::File>>,
+}
+
+impl AtomicWriter {
+    /// Opens a new temporary file beside `path` (links followed, permissions kept, a read-only
+    /// target refused, as [`write`] does).
+    pub fn create(path: &Path) -> io::Result<Self> {
+        static COUNTER: AtomicU64 = AtomicU64::new(0);
+        let target = resolve_links(path)?;
+        let permissions = match fs::metadata(&target) {
+            Ok(metadata) => {
+                check_writable(path, &target, &metadata)?;
+                Some(metadata.permissions())
             }
-            file.write_all(bytes)?;
-            file.sync_all()
-        })
-        .and_then(|()| fs::rename(&tmp, &target));
-    if result.is_err() {
-        // Best effort: the temporary file may never have been created.
-        let _ = fs::remove_file(&tmp);
+            Err(error) if error.kind() == io::ErrorKind::NotFound => None,
+            Err(error) => return Err(error),
+        };
+        let name = target
+            .file_name()
+            .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "path names no file"))?;
+        let unique = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let tmp = parent_dir(&target).join(format!(
+            ".{}.{}-{unique}.tmp",
+            name.to_string_lossy(),
+            std::process::id()
+        ));
+        let file = fs::File::create_new(&tmp)?;
+        let mut writer = AtomicWriter {
+            target,
+            tmp,
+            file: None,
+        };
+        // From here on, a failure drops `writer`, which removes the temporary file.
+        if let Some(permissions) = permissions {
+            file.set_permissions(permissions)?;
+        }
+        writer.file = Some(io::BufWriter::new(file));
+        Ok(writer)
     }
-    result
+
+    /// Flushes and syncs the temporary file and renames it over the target.
+    pub fn commit(mut self) -> io::Result<()> {
+        let file = self.file.take().ok_or_else(|| io::Error::other("the writer was already closed"))?;
+        let file = file.into_inner().map_err(io::IntoInnerError::into_error)?;
+        file.sync_all()?;
+        drop(file);
+        fs::rename(&self.tmp, &self.target)?;
+        // Renamed: nothing is left for `drop` to remove.
+        self.tmp = PathBuf::new();
+        Ok(())
+    }
+
+    fn file(&mut self) -> io::Result<&mut io::BufWriter<fs::File>> {
+        self.file.as_mut().ok_or_else(|| io::Error::other("the writer was already closed"))
+    }
+}
+
+impl Write for AtomicWriter {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.file()?.write(buf)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.file()?.flush()
+    }
+}
+
+impl Drop for AtomicWriter {
+    fn drop(&mut self) {
+        self.file = None;
+        if !self.tmp.as_os_str().is_empty() {
+            // Best effort: nothing else can be done about a file that cannot be removed.
+            let _ = fs::remove_file(&self.tmp);
+        }
+    }
 }
 
 /// The folder `path` lies in (`.` for a bare file name).

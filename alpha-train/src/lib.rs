@@ -9,6 +9,7 @@
 
 pub mod atomic_file;
 pub mod blocking;
+pub mod data;
 pub mod episode;
 pub mod eval;
 pub mod expert;
