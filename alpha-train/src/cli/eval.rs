@@ -133,7 +133,7 @@ struct RunArgs {
 }
 
 /// Parses `I/N` with `I < N`.
-fn parse_shard(s: &str) -> Result<Shard, String> {
+pub(super) fn parse_shard(s: &str) -> Result<Shard, String> {
     let bad = || format!("'{s}' is not a shard: give I/N with 0 <= I < N, e.g. 0/4");
     let (i, n) = s.split_once('/').ok_or_else(bad)?;
     let (index, count): (usize, usize) = (

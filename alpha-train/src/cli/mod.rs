@@ -27,6 +27,7 @@ macro_rules! outln {
     }};
 }
 
+mod data;
 mod eval;
 mod features;
 mod map;
@@ -126,6 +127,14 @@ enum Command {
     ///   alpha eval instances --suite paper-room -o instances/   (then --suite dir:instances)
     #[command(verbatim_doc_comment)]
     Eval(Box<eval::Args>),
+    /// Demonstrations for imitation learning: `alpha data gen` solves instances with an expert
+    /// and stores every agent-step (network input, expert action, valid actions, blocking label,
+    /// episode / agent / step ids) in a compact checksummed file; `alpha data info` describes one.
+    ///
+    ///   alpha data gen --kind room --sizes 10,20,30,40 --agents 8,16,32 --instances 200 -o room.demo
+    ///   alpha data info room.demo
+    #[command(subcommand, verbatim_doc_comment)]
+    Data(data::Args),
 }
 
 /// Runs the parsed command, appending its output text to `out`.
@@ -140,6 +149,7 @@ pub fn run(cli: Cli, out: &mut String) -> anyhow::Result<()> {
         Command::Render(args) => render::run(args, out),
         Command::Model(args) => model::run(args, out),
         Command::Eval(args) => eval::run(*args, out),
+        Command::Data(args) => data::run(args, out),
     }
 }
 
