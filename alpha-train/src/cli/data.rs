@@ -190,12 +190,11 @@ fn info(file: &std::path::Path, out: &mut String) -> anyhow::Result<()> {
     let mut reader = DataReader::open(file)?;
     let header = reader.header().clone();
     let bytes = std::fs::metadata(file).map(|m| m.len()).unwrap_or(0);
-    let (mut stats, mut episodes, mut steps, mut plan_us) = (LabelStats::default(), 0usize, 0usize, 0u64);
+    let (mut stats, mut episodes, mut steps) = (LabelStats::default(), 0usize, 0usize);
     let mut teams = std::collections::BTreeMap::<(String, usize, usize), (usize, u64)>::new();
     while let Some(episode) = reader.next_episode()? {
         episodes += 1;
         steps += episode.info.steps;
-        plan_us += episode.info.plan_time_us;
         let cell = teams
             .entry((episode.info.kind.to_string(), episode.info.size, episode.info.agents))
             .or_default();
@@ -209,10 +208,9 @@ fn info(file: &std::path::Path, out: &mut String) -> anyhow::Result<()> {
     outln!(out, "made by: {}", header.source);
     outln!(
         out,
-        "{episodes} episodes, {steps} steps, {} samples, {bytes} bytes, {:.1} bytes per sample; expert time {:.1} s",
+        "{episodes} episodes, {steps} steps, {} samples, {bytes} bytes, {:.1} bytes per sample",
         stats.samples,
-        bytes as f64 / stats.samples.max(1) as f64,
-        plan_us as f64 / 1e6
+        bytes as f64 / stats.samples.max(1) as f64
     );
     outln!(out, "| map | agents | episodes | samples |");
     outln!(out, "|---|---|---|---|");

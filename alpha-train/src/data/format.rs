@@ -46,7 +46,7 @@ pub const NODE_BYTES: usize = 10;
 pub const SAMPLE_FIXED_BYTES: usize = FOV_BYTES + 16 + 5;
 
 /// Bytes of an episode chunk's fixed part (before the goals).
-const EPISODE_FIXED_BYTES: usize = 8 + 8 + 1 + 2 * 4 + 4 + 8;
+const EPISODE_FIXED_BYTES: usize = 8 + 8 + 1 + 2 * 4 + 4;
 
 /// Flag bit: the expert's action is allowed by the sample's valid-action mask.
 const FLAG_VALID: u8 = 1;
@@ -171,8 +171,6 @@ pub struct EpisodeInfo {
     pub agents: usize,
     /// Recorded steps (the expert plan's length until every agent stood on its goal).
     pub steps: usize,
-    /// Wall time of the expert's solve, microseconds.
-    pub plan_time_us: u64,
 }
 
 /// The expert's label of one sample and what the robot could make of it.
@@ -336,7 +334,6 @@ impl EpisodeEncoder {
         }
         let steps_at = bytes.len();
         bytes.extend_from_slice(&0u32.to_le_bytes());
-        bytes.extend_from_slice(&info.plan_time_us.to_le_bytes());
         for goal in goals {
             put_cell(&mut bytes, *goal);
         }
@@ -781,7 +778,7 @@ fn decode_episode(payload: &[u8]) -> Result<Episode, String> {
         .ok_or_else(|| format!("unknown map kind {kind}"))?;
     let (size, height, width, agents) = (c.u16()?, c.u16()?, c.u16()?, c.u16()?);
     let (height, width, agents) = (usize::from(height), usize::from(width), usize::from(agents));
-    let (steps, plan_time_us) = (c.u32()? as usize, c.u64()?);
+    let steps = c.u32()? as usize;
     debug_assert_eq!(c.pos, EPISODE_FIXED_BYTES);
     let min_bytes = agents * 4 + steps * agents * (RECORD_BYTES + SAMPLE_FIXED_BYTES + 2 * NODE_BYTES);
     if payload.len() < EPISODE_FIXED_BYTES + min_bytes {
@@ -832,7 +829,6 @@ fn decode_episode(payload: &[u8]) -> Result<Episode, String> {
             width,
             agents,
             steps,
-            plan_time_us,
         },
         samples,
         records,

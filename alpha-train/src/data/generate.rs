@@ -311,7 +311,6 @@ fn generate_inner(config: &GenConfig, spec: InstanceSpec) -> Result<Generated, I
         width: grid.width(),
         agents: spec.agents,
         steps: 0,
-        plan_time_us: plan_time.as_micros() as u64,
     };
     let (episode, stats) = record_episode(config, &info, grid, &instance, plan)?;
     Ok(Generated {

@@ -28,7 +28,7 @@
 //! header   JSON: intent horizon, thinning, the generator's settings and shard
 //! chunk*   tag u8 (1 = episode, 2 = end)  payload length u32  payload CRC-32 u32  payload
 //! episode  id u64  seed u64  map kind u8  size, height, width, agents u16  steps u32
-//!          plan time µs u64  goals (row, col u16) × agents
+//!          goals (row, col u16) × agents
 //!          per step: records × agents   (cell, next: 4 × u16; mean row/col, var row/col,
 //!                                        dir row/col, mag: 7 × f32) = 36 bytes
 //!                    samples × agents   (view 324 bits = 41 bytes; goal vector 4 × f32;
@@ -38,7 +38,8 @@
 //! end      episodes u64  samples u64     (a file without it is truncated)
 //! ```
 //! Bytes per sample: 36 (the agent's record) + 62 + 10 per static token (2 to 50; a room map
-//! of side 40 keeps about 20–50), plus per episode 46 + 4 per agent (frame included). CRC-32 is ISO-HDLC (zlib's).
+//! of side 40 keeps about 20–50), plus per episode 38 + 4 per agent (frame included). No
+//! timings are stored: a file depends only on its settings. CRC-32 is ISO-HDLC (zlib's).
 //! The reader checks every CRC, every field's range, the totals of the end marker and that
 //! nothing follows it; a failure names the file, the byte offset and what is wrong.
 
