@@ -72,7 +72,10 @@ impl AtomicWriter {
 
     /// Flushes and syncs the temporary file and renames it over the target.
     pub fn commit(mut self) -> io::Result<()> {
-        let file = self.file.take().ok_or_else(|| io::Error::other("the writer was already closed"))?;
+        let file = self
+            .file
+            .take()
+            .ok_or_else(|| io::Error::other("the writer was already closed"))?;
         let file = file.into_inner().map_err(io::IntoInnerError::into_error)?;
         file.sync_all()?;
         drop(file);
@@ -83,7 +86,9 @@ impl AtomicWriter {
     }
 
     fn file(&mut self) -> io::Result<&mut io::BufWriter<fs::File>> {
-        self.file.as_mut().ok_or_else(|| io::Error::other("the writer was already closed"))
+        self.file
+            .as_mut()
+            .ok_or_else(|| io::Error::other("the writer was already closed"))
     }
 }
 

@@ -83,17 +83,29 @@ fn samples_read_back_are_the_inputs_observe_built_and_labels_match_valid_actions
             policy.act(&sim, &mut actions).unwrap();
             assert_eq!(episode.step_samples(step).len(), spec.agents);
             for (agent, sample) in episode.step_samples(step).iter().enumerate() {
-                assert_eq!((sample.episode, sample.agent, sample.step), (episode.info.id, agent, step));
+                assert_eq!(
+                    (sample.episode, sample.agent, sample.step),
+                    (episode.info.id, agent, step)
+                );
                 let obs = observer.observe(&sim, &records, agent).unwrap();
                 for s in &scales {
-                    assert_eq!(episode.input(sample, s).unwrap(), obs.normalise(s), "{spec} step {step} agent {agent}");
+                    assert_eq!(
+                        episode.input(sample, s).unwrap(),
+                        obs.normalise(s),
+                        "{spec} step {step} agent {agent}"
+                    );
                 }
                 let cell = sim.positions()[agent];
                 let valid = valid_actions(&grid, cell, sim.previous_cells()[agent]).unwrap();
                 assert_eq!(sample.valid, valid.to_array());
                 assert_eq!(sample.label.action, actions[agent]);
                 assert_eq!(sample.label.valid, valid.is_valid(actions[agent]));
-                assert_eq!(sample.label.back_step, actions[agent].apply(cell).is_some() && actions[agent] != Action::Wait && actions[agent].apply(cell) == sim.previous_cells()[agent]);
+                assert_eq!(
+                    sample.label.back_step,
+                    actions[agent].apply(cell).is_some()
+                        && actions[agent] != Action::Wait
+                        && actions[agent].apply(cell) == sim.previous_cells()[agent]
+                );
                 if spec.agents >= 8 {
                     assert_eq!(sample.label.blocking, None, "teams of 8 or more get no blocking label");
                 }
@@ -102,7 +114,10 @@ fn samples_read_back_are_the_inputs_observe_built_and_labels_match_valid_actions
             }
             sim.step(&actions).unwrap();
         }
-        assert!(sim.solved(), "{spec}: the recorded steps end with every agent on its goal");
+        assert!(
+            sim.solved(),
+            "{spec}: the recorded steps end with every agent on its goal"
+        );
         let trajectory: Vec<usize> = episode.trajectory(1).map(|s| s.step).collect();
         assert_eq!(trajectory, (0..episode.info.steps).collect::<Vec<_>>());
     }
@@ -119,7 +134,10 @@ fn the_file_does_not_depend_on_the_thread_count_and_shards_cover_the_run() {
     let two = dir.path().join("two.demo");
     write(&config, None, 1, &one);
     write(&config, None, 2, &two);
-    assert!(std::fs::read(&one).unwrap() == std::fs::read(&two).unwrap(), "1 and 2 threads wrote different files");
+    assert!(
+        std::fs::read(&one).unwrap() == std::fs::read(&two).unwrap(),
+        "1 and 2 threads wrote different files"
+    );
 
     let mut by_id = BTreeMap::new();
     for index in 0..2 {
@@ -140,8 +158,8 @@ fn refusal(path: &Path) -> String {
         Err(e) => e,
         Ok(reader) => reader
             .collect::<Result<Vec<_>, _>>()
-            .err()
-            .expect("the damaged file was read without complaint"),
+            .map(|episodes| episodes.len())
+            .expect_err("the damaged file was read without complaint"),
     };
     error.to_string()
 }
@@ -159,7 +177,10 @@ fn truncated_and_corrupted_files_are_refused_with_their_name() {
     for len in [5, 30, bytes.len() / 2, end_marker, bytes.len() - 1] {
         std::fs::write(&damaged, &bytes[..len]).unwrap();
         let message = refusal(&damaged);
-        assert!(message.contains(&name) && message.contains("truncated"), "{len}: {message}");
+        assert!(
+            message.contains(&name) && message.contains("truncated"),
+            "{len}: {message}"
+        );
     }
     for at in [25, bytes.len() / 3, bytes.len() - 3] {
         let mut corrupted = bytes.clone();
@@ -183,12 +204,32 @@ fn the_cli_generates_and_describes_a_file() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("cli.demo").display().to_string();
     let out = succeeds(&[
-        "data", "gen", "--kind", "room", "--sizes", "12", "--agents", "4", "--instances", "2", "--expert",
-        "lacam", "--threads", "1", "-o", &path,
+        "data",
+        "gen",
+        "--kind",
+        "room",
+        "--sizes",
+        "12",
+        "--agents",
+        "4",
+        "--instances",
+        "2",
+        "--expert",
+        "lacam",
+        "--threads",
+        "1",
+        "-o",
+        &path,
     ]);
-    assert!(out.contains("2 episodes of 2 instances") && out.contains("bytes per sample"), "{out}");
+    assert!(
+        out.contains("2 episodes of 2 instances") && out.contains("bytes per sample"),
+        "{out}"
+    );
     let info = succeeds(&["data", "info", &path]);
-    assert!(info.contains("| room 12x12 | 4 | 2 |") && info.contains("follow moves"), "{info}");
+    assert!(
+        info.contains("| room 12x12 | 4 | 2 |") && info.contains("follow moves"),
+        "{info}"
+    );
     std::fs::write(&path, b"ALPHADEM").unwrap();
     let stderr = fails(&["data", "info", &path]);
     assert!(stderr.contains(&path) && stderr.contains("truncated"), "{stderr}");

@@ -204,7 +204,12 @@ fn info(file: &std::path::Path, out: &mut String) -> anyhow::Result<()> {
             stats.add_sample(sample);
         }
     }
-    outln!(out, "{}: demonstration file, format version {}", file.display(), alpha_train::data::format::VERSION);
+    outln!(
+        out,
+        "{}: demonstration file, format version {}",
+        file.display(),
+        alpha_train::data::format::VERSION
+    );
     outln!(out, "made by: {}", header.source);
     outln!(
         out,

@@ -298,11 +298,6 @@ impl EncodedEpisode {
     pub fn samples(&self) -> usize {
         self.samples
     }
-
-    /// Bytes of the chunk in the file, frame included.
-    pub fn file_bytes(&self) -> usize {
-        self.bytes.len() + FRAME_BYTES
-    }
 }
 
 /// Encodes one episode step by step, from what the simulator's observer built.
@@ -322,7 +317,10 @@ impl EpisodeEncoder {
         if goals.len() != info.agents {
             return Err(format!("{} goals for {} agents", goals.len(), info.agents));
         }
-        if [info.size, info.height, info.width, info.agents].iter().any(|v| *v > usize::from(u16::MAX)) {
+        if [info.size, info.height, info.width, info.agents]
+            .iter()
+            .any(|v| *v > usize::from(u16::MAX))
+        {
             return Err("a map side or the team size exceeds 65 535".to_owned());
         }
         let mut bytes = Vec::new();
@@ -362,12 +360,20 @@ impl EpisodeEncoder {
         for r in records {
             put_cell(&mut self.bytes, r.cell);
             put_cell(&mut self.bytes, r.next);
-            for v in [r.mean_row, r.mean_col, r.var_row, r.var_col, r.dir_row, r.dir_col, r.mag] {
+            for v in [
+                r.mean_row, r.mean_col, r.var_row, r.var_col, r.dir_row, r.dir_col, r.mag,
+            ] {
                 self.bytes.extend_from_slice(&v.to_le_bytes());
             }
         }
-        if let Some((_, label)) = observations.iter().find(|(obs, label)| label.valid != obs.valid.is_valid(label.action)) {
-            return Err(format!("a label's valid flag disagrees with the mask for {:?}", label.action));
+        if let Some((_, label)) = observations
+            .iter()
+            .find(|(obs, label)| label.valid != obs.valid.is_valid(label.action))
+        {
+            return Err(format!(
+                "a label's valid flag disagrees with the mask for {:?}",
+                label.action
+            ));
         }
         for (obs, label) in observations {
             put_sample(&mut self.bytes, obs, label);
@@ -483,11 +489,6 @@ impl DataWriter {
         Ok(())
     }
 
-    /// Bytes written so far.
-    pub fn bytes(&self) -> u64 {
-        self.bytes
-    }
-
     /// Writes the end marker and moves the file into place. Returns the file's size in bytes.
     pub fn finish(mut self) -> Result<u64, DataError> {
         let mut end = Vec::with_capacity(16);
@@ -535,6 +536,7 @@ pub struct DataReader {
     input: BufReader<File>,
     header: DataHeader,
     offset: u64,
+    file_len: u64,
     episodes: u64,
     samples: u64,
     done: bool,
@@ -548,8 +550,14 @@ impl DataReader {
             op: "read",
             source,
         })?;
+        let file_len = file.metadata().map_err(|source| DataError::Io {
+            path: path.to_path_buf(),
+            op: "read",
+            source,
+        })?;
         let mut reader = DataReader {
             path: path.to_path_buf(),
+            file_len: file_len.len(),
             input: BufReader::with_capacity(1 << 20, file),
             header: DataHeader {
                 horizon: 0,
@@ -578,6 +586,7 @@ impl DataReader {
         let len = u32::from_le_bytes([prefix[12], prefix[13], prefix[14], prefix[15]]) as usize;
         let stored = u32::from_le_bytes([prefix[16], prefix[17], prefix[18], prefix[19]]);
         let at = reader.offset;
+        reader.check_remaining(len, "the header")?;
         let mut json = vec![0u8; len];
         reader.read_exact(&mut json, "the header")?;
         let computed = CRC32.checksum(&json);
@@ -603,11 +612,6 @@ impl DataReader {
         &self.header
     }
 
-    /// The file.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// The next episode, `None` after the last (once the end marker has been checked).
     pub fn next_episode(&mut self) -> Result<Option<Episode>, DataError> {
         if self.done {
@@ -621,10 +625,16 @@ impl DataReader {
         )?;
         let len = u32::from_le_bytes([frame[1], frame[2], frame[3], frame[4]]) as usize;
         let stored = u32::from_le_bytes([frame[5], frame[6], frame[7], frame[8]]);
+        let what = format!("{len} bytes of chunk {}", self.episodes);
+        self.check_remaining(len, &what)?;
         let mut payload = vec![0u8; len];
-        self.read_exact(&mut payload, &format!("{len} bytes of chunk {}", self.episodes))?;
+        self.read_exact(&mut payload, &what)?;
         let computed = CRC32.checksum(&payload);
-        let what = if frame[0] == TAG_END { "end marker" } else { "episode chunk" };
+        let what = if frame[0] == TAG_END {
+            "end marker"
+        } else {
+            "episode chunk"
+        };
         if computed != stored {
             return Err(DataError::Checksum {
                 path: self.path.clone(),
@@ -663,6 +673,18 @@ impl DataReader {
             }
             tag => Err(self.invalid(at, format!("unknown chunk tag {tag}"))),
         }
+    }
+
+    /// Refuses a length beyond the file's end before allocating for it.
+    fn check_remaining(&self, len: usize, what: &str) -> Result<(), DataError> {
+        if self.offset + len as u64 > self.file_len {
+            return Err(DataError::Truncated {
+                path: self.path.clone(),
+                offset: self.file_len,
+                what: format!("the file ends inside {what}"),
+            });
+        }
+        Ok(())
     }
 
     fn read_exact(&mut self, buf: &mut [u8], what: &str) -> Result<(), DataError> {
@@ -787,7 +809,9 @@ fn decode_episode(payload: &[u8]) -> Result<Episode, String> {
             payload.len()
         ));
     }
-    let goals = (0..agents).map(|_| c.cell(height, width)).collect::<Result<Vec<_>, _>>()?;
+    let goals = (0..agents)
+        .map(|_| c.cell(height, width))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut records = Vec::with_capacity(steps * agents);
     let mut samples = Vec::with_capacity(steps * agents);
     for step in 0..steps {
@@ -861,7 +885,10 @@ fn decode_sample(
     let (valid_bits, action, flags) = (c.u8()?, c.u8()?, c.u8()?);
     let action = Action::from_index(usize::from(action)).ok_or_else(|| format!("{}: action {action}", at()))?;
     if valid_bits >= 32 || flags & !FLAG_ALL != 0 {
-        return Err(format!("{}: unknown bits in the mask {valid_bits:#x} or flags {flags:#x}", at()));
+        return Err(format!(
+            "{}: unknown bits in the mask {valid_bits:#x} or flags {flags:#x}",
+            at()
+        ));
     }
     let valid = Action::ALL.map(|a| valid_bits & (1 << a.index()) != 0);
     let label = Label {

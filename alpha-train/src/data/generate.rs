@@ -373,7 +373,12 @@ pub fn record_episode(
             occupied[index(*cell)] = false;
         }
         let before = sim.positions().to_vec();
-        let waited: Vec<bool> = sim.step(&actions)?.outcomes.iter().map(|o| *o == Outcome::Waited).collect();
+        let waited: Vec<bool> = sim
+            .step(&actions)?
+            .outcomes
+            .iter()
+            .map(|o| *o == Outcome::Waited)
+            .collect();
         for (agent, (_, label)) in rows.iter_mut().enumerate() {
             let on_goal = before[agent] == goals[agent];
             if labelled_team && config.blocking.agent(waited[agent], on_goal) {

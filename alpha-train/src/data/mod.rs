@@ -48,8 +48,7 @@ pub mod generate;
 pub mod stats;
 
 pub use format::{
-    DataError, DataHeader, DataReader, DataWriter, EncodedEpisode, Episode, EpisodeEncoder, EpisodeInfo, Label,
-    Sample,
+    DataError, DataHeader, DataReader, DataWriter, EncodedEpisode, Episode, EpisodeEncoder, EpisodeInfo, Label, Sample,
 };
 pub use generate::{
     BlockingScope, Expert, GenConfig, GenError, GenReport, Generated, InstanceSpec, Skip, generate_file,

@@ -78,7 +78,11 @@ impl LabelStats {
             .map(|a| format!("{a:?} {:.1}%", pct(self.actions[a.index()], s)))
             .collect();
         vec![
-            format!("samples {s}  on goal {:.1}%  moves {:.1}%", pct(self.on_goal, s), pct(m, s)),
+            format!(
+                "samples {s}  on goal {:.1}%  moves {:.1}%",
+                pct(self.on_goal, s),
+                pct(m, s)
+            ),
             format!("expert actions: {}", actions.join("  ")),
             format!(
                 "not executable by the robot: {:.2}% of samples ({:.2}% of moves): follow moves {:.2}% of moves, \
