@@ -11,10 +11,10 @@
 //!    greedy (highest logit) or sampled from the softmax of the logits, in both cases over the
 //!    valid actions only.
 //! 3. The collision checker ([`veto`]) then turns a move into a wait when its target cell is
-//!    occupied (by a sensed agent, or the `cell` of a received record) or announced (the `next`
-//!    cell of a received record) by a robot with a lower id. A swap always targets an occupied
-//!    cell, so it is vetoed too. The id order breaks the symmetric case of two robots announcing
-//!    the same free cell: without it both would wait forever.
+//!    occupied (by a sensed agent, or the `cell` of a received record), or when a robot with a
+//!    lower id (or one it senses but has no record of) stands next to the target: of the robots
+//!    that could enter a free cell, only the lowest-id one may. A swap always targets an
+//!    occupied cell, so it is vetoed too. The moves left never collide, whatever the others do.
 //!
 //! The previous action and the back-step rule of the valid actions come from the robot's own
 //! memory: the action it returned last step, and the cell it left if its position changed.
@@ -427,9 +427,17 @@ fn initial_rng(config: &RobotConfig) -> u64 {
 }
 
 /// The robot-side collision checker: whether the move `action` from `position` must become a
-/// wait because its target cell is occupied (by a sensed agent or the current cell of a record
-/// in `received`), or announced as the next cell by a robot with an id lower than `id`
-/// (records carrying `id` are the robot's own and are skipped). A wait is never vetoed.
+/// wait. It must when the target cell is occupied (by a sensed agent or the current cell of a
+/// record in `received`), or when another robot stands next to the target and has a lower id
+/// than `id`, or an unknown one (sensed, but no record of it received). Records carrying `id`
+/// are the robot's own and are skipped. A wait is never vetoed.
+///
+/// Only the lowest-id neighbour of a free cell may enter it, so two robots never enter one cell
+/// and no robot enters a cell that another one leaves (no swap, no following): the moves left
+/// are collision-free whatever the other robots decide, with one broadcast round and no
+/// knowledge of their actions. (A lower id's *announced* next cell is not enough: a robot's
+/// action need not be the shortest-path step its record announces.) The price is caution: a
+/// robot waits for a lower-id neighbour of its target even when that one goes elsewhere.
 pub fn veto(position: Cell, action: Action, id: u16, sensed: &[(Cell, Cell)], received: &[Intent]) -> bool {
     if action == Action::Wait {
         return false;
@@ -437,8 +445,14 @@ pub fn veto(position: Cell, action: Action, id: u16, sensed: &[(Cell, Cell)], re
     let Some(target) = action.apply(position) else {
         return false;
     };
-    sensed.iter().any(|(cell, _)| *cell == target)
-        || received
-            .iter()
-            .any(|r| r.agent != id && (r.cell == target || (r.next == target && r.agent < id)))
+    let others = received.iter().filter(|r| r.agent != id);
+    if sensed.iter().any(|(cell, _)| *cell == target) || others.clone().any(|r| r.cell == target) {
+        return true;
+    }
+    let beside_target = |cell: Cell| cell != position && cell.manhattan(target) == 1;
+    let lower_id_beside = others.clone().any(|r| beside_target(r.cell) && r.agent < id);
+    let unknown_beside = sensed
+        .iter()
+        .any(|(cell, _)| beside_target(*cell) && !others.clone().any(|r| r.cell == *cell));
+    lower_id_beside || unknown_beside
 }

@@ -9,8 +9,12 @@ use alpha_core::network::{LstmState, Network, Workspace};
 use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::{ActionChoice, Robot, RobotBuffers, RobotConfig, veto};
-use alpha_core::{Action, Cell, Error, FirmwareGrid, HostGrid, Intent, MapGraph, intent};
+use alpha_core::{
+    Action, Blocked, Cell, CellSlot, Error, FirmwareGrid, HostGrid, Intent, MapGraph, Outcome, intent,
+    resolve_joint_move,
+};
 use common::{field, random_blob};
+use proptest::prelude::*;
 
 #[test]
 fn one_robot_fits_128_kib_on_a_64_by_64_map() {
@@ -48,14 +52,80 @@ fn veto_blocks_occupied_and_announced_cells() {
     assert!(veto(me, Action::Right, 3, &[(right, Cell::new(0, 0))], &[]));
     // Occupied according to a record only.
     assert!(veto(me, Action::Right, 3, &[], &[record(9, right, Cell::new(5, 7))]));
-    // Announced by a lower id: vetoed; by a higher id: not (the lower id has the right of way).
-    let far = Cell::new(4, 6);
-    assert!(veto(me, Action::Right, 3, &[], &[record(1, far, right)]));
-    assert!(!veto(me, Action::Right, 3, &[], &[record(7, far, right)]));
-    // The robot's own record and waits are never vetoed; a free target is not.
+    // A lower id next to the target may take it, whatever it announces: vetoed. A higher id
+    // next to it: not (the lower id has the right of way).
+    let beside = Cell::new(4, 6);
+    assert!(veto(me, Action::Right, 3, &[], &[record(1, beside, right)]));
+    assert!(veto(me, Action::Right, 3, &[], &[record(1, beside, Cell::new(3, 6))]));
+    assert!(!veto(me, Action::Right, 3, &[], &[record(7, beside, right)]));
+    // An agent next to the target that the robot senses but has no record of: vetoed; with its
+    // record (a higher id): not.
+    let sensed = [(beside, Cell::new(0, 0))];
+    assert!(veto(me, Action::Right, 3, &sensed, &[]));
+    assert!(!veto(me, Action::Right, 3, &sensed, &[record(7, beside, beside)]));
+    // The robot's own record and waits are never vetoed; a free target with no one beside it is
+    // not; robots two cells from the target do not matter.
     assert!(!veto(me, Action::Right, 3, &[], &[record(3, right, right)]));
     assert!(!veto(me, Action::Wait, 3, &[(me, me)], &[record(1, me, me)]));
-    assert!(!veto(me, Action::Up, 3, &[(right, right)], &[record(1, far, right)]));
+    assert!(!veto(
+        me,
+        Action::Left,
+        3,
+        &[(right, right)],
+        &[record(1, beside, right)]
+    ));
+}
+
+proptest! {
+    /// Whatever the robots propose, the moves their checkers let through never make the
+    /// simulator's resolver stop a robot because of another: no two enter one cell, none enters
+    /// a cell another stands on or leaves.
+    #[test]
+    fn vetoed_moves_never_collide(
+        blocked in proptest::collection::vec(any::<bool>(), 64),
+        picks in proptest::collection::vec((0usize..64, 0usize..5), 1..40),
+    ) {
+        let mut grid = HostGrid::new(8, 8).unwrap();
+        for (i, b) in blocked.iter().enumerate() {
+            let cell = grid.cell(i).unwrap();
+            grid.set_blocked(cell, *b && i % 3 == 0).unwrap();
+        }
+        let mut positions: Vec<Cell> = Vec::new();
+        let mut proposed = Vec::new();
+        for (i, action) in &picks {
+            let cell = grid.cell(*i).unwrap();
+            if grid.is_free(cell) && !positions.contains(&cell) {
+                positions.push(cell);
+                proposed.push(Action::ALL[*action]);
+            }
+        }
+        let records: Vec<Intent> = positions
+            .iter()
+            .enumerate()
+            .map(|(id, c)| record(id as u16, *c, *c))
+            .collect();
+        let actions: Vec<Action> = positions
+            .iter()
+            .zip(&proposed)
+            .enumerate()
+            .map(|(id, (cell, action))| {
+                let sensed: Vec<(Cell, Cell)> = positions
+                    .iter()
+                    .filter(|c| *c != cell && c.row.abs_diff(cell.row) <= 4 && c.col.abs_diff(cell.col) <= 4)
+                    .map(|c| (*c, *c))
+                    .collect();
+                if veto(*cell, *action, id as u16, &sensed, &records) { Action::Wait } else { *action }
+            })
+            .collect();
+        let n = positions.len();
+        let mut scratch = vec![CellSlot::EMPTY; grid.cell_count()];
+        let (mut next, mut outcomes) = (vec![Cell::new(0, 0); n], vec![Outcome::Waited; n]);
+        resolve_joint_move(&grid, &positions, &positions, &actions, &mut scratch, &mut next, &mut outcomes).unwrap();
+        prop_assert!(
+            outcomes.iter().all(|o| *o != Outcome::Blocked(Blocked::Agent)),
+            "{positions:?} {actions:?} {outcomes:?}"
+        );
+    }
 }
 
 struct Map {

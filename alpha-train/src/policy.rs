@@ -1,10 +1,12 @@
 //! Policies: what every agent chooses to do at each step.
 
-use alpha_core::{
-    Action, Cell, HostGrid, HostPibtScratch, PibtSlot, Preferences, UNREACHABLE, descend, distance_field, pibt_step,
-    update_priorities,
-};
 use std::time::{Duration, Instant};
+
+use alpha_core::robot::veto;
+use alpha_core::{
+    Action, Cell, HostGrid, HostPibtScratch, Intent, PibtSlot, Preferences, UNREACHABLE, descend, distance_field,
+    pibt_step, update_priorities,
+};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -133,16 +135,14 @@ pub fn shortest_path_action(grid: &HostGrid, fields: &GoalFields, agent: usize, 
 
 /// The naive baseline: every agent steps along its own shortest path and ignores the others.
 /// Without a veto the simulator's collision checker keeps a blocked agent in place that step
-/// (shield `none`); with the veto (shield `veto`, the robots' rule of
-/// [`alpha_core::robot::veto`] with the agents' shortest-path moves as their announcements) a
-/// move into a cell another agent occupies, or that a lower-index agent moves into, becomes a
-/// wait.
+/// (shield `none`); with the veto (shield `veto`) every move goes through the robots' own
+/// checker, [`alpha_core::robot::veto`], which knows every agent's cell and id.
 #[derive(Debug, Clone)]
 pub struct ShortestPath {
     fields: GoalFields,
     veto: bool,
     vetoes: usize,
-    proposed: Vec<Cell>,
+    records: Vec<Intent>,
 }
 
 impl ShortestPath {
@@ -152,7 +152,7 @@ impl ShortestPath {
             fields: GoalFields::new(grid, goals)?,
             veto: false,
             vetoes: 0,
-            proposed: Vec::new(),
+            records: Vec::new(),
         })
     }
 
@@ -179,21 +179,23 @@ impl Policy for ShortestPath {
         if !self.veto {
             return Ok(());
         }
-        self.proposed.clear();
-        self.proposed.extend(
-            positions
-                .iter()
-                .zip(actions.iter())
-                .map(|(cell, action)| grid.step(*cell, *action).unwrap_or(*cell)),
-        );
-        for (i, action) in actions.iter_mut().enumerate() {
-            let target = self.proposed[i];
-            if *action == Action::Wait || target == positions[i] {
-                continue;
-            }
-            let occupied = positions.iter().enumerate().any(|(j, c)| j != i && *c == target);
-            let announced = self.proposed[..i].contains(&target);
-            if occupied || announced {
+        // Each agent's record as its robot would broadcast it (the checker reads cells and ids).
+        self.records.clear();
+        self.records
+            .extend(positions.iter().enumerate().map(|(i, cell)| Intent {
+                agent: u16::try_from(i).unwrap_or(u16::MAX),
+                cell: *cell,
+                next: *cell,
+                mean_row: 0.0,
+                mean_col: 0.0,
+                var_row: 0.0,
+                var_col: 0.0,
+                dir_row: 0.0,
+                dir_col: 0.0,
+                mag: 0.0,
+            }));
+        for ((action, cell), record) in actions.iter_mut().zip(positions).zip(&self.records) {
+            if veto(*cell, *action, record.agent, &[], &self.records) {
                 *action = Action::Wait;
                 self.vetoes += 1;
             }

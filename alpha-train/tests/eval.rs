@@ -297,6 +297,40 @@ fn written_instances_run_back_and_rows_equal_alpha_sim() {
 }
 
 #[test]
+fn the_veto_leaves_the_resolver_nothing_to_stop_on_dense_maps() {
+    let tmp = tempfile::tempdir().unwrap();
+    let blob = random_model(tmp.path());
+    let text = "name = \"dense\"\nstep_limit = 40\n\n[[block]]\nkind = \"room\"\nsize = 20\ninstances = 3\nagents = [64, 128]\n";
+    let suite = Suite::read(Path::new(&write(tmp.path(), "dense.toml", text))).unwrap();
+    let specs = [
+        "shortest-path@veto".to_owned(),
+        "shortest-path".to_owned(),
+        format!("model:{}@veto", blob.display()),
+    ];
+    let policies: Vec<LoadedPolicy> = specs
+        .iter()
+        .map(|s| LoadedPolicy::load(PolicySpec::parse(s).unwrap(), Duration::ZERO).unwrap())
+        .collect();
+    let rows = run(&suite, &policies, &options(&tmp.path().join("run"), 2)).unwrap();
+    for row in &rows {
+        if row.policy.ends_with("@veto") {
+            assert_eq!(
+                row.agent_stops, 0,
+                "{} {} agents {}",
+                row.policy, row.agents, row.instance
+            );
+            assert!(row.vetoes > 0);
+        }
+    }
+    let unshielded: usize = rows
+        .iter()
+        .filter(|r| r.policy == "shortest-path")
+        .map(|r| r.agent_stops)
+        .sum();
+    assert!(unshielded > 0, "without the veto the resolver has collisions to stop");
+}
+
+#[test]
 fn learned_policy_protocols() {
     let tmp = tempfile::tempdir().unwrap();
     let blob = random_model(tmp.path());

@@ -43,9 +43,10 @@ pub struct Intent {
     pub agent: u16,
     /// The agent's current cell.
     pub cell: Cell,
-    /// The first cell of its shortest path (`p₁`; the current cell if on the goal): the move it
-    /// announces to its neighbours, so that a robot's collision checker can veto a move into it.
-    /// Not one of the 9 network features.
+    /// The first cell of its shortest path (`p₁`; the current cell if on the goal): the step it
+    /// announces to its neighbours. Not one of the 9 network features, and not what the
+    /// collision checker relies on (a robot's action need not be this step; see
+    /// [`veto`](crate::robot::veto)).
     pub next: Cell,
     /// Mean row of the path cells ahead (the current cell excluded); the current row if none.
     pub mean_row: f32,
