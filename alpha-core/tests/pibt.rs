@@ -8,25 +8,7 @@ use alpha_core::{
 use proptest::prelude::*;
 
 mod common;
-use common::{arb_grid, field, grid_from, random_team};
-
-/// The shield's actions for one step.
-fn shield(grid: &HostGrid, positions: &[Cell], preferences: &[Preferences], priorities: &[u32]) -> Vec<Action> {
-    let mut cells = vec![PibtSlot::EMPTY; grid.cell_count()];
-    let mut scratch = Box::new(HostPibtScratch::new());
-    let mut actions = vec![Action::Wait; positions.len()];
-    pibt_step(
-        grid,
-        positions,
-        preferences,
-        priorities,
-        &mut cells,
-        &mut scratch,
-        &mut actions,
-    )
-    .unwrap();
-    actions
-}
+use common::{arb_grid, centralized_shield as shield, field, grid_from, random_team};
 
 /// Where `action` takes the agent on `cell` (the shield only returns moves that stay on the map).
 fn target(grid: &HostGrid, cell: Cell, action: Action) -> Cell {

@@ -4,14 +4,11 @@
 //! within its bound on rounds.
 
 use alpha_core::shield::MIN_RADIUS;
-use alpha_core::{
-    Action, Cell, Error, HostGrid, HostPibtScratch, PibtSlot, Preferences, ShieldNode, ShieldRecord, pibt_step,
-    update_priorities,
-};
+use alpha_core::{Action, Cell, Error, HostGrid, PibtSlot, Preferences, ShieldNode, ShieldRecord, update_priorities};
 use proptest::prelude::*;
 
 mod common;
-use common::{Rng, arb_grid, field, grid_from, random_team};
+use common::{Rng, arb_grid, centralized_shield as centralized, field, grid_from, random_team, shuffled_free_cells};
 
 /// What one exchange gave: every robot's move, the rounds until every robot was done, the
 /// messages broadcast (non-empty ones) and the records they held.
@@ -71,24 +68,6 @@ fn exchange(
         messages,
         records,
     }
-}
-
-/// The centralized shield's actions.
-fn centralized(grid: &HostGrid, positions: &[Cell], preferences: &[Preferences], priorities: &[u32]) -> Vec<Action> {
-    let mut cells = vec![PibtSlot::EMPTY; grid.cell_count()];
-    let mut scratch = Box::new(HostPibtScratch::new());
-    let mut actions = vec![Action::Wait; positions.len()];
-    pibt_step(
-        grid,
-        positions,
-        preferences,
-        priorities,
-        &mut cells,
-        &mut scratch,
-        &mut actions,
-    )
-    .unwrap();
-    actions
 }
 
 /// Where every agent ends up, after checking that no two agents meet or swap.
@@ -191,13 +170,7 @@ fn centralized_and_decentralized_agree_over_long_random_episodes() {
                 grid.set_blocked(grid.cell(i).unwrap(), true).unwrap();
             }
         }
-        let mut free: Vec<Cell> = (0..grid.cell_count())
-            .filter_map(|i| grid.cell(i))
-            .filter(|c| grid.is_free(*c))
-            .collect();
-        for i in (1..free.len()).rev() {
-            free.swap(i, rng.below(i + 1));
-        }
+        let free = shuffled_free_cells(&grid, &mut rng);
         let n = 60;
         let mut positions = free[..n].to_vec();
         let goals: Vec<Cell> = (0..n).map(|_| free[rng.below(free.len())]).collect();

@@ -31,16 +31,8 @@ fn one_robot_fits_128_kib_on_a_64_by_64_map() {
 
 fn record(agent: u16, cell: Cell, next: Cell) -> Intent {
     Intent {
-        agent,
-        cell,
         next,
-        mean_row: 0.0,
-        mean_col: 0.0,
-        var_row: 0.0,
-        var_col: 0.0,
-        dir_row: 0.0,
-        dir_col: 0.0,
-        mag: 0.0,
+        ..Intent::resting(agent, cell)
     }
 }
 

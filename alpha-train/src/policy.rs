@@ -181,19 +181,12 @@ impl Policy for ShortestPath {
         }
         // Each agent's record as its robot would broadcast it (the checker reads cells and ids).
         self.records.clear();
-        self.records
-            .extend(positions.iter().enumerate().map(|(i, cell)| Intent {
-                agent: u16::try_from(i).unwrap_or(u16::MAX),
-                cell: *cell,
-                next: *cell,
-                mean_row: 0.0,
-                mean_col: 0.0,
-                var_row: 0.0,
-                var_col: 0.0,
-                dir_row: 0.0,
-                dir_col: 0.0,
-                mag: 0.0,
-            }));
+        self.records.extend(
+            positions
+                .iter()
+                .enumerate()
+                .map(|(i, cell)| Intent::resting(u16::try_from(i).unwrap_or(u16::MAX), *cell)),
+        );
         for ((action, cell), record) in actions.iter_mut().zip(positions).zip(&self.records) {
             if veto(*cell, *action, record.agent, &[], &self.records) {
                 *action = Action::Wait;

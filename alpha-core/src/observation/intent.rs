@@ -65,6 +65,23 @@ pub struct Intent {
 }
 
 impl Intent {
+    /// The record of agent `agent` standing on `cell` with no path ahead (on its goal, or cut off
+    /// from it): `next` is `cell`, the means are the cell's coordinates, every other feature 0.
+    pub fn resting(agent: u16, cell: Cell) -> Intent {
+        Intent {
+            agent,
+            cell,
+            next: cell,
+            mean_row: f32::from(cell.row),
+            mean_col: f32::from(cell.col),
+            var_row: 0.0,
+            var_col: 0.0,
+            dir_row: 0.0,
+            dir_col: 0.0,
+            mag: 0.0,
+        }
+    }
+
     /// The 9 features in the paper's order, `x = col`, `y = row`, absolute and unnormalised:
     /// `[x_curr, y_curr, μx, σx², μy, σy², dx, dy, mag]` =
     /// `[col, row, mean_col, var_col, mean_row, var_row, dir_col, dir_row, mag]`.
@@ -176,18 +193,7 @@ pub fn intent<const W: usize>(
     let n = path_ahead(grid, goal_field, cell, buffer)?;
     let path = buffer.get(..n).unwrap_or(&[]);
     let Some(last) = path.last() else {
-        return Ok(Intent {
-            agent,
-            cell,
-            next: cell,
-            mean_row: f32::from(cell.row),
-            mean_col: f32::from(cell.col),
-            var_row: 0.0,
-            var_col: 0.0,
-            dir_row: 0.0,
-            dir_col: 0.0,
-            mag: 0.0,
-        });
+        return Ok(Intent::resting(agent, cell));
     };
     let (mean_row, var_row) = mean_and_variance(path.iter().map(|c| c.row), cell.row, n);
     let (mean_col, var_col) = mean_and_variance(path.iter().map(|c| c.col), cell.col, n);

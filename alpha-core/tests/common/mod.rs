@@ -9,7 +9,7 @@ use alpha_core::blob::{BlobBody, TensorRecord, encode};
 use alpha_core::net_config::{NetConfig, Shape};
 use alpha_core::nn::Precision;
 use alpha_core::observation::FeatureScales;
-use alpha_core::{Action, Cell, HostGrid, Preferences, distance_field};
+use alpha_core::{Action, Cell, HostGrid, HostPibtScratch, PibtSlot, Preferences, distance_field, pibt_step};
 use proptest::prelude::*;
 
 // ---------------------------------------------------------------------------------------------
@@ -232,13 +232,7 @@ pub fn random_blob(config: &NetConfig, seed: u64, precision: Precision) -> Vec<u
 /// common.
 pub fn random_team(grid: &HostGrid, seed: u64, max_agents: usize) -> (Vec<Cell>, Vec<Preferences>, Vec<u32>) {
     let mut rng = Rng(seed);
-    let mut free: Vec<Cell> = (0..grid.cell_count())
-        .filter_map(|i| grid.cell(i))
-        .filter(|c| grid.is_free(*c))
-        .collect();
-    for i in (1..free.len()).rev() {
-        free.swap(i, rng.below(i + 1));
-    }
+    let free = shuffled_free_cells(grid, &mut rng);
     let agents = if free.is_empty() {
         0
     } else {
@@ -256,4 +250,39 @@ pub fn random_team(grid: &HostGrid, seed: u64, max_agents: usize) -> (Vec<Cell>,
         .collect();
     let priorities = (0..agents).map(|_| rng.below(4) as u32).collect();
     (positions, preferences, priorities)
+}
+
+/// The free cells of `grid` in a random order drawn from `rng`.
+pub fn shuffled_free_cells(grid: &HostGrid, rng: &mut Rng) -> Vec<Cell> {
+    let mut free: Vec<Cell> = (0..grid.cell_count())
+        .filter_map(|i| grid.cell(i))
+        .filter(|c| grid.is_free(*c))
+        .collect();
+    for i in (1..free.len()).rev() {
+        free.swap(i, rng.below(i + 1));
+    }
+    free
+}
+
+/// The centralized PIBT shield's actions for one step, on fresh buffers.
+pub fn centralized_shield(
+    grid: &HostGrid,
+    positions: &[Cell],
+    preferences: &[Preferences],
+    priorities: &[u32],
+) -> Vec<Action> {
+    let mut cells = vec![PibtSlot::EMPTY; grid.cell_count()];
+    let mut scratch = Box::new(HostPibtScratch::new());
+    let mut actions = vec![Action::Wait; positions.len()];
+    pibt_step(
+        grid,
+        positions,
+        preferences,
+        priorities,
+        &mut cells,
+        &mut scratch,
+        &mut actions,
+    )
+    .unwrap();
+    actions
 }
