@@ -29,6 +29,8 @@
 //! 6. [`robot`]: [`Robot`], the per-robot decision API that runs the world, map, observation and
 //!    network layers.
 //!
+//! 7. [`stream`]: the recorded stream of one robot's inputs, which the firmware example replays.
+//!
 //! Besides: [`capacity`], every fixed capacity and what it costs; [`error`], the error of the
 //! lower layers (it depends on [`Cell`] alone).
 #![no_std]
@@ -42,6 +44,7 @@ pub mod network;
 pub mod observation;
 pub mod robot;
 pub mod shield;
+pub mod stream;
 pub mod world;
 
 pub use error::Error;

@@ -32,6 +32,7 @@ mod eval;
 mod features;
 mod map;
 mod model;
+mod record_robot;
 mod render;
 mod scen;
 mod sim;
@@ -135,6 +136,13 @@ enum Command {
     ///   alpha data info room.demo
     #[command(subcommand, verbatim_doc_comment)]
     Data(data::Args),
+    /// Record what one robot senses and hears over a host simulation of its team (the stream
+    /// the firmware example replays; format in `alpha_core::stream`), and its decisions, one line
+    /// a step as the firmware logs them.
+    ///
+    ///   alpha record-robot --map m.map --scen m.scen --agents 64 --blob m.blob --steps 200 -o robot.stream --expected robot.expected
+    #[command(verbatim_doc_comment)]
+    RecordRobot(record_robot::Args),
 }
 
 /// Runs the parsed command, appending its output text to `out`.
@@ -150,6 +158,7 @@ pub fn run(cli: Cli, out: &mut String) -> anyhow::Result<()> {
         Command::Model(args) => model::run(args, out),
         Command::Eval(args) => eval::run(*args, out),
         Command::Data(args) => data::run(args, out),
+        Command::RecordRobot(args) => record_robot::run(args, out),
     }
 }
 
