@@ -18,8 +18,20 @@ echo "== alpha-core builds for the robot (thumbv7em-none-eabihf, no_std, no allo
 cargo build -p alpha-core --target thumbv7em-none-eabihf --release --locked
 cargo build -p alpha-core --target thumbv7em-none-eabihf --release --locked --features micromath
 
+echo "== the firmware example's tools: QEMU (Cortex-M4F, mps2-an386) and the defmt decoder"
+if ! command -v qemu-system-arm >/dev/null; then
+  if [ "$(id -u)" = 0 ]; then apt-get update && apt-get install -y qemu-system-arm; else sudo apt-get update && sudo apt-get install -y qemu-system-arm; fi
+fi
+command -v defmt-print >/dev/null || cargo install defmt-print --locked
+
+echo "== the firmware example (its own workspace): lints and the release build"
+(cd firmware-example && cargo fmt -- --check && cargo clippy --release --locked -- -D warnings && cargo build --release --locked)
+
 echo "== tests"
-cargo test --workspace --locked
+cargo test --workspace --locked --exclude alpha-tests
+
+echo "== cross-crate tests: the firmware in QEMU against the host (their cost figures stay in the log)"
+cargo test -p alpha-tests --locked -- --nocapture
 
 echo "== the layers with micromath's approximations (their measured error bounds)"
 cargo clippy -p alpha-core --all-targets --locked --features micromath -- -D warnings
