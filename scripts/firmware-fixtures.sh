@@ -12,8 +12,9 @@ OUT=fixtures/firmware
 mkdir -p "$OUT"
 "$ALPHA" model init --seed 1 --precision int8 -o "$OUT/int8.blob"
 "$ALPHA" model init --seed 1 --precision f32 -o "$OUT/f32.blob"
-# agents:steps — 200 steps at 64 agents for the bit-for-bit comparison, fewer for the cost table.
-for run in 64:200 16:50; do
+# agents:steps — 200 steps at 64 agents for the bit-for-bit comparison, fewer for the cost table
+# (the recording runs the whole team in a debug build; 20 steps keep 128 agents to minutes).
+for run in 64:200 16:50 128:20; do
   agents=${run%%:*}
   steps=${run##*:}
   for precision in int8 f32; do

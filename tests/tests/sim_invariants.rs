@@ -3,9 +3,9 @@
 //! agents on one cell, moves of at most one cell, and no executed collision (no shared cell, no
 //! swap) between consecutive steps.
 
+use alpha_core::blob::Blob;
 use alpha_core::nn::Precision;
 use alpha_core::{Action, NetConfig, Network, Thinning};
-use alpha_core::blob::Blob;
 use alpha_train::features::MapFeatures;
 use alpha_train::model::random_blob;
 use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
@@ -42,8 +42,15 @@ fn check_invariants(shield: Shield) {
         shield,
         ..ModelSettings::default()
     };
-    let mut policy = ModelPolicy::new(&grid, map.graph.nodes(), &network, instance.goals(), settings, &mut buffers)
-        .expect("the team");
+    let mut policy = ModelPolicy::new(
+        &grid,
+        map.graph.nodes(),
+        &network,
+        instance.goals(),
+        settings,
+        &mut buffers,
+    )
+    .expect("the team");
     let mut sim = Simulator::new(grid.clone(), &instance, Rewards::default()).expect("a simulator");
     let mut actions = vec![Action::Wait; AGENTS];
     for step in 0..STEPS {
@@ -51,9 +58,16 @@ fn check_invariants(shield: Shield) {
         let before = sim.positions().to_vec();
         sim.step(&actions).expect("a simulator step");
         let after = sim.positions();
-        assert_eq!(count_executed_collisions(&before, after), 0, "{shield}: collision at step {step}");
+        assert_eq!(
+            count_executed_collisions(&before, after),
+            0,
+            "{shield}: collision at step {step}"
+        );
         for (agent, (b, a)) in before.iter().zip(after).enumerate() {
-            assert!(grid.is_free(*a), "{shield}: agent {agent} on a blocked cell at step {step}");
+            assert!(
+                grid.is_free(*a),
+                "{shield}: agent {agent} on a blocked cell at step {step}"
+            );
             assert!(b.manhattan(*a) <= 1, "{shield}: agent {agent} jumped at step {step}");
         }
         let mut cells = after.to_vec();

@@ -65,8 +65,11 @@ pub fn build_firmware(blob: &Path, stream: &Path, micromath: bool, out: &Path) {
     }
     let status = cargo.status().expect("cargo runs");
     assert!(status.success(), "the firmware build failed");
-    std::fs::copy(dir.join("target/thumbv7em-none-eabihf/release/alpha-firmware-example"), out)
-        .expect("copy the firmware ELF");
+    std::fs::copy(
+        dir.join("target/thumbv7em-none-eabihf/release/alpha-firmware-example"),
+        out,
+    )
+    .expect("copy the firmware ELF");
 }
 
 /// What one QEMU run of the firmware logged.
@@ -81,7 +84,11 @@ pub struct FirmwareRun {
 impl FirmwareRun {
     /// The decision lines (`step K action ...`), as `decision_line` writes them.
     pub fn decisions(&self) -> Vec<&str> {
-        self.lines.iter().map(String::as_str).filter(|l| l.starts_with("step ")).collect()
+        self.lines
+            .iter()
+            .map(String::as_str)
+            .filter(|l| l.starts_with("step "))
+            .collect()
     }
 
     /// Instructions of each decision, from the `cost` lines.
