@@ -32,6 +32,7 @@ cargo test --workspace --locked --exclude alpha-tests
 
 echo "== cross-crate tests: the firmware in QEMU against the host (their cost figures stay in the log)"
 cargo test -p alpha-tests --locked -- --nocapture
+cargo test -p alpha-tests --locked --features micromath --test firmware -- --nocapture qemu_matches_host_int8_64_agents_micromath
 
 echo "== the layers with micromath's approximations (their measured error bounds)"
 cargo clippy -p alpha-core --all-targets --locked --features micromath -- -D warnings

@@ -1,6 +1,7 @@
 //! The firmware example in QEMU (Cortex-M4F, mps2-an386) against the host: the same stream, the
-//! same blob, every decision equal action by action and logit bit by logit bit; a corrupt blob
-//! is reported over defmt and halts the firmware. Skips loudly without `qemu-system-arm` and
+//! same blob, every decision equal action by action and logit bit by logit bit (with `--features
+//! micromath` also for both built with micromath); a corrupt blob is reported over defmt and
+//! halts the firmware. Skips loudly without `qemu-system-arm` and
 //! `defmt-print` (`scripts/test.sh` installs them). Run with `--nocapture` to see the stack
 //! high-water mark and the instructions per decision.
 
@@ -13,7 +14,8 @@ mod common;
 use common::{build_firmware, fixture, qemu_available, run_firmware};
 
 /// Builds and runs the firmware on `precision`'s blob and the stream of `agents` agents, and
-/// checks every decision against the host's replay of the stream and the recorded simulation.
+/// checks every decision against the host's replay of the stream (without micromath also against
+/// the decisions of the recorded simulation).
 fn compare(precision: &str, agents: usize, micromath: bool) {
     let name = format!("qemu_matches_host ({precision}, {agents} agents, micromath {micromath})");
     if !qemu_available(&name) {
@@ -64,6 +66,8 @@ fn qemu_matches_host_f32_64_agents() {
     compare("f32", 64, false);
 }
 
+/// Needs the host built with micromath too: `--features micromath`.
+#[cfg(feature = "micromath")]
 #[test]
 fn qemu_matches_host_int8_64_agents_micromath() {
     compare("int8", 64, true);
