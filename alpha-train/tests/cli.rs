@@ -485,3 +485,47 @@ fn sim_runs_the_pibt_baseline() {
     let stderr = fails(&["sim", "--map", &map, "--agents", "2", "--policy", "pibbt"]);
     assert!(stderr.contains("pibt"), "the error lists the policies: {stderr}");
 }
+
+#[test]
+fn record_robot_reproduces_the_firmware_golden_vectors() {
+    let fixtures = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures");
+    let dir = tempfile::tempdir().unwrap();
+    let (stream, expected) = (dir.path().join("robot.stream"), dir.path().join("robot.expected"));
+    let map = format!("{fixtures}/room-32-32-4.map");
+    let scen = format!("{fixtures}/room-32-32-4-random-1.scen");
+    let blob = format!("{fixtures}/firmware/int8.blob");
+    let common = [
+        "record-robot",
+        "--map",
+        &map,
+        "--scen",
+        &scen,
+        "--agents",
+        "16",
+        "--blob",
+        &blob,
+        "--steps",
+        "50",
+    ];
+    let out = alpha()
+        .args(common)
+        .arg("-o")
+        .arg(&stream)
+        .arg("--expected")
+        .arg(&expected)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let golden = |name: &str| std::fs::read(format!("{fixtures}/firmware/{name}")).unwrap();
+    assert!(
+        std::fs::read(&stream).unwrap() == golden("int8-16.stream"),
+        "the stream differs"
+    );
+    assert_eq!(
+        String::from_utf8(std::fs::read(&expected).unwrap()).unwrap(),
+        String::from_utf8(golden("int8-16.expected")).unwrap()
+    );
+    let out_path = stream.display().to_string();
+    let stderr = fails(&[&common[..], &["--shield", "pibt", "-o", &out_path]].concat());
+    assert!(stderr.contains("pibt shield"), "{stderr}");
+}
