@@ -61,24 +61,17 @@ fn main() -> ! {
         halt("the core peripherals", "already taken")
     };
     start_systick(&mut peripherals.SYST);
-    match run() {
-        Ok(steps) => {
-            defmt::println!("done steps {=u32} stack {=u32}", steps, stack_high_water() as u32);
-            debug::exit(debug::EXIT_SUCCESS);
-        }
-        Err((what, error)) => halt(what, error),
-    }
+    let steps = run();
+    defmt::println!("done steps {=u32} stack {=u32}", steps, stack_high_water() as u32);
+    debug::exit(debug::EXIT_SUCCESS);
     loop {
         cortex_m::asm::wfi();
     }
 }
 
-/// A step's error: what failed, and the typed error.
-type RunError = (&'static str, alpha_core::Error);
-
-/// Replays the stream; returns the number of steps.
+/// Replays the stream and returns the number of steps; halts on the first error.
 #[inline(never)]
-fn run() -> Result<u32, RunError> {
+fn run() -> u32 {
     let blob = match Blob::read(BLOB) {
         Ok(blob) => blob,
         Err(e) => halt("the weight blob", e),
@@ -112,19 +105,22 @@ fn run() -> Result<u32, RunError> {
         full_layers: None,
     };
     let config = header.config(blob.precision());
-    let mut robot =
-        Robot::new(&grid, &header.nodes, &network, header.goal, config, buffers).map_err(|e| ("the robot", e))?;
+    let mut robot = match Robot::new(&grid, &header.nodes, &network, header.goal, config, buffers) {
+        Ok(robot) => robot,
+        Err(e) => halt("the robot", e),
+    };
     let mut step = 0u32;
     loop {
         let record = match reader.next_step() {
             Ok(Some(record)) => record,
-            Ok(None) => return Ok(step),
+            Ok(None) => return step,
             Err(e) => halt("the robot stream", e),
         };
         let start = now();
-        let decision = robot
-            .step(record.position, &record.sensed, &record.received)
-            .map_err(|e| ("a step", e))?;
+        let decision = match robot.step(record.position, &record.sensed, &record.received) {
+            Ok(decision) => decision,
+            Err(e) => halt("a step", e),
+        };
         let instructions = (now() - start) * INSTRUCTIONS_PER_TICK;
         let l = decision.output.logits.map(f32::to_bits);
         defmt::println!(
@@ -179,6 +175,7 @@ fn now() -> u64 {
     }
 }
 
+/// Counts SysTick's wraps for [`now`].
 #[exception]
 fn SysTick() {
     WRAPS.fetch_add(1, Ordering::AcqRel);
@@ -208,6 +205,7 @@ fn stack_high_water() -> usize {
     top - bottom - 4 * untouched
 }
 
+/// Logs the panic over defmt and ends the run with a failure status.
 #[panic_handler]
 fn panic(info: &core::panic::PanicInfo) -> ! {
     defmt::error!("panic: {}", defmt::Display2Format(info));
