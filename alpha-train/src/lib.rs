@@ -23,6 +23,7 @@ pub mod movingai;
 pub mod plot;
 pub mod policy;
 pub mod render;
+pub mod run_folder;
 pub mod shield;
 pub mod sim;
 #[cfg(feature = "torch")]

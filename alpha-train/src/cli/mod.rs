@@ -36,6 +36,7 @@ mod render;
 mod scen;
 mod sim;
 mod solve;
+mod train;
 
 use solve::SolverName;
 
@@ -135,6 +136,21 @@ enum Command {
     ///   alpha data info room.demo
     #[command(subcommand, verbatim_doc_comment)]
     Data(data::Args),
+    /// Train the network by behaviour cloning of expert demonstrations (needs a build with
+    /// `--features torch`): the configuration names or generates the demonstrations; every few
+    /// minutes the run folder gets a line in log.csv, the plot curves.svg (loss, accuracy,
+    /// validation SR against time) and a checkpoint that --resume continues from exactly.
+    ///
+    ///   alpha train --config fixtures/train/room.toml --out runs/room
+    ///   alpha train --out runs/room --resume
+    #[command(verbatim_doc_comment)]
+    Train(train::TrainArgs),
+    /// Write a checkpoint of an `alpha train` run as a blob (int8 by default, or f32).
+    ///
+    ///   alpha export runs/room -o alpha-room.blob
+    ///   alpha export runs/room --checkpoint 4000 --precision f32 -o alpha-room-f32.blob
+    #[command(verbatim_doc_comment)]
+    Export(train::ExportArgs),
 }
 
 /// Runs the parsed command, appending its output text to `out`.
@@ -150,6 +166,8 @@ pub fn run(cli: Cli, out: &mut String) -> anyhow::Result<()> {
         Command::Model(args) => model::run(args, out),
         Command::Eval(args) => eval::run(*args, out),
         Command::Data(args) => data::run(args, out),
+        Command::Train(args) => train::run(args, out),
+        Command::Export(args) => train::export(args, out),
     }
 }
 

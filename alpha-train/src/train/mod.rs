@@ -11,6 +11,8 @@
 //!   each graph padded to the batch's longest with a mask of the real tokens: the focusing and
 //!   encoder layers attend over real tokens only, as `alpha-core` does.
 //! - [`LstmBatch`] is the recurrent state, an input of the forward pass and part of its output.
+//! - [`train`] ([`trainer`]) is `alpha train`: behaviour cloning with checkpoints, configured
+//!   by a [`TrainConfig`] ([`config`]).
 //! - [`masked_log_softmax`] and [`greedy_actions`] are the action choice of
 //!   [`Robot`](alpha_core::Robot): over the valid actions only.
 //!
@@ -19,12 +21,16 @@
 //! test bounds).
 
 mod batch;
+pub mod config;
 mod net;
 mod policy;
+pub mod trainer;
 
 pub use batch::{Batch, LstmBatch};
 pub use net::{AlphaNet, NetForward};
+pub use config::{DataSpec, TrainConfig, ValidationSpec};
 pub use policy::{greedy_actions, masked_log_softmax};
+pub use trainer::{LogRow, TrainOptions, TrainReport, TrainerError, train};
 
 use crate::model::ModelError;
 

@@ -1,0 +1,243 @@
+//! The settings of `alpha train`, read from a TOML file ([`TrainConfig::parse`]).
+//!
+//! ```toml
+//! seed = 1
+//! steps = 20000            # optimizer steps (the learning-rate schedule spans them)
+//! batch_size = 512         # rows per step: agents of the episodes walked together
+//! learning_rate = 1e-3
+//!
+//! [[data]]                 # demonstrations generated at the start (or `file = "x.demo"`)
+//! kinds = ["room"]
+//! sizes = [10, 20, 30, 40]
+//! agents = [8, 16, 32, 64]
+//! instances = 400
+//! expert = "lacam"
+//! ```
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use alpha_core::Thinning;
+use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
+use serde::{Deserialize, Serialize};
+
+use crate::data::{BlockingScope, Expert, GenConfig};
+use crate::generate::MapKind;
+
+/// Everything a training run needs; every field but `data` has a default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Seed of the initial weights and of the episode order.
+    pub seed: u64,
+    /// The demonstrations, in order.
+    pub data: Vec<DataSpec>,
+    /// Every `held_out`-th episode (by position in the data) is kept out of training and
+    /// measures held-out loss and accuracy; 0 keeps none out.
+    pub held_out: usize,
+    /// Optimizer steps of the run (the learning-rate schedule spans them).
+    pub steps: u64,
+    /// Wall-time budget in minutes: the run stops there even before `steps`.
+    pub time_budget_min: f64,
+    /// Rows per optimizer step, at least: episodes are added to the walked set until their
+    /// agents reach it.
+    pub batch_size: usize,
+    /// Adam's peak learning rate.
+    pub learning_rate: f64,
+    /// Linear warm-up steps of the learning rate, then a cosine decay to
+    /// `final_lr_fraction × learning_rate` at `steps`.
+    pub warmup_steps: u64,
+    /// The learning rate at the last step, as a fraction of the peak.
+    pub final_lr_fraction: f64,
+    /// Global gradient-norm clip.
+    pub grad_clip: f64,
+    /// Weight of the blocking loss.
+    pub blocking_weight: f64,
+    /// Weight of the valid-action loss.
+    pub valid_weight: f64,
+    /// Weight in the action loss of an agent resting on its goal (the expert waits): about half
+    /// of all samples, and rarely where coordination happens.
+    pub on_goal_weight: f64,
+    /// Weight in the action loss of a label the robot cannot carry out (invalid or a follow
+    /// move; see [`Label::executable`](crate::data::Label::executable)); 0 skips them.
+    pub non_executable_weight: f64,
+    /// Minutes between two validations, log lines and checkpoints.
+    pub validate_every_min: f64,
+    /// The validation set.
+    pub validation: ValidationSpec,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            seed: 1,
+            data: Vec::new(),
+            held_out: 20,
+            steps: 10_000,
+            time_budget_min: 60.0,
+            batch_size: 512,
+            learning_rate: 1e-3,
+            warmup_steps: 200,
+            final_lr_fraction: 0.05,
+            grad_clip: 10.0,
+            blocking_weight: 0.5,
+            valid_weight: 0.5,
+            on_goal_weight: 0.25,
+            non_executable_weight: 0.0,
+            validate_every_min: 5.0,
+            validation: ValidationSpec::default(),
+        }
+    }
+}
+
+/// One source of demonstrations: a file of `alpha data gen`, or a generator mix solved at the
+/// start of the run into the run's folder (reused on `--resume`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, untagged)]
+pub enum DataSpec {
+    /// An existing demonstration file.
+    File {
+        /// Its path (relative to the working directory).
+        file: PathBuf,
+    },
+    /// A generator mix, as `alpha data gen` takes it.
+    Generate {
+        /// Map families.
+        kinds: Vec<MapKind>,
+        /// Map sides.
+        sizes: Vec<usize>,
+        /// Team sizes.
+        agents: Vec<usize>,
+        /// Instances.
+        instances: usize,
+        /// Seed of the instances.
+        #[serde(default = "one")]
+        seed: u64,
+        /// The expert (`"lacam"`, `"lacam-star"`, `{ odrm = { eps = 2.0 } }`).
+        expert: Expert,
+        /// The expert's time limit per instance, seconds.
+        #[serde(default = "one_f64")]
+        time_limit_s: f64,
+    },
+}
+
+fn one() -> u64 {
+    1
+}
+
+fn one_f64() -> f64 {
+    1.0
+}
+
+impl DataSpec {
+    /// The generator settings of a [`DataSpec::Generate`] (`None` for a file).
+    pub fn gen_config(&self) -> Option<GenConfig> {
+        match self {
+            DataSpec::File { .. } => None,
+            DataSpec::Generate {
+                kinds,
+                sizes,
+                agents,
+                instances,
+                seed,
+                expert,
+                time_limit_s,
+            } => Some(GenConfig {
+                kinds: kinds.clone(),
+                sizes: sizes.clone(),
+                agents: agents.clone(),
+                instances: *instances,
+                seed: *seed,
+                expert: *expert,
+                time_limit: Duration::from_secs_f64(time_limit_s.max(0.0)),
+                blocking: BlockingScope::default(),
+                horizon: DEFAULT_INTENT_HORIZON,
+                thinning: Thinning::MedialAxis,
+            }),
+        }
+    }
+}
+
+/// The validation set: room maps of each side × each team size × `instances`, run by the
+/// current weights (f32, greedy) under the `pibt` shield.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ValidationSpec {
+    /// Map sides.
+    pub sizes: Vec<usize>,
+    /// Team sizes.
+    pub agents: Vec<usize>,
+    /// Instances per (side, team size); 0 skips the closed-loop validation.
+    pub instances: usize,
+    /// Seed of instance 0 (apart from the evaluation suites' seeds).
+    pub seed: u64,
+    /// Step limit of an episode.
+    pub step_limit: usize,
+}
+
+impl Default for ValidationSpec {
+    /// 20 instances: sides 20 and 40, 8 and 32 agents, 5 each, 256 steps.
+    fn default() -> Self {
+        ValidationSpec {
+            sizes: vec![20, 40],
+            agents: vec![8, 32],
+            instances: 5,
+            seed: 7_000_000,
+            step_limit: 256,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Parses the TOML text of a configuration and checks it.
+    ///
+    /// Errors: the parser's message (it names the line and the field), or what is unusable.
+    pub fn parse(text: &str) -> Result<TrainConfig, String> {
+        let config: TrainConfig = toml::from_str(text).map_err(|e| e.to_string())?;
+        config.check()?;
+        Ok(config)
+    }
+
+    /// Refuses settings a run cannot use.
+    ///
+    /// Errors: what is wrong, in words.
+    pub fn check(&self) -> Result<(), String> {
+        if self.data.is_empty() {
+            return Err("no [[data]]: name a demonstration file or a generator mix".to_owned());
+        }
+        if self.batch_size == 0 || self.steps == 0 {
+            return Err("batch_size and steps must be at least 1".to_owned());
+        }
+        let rates = [self.learning_rate, self.grad_clip, self.time_budget_min, self.validate_every_min];
+        if rates.iter().any(|r| !r.is_finite() || *r <= 0.0) {
+            return Err("learning_rate, grad_clip, time_budget_min and validate_every_min must be positive".to_owned());
+        }
+        let weights = [
+            self.blocking_weight,
+            self.valid_weight,
+            self.on_goal_weight,
+            self.non_executable_weight,
+            self.final_lr_fraction,
+        ];
+        if weights.iter().any(|w| !w.is_finite() || *w < 0.0) {
+            return Err("loss weights and final_lr_fraction must be finite and not negative".to_owned());
+        }
+        for spec in &self.data {
+            if let Some(gen_config) = spec.gen_config() {
+                gen_config.check().map_err(|e| e.to_string())?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The learning rate of optimizer step `step` (0 first): linear warm-up, then cosine decay.
+    pub fn learning_rate_at(&self, step: u64) -> f64 {
+        if step < self.warmup_steps {
+            return self.learning_rate * (step + 1) as f64 / self.warmup_steps as f64;
+        }
+        let span = self.steps.saturating_sub(self.warmup_steps).max(1) as f64;
+        let progress = ((step - self.warmup_steps) as f64 / span).min(1.0);
+        let low = self.final_lr_fraction;
+        self.learning_rate * (low + (1.0 - low) * 0.5 * (1.0 + (std::f64::consts::PI * progress).cos()))
+    }
+}
