@@ -4,7 +4,7 @@
 use std::path::Path;
 
 mod common;
-use common::{alpha, fails, write};
+use common::{alpha, fails, succeeds, write};
 
 const MAP: &str = "type octile\nheight 3\nwidth 4\nmap\n....\n.@@.\n....\n";
 
@@ -484,4 +484,43 @@ fn sim_runs_the_pibt_baseline() {
     );
     let stderr = fails(&["sim", "--map", &map, "--agents", "2", "--policy", "pibbt"]);
     assert!(stderr.contains("pibt"), "the error lists the policies: {stderr}");
+}
+
+#[cfg(not(feature = "torch"))]
+#[test]
+fn train_without_the_torch_feature_says_how_to_build_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = write(dir.path(), "c.toml", "seed = 1\n");
+    let out = dir.path().join("run").display().to_string();
+    let err = fails(&["train", "--config", &config, "--out", &out]);
+    assert!(err.contains("--features torch"), "{err}");
+}
+
+#[test]
+fn export_writes_a_checkpoints_weights_at_either_precision() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    for step in [5, 9] {
+        let checkpoint = alpha_train::run_folder::checkpoint_dir(&run, step);
+        std::fs::create_dir_all(&checkpoint).unwrap();
+        let blob = alpha_train::model::random_blob(
+            &alpha_core::NetConfig::default(),
+            step,
+            alpha_core::nn::Precision::F32,
+        )
+        .unwrap();
+        std::fs::write(checkpoint.join(alpha_train::run_folder::WEIGHTS_FILE), &blob).unwrap();
+        std::fs::write(checkpoint.join(alpha_train::run_folder::STATE_FILE), "{}").unwrap();
+    }
+    let d = |n: &str| dir.path().join(n).display().to_string();
+    let run_arg = run.display().to_string();
+    let out = succeeds(&["export", &run_arg, "-o", &d("m.blob")]);
+    assert!(out.contains("int8") && out.contains("step-00000009"), "{out}");
+    let f32_out = succeeds(&["export", &run_arg, "--checkpoint", "5", "--precision", "f32", "-o", &d("f.blob")]);
+    assert!(f32_out.contains("step-00000005"), "{f32_out}");
+    let int8 = alpha_train::model::load(&dir.path().join("m.blob")).unwrap();
+    let f32 = alpha_train::model::load(&dir.path().join("f.blob")).unwrap();
+    assert!(int8.len() < f32.len());
+    let err = fails(&["export", &d("nothing"), "-o", &d("x.blob")]);
+    assert!(err.contains("no checkpoint"), "{err}");
 }

@@ -1,0 +1,104 @@
+//! `alpha train`'s loop (feature `torch`): a tiny run learns, one thread and one seed repeat
+//! themselves, and a stopped run resumed from its checkpoint reaches the weights of an
+//! uninterrupted one.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use alpha_core::Thinning;
+use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
+use alpha_train::data::{BlockingScope, Expert, GenConfig, generate_file};
+use alpha_train::generate::MapKind;
+use alpha_train::run_folder::{WEIGHTS_FILE, checkpoint_dir};
+use alpha_train::train::{DataSpec, TrainConfig, TrainOptions, ValidationSpec, train};
+
+/// Demonstrations of LaCAM on small room maps, written into `dir`.
+fn demonstrations(dir: &Path, instances: usize) -> PathBuf {
+    let path = dir.join("tiny.demo");
+    let config = GenConfig {
+        kinds: vec![MapKind::Room],
+        sizes: vec![10, 20],
+        agents: vec![4, 8],
+        instances,
+        seed: 5,
+        expert: Expert::Lacam,
+        time_limit: Duration::from_secs(1),
+        blocking: BlockingScope::default(),
+        horizon: DEFAULT_INTENT_HORIZON,
+        thinning: Thinning::MedialAxis,
+    };
+    generate_file(&config, None, 1, &path, &|_| {}).unwrap();
+    path
+}
+
+/// A configuration on `data` without closed-loop validation.
+fn config(data: PathBuf, steps: u64) -> TrainConfig {
+    TrainConfig {
+        seed: 9,
+        data: vec![DataSpec::File { file: data }],
+        held_out: 6,
+        steps,
+        batch_size: 48,
+        learning_rate: 3e-3,
+        warmup_steps: 10,
+        validate_every_min: 60.0,
+        validation: ValidationSpec {
+            instances: 0,
+            ..ValidationSpec::default()
+        },
+        ..TrainConfig::default()
+    }
+}
+
+fn options(stop_after: Option<u64>, resume: bool) -> TrainOptions {
+    TrainOptions {
+        resume,
+        threads: 1,
+        progress: false,
+        stop_after,
+    }
+}
+
+#[test]
+fn a_tiny_run_lowers_the_loss_and_beats_chance_on_held_out_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = demonstrations(dir.path(), 48);
+    let report = train(&config(data, 300), &dir.path().join("run"), &options(None, false)).unwrap();
+    let mean = |xs: &[f64]| xs.iter().sum::<f64>() / xs.len() as f64;
+    let (first, last) = (mean(&report.losses[..20]), mean(&report.losses[280..]));
+    assert!(last < 0.8 * first, "loss {first} -> {last}");
+    // Chance: the expert's most frequent action (wait) is about 55 % of the labels; a uniform
+    // choice among the valid actions about 30 %.
+    let held = report.last.held_out_accuracy;
+    assert!(held > 0.7, "held-out accuracy {held}");
+    assert!(report.last.held_out_loss.is_finite());
+}
+
+#[test]
+fn one_thread_and_one_seed_give_the_same_first_losses_twice() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = demonstrations(dir.path(), 12);
+    let runs: Vec<Vec<f64>> = ["a", "b"]
+        .iter()
+        .map(|name| train(&config(data.clone(), 8), &dir.path().join(name), &options(None, false)).unwrap().losses)
+        .collect();
+    assert_eq!(runs[0].len(), 8);
+    assert_eq!(runs[0], runs[1]);
+}
+
+#[test]
+fn a_stopped_and_resumed_run_reaches_the_weights_of_an_uninterrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = demonstrations(dir.path(), 12);
+    let (straight, stopped) = (dir.path().join("straight"), dir.path().join("stopped"));
+    train(&config(data.clone(), 14), &straight, &options(None, false)).unwrap();
+    let first = train(&config(data.clone(), 14), &stopped, &options(Some(6), false)).unwrap();
+    assert_eq!(first.steps, 6);
+    let err = train(&config(data.clone(), 14), &stopped, &options(None, false)).unwrap_err();
+    assert!(err.to_string().contains("--resume"), "{err}");
+    let resumed = train(&config(data, 14), &stopped, &options(None, true)).unwrap();
+    assert_eq!(resumed.steps, 14);
+    assert_eq!(resumed.losses.len(), 8);
+    let weights = |run: &Path| std::fs::read(checkpoint_dir(run, 14).join(WEIGHTS_FILE)).unwrap();
+    assert_eq!(weights(&straight), weights(&stopped));
+}
