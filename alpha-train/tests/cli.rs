@@ -503,12 +503,9 @@ fn export_writes_a_checkpoints_weights_at_either_precision() {
     for step in [5, 9] {
         let checkpoint = alpha_train::run_folder::checkpoint_dir(&run, step);
         std::fs::create_dir_all(&checkpoint).unwrap();
-        let blob = alpha_train::model::random_blob(
-            &alpha_core::NetConfig::default(),
-            step,
-            alpha_core::nn::Precision::F32,
-        )
-        .unwrap();
+        let blob =
+            alpha_train::model::random_blob(&alpha_core::NetConfig::default(), step, alpha_core::nn::Precision::F32)
+                .unwrap();
         std::fs::write(checkpoint.join(alpha_train::run_folder::WEIGHTS_FILE), &blob).unwrap();
         std::fs::write(checkpoint.join(alpha_train::run_folder::STATE_FILE), "{}").unwrap();
     }
@@ -516,7 +513,16 @@ fn export_writes_a_checkpoints_weights_at_either_precision() {
     let run_arg = run.display().to_string();
     let out = succeeds(&["export", &run_arg, "-o", &d("m.blob")]);
     assert!(out.contains("int8") && out.contains("step-00000009"), "{out}");
-    let f32_out = succeeds(&["export", &run_arg, "--checkpoint", "5", "--precision", "f32", "-o", &d("f.blob")]);
+    let f32_out = succeeds(&[
+        "export",
+        &run_arg,
+        "--checkpoint",
+        "5",
+        "--precision",
+        "f32",
+        "-o",
+        &d("f.blob"),
+    ]);
     assert!(f32_out.contains("step-00000005"), "{f32_out}");
     let int8 = alpha_train::model::load(&dir.path().join("m.blob")).unwrap();
     let f32 = alpha_train::model::load(&dir.path().join("f.blob")).unwrap();

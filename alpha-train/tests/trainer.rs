@@ -80,7 +80,11 @@ fn one_thread_and_one_seed_give_the_same_first_losses_twice() {
     let data = demonstrations(dir.path(), 12);
     let runs: Vec<Vec<f64>> = ["a", "b"]
         .iter()
-        .map(|name| train(&config(data.clone(), 8), &dir.path().join(name), &options(None, false)).unwrap().losses)
+        .map(|name| {
+            train(&config(data.clone(), 8), &dir.path().join(name), &options(None, false))
+                .unwrap()
+                .losses
+        })
         .collect();
     assert_eq!(runs[0].len(), 8);
     assert_eq!(runs[0], runs[1]);

@@ -208,7 +208,12 @@ impl TrainConfig {
         if self.batch_size == 0 || self.steps == 0 {
             return Err("batch_size and steps must be at least 1".to_owned());
         }
-        let rates = [self.learning_rate, self.grad_clip, self.time_budget_min, self.validate_every_min];
+        let rates = [
+            self.learning_rate,
+            self.grad_clip,
+            self.time_budget_min,
+            self.validate_every_min,
+        ];
         if rates.iter().any(|r| !r.is_finite() || *r <= 0.0) {
             return Err("learning_rate, grad_clip, time_budget_min and validate_every_min must be positive".to_owned());
         }

@@ -27,8 +27,8 @@ mod policy;
 pub mod trainer;
 
 pub use batch::{Batch, LstmBatch};
-pub use net::{AlphaNet, NetForward};
 pub use config::{DataSpec, TrainConfig, ValidationSpec};
+pub use net::{AlphaNet, NetForward};
 pub use policy::{greedy_actions, masked_log_softmax};
 pub use trainer::{LogRow, TrainOptions, TrainReport, TrainerError, train};
 

@@ -49,8 +49,8 @@ use crate::eval::run::{EvalError, RunOptions};
 use crate::eval::suite::{Block, MapSource, Suite};
 use crate::generate::MapKind;
 use crate::model::{self, ModelError};
-use crate::run_folder::{STATE_FILE, WEIGHTS_FILE, checkpoint_dir, checkpoints, checkpoints_dir};
 use crate::plot::{self, Figure, Panel, PlotError, PlotOptions, Series};
+use crate::run_folder::{STATE_FILE, WEIGHTS_FILE, checkpoint_dir, checkpoints, checkpoints_dir};
 use crate::shield::Shield;
 
 /// Adam's first-moment decay.
@@ -425,8 +425,8 @@ impl Trainer<'_> {
             path: dir.clone(),
             message,
         };
-        let state: CheckpointState = serde_json::from_slice(&read_file(&dir.join(STATE_FILE))?)
-            .map_err(|e| bad(format!("state.json: {e}")))?;
+        let state: CheckpointState =
+            serde_json::from_slice(&read_file(&dir.join(STATE_FILE))?).map_err(|e| bad(format!("state.json: {e}")))?;
         self.net.load_blob(&read_file(&dir.join(WEIGHTS_FILE))?)?;
         let tensors = Tensor::load_multi(dir.join("state.ot"))?;
         let find = |name: String| -> Result<Tensor, TrainerError> {
@@ -475,10 +475,7 @@ impl Trainer<'_> {
         let config = self.config;
         let budget = config.time_budget_min * 60.0;
         let every = Duration::from_secs_f64(config.validate_every_min * 60.0);
-        let end = self
-            .options
-            .stop_after
-            .map_or(config.steps, |s| s.min(config.steps));
+        let end = self.options.stop_after.map_or(config.steps, |s| s.min(config.steps));
         let start = Instant::now();
         let progress = bar(self.options.progress, config.steps, "steps");
         progress.set_position(self.step);
@@ -516,7 +513,11 @@ impl Trainer<'_> {
             }
         };
         progress.finish_and_clear();
-        let last = self.log.last().cloned().ok_or_else(|| TrainerError::Config("no log line".to_owned()))?;
+        let last = self
+            .log
+            .last()
+            .cloned()
+            .ok_or_else(|| TrainerError::Config("no log line".to_owned()))?;
         Ok(TrainReport {
             steps: self.step,
             losses,
@@ -563,7 +564,12 @@ impl Trainer<'_> {
     /// batch size.
     fn fill(&mut self) {
         let hidden = i64::from(self.net.config().hidden);
-        let mut rows: usize = self.walk.cursors.iter().map(|c| self.train[c.episode].info.agents).sum();
+        let mut rows: usize = self
+            .walk
+            .cursors
+            .iter()
+            .map(|c| self.train[c.episode].info.agents)
+            .sum();
         while rows < self.config.batch_size {
             if self.walk.next >= self.walk.order.len() {
                 self.walk.epoch += 1;
@@ -596,7 +602,12 @@ impl Trainer<'_> {
             }
             let scale = (clip / (norm2.sqrt() + 1e-6)).min(1.0);
             let (c1, c2) = (1.0 - BETA1.powi(t), 1.0 - BETA2.powi(t));
-            for ((var, g), (m, v)) in self.vars.iter_mut().zip(&grads).zip(self.adam.m.iter().zip(&self.adam.v)) {
+            for ((var, g), (m, v)) in self
+                .vars
+                .iter_mut()
+                .zip(&grads)
+                .zip(self.adam.m.iter().zip(&self.adam.v))
+            {
                 if !g.defined() {
                     continue;
                 }
@@ -612,9 +623,21 @@ impl Trainer<'_> {
 
     /// Measures the held-out episodes, runs the validation, appends the log line, redraws the
     /// plot and writes a checkpoint; returns the checkpoint's folder.
-    fn log_and_checkpoint(&mut self, sums: &Sums, since: Duration, time: f64, lr: f64) -> Result<PathBuf, TrainerError> {
+    fn log_and_checkpoint(
+        &mut self,
+        sums: &Sums,
+        since: Duration,
+        time: f64,
+        lr: f64,
+    ) -> Result<PathBuf, TrainerError> {
         let held = self.held_out_measure()?;
-        let val = validate(&self.net, &self.config.validation, self.out, self.step, self.options.threads)?;
+        let val = validate(
+            &self.net,
+            &self.config.validation,
+            self.out,
+            self.step,
+            self.options.threads,
+        )?;
         let n = sums.steps.max(1) as f64;
         let row = LogRow {
             time_s: time,
@@ -821,12 +844,8 @@ fn batch_loss(
         None,
         Reduction::Mean,
     )?;
-    let per_row = blocking_logits.f_binary_cross_entropy_with_logits::<Tensor>(
-        &targets.blocking,
-        None,
-        None,
-        Reduction::None,
-    )?;
+    let per_row =
+        blocking_logits.f_binary_cross_entropy_with_logits::<Tensor>(&targets.blocking, None, None, Reduction::None)?;
     let blocking =
         (per_row * &targets.blocking_mask).sum(Kind::Float) / targets.blocking_mask.sum(Kind::Float).clamp_min(1.0);
     let total = &action + &blocking * config.blocking_weight + &valid * config.valid_weight;
