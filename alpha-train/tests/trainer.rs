@@ -38,8 +38,8 @@ fn config(data: PathBuf, steps: u64) -> TrainConfig {
         data: vec![DataSpec::File { file: data }],
         held_out: 6,
         steps,
-        batch_size: 48,
-        learning_rate: 3e-3,
+        batch_size: 128,
+        learning_rate: 1e-3,
         warmup_steps: 10,
         validate_every_min: 60.0,
         validation: ValidationSpec {
@@ -63,9 +63,9 @@ fn options(stop_after: Option<u64>, resume: bool) -> TrainOptions {
 fn a_tiny_run_lowers_the_loss_and_beats_chance_on_held_out_samples() {
     let dir = tempfile::tempdir().unwrap();
     let data = demonstrations(dir.path(), 48);
-    let report = train(&config(data, 300), &dir.path().join("run"), &options(None, false)).unwrap();
+    let report = train(&config(data, 400), &dir.path().join("run"), &options(None, false)).unwrap();
     let mean = |xs: &[f64]| xs.iter().sum::<f64>() / xs.len() as f64;
-    let (first, last) = (mean(&report.losses[..20]), mean(&report.losses[280..]));
+    let (first, last) = (mean(&report.losses[..20]), mean(&report.losses[380..]));
     assert!(last < 0.8 * first, "loss {first} -> {last}");
     // Chance: the expert's most frequent action (wait) is about 55 % of the labels; a uniform
     // choice among the valid actions about 30 %.
