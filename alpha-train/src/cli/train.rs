@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use alpha_train::model;
 use alpha_train::run_folder::{WEIGHTS_FILE, checkpoint_dir, checkpoints};
-use anyhow::{Context, bail};
+use anyhow::bail;
 
 use super::PrecisionArg;
 
@@ -51,6 +51,7 @@ pub struct ExportArgs {
 #[cfg(feature = "torch")]
 pub fn run(args: TrainArgs, out: &mut String) -> anyhow::Result<()> {
     use alpha_train::train::{TrainConfig, TrainOptions, train, trainer::CONFIG_FILE};
+    use anyhow::Context;
 
     let config = match (&args.config, args.resume) {
         (Some(path), _) => {
