@@ -24,6 +24,7 @@ pub mod plot;
 pub mod policy;
 pub mod render;
 pub mod robot_stream;
+pub mod run_folder;
 pub mod shield;
 pub mod sim;
 #[cfg(feature = "torch")]
