@@ -214,15 +214,6 @@ fn checks(out: &mut String, cells: &[CellSummary]) {
             c.policy, c.block, c.agents, c.agent_stops
         );
     }
-    for c in cells.iter().filter(|c| shield_of(&c.policy) == Some(Shield::Veto)) {
-        if c.vetoes_per_agent_step > 0.0 {
-            let _ = writeln!(
-                out,
-                "- `{}` on {} with {} agents: {:.3} vetoes per agent-step.",
-                c.policy, c.block, c.agents, c.vetoes_per_agent_step
-            );
-        }
-    }
     for c in cells.iter().filter(|c| c.planner_timeouts > 0) {
         let _ = writeln!(
             out,
