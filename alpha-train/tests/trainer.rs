@@ -1,6 +1,6 @@
 //! `alpha train`'s loop (feature `torch`): a tiny run learns, one thread and one seed repeat
-//! themselves, and a stopped run resumed from its checkpoint reaches the weights of an
-//! uninterrupted one.
+//! themselves, a stopped run resumed from its checkpoint reaches the weights of an
+//! uninterrupted one, with DAgger rounds too.
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -10,7 +10,8 @@ use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
 use alpha_train::data::{BlockingScope, Expert, GenConfig, generate_file};
 use alpha_train::generate::MapKind;
 use alpha_train::run_folder::{WEIGHTS_FILE, checkpoint_dir};
-use alpha_train::train::{DataSpec, TrainConfig, TrainOptions, ValidationSpec, train};
+use alpha_train::shield::Shield;
+use alpha_train::train::{DaggerSpec, DataSpec, TrainConfig, TrainOptions, ValidationSpec, train};
 
 /// Demonstrations of LaCAM on small room maps, written into `dir`.
 fn demonstrations(dir: &Path, instances: usize) -> PathBuf {
@@ -105,4 +106,53 @@ fn a_stopped_and_resumed_run_reaches_the_weights_of_an_uninterrupted_one() {
     assert_eq!(resumed.losses.len(), 8);
     let weights = |run: &Path| std::fs::read(checkpoint_dir(run, 14).join(WEIGHTS_FILE)).unwrap();
     assert_eq!(weights(&straight), weights(&stopped));
+}
+
+/// Two DAgger rounds, at steps 5 and 10, of three small rollouts each.
+fn dagger() -> DaggerSpec {
+    DaggerSpec {
+        rounds: 2,
+        every_steps: 5,
+        kinds: vec![MapKind::Room],
+        sizes: vec![10],
+        agents: vec![4],
+        instances: 3,
+        seed: 21,
+        expert: Expert::Lacam,
+        time_limit_s: 1.0,
+        shields: vec![Shield::Pibt, Shield::None],
+        sampled: false,
+        step_limit: 30,
+        threads: 1,
+    }
+}
+
+#[test]
+fn dagger_rounds_join_the_training_set_and_a_run_resumed_between_them_matches() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = demonstrations(dir.path(), 12);
+    let config = TrainConfig {
+        dagger: Some(dagger()),
+        ..config(data, 14)
+    };
+    let (straight, stopped) = (dir.path().join("straight"), dir.path().join("stopped"));
+    train(&config, &straight, &options(None, false)).unwrap();
+    let log = std::fs::read_to_string(straight.join("dagger.csv")).unwrap();
+    let rows: Vec<&str> = log.lines().collect();
+    assert_eq!(rows.len(), 3, "{log}");
+    assert!(rows[1].starts_with("0,5,") && rows[2].starts_with("1,10,"), "{log}");
+    assert!(straight.join("dagger-0.demo").exists() && straight.join("dagger-1.demo").exists());
+    // Stopped after round 0, resumed: round 0's episodes come back from its file, round 1 runs.
+    train(&config, &stopped, &options(Some(7), false)).unwrap();
+    assert!(!stopped.join("dagger-1.demo").exists());
+    train(&config, &stopped, &options(None, true)).unwrap();
+    let weights = |run: &Path| std::fs::read(checkpoint_dir(run, 14).join(WEIGHTS_FILE)).unwrap();
+    assert_eq!(weights(&straight), weights(&stopped));
+    assert_eq!(
+        std::fs::read_to_string(stopped.join("dagger.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        3
+    );
 }

@@ -144,7 +144,8 @@ enum Command {
     ///   alpha record-robot --map m.map --scen m.scen --agents 64 --blob m.blob --steps 200 -o robot.stream --expected robot.expected
     #[command(verbatim_doc_comment)]
     RecordRobot(record_robot::Args),
-    /// Train the network by behaviour cloning of expert demonstrations (needs a build with
+    /// Train the network by behaviour cloning of expert demonstrations, with DAgger rounds
+    /// where the configuration has a `[dagger]` table (needs a build with
     /// `--features torch`): the configuration names or generates the demonstrations; every few
     /// minutes the run folder gets a line in log.csv, the plot curves.svg (loss, accuracy,
     /// validation SR against time) and a checkpoint that --resume continues from exactly.

@@ -1,4 +1,5 @@
-//! `alpha train` (behaviour cloning of expert demonstrations; needs the `torch` feature) and
+//! `alpha train` (behaviour cloning of expert demonstrations and DAgger; needs the `torch`
+//! feature) and
 //! `alpha export` (a checkpoint's weights as a blob; works without it).
 
 use std::path::PathBuf;

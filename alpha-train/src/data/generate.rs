@@ -216,6 +216,28 @@ pub struct Generated {
     pub plan_time: Duration,
     /// Wall time of the replay: simulation, observations and encoding.
     pub record_time: Duration,
+    /// What a DAgger rollout did (`None` for a demonstration).
+    pub rollout: Option<RolloutOutcome>,
+}
+
+/// How a DAgger rollout of the policy went.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RolloutOutcome {
+    /// Every agent reached its goal within the step limit.
+    pub solved: bool,
+    /// Steps recorded.
+    pub steps: usize,
+    /// Times the expert planned from the current state (the first plan included): the policy
+    /// had left the expert's plan.
+    pub plans: usize,
+    /// Plans the configured expert could not find in time, made by LaCAM instead.
+    pub fallbacks: usize,
+    /// The rollout stopped early because no expert found a plan.
+    pub expert_failed: bool,
+    /// Agent-steps off the goal.
+    pub off_goal: u64,
+    /// Of them, those whose executed move was the expert's label.
+    pub agreed: u64,
 }
 
 /// Why an instance could not be generated or recorded (a bug or a capacity, not a skip).
@@ -240,6 +262,9 @@ pub enum InstanceFailure {
     /// The instance does not fit the map.
     #[error(transparent)]
     Instance(#[from] InstanceError),
+    /// The robots of a rollout could not be built.
+    #[error(transparent)]
+    Robots(#[from] crate::model_policy::ModelPolicyError),
     /// The episode could not be encoded.
     #[error("encoding: {0}")]
     Encode(String),
@@ -287,6 +312,7 @@ fn generate_inner(config: &GenConfig, spec: InstanceSpec) -> Result<Generated, I
         stats: LabelStats::default(),
         plan_time,
         record_time: Duration::ZERO,
+        rollout: None,
     };
     let instance = match sample_instance(&grid, spec.agents, spec.seed) {
         Ok(instance) => instance,
@@ -319,6 +345,7 @@ fn generate_inner(config: &GenConfig, spec: InstanceSpec) -> Result<Generated, I
         stats,
         plan_time,
         record_time: start.elapsed(),
+        rollout: None,
     })
 }
 
@@ -332,63 +359,129 @@ pub fn record_episode(
     instance: &Instance,
     plan: Plan,
 ) -> Result<(EncodedEpisode, LabelStats), InstanceFailure> {
-    let n = instance.agents();
-    let goals = instance.goals();
-    let labelled_team = config.blocking.team(n);
-    let rewards = Rewards {
-        detect_blocking: labelled_team,
-        ..Rewards::default()
-    };
-    let mut observer = TeamObserver::new(&grid, goals, config.thinning, config.horizon)?;
     let mut policy = PlanPolicy::new(&grid, instance, plan)?;
     let steps = policy.plan().paths.first().map_or(0, |p| p.len().saturating_sub(1));
-    let width = grid.width();
-    let mut occupied = vec![false; grid.cell_count()];
-    let mut sim = Simulator::new(grid, instance, rewards)?;
-    let mut encoder = EpisodeEncoder::new(info, goals).map_err(InstanceFailure::Encode)?;
-    let mut stats = LabelStats::default();
-    let mut actions = vec![Action::Wait; n];
-    let index = |c: alpha_core::Cell| usize::from(c.row) * width + usize::from(c.col);
+    let mut recorder = StepRecorder::new(config, info, &grid, instance)?;
+    let mut sim = Simulator::new(grid, instance, recorder.rewards())?;
+    let mut actions = vec![Action::Wait; instance.agents()];
     while sim.steps() < steps && !sim.solved() {
-        let records = observer.intents(&sim)?;
         policy.act(&sim, &mut actions)?;
-        for cell in sim.positions() {
-            occupied[index(*cell)] = true;
+        recorder.record(&mut sim, &actions, &actions)?;
+    }
+    Ok(recorder.finish())
+}
+
+/// Records an episode step by step: each agent's observation with a label, the executed joint
+/// move, the blocking labels and the label statistics. The one recorder of the expert's
+/// demonstrations ([`record_episode`]) and of the DAgger rollouts, whose executed moves are the
+/// policy's and whose labels are the expert's.
+pub struct StepRecorder {
+    observer: TeamObserver,
+    encoder: EpisodeEncoder,
+    stats: LabelStats,
+    blocking: BlockingScope,
+    labelled_team: bool,
+    goals: Vec<alpha_core::Cell>,
+    occupied: Vec<bool>,
+    width: usize,
+    off_goal: u64,
+    agreed: u64,
+}
+
+impl StepRecorder {
+    /// A recorder of the episode `info` of `instance` on `grid`, with `config`'s blocking scope,
+    /// intent horizon and thinning.
+    pub fn new(
+        config: &GenConfig,
+        info: &EpisodeInfo,
+        grid: &HostGrid,
+        instance: &Instance,
+    ) -> Result<Self, InstanceFailure> {
+        let goals = instance.goals();
+        Ok(StepRecorder {
+            observer: TeamObserver::new(grid, goals, config.thinning, config.horizon)?,
+            encoder: EpisodeEncoder::new(info, goals).map_err(InstanceFailure::Encode)?,
+            stats: LabelStats::default(),
+            blocking: config.blocking,
+            labelled_team: config.blocking.team(instance.agents()),
+            goals: goals.to_vec(),
+            occupied: vec![false; grid.cell_count()],
+            width: grid.width(),
+            off_goal: 0,
+            agreed: 0,
+        })
+    }
+
+    /// The simulator's rewards for this recording: the blocking detector runs only for a team
+    /// that gets blocking labels.
+    pub fn rewards(&self) -> Rewards {
+        Rewards {
+            detect_blocking: self.labelled_team,
+            ..Rewards::default()
         }
-        let mut rows = Vec::with_capacity(n);
-        for (agent, &action) in actions.iter().enumerate() {
-            let obs = observer.observe(&sim, &records, agent)?;
+    }
+
+    /// Labels every agent's observation at the simulator's state with `labels`, steps the
+    /// simulator with `executed` and encodes the step.
+    pub fn record(
+        &mut self,
+        sim: &mut Simulator,
+        labels: &[Action],
+        executed: &[Action],
+    ) -> Result<(), InstanceFailure> {
+        let records = self.observer.intents(sim)?;
+        let width = self.width;
+        let index = |c: alpha_core::Cell| usize::from(c.row) * width + usize::from(c.col);
+        for cell in sim.positions() {
+            self.occupied[index(*cell)] = true;
+        }
+        let mut rows = Vec::with_capacity(labels.len());
+        for (agent, &action) in labels.iter().enumerate() {
+            let obs = self.observer.observe(sim, &records, agent)?;
             let cell = sim.positions()[agent];
             let target = action.apply(cell).filter(|_| action != Action::Wait);
             let label = Label {
                 action,
                 valid: obs.valid.is_valid(action),
-                follow: target.is_some_and(|t| sim.grid().index(t).is_ok() && occupied[index(t)]),
+                follow: target.is_some_and(|t| sim.grid().index(t).is_ok() && self.occupied[index(t)]),
                 back_step: target.is_some() && target == sim.previous_cells()[agent],
                 blocking: None,
             };
             rows.push((obs, label));
         }
         for cell in sim.positions() {
-            occupied[index(*cell)] = false;
+            self.occupied[index(*cell)] = false;
         }
         let before = sim.positions().to_vec();
         let waited: Vec<bool> = sim
-            .step(&actions)?
+            .step(executed)?
             .outcomes
             .iter()
             .map(|o| *o == Outcome::Waited)
             .collect();
         for (agent, (_, label)) in rows.iter_mut().enumerate() {
-            let on_goal = before[agent] == goals[agent];
-            if labelled_team && config.blocking.agent(waited[agent], on_goal) {
+            let on_goal = before[agent] == self.goals[agent];
+            if !on_goal {
+                self.off_goal += 1;
+                self.agreed += u64::from(executed.get(agent) == Some(&label.action));
+            }
+            if self.labelled_team && self.blocking.agent(waited[agent], on_goal) {
                 label.blocking = Some(sim.blocking()[agent] > 0);
             }
-            stats.add(label, on_goal);
+            self.stats.add(label, on_goal);
         }
-        encoder.push_step(&records, &rows).map_err(InstanceFailure::Encode)?;
+        self.encoder.push_step(&records, &rows).map_err(InstanceFailure::Encode)
     }
-    Ok((encoder.finish(), stats))
+
+    /// Agent-steps recorded off the goal, and of them those whose executed action was the label.
+    pub fn agreement(&self) -> (u64, u64) {
+        (self.off_goal, self.agreed)
+    }
+
+    /// The encoded episode and its label statistics.
+    pub fn finish(self) -> (EncodedEpisode, LabelStats) {
+        (self.encoder.finish(), self.stats)
+    }
 }
 
 /// Totals of a generation run.
@@ -410,6 +503,16 @@ pub struct GenReport {
     pub plan_time: Duration,
     /// Sum over instances of the replay's wall time: simulation, observations, encoding.
     pub record_time: Duration,
+    /// DAgger rollouts that solved their instance.
+    pub rollouts_solved: usize,
+    /// Expert plans made during the DAgger rollouts ([`RolloutOutcome::plans`]).
+    pub rollout_plans: usize,
+    /// Of them, made by the LaCAM fallback.
+    pub rollout_fallbacks: usize,
+    /// Agent-steps of the DAgger rollouts off the goal.
+    pub rollout_off_goal: u64,
+    /// Of them, those whose executed move was the expert's label.
+    pub rollout_agreed: u64,
     /// Size of the file.
     pub file_bytes: u64,
     /// Wall time of the whole run.
@@ -428,6 +531,13 @@ impl GenReport {
         self.stats.merge(&g.stats);
         self.plan_time += g.plan_time;
         self.record_time += g.record_time;
+        if let Some(r) = g.rollout {
+            self.rollouts_solved += usize::from(r.solved);
+            self.rollout_plans += r.plans;
+            self.rollout_fallbacks += r.fallbacks;
+            self.rollout_off_goal += r.off_goal;
+            self.rollout_agreed += r.agreed;
+        }
     }
 }
 
@@ -446,6 +556,23 @@ pub fn generate_file(
     path: &Path,
     progress: &(dyn Fn(&Generated) + Sync),
 ) -> Result<GenReport, GenError> {
+    write_instances(config, &config.header(shard), shard, threads, path, progress, &|spec| {
+        generate_instance(config, spec)
+    })
+}
+
+/// Makes the episode of every instance of `shard` of `config`'s run with `make`, on `threads`
+/// worker threads, and writes them to `path` (with `header`) in instance order: the loop of
+/// [`generate_file`] and of the DAgger rollouts.
+pub fn write_instances(
+    config: &GenConfig,
+    header: &DataHeader,
+    shard: Option<Shard>,
+    threads: usize,
+    path: &Path,
+    progress: &(dyn Fn(&Generated) + Sync),
+    make: &(dyn Fn(InstanceSpec) -> Result<Generated, GenError> + Sync),
+) -> Result<GenReport, GenError> {
     config.check()?;
     let start = Instant::now();
     let pool = rayon::ThreadPoolBuilder::new()
@@ -455,14 +582,14 @@ pub fn generate_file(
             threads,
             message: e.to_string(),
         })?;
-    let mut writer = DataWriter::create(path, &config.header(shard))?;
+    let mut writer = DataWriter::create(path, header)?;
     let mut report = GenReport::default();
     for batch in config.ids(shard).chunks(BATCH_PER_THREAD * threads.max(1)) {
         let results: Vec<Result<Generated, GenError>> = pool.install(|| {
             batch
                 .par_iter()
                 .map(|&id| {
-                    let generated = generate_instance(config, config.spec(id))?;
+                    let generated = make(config.spec(id))?;
                     progress(&generated);
                     Ok(generated)
                 })

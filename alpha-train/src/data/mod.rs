@@ -43,15 +43,17 @@
 //! The reader checks every CRC, every field's range, the totals of the end marker and that
 //! nothing follows it; a failure names the file, the byte offset and what is wrong.
 
+pub mod dagger;
 pub mod format;
 pub mod generate;
 pub mod stats;
 
+pub use dagger::{RolloutConfig, rollout_file, rollout_instance};
 pub use format::{
     DataError, DataHeader, DataReader, DataWriter, EncodedEpisode, Episode, EpisodeEncoder, EpisodeInfo, Label, Sample,
 };
 pub use generate::{
-    BlockingScope, Expert, GenConfig, GenError, GenReport, Generated, InstanceSpec, Skip, generate_file,
-    generate_instance, record_episode,
+    BlockingScope, Expert, GenConfig, GenError, GenReport, Generated, InstanceSpec, RolloutOutcome, Skip, StepRecorder,
+    generate_file, generate_instance, record_episode, write_instances,
 };
 pub use stats::LabelStats;

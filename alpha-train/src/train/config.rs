@@ -12,6 +12,16 @@
 //! agents = [8, 16, 32, 64]
 //! instances = 400
 //! expert = "lacam"
+//!
+//! [dagger]                 # optional: rollouts of the current weights, relabelled by the expert
+//! rounds = 4
+//! every_steps = 2500
+//! kinds = ["room"]
+//! sizes = [20, 40]
+//! agents = [8, 32]
+//! instances = 100
+//! expert = { odrm = { eps = 2.0 } }
+//! time_limit_s = 0.02      # per plan; LaCAM plans where the expert cannot in time
 //! ```
 
 use std::path::PathBuf;
@@ -21,8 +31,9 @@ use alpha_core::Thinning;
 use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
 use serde::{Deserialize, Serialize};
 
-use crate::data::{BlockingScope, Expert, GenConfig};
+use crate::data::{BlockingScope, Expert, GenConfig, RolloutConfig};
 use crate::generate::MapKind;
+use crate::shield::Shield;
 
 /// Everything a training run needs; every field but `data` has a default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -65,6 +76,8 @@ pub struct TrainConfig {
     pub validate_every_min: f64,
     /// The validation set.
     pub validation: ValidationSpec,
+    /// DAgger rounds during the run (none without the table).
+    pub dagger: Option<DaggerSpec>,
 }
 
 impl Default for TrainConfig {
@@ -86,6 +99,7 @@ impl Default for TrainConfig {
             non_executable_weight: 0.0,
             validate_every_min: 5.0,
             validation: ValidationSpec::default(),
+            dagger: None,
         }
     }
 }
@@ -155,6 +169,119 @@ impl DataSpec {
                 thinning: Thinning::MedialAxis,
             }),
         }
+    }
+}
+
+/// DAgger (`[dagger]`): after every `every_steps` optimizer steps, up to `rounds` times, the
+/// current weights roll out on `instances` fresh instances of the mix (round `r` seeds them with
+/// `seed + r`), the expert relabels every visited joint state ([`crate::data::dagger`]), and the
+/// episodes join the training set for the rest of the run (a new epoch starts over the grown
+/// set). Each round's file is `dagger-R.demo` in the run folder.
+///
+/// The buffer keeps every round: its bound is `rounds × instances × max(agents) × step_limit`
+/// samples of about [`SAMPLE_MEMORY_BYTES`] each in memory, which must stay within
+/// [`DAGGER_MEMORY_BYTES`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DaggerSpec {
+    /// Rounds in the run.
+    pub rounds: usize,
+    /// Optimizer steps before each round (round r runs at step `(r + 1) × every_steps`).
+    pub every_steps: u64,
+    /// Map families of the rollouts.
+    pub kinds: Vec<MapKind>,
+    /// Map sides.
+    pub sizes: Vec<usize>,
+    /// Team sizes.
+    pub agents: Vec<usize>,
+    /// Rollouts per round.
+    pub instances: usize,
+    /// Seed of round 0's instances.
+    #[serde(default = "one")]
+    pub seed: u64,
+    /// The relabelling expert (LaCAM takes over a plan it cannot find in time).
+    pub expert: Expert,
+    /// The expert's time limit per plan, seconds.
+    #[serde(default = "tenth")]
+    pub time_limit_s: f64,
+    /// Shields of the rollouts, cycled over the instances.
+    #[serde(default = "pibt_and_none")]
+    pub shields: Vec<Shield>,
+    /// Sampled actions instead of greedy ones.
+    #[serde(default)]
+    pub sampled: bool,
+    /// Steps of a rollout at most.
+    #[serde(default = "rollout_steps")]
+    pub step_limit: usize,
+    /// Worker threads of the rollouts (0: every core; libtorch idles meanwhile).
+    #[serde(default)]
+    pub threads: usize,
+}
+
+/// The in-memory size of one decoded sample, about (the 9 × 9 view as bytes, 30 graph tokens,
+/// the label): the unit of the DAgger buffer's bound.
+pub const SAMPLE_MEMORY_BYTES: usize = 720;
+/// The most memory the DAgger buffer may take (the trainer issue's bound).
+pub const DAGGER_MEMORY_BYTES: usize = 4 << 30;
+
+fn tenth() -> f64 {
+    0.1
+}
+
+fn pibt_and_none() -> Vec<Shield> {
+    vec![Shield::Pibt, Shield::None]
+}
+
+fn rollout_steps() -> usize {
+    256
+}
+
+impl DaggerSpec {
+    /// The rollouts of round `round` (0 first).
+    pub fn round(&self, round: usize) -> RolloutConfig {
+        RolloutConfig {
+            generator: GenConfig {
+                kinds: self.kinds.clone(),
+                sizes: self.sizes.clone(),
+                agents: self.agents.clone(),
+                instances: self.instances,
+                seed: self.seed.wrapping_add(round as u64),
+                expert: self.expert,
+                time_limit: Duration::from_secs_f64(self.time_limit_s.max(0.0)),
+                blocking: BlockingScope::default(),
+                horizon: DEFAULT_INTENT_HORIZON,
+                thinning: Thinning::MedialAxis,
+            },
+            shields: self.shields.clone(),
+            sampled: self.sampled,
+            step_limit: self.step_limit,
+        }
+    }
+
+    /// Refuses a round's unusable settings, `every_steps` 0 and a buffer past its bound.
+    pub fn check(&self) -> Result<(), String> {
+        if self.every_steps == 0 {
+            return Err("[dagger] every_steps must be at least 1".to_owned());
+        }
+        if !self.time_limit_s.is_finite() || self.time_limit_s <= 0.0 {
+            return Err("[dagger] time_limit_s must be positive".to_owned());
+        }
+        self.round(0).check().map_err(|e| format!("[dagger] {e}"))?;
+        let agents = self.agents.iter().copied().max().unwrap_or(0);
+        let bytes = (self.rounds as u128)
+            * (self.instances as u128)
+            * (agents as u128)
+            * (self.step_limit as u128)
+            * SAMPLE_MEMORY_BYTES as u128;
+        if bytes > DAGGER_MEMORY_BYTES as u128 {
+            return Err(format!(
+                "[dagger] rounds × instances × max(agents) × step_limit samples take up to {} MiB, more than \
+                 the buffer's {} MiB: fewer rounds, instances or steps",
+                bytes >> 20,
+                DAGGER_MEMORY_BYTES >> 20
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -231,6 +358,9 @@ impl TrainConfig {
             if let Some(gen_config) = spec.gen_config() {
                 gen_config.check().map_err(|e| e.to_string())?;
             }
+        }
+        if let Some(dagger) = &self.dagger {
+            dagger.check()?;
         }
         Ok(())
     }

@@ -11,7 +11,8 @@
 //!   each graph padded to the batch's longest with a mask of the real tokens: the focusing and
 //!   encoder layers attend over real tokens only, as `alpha-core` does.
 //! - [`LstmBatch`] is the recurrent state, an input of the forward pass and part of its output.
-//! - [`train`] ([`trainer`]) is `alpha train`: behaviour cloning with checkpoints, configured
+//! - [`train`] ([`trainer`]) is `alpha train`: behaviour cloning and DAgger rounds
+//!   ([`crate::data::dagger`]) with checkpoints, configured
 //!   by a [`TrainConfig`] ([`config`]).
 //! - [`masked_log_softmax`] and [`greedy_actions`] are the action choice of
 //!   [`Robot`](alpha_core::Robot): over the valid actions only.
@@ -27,7 +28,7 @@ mod policy;
 pub mod trainer;
 
 pub use batch::{Batch, LstmBatch};
-pub use config::{DataSpec, TrainConfig, ValidationSpec};
+pub use config::{DaggerSpec, DataSpec, TrainConfig, ValidationSpec};
 pub use net::{AlphaNet, NetForward};
 pub use policy::{greedy_actions, masked_log_softmax};
 pub use trainer::{LogRow, TrainOptions, TrainReport, TrainerError, train};

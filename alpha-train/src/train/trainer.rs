@@ -20,8 +20,16 @@
 //! - Blocking: binary cross-entropy of the blocking logit on the rows with a blocking label.
 //! - Valid action: binary cross-entropy of each logit's sigmoid against the valid-action mask.
 //!
+//! # DAgger
+//! With a `[dagger]` table ([`DaggerSpec`]) the loop stops after every `every_steps` optimizer
+//! steps, rolls the current weights out and has the expert relabel the visited states
+//! ([`rollout_file`]); the episodes join the training set and a new epoch starts over it. The
+//! walked episodes keep their place and state. A checkpoint records the rounds done; `--resume`
+//! reads their files back in order, so the training set is the one the run had.
+//!
 //! # Run folder
-//! `config.json` ([`CONFIG_FILE`]), `data-K.demo` (generated demonstrations), `log.csv`, `curves.svg`,
+//! `config.json` ([`CONFIG_FILE`]), `data-K.demo` (generated demonstrations), `dagger-R.demo` and
+//! `dagger.csv` (DAgger round R's episodes and a line per round), `log.csv`, `curves.svg`,
 //! `validation/step-N/` (the validation episodes) and `checkpoints/step-N/` with `weights.blob`
 //! (f32), `state.ot` (Adam's moments, the walked episodes' LSTM states) and `state.json` (step,
 //! epoch, data position, elapsed time).
@@ -41,9 +49,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Reduction, Tensor, nn};
 
-use super::config::{DataSpec, TrainConfig, ValidationSpec};
+use super::config::{DaggerSpec, DataSpec, TrainConfig, ValidationSpec};
 use super::{AlphaNet, Batch, LstmBatch, TrainError, greedy_actions, masked_log_softmax};
-use crate::data::{DataError, DataReader, Episode, GenError, generate_file};
+use crate::data::{DataError, DataReader, Episode, GenError, generate_file, rollout_file};
 use crate::eval::policy::{LoadError, LoadedPolicy, ModelSpec, PolicySpec};
 use crate::eval::run::{EvalError, RunOptions};
 use crate::eval::suite::{Block, MapSource, Suite};
@@ -209,6 +217,9 @@ struct CheckpointState {
     epoch: u64,
     next: usize,
     cursors: Vec<(usize, usize)>,
+    /// DAgger rounds whose episodes are in the training set.
+    #[serde(default)]
+    dagger_rounds: usize,
 }
 
 /// Adam's moments, one pair per network variable (its step count is the run's).
@@ -268,6 +279,8 @@ struct Trainer<'a> {
     step: u64,
     samples: u64,
     log: Vec<LogRow>,
+    /// DAgger rounds done (their episodes appended to `train`).
+    dagger_rounds: usize,
 }
 
 /// Trains the network of a run folder `out` as `config` says; see the [module docs](self).
@@ -314,6 +327,7 @@ pub fn train(config: &TrainConfig, out: &Path, options: &TrainOptions) -> Result
         step: 0,
         samples: 0,
         log: Vec::new(),
+        dagger_rounds: 0,
     };
     let elapsed = if options.resume { trainer.resume()? } else { 0.0 };
     trainer.run(elapsed)
@@ -341,12 +355,7 @@ fn load_data(
             }
             (_, None) => continue,
         };
-        let mut reader = DataReader::open(&path)?;
-        while let Some(episode) = reader.next_episode()? {
-            if episode.info.steps > 0 {
-                episodes.push(episode);
-            }
-        }
+        episodes.extend(read_episodes(&path)?);
     }
     let (mut train, mut held_out) = (Vec::new(), Vec::new());
     for (i, episode) in episodes.into_iter().enumerate() {
@@ -362,6 +371,23 @@ fn load_data(
         ));
     }
     Ok((train, held_out))
+}
+
+/// The episodes of a demonstration file that have at least one step.
+fn read_episodes(path: &Path) -> Result<Vec<Episode>, TrainerError> {
+    let mut reader = DataReader::open(path)?;
+    let mut episodes = Vec::new();
+    while let Some(episode) = reader.next_episode()? {
+        if episode.info.steps > 0 {
+            episodes.push(episode);
+        }
+    }
+    Ok(episodes)
+}
+
+/// The file of DAgger round `round` in the run folder `out`.
+fn dagger_file(out: &Path, round: usize) -> PathBuf {
+    out.join(format!("dagger-{round}.demo"))
 }
 
 /// The order of the training episodes in `epoch`: a shuffle seeded by the run's seed and the
@@ -440,6 +466,10 @@ impl Trainer<'_> {
             *m = find(format!("m.{i}"))?;
             *v = find(format!("v.{i}"))?;
         }
+        for round in 0..state.dagger_rounds {
+            self.train.extend(read_episodes(&dagger_file(self.out, round))?);
+        }
+        self.dagger_rounds = state.dagger_rounds;
         if state.cursors.iter().any(|(e, _)| *e >= self.train.len()) {
             return Err(bad("an episode beyond the data: another data set".to_owned()));
         }
@@ -463,7 +493,7 @@ impl Trainer<'_> {
         };
         self.step = state.step;
         self.samples = state.samples;
-        self.log = read_log(&self.out.join("log.csv"))?
+        self.log = read_log::<LogRow>(&self.out.join("log.csv"))?
             .into_iter()
             .filter(|r| r.step <= state.step)
             .collect();
@@ -484,6 +514,9 @@ impl Trainer<'_> {
         let mut last_log = Instant::now();
         let mut checkpoint = None;
         while self.step < end && elapsed + start.elapsed().as_secs_f64() < budget {
+            if let Some(dagger) = config.dagger.as_ref().filter(|d| self.dagger_due(d)) {
+                progress.suspend(|| self.dagger_round(dagger, elapsed + start.elapsed().as_secs_f64()))?;
+            }
             let lr = config.learning_rate_at(self.step);
             let (loss, rows) = self.train_step(lr, &mut sums)?;
             losses.push(loss);
@@ -558,6 +591,55 @@ impl Trainer<'_> {
         let train = &self.train;
         self.walk.cursors.retain(|c| c.step < train[c.episode].info.steps);
         Ok((total, rows))
+    }
+
+    /// Whether DAgger round `self.dagger_rounds` is due at this step.
+    fn dagger_due(&self, dagger: &DaggerSpec) -> bool {
+        self.dagger_rounds < dagger.rounds && self.step >= dagger.every_steps * (self.dagger_rounds as u64 + 1)
+    }
+
+    /// One DAgger round: the current weights roll out, the expert relabels, the episodes join
+    /// the training set, a new epoch starts over it, and a line goes to `dagger.csv`.
+    fn dagger_round(&mut self, dagger: &DaggerSpec, time: f64) -> Result<(), TrainerError> {
+        let round = self.dagger_rounds;
+        let rollouts = dagger.round(round);
+        let path = dagger_file(self.out, round);
+        let blob = self.net.to_blob()?;
+        let bar = bar(
+            self.options.progress,
+            rollouts.generator.instances as u64,
+            &format!("DAgger round {} rollouts", round + 1),
+        );
+        let threads = if dagger.threads == 0 {
+            std::thread::available_parallelism().map_or(1, usize::from)
+        } else {
+            dagger.threads
+        };
+        let report = rollout_file(&rollouts, &blob, threads, &path, &|_| bar.inc(1))?;
+        bar.finish_and_clear();
+        let episodes = read_episodes(&path)?;
+        let row = DaggerRow {
+            round,
+            step: self.step,
+            time_s: time,
+            rollouts: report.instances,
+            solved: report.rollouts_solved,
+            samples: episodes.iter().map(|e| e.samples.len()).sum(),
+            plans: report.rollout_plans,
+            fallbacks: report.rollout_fallbacks,
+            off_goal_agreement: report.rollout_agreed as f64 / report.rollout_off_goal.max(1) as f64,
+            wall_s: report.wall_time.as_secs_f64(),
+        };
+        self.train.extend(episodes);
+        self.dagger_rounds += 1;
+        self.walk.epoch += 1;
+        self.walk.order = episode_order(self.config.seed, self.walk.epoch, self.train.len());
+        self.walk.next = 0;
+        let log = self.out.join("dagger.csv");
+        let mut rows: Vec<DaggerRow> = read_log(&log)?;
+        rows.retain(|r| r.round < round);
+        rows.push(row);
+        write_log(&log, &rows)
     }
 
     /// Adds episodes to the walked set, in the epoch's order, until their agents reach the
@@ -746,6 +828,7 @@ impl Trainer<'_> {
             epoch: self.walk.epoch,
             next: self.walk.next,
             cursors: self.walk.cursors.iter().map(|c| (c.episode, c.step)).collect(),
+            dagger_rounds: self.dagger_rounds,
         };
         let json = serde_json::to_vec_pretty(&state).map_err(|e| TrainerError::Config(e.to_string()))?;
         write_file(&tmp.join(STATE_FILE), &json)?;
@@ -931,8 +1014,33 @@ fn validate(
     ))
 }
 
-/// Reads `log.csv` (no file: no rows).
-fn read_log(path: &Path) -> Result<Vec<LogRow>, TrainerError> {
+/// One line of `dagger.csv`: a DAgger round.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DaggerRow {
+    /// The round, 0 first.
+    pub round: usize,
+    /// The optimizer step it ran at.
+    pub step: u64,
+    /// Training wall time when it started, seconds.
+    pub time_s: f64,
+    /// Rollouts run.
+    pub rollouts: usize,
+    /// Of them, solved within the step limit: the policy's closed-loop SR on the mix.
+    pub solved: usize,
+    /// Samples recorded.
+    pub samples: usize,
+    /// Expert plans made (a new plan each time the team left the current one).
+    pub plans: usize,
+    /// Of them, made by LaCAM because the expert could not in time.
+    pub fallbacks: usize,
+    /// Off the goal, the fraction of the policy's executed moves that equal the expert's label.
+    pub off_goal_agreement: f64,
+    /// Wall time of the round, seconds.
+    pub wall_s: f64,
+}
+
+/// Reads a CSV log of the run folder, `log.csv` or `dagger.csv` (no file: no rows).
+fn read_log<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, TrainerError> {
     if !path.exists() {
         return Ok(Vec::new());
     }
@@ -941,11 +1049,11 @@ fn read_log(path: &Path) -> Result<Vec<LogRow>, TrainerError> {
         message: e.to_string(),
     };
     let mut reader = csv::Reader::from_path(path).map_err(bad)?;
-    reader.deserialize().collect::<Result<Vec<LogRow>, _>>().map_err(bad)
+    reader.deserialize().collect::<Result<Vec<T>, _>>().map_err(bad)
 }
 
 /// Writes `log.csv`.
-fn write_log(path: &Path, rows: &[LogRow]) -> Result<(), TrainerError> {
+fn write_log<T: Serialize>(path: &Path, rows: &[T]) -> Result<(), TrainerError> {
     let bad = |message: String| TrainerError::File {
         path: path.to_path_buf(),
         message,
