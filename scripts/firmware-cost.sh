@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Measures the firmware's cost per decision on a Cortex-M4F (QEMU mps2-an386, -icount shift=0:
 # one instruction a nanosecond of virtual time, read from SysTick around each Robot::step) for
-# each golden stream of fixtures/firmware/, int8 and f32, with and without micromath, and prints
-# a Markdown table: instructions per decision (mean, max), flash (code + blob, the embedded
-# stream excluded), static RAM, stack high-water (painted stack) and RAM in all.
+# each golden stream of fixtures/firmware/, on the shipped model it was recorded with
+# (fixtures/models/alpha-room.blob, int8; alpha-room-f32.blob, f32), with and without micromath,
+# and prints a Markdown table: instructions per decision (mean, max), flash (code + blob, the
+# embedded stream excluded), static RAM, stack high-water (painted stack) and RAM in all.
 # Needs qemu-system-arm, defmt-print, llvm-size (or arm-none-eabi-size) and the thumbv7em target.
 # Usage: bash scripts/firmware-cost.sh [AGENTS...]      (default: every team size with a stream)
 set -euo pipefail
@@ -22,7 +23,8 @@ echo "|---|---|---|---|---|---|---|---|---|"
 for agents in $teams; do
   for precision in int8 f32; do
     for math in libm micromath; do
-      blob="$PWD/fixtures/firmware/$precision.blob"
+      blob="$PWD/fixtures/models/alpha-room.blob"
+      [ "$precision" = f32 ] && blob="$PWD/fixtures/models/alpha-room-f32.blob"
       stream="$PWD/fixtures/firmware/$precision-$agents.stream"
       features=()
       [ "$math" = micromath ] && features=(--features micromath)

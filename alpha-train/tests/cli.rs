@@ -493,7 +493,7 @@ fn record_robot_reproduces_the_firmware_golden_vectors() {
     let (stream, expected) = (dir.path().join("robot.stream"), dir.path().join("robot.expected"));
     let map = format!("{fixtures}/room-32-32-4.map");
     let scen = format!("{fixtures}/room-32-32-4-random-1.scen");
-    let blob = format!("{fixtures}/firmware/int8.blob");
+    let blob = format!("{fixtures}/models/alpha-room.blob");
     let common = [
         "record-robot",
         "--map",

@@ -11,17 +11,17 @@ use alpha_core::{Blob, Network};
 use alpha_train::robot_stream::{decision_line, replay};
 
 mod common;
-use common::{build_firmware, fixture, qemu_available, run_firmware};
+use common::{build_firmware, fixture, model_blob, qemu_available, run_firmware};
 
-/// Builds and runs the firmware on `precision`'s blob and the stream of `agents` agents, and
-/// checks every decision against the host's replay of the stream (without micromath also against
-/// the decisions of the recorded simulation).
+/// Builds and runs the firmware on the shipped model at `precision` and the stream of `agents`
+/// agents, and checks every decision against the host's replay of the stream (without micromath
+/// also against the decisions of the recorded simulation).
 fn compare(precision: &str, agents: usize, micromath: bool) {
     let name = format!("qemu_matches_host ({precision}, {agents} agents, micromath {micromath})");
     if !qemu_available(&name) {
         return;
     }
-    let blob_path = fixture(&format!("{precision}.blob"));
+    let blob_path = model_blob(precision);
     let stream_path = fixture(&format!("{precision}-{agents}.stream"));
     let dir = tempfile::tempdir().expect("a temporary folder");
     let elf = dir.path().join("firmware.elf");
@@ -79,7 +79,7 @@ fn corrupt_blob_is_reported_and_halts() {
         return;
     }
     let dir = tempfile::tempdir().expect("a temporary folder");
-    let mut bytes = std::fs::read(fixture("int8.blob")).expect("the blob");
+    let mut bytes = std::fs::read(model_blob("int8")).expect("the blob");
     let middle = bytes.len() / 2;
     bytes[middle] ^= 0xFF;
     let corrupt = dir.path().join("corrupt.blob");

@@ -14,7 +14,7 @@ use alpha_train::robot_stream::{RobotStreamError, decision_line, record, replay}
 use alpha_train::shield::Shield;
 
 mod common;
-use common::{fixture, root};
+use common::{fixture, model_blob, root};
 
 #[test]
 fn a_recording_replays_to_the_simulated_decisions() {
@@ -50,7 +50,7 @@ fn a_recording_replays_to_the_simulated_decisions() {
 
 #[test]
 fn the_golden_stream_replays_to_its_expected_decisions() {
-    let bytes = std::fs::read(fixture("int8.blob")).expect("the golden blob");
+    let bytes = std::fs::read(model_blob("int8")).expect("the shipped model");
     let blob = Blob::read(&bytes).expect("a valid blob");
     let network = Network::new(&blob).expect("a network");
     let stream = std::fs::read(fixture("int8-16.stream")).expect("the golden stream");

@@ -17,6 +17,18 @@ pub fn fixture(name: &str) -> PathBuf {
     root().join("fixtures/firmware").join(name)
 }
 
+/// The shipped model at `precision` (`"int8"` or `"f32"`), the blob the golden vectors of
+/// `fixtures/firmware/` were recorded with: `fixtures/models/alpha-room.blob` or
+/// `fixtures/models/alpha-room-f32.blob`.
+pub fn model_blob(precision: &str) -> PathBuf {
+    let name = match precision {
+        "int8" => "alpha-room.blob",
+        "f32" => "alpha-room-f32.blob",
+        other => panic!("no shipped model at precision {other:?}"),
+    };
+    root().join("fixtures/models").join(name)
+}
+
 /// Whether `program` runs on this machine (`program --version` succeeds).
 fn available(program: &str) -> bool {
     Command::new(program)
