@@ -132,3 +132,13 @@ fn from_rows_errors_are_typed() {
         })
     );
 }
+
+#[test]
+fn manhattan_does_not_overflow_far_apart_cells() {
+    // Cells can come from received intent records: any u16 pair.
+    assert_eq!(
+        Cell::new(0, 0).manhattan(Cell::new(u16::MAX, u16::MAX)),
+        2 * u32::from(u16::MAX)
+    );
+    assert_eq!(Cell::new(3, 9).manhattan(Cell::new(5, 4)), 7);
+}

@@ -19,9 +19,9 @@ impl Cell {
         Cell { row, col }
     }
 
-    /// Manhattan distance between two cells.
+    /// Manhattan distance between two cells (summed in `u32`: no overflow for any two cells).
     pub const fn manhattan(self, other: Cell) -> u32 {
-        (self.row.abs_diff(other.row) + self.col.abs_diff(other.col)) as u32
+        self.row.abs_diff(other.row) as u32 + self.col.abs_diff(other.col) as u32
     }
 }
 
