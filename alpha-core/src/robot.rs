@@ -32,7 +32,8 @@
 //! For the default network that is 74 688 bytes (72.9 KiB); `tests/robot.rs` adds these up and
 //! checks the 128 KiB budget. A step also puts the
 //! [`Observation`](crate::observation::Observation) and the [`NetworkInput`] on the stack
-//! (6.3 + 6.8 KiB).
+//! (6.3 + 6.8 KiB), and the choice of the nearest intent records 1.1 KiB while it builds the
+//! input.
 
 use crate::capacity::DEFAULT_INTENT_HORIZON;
 use crate::error::Error;
@@ -275,7 +276,9 @@ impl<'a, const W: usize> Robot<'a, W> {
 
     /// One decision at `position`. `sensed`: the (cell, goal) of the other agents the robot
     /// senses in its field of view; `received`: the intent records it received this step (its
-    /// own, if present, is skipped; at most `MAX_AGENTS − 1` others).
+    /// own, if present, is skipped; at most `MAX_AGENTS − 1` others). The network sees the
+    /// nearest [`Network::intent_records`] of them, its own included; the collision checker
+    /// uses all.
     ///
     /// Errors: those of [`observe`] and [`Network::forward`].
     pub fn step(&mut self, position: Cell, sensed: &[(Cell, Cell)], received: &[Intent]) -> Result<Decision, Error> {
@@ -318,7 +321,7 @@ impl<'a, const W: usize> Robot<'a, W> {
             sensed,
             &mut scratch,
         )?;
-        let input = observation.normalise(self.network.feature_scales());
+        let input = observation.normalise(self.network.feature_scales(), self.network.intent_records());
         let output = self.decide(&input)?;
         let proposed = self.choose(&output.logits, &input.valid);
         let (action, vetoed) = match forced {

@@ -7,7 +7,7 @@ use alpha_core::blob::{
     BLOB_SIZE, Blob, BlobBody, BlobError, FORMAT_VERSION, HEADER_LEN, MAGIC, TRAILER_LEN, TensorRecord, encode,
     encoded_len,
 };
-use alpha_core::capacity::MAX_NODES;
+use alpha_core::capacity::{MAX_AGENTS, MAX_NODES};
 use alpha_core::net_config::{NetConfig, Shape, TensorName};
 use alpha_core::nn::{Precision, Storage};
 use alpha_core::observation::FeatureScales;
@@ -394,6 +394,27 @@ fn config_mismatches_have_their_own_errors() {
             build: MAX_NODES
         })
     );
+
+    // K, the intent records the network sees: any of 1..=MAX_AGENTS, else a typed error.
+    for k in [0, MAX_AGENTS + 1] {
+        let mut body = o.body();
+        body.config.max_agents = k as u16;
+        assert_eq!(
+            rejected(&body),
+            BlobError::Config(ConfigError::OutOfRange {
+                field: "max_agents",
+                value: k,
+                min: 1,
+                max: MAX_AGENTS
+            })
+        );
+    }
+    for k in [1, 8, MAX_AGENTS] {
+        let mut body = o.body();
+        body.config.max_agents = k as u16;
+        let file = to_file(&body);
+        assert_eq!(usize::from(Blob::read(&file).unwrap().config().max_agents), k);
+    }
 
     let mut body = o.body();
     body.config.heads = 3;

@@ -3,7 +3,9 @@
 mod common;
 
 use alpha_core::capacity::{MAX_AGENTS, MAX_NODES};
-use alpha_core::observation::{AgentState, FeatureScales, NetworkInput, Observation, ObservationScratch, observe};
+use alpha_core::observation::{
+    AgentState, FeatureScales, IntentRecords, NetworkInput, Observation, ObservationScratch, observe,
+};
 use alpha_core::{Action, Cell, Error, HostGrid, Intent, MapGraph, StaticGraph, intent};
 use common::field;
 
@@ -90,7 +92,7 @@ fn normalised_values_are_the_raw_values_over_their_scales() {
         distance: 8.0,
         variance: 4.0,
     };
-    let input = obs.normalise(&scales);
+    let input = obs.normalise(&scales, IntentRecords::ALL);
     assert_eq!(input.static_len, obs.static_graph.len());
     assert_eq!(input.static_ego, obs.static_graph.ego());
     for (token, node) in input.static_tokens.iter().zip(obs.static_graph.nodes()) {

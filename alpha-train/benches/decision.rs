@@ -39,7 +39,7 @@ fn decision(c: &mut Criterion) {
     let input = observer
         .observe(&sim, &intents, agent)
         .unwrap()
-        .normalise(network.feature_scales());
+        .normalise(network.feature_scales(), network.intent_records());
     println!(
         "map nodes: {}, agents: {AGENTS}, static tokens {}, dynamic tokens {}, {} MACs",
         observer.map.graph.len(),

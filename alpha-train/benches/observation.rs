@@ -6,7 +6,7 @@
 
 use std::hint::black_box;
 
-use alpha_core::observation::{AgentState, FeatureScales, ObservationScratch, observe};
+use alpha_core::observation::{AgentState, FeatureScales, IntentRecords, ObservationScratch, observe};
 use alpha_core::{Action, Cell, Thinning, intent};
 use alpha_train::features::MapFeatures;
 use alpha_train::generate::{MapKind, generate};
@@ -62,7 +62,7 @@ fn observation(c: &mut Criterion) {
                 &mut scratch,
             )
             .unwrap();
-            black_box(obs.normalise(&scales))
+            black_box(obs.normalise(&scales, IntentRecords::ALL))
         })
     });
 }

@@ -70,7 +70,9 @@ pub enum ObserveError {
 ///
 /// Each agent computes its own intent record; the records it holds are its own plus the
 /// others' broadcasts, the nearest `MAX_AGENTS − 1` by Manhattan distance (ties by id) when the
-/// team is larger. The local view gets the agents inside the agent's field of view.
+/// team is larger (what one robot can hold). Of those the network sees its K nearest
+/// ([`IntentRecords`](alpha_core::observation::IntentRecords)): that choice is `alpha-core`'s, in
+/// [`Observation::normalise`]. The local view gets the agents inside the agent's field of view.
 #[derive(Debug, Clone)]
 pub struct TeamObserver {
     /// The map's skeleton and nodes.
@@ -162,7 +164,9 @@ impl TeamObserver {
 /// broadcasts (`intents`, any order; records carrying `agent`'s id are skipped), nearest first
 /// by Manhattan distance from `cell`, ties by id, at most `MAX_AGENTS − 1` (the dynamic graph's
 /// capacity less the agent's own record). Written into `out`, which is cleared first. The one
-/// selection rule of the simulator's observations and the model policy's robots.
+/// selection rule of the simulator's observations and the model policy's robots, for what a
+/// robot holds; the K records the network sees are chosen from these by `alpha-core` with the
+/// same key.
 pub fn received_records(intents: &[Intent], agent: usize, cell: Cell, out: &mut Vec<Intent>) {
     let key = |r: &Intent| (r.cell.manhattan(cell), r.agent);
     out.clear();

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use alpha_core::observation::FeatureScales;
+use alpha_core::observation::{FeatureScales, IntentRecords};
 use alpha_core::{Action, Thinning, valid_actions};
 use alpha_train::data::{
     BlockingScope, DataError, DataReader, Episode, Expert, GenConfig, GenReport, LabelStats, generate_file,
@@ -88,10 +88,12 @@ fn samples_read_back_are_the_inputs_observe_built_and_labels_match_valid_actions
                     (episode.info.id, agent, step)
                 );
                 let obs = observer.observe(&sim, &records, agent).unwrap();
-                for s in &scales {
+                // The second scales also with K = 3: the nearest-record choice of the stored
+                // parts is the observer's.
+                for (s, k) in scales.iter().zip([IntentRecords::ALL, IntentRecords::new(3).unwrap()]) {
                     assert_eq!(
-                        episode.input(sample, s).unwrap(),
-                        obs.normalise(s),
+                        episode.input(sample, s, k).unwrap(),
+                        obs.normalise(s, k),
                         "{spec} step {step} agent {agent}"
                     );
                 }

@@ -10,7 +10,7 @@ use alpha_core::blob::Blob;
 use alpha_core::net_config::{ACTIONS, NetConfig};
 use alpha_core::network::{LstmState, Network, Workspace};
 use alpha_core::nn::Precision;
-use alpha_core::observation::NetworkInput;
+use alpha_core::observation::{IntentRecords, NetworkInput};
 use alpha_core::robot::ActionChoice;
 use alpha_core::{Action, Cell, HostGrid, Thinning};
 use alpha_train::features::{MapFeatures, TeamObserver};
@@ -429,7 +429,12 @@ fn observation_sequences(agents: usize, steps: usize) -> Vec<Vec<NetworkInput>> 
     for _ in 0..steps {
         let intents = observer.intents(&sim).unwrap();
         for (agent, seq) in sequences.iter_mut().enumerate() {
-            seq.push(observer.observe(&sim, &intents, agent).unwrap().normalise(&scales));
+            seq.push(
+                observer
+                    .observe(&sim, &intents, agent)
+                    .unwrap()
+                    .normalise(&scales, IntentRecords::ALL),
+            );
         }
         policy.act(&sim, &mut actions).unwrap();
         sim.step(&actions).unwrap();

@@ -42,7 +42,7 @@ use crate::capacity::{
     FOV_CHANNELS, FOV_SIZE, MAX_AGENTS, MAX_CNN_CHANNELS, MAX_EMBED, MAX_FFN, MAX_HEAD_DIM, MAX_HIDDEN, MAX_NODES,
     MAX_QUANT_INPUT,
 };
-use crate::observation::{DYNAMIC_FEATURES, STATIC_FEATURES};
+use crate::observation::{DYNAMIC_FEATURES, IntentRecords, STATIC_FEATURES};
 
 /// Most attention-focusing layers per graph.
 pub const MAX_FOCUS_LAYERS: usize = 2;
@@ -53,8 +53,11 @@ pub const MAX_TENSORS: usize = 128;
 /// Number of actions, the width of the policy head.
 pub const ACTIONS: usize = 5;
 
-/// The network's sizes and switches; see the [module docs](self).
+/// The network's sizes and switches; see the [module docs](self). In a self-describing format
+/// (the trainer's TOML) a missing field takes its [`Default`] value; the blob's postcard
+/// encoding always holds every field.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct NetConfig {
     /// Channels of the CNN's two blocks, `[c₁, c₂]`.
     pub cnn_channels: [u16; 2],
@@ -82,7 +85,10 @@ pub struct NetConfig {
     pub hidden: u16,
     /// Static-graph tokens the network was built for (must equal [`MAX_NODES`]).
     pub max_nodes: u16,
-    /// Dynamic-graph tokens the network was built for (must equal [`MAX_AGENTS`]).
+    /// K, the intent records (dynamic-graph tokens) the network sees: the ego's own and the
+    /// K − 1 nearest others ([`IntentRecords`], the rule in
+    /// [`assembly`](crate::observation::assembly)). `1..=MAX_AGENTS`; no tensor's shape depends
+    /// on it, so it can change without retraining (`alpha model set --intent-records`).
     pub max_agents: u16,
     /// Side of the field of view (must equal [`FOV_SIZE`]).
     pub fov: u8,
@@ -168,8 +174,21 @@ impl NetConfig {
         within("hidden", usize::from(self.hidden), MAX_HIDDEN)?;
         within("merged width", self.merged_width(), MAX_QUANT_INPUT)?;
         built_for("max_nodes", usize::from(self.max_nodes), MAX_NODES)?;
-        built_for("max_agents", usize::from(self.max_agents), MAX_AGENTS)?;
+        self.intent_records()?;
         built_for("fov", usize::from(self.fov), FOV_SIZE)
+    }
+
+    /// K, the intent records the network sees ([`max_agents`](Self::max_agents)).
+    ///
+    /// Errors: [`ConfigError::OutOfRange`] outside `1..=MAX_AGENTS`.
+    pub fn intent_records(&self) -> Result<IntentRecords, ConfigError> {
+        let k = usize::from(self.max_agents);
+        IntentRecords::new(k).ok_or(ConfigError::OutOfRange {
+            field: "max_agents",
+            value: k,
+            min: 1,
+            max: MAX_AGENTS,
+        })
     }
 
     /// The graphs switched on, static first.
@@ -275,8 +294,8 @@ pub enum ConfigError {
         /// `heads`.
         heads: usize,
     },
-    /// A size fixed when this build was compiled ([`MAX_NODES`], [`MAX_AGENTS`], [`FOV_SIZE`])
-    /// differs from the configuration's.
+    /// A size fixed when this build was compiled ([`MAX_NODES`], [`FOV_SIZE`]) differs from the
+    /// configuration's.
     BuildMismatch {
         /// The field.
         field: &'static str,

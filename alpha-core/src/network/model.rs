@@ -20,9 +20,7 @@
 //! encoder layer also needs a [`FullLayerScratch`] (52 480 bytes, [`Network::forward_with`]): the
 //! layers before the last keep every token's LayerNorm output and one head's keys and values.
 
-use crate::capacity::{
-    FOV_CHANNELS, FOV_SIZE, MAX_AGENTS, MAX_EMBED, MAX_HIDDEN, MAX_NODES, MAX_QUANT_INPUT, MAX_TOKENS,
-};
+use crate::capacity::{FOV_CHANNELS, FOV_SIZE, MAX_EMBED, MAX_HIDDEN, MAX_NODES, MAX_QUANT_INPUT, MAX_TOKENS};
 use crate::error::Error;
 use crate::network::blob::{Blob, BlobError};
 use crate::network::config::{ACTIONS, Graph, NetConfig};
@@ -34,7 +32,7 @@ use crate::network::nn::linear::linear_transposed_rows;
 use crate::network::nn::lstm::lstm_cell;
 use crate::network::nn::norm::relu;
 use crate::network::weights::Weights;
-use crate::observation::{FeatureScales, NetworkInput};
+use crate::observation::{FeatureScales, IntentRecords, NetworkInput};
 
 /// Largest width of the merged features: CNN, goal vector and two graph outputs.
 const MAX_MERGED: usize = 2 * MAX_HIDDEN + 2 * MAX_EMBED;
@@ -44,6 +42,7 @@ const MAX_MERGED: usize = 2 * MAX_HIDDEN + 2 * MAX_EMBED;
 pub struct Network<'a> {
     config: NetConfig,
     scales: FeatureScales,
+    records: IntentRecords,
     precision: Precision,
     weights: Weights<'a>,
 }
@@ -167,6 +166,7 @@ impl<'a> Network<'a> {
         Ok(Network {
             config,
             scales: *blob.feature_scales(),
+            records: config.intent_records().map_err(BlobError::Config)?,
             precision: blob.precision(),
             weights: Weights::read(&config, &mut &*blob)?,
         })
@@ -180,6 +180,12 @@ impl<'a> Network<'a> {
     /// The feature scales the network was trained with.
     pub fn feature_scales(&self) -> &FeatureScales {
         &self.scales
+    }
+
+    /// K, the intent records the network sees (its own and the K − 1 nearest others): build its
+    /// inputs with this value ([`Observation::normalise`](crate::Observation::normalise)).
+    pub fn intent_records(&self) -> IntentRecords {
+        self.records
     }
 
     /// The precision of the blob's matrices: an f32 blob runs only at [`Precision::F32`], an
@@ -207,7 +213,8 @@ impl<'a> Network<'a> {
     /// last one work in `full`.
     ///
     /// Errors: [`Error::NotQuantized`] for [`Precision::Int8`] on an f32 blob;
-    /// [`Error::CapacityExceeded`] for more tokens than `MAX_NODES` or `MAX_AGENTS`;
+    /// [`Error::CapacityExceeded`] for more static tokens than `MAX_NODES`, or more dynamic
+    /// tokens than the network's K ([`intent_records`](Self::intent_records));
     /// [`Error::ShapeMismatch`] for an input with no dynamic token, fewer than one static token
     /// or an ego index outside the static tokens.
     pub fn forward_with(
@@ -262,11 +269,11 @@ impl<'a> Network<'a> {
         for branch in &self.weights.branches {
             let (n, ego, capacity) = match branch.graph {
                 Graph::Static => (input.static_len, input.static_ego, MAX_NODES),
-                Graph::Dynamic => (input.dynamic_len, 0, MAX_AGENTS),
+                Graph::Dynamic => (input.dynamic_len, 0, self.records.get()),
             };
             if n > capacity {
                 return Err(Error::CapacityExceeded {
-                    what: "graph tokens",
+                    what: "graph tokens (static: MAX_NODES, dynamic: the network's max_agents)",
                     capacity,
                 });
             }

@@ -32,6 +32,20 @@
 //!
 //! Each normalised value is one f32 subtraction of exactly representable integers (below 2²⁴)
 //! and one f32 division: correctly rounded, relative error ≤ 2⁻²⁴ beyond the raw value's own.
+//!
+//! # The intent records the network sees ([`IntentRecords`])
+//! The network attends to at most K dynamic tokens, K = [`NetConfig::max_agents`](crate::NetConfig)
+//! (stored in the blob, so the trainer and the robot use the same K): the ego's own record
+//! first, then the K − 1 others nearest to it. "Nearest" is the Manhattan distance between the
+//! records' cells (the `cell` each record carries, the ego's own included), ties broken by the
+//! lower agent id, then by the earlier position in the list (the receive order). With at most
+//! K records, all are kept, in their given order (K = [`MAX_AGENTS`] keeps every record, as
+//! before K existed); with more, the kept ones keep their relative order. This selection is
+//! done here only, in the assembly behind [`Observation::normalise`] and
+//! [`NetworkInput::from_parts`], which the simulator, the trainer and [`Robot`](crate::Robot)
+//! all call. Cost: one key per record and one `select_nth_unstable` (linear time in the worst
+//! case) over at most `MAX_AGENTS − 1` keys, 1.1 KiB of stack; nothing when no record is
+//! dropped.
 
 use heapless::Vec;
 use serde::{Deserialize, Serialize};
@@ -156,6 +170,38 @@ impl Default for FeatureScales {
     }
 }
 
+/// The number K of intent records the network sees: the ego's own and its K − 1 nearest
+/// others (see the [module docs](self)). `1 ≤ K ≤ MAX_AGENTS`; a network's K is
+/// [`NetConfig::intent_records`](crate::NetConfig::intent_records).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct IntentRecords(usize);
+
+impl IntentRecords {
+    /// K = [`MAX_AGENTS`]: every record is seen.
+    pub const ALL: IntentRecords = IntentRecords(MAX_AGENTS);
+
+    /// K = `records`; `None` outside `1..=MAX_AGENTS`.
+    pub const fn new(records: usize) -> Option<Self> {
+        if records >= 1 && records <= MAX_AGENTS {
+            Some(IntentRecords(records))
+        } else {
+            None
+        }
+    }
+
+    /// K.
+    pub const fn get(self) -> usize {
+        self.0
+    }
+}
+
+impl Default for IntentRecords {
+    /// [`IntentRecords::ALL`].
+    fn default() -> Self {
+        IntentRecords::ALL
+    }
+}
+
 /// The normalised network input of one agent, padded to the capacities; `static_len` and
 /// `dynamic_len` tokens are real, the rest zero. 6 952 bytes on x86-64.
 #[derive(Debug, Clone, PartialEq)]
@@ -179,8 +225,9 @@ pub struct NetworkInput {
 }
 
 impl Observation {
-    /// The normalised network input.
-    pub fn normalise(&self, scales: &FeatureScales) -> NetworkInput {
+    /// The normalised network input: the ego's own record and its `records − 1` nearest others
+    /// (see the [module docs](self)).
+    pub fn normalise(&self, scales: &FeatureScales, records: IntentRecords) -> NetworkInput {
         // The heapless vectors hold at most MAX_NODES and MAX_AGENTS entries: nothing is cut.
         assemble(
             self.static_graph.nodes(),
@@ -189,6 +236,7 @@ impl Observation {
             &self.local,
             self.valid.to_array(),
             scales,
+            records,
         )
     }
 }
@@ -197,7 +245,8 @@ impl NetworkInput {
     /// The normalised network input of an observation given by its parts, as a stored
     /// demonstration keeps them: the static tokens (`nodes`, ego token at `ego`), the intent
     /// records (the agent's own first), the local view and the valid actions. The same arithmetic
-    /// as [`Observation::normalise`], so a reader of stored parts gets the input the robot saw.
+    /// and the same choice of `records` intent records as [`Observation::normalise`], so a
+    /// reader of stored parts gets the input the robot saw.
     ///
     /// Errors: [`Error::CapacityExceeded`] for more than [`MAX_NODES`] nodes or an `ego` past
     /// them, [`Error::TooManyAgents`] for more than [`MAX_AGENTS`] records.
@@ -208,6 +257,7 @@ impl NetworkInput {
         local: &LocalView,
         valid: [bool; 5],
         scales: &FeatureScales,
+        records: IntentRecords,
     ) -> Result<NetworkInput, Error> {
         if nodes.len() > MAX_NODES || ego >= nodes.len() {
             return Err(Error::CapacityExceeded {
@@ -221,12 +271,50 @@ impl NetworkInput {
                 capacity: MAX_AGENTS,
             });
         }
-        Ok(assemble(nodes, ego, intents, local, valid, scales))
+        Ok(assemble(nodes, ego, intents, local, valid, scales, records))
     }
 }
 
+/// Which of `intents` (the ego's own first, at most [`MAX_AGENTS`]) the network sees: `true` for
+/// the first and for the `records − 1` others nearest to it, by the key of the
+/// [module docs](self) (distance, agent id, position). Every entry past `intents` is `false`.
+fn seen_records(intents: &[Intent], records: IntentRecords) -> [bool; MAX_AGENTS] {
+    let mut seen = [false; MAX_AGENTS];
+    let n = intents.len().min(MAX_AGENTS);
+    let Some(own) = intents.first() else {
+        return seen;
+    };
+    if n <= records.get() {
+        seen.iter_mut().take(n).for_each(|s| *s = true);
+        return seen;
+    }
+    // Distance (at most 2 · 65 535, 17 bits) above the id (16 bits) above the position (7 bits):
+    // distinct keys, ordered as the rule says.
+    let mut keys = [0u64; MAX_AGENTS - 1];
+    let others = intents.iter().take(n).enumerate().skip(1);
+    for (key, (i, r)) in keys.iter_mut().zip(others) {
+        *key = (u64::from(r.cell.manhattan(own.cell)) << 24) | (u64::from(r.agent) << 8) | i as u64;
+    }
+    let keys = keys.get_mut(..n - 1).unwrap_or(&mut []);
+    // records − 1 < n − 1 = keys.len(): the index is in range, the call cannot panic.
+    let keep = records.get() - 1;
+    if keep > 0 && keep < keys.len() {
+        keys.select_nth_unstable(keep - 1);
+    }
+    if let Some(first) = seen.first_mut() {
+        *first = true;
+    }
+    for key in keys.iter().take(keep) {
+        if let Some(s) = seen.get_mut((key & 0xff) as usize) {
+            *s = true;
+        }
+    }
+    seen
+}
+
 /// Normalises the parts of an observation whose lengths fit the capacities (longer slices would
-/// be cut by the zips: both callers check or guarantee them).
+/// be cut by the zips: both callers check or guarantee them), keeping the intent records of
+/// [`seen_records`].
 fn assemble(
     nodes: &[NodeFeature],
     ego: usize,
@@ -234,6 +322,7 @@ fn assemble(
     local: &LocalView,
     valid: [bool; 5],
     scales: &FeatureScales,
+    records: IntentRecords,
 ) -> NetworkInput {
     let d = scales.distance;
     let mut static_tokens = [[0.0; STATIC_FEATURES]; MAX_NODES];
@@ -250,7 +339,11 @@ fn assemble(
     let (ego_row, ego_col) = intents
         .first()
         .map_or((0.0, 0.0), |own| (f32::from(own.cell.row), f32::from(own.cell.col)));
-    for (token, r) in dynamic_tokens.iter_mut().zip(intents) {
+    let seen = seen_records(intents, records);
+    let kept = intents.iter().zip(seen).filter_map(|(r, s)| s.then_some(r));
+    let mut dynamic_len = 0;
+    for (token, r) in dynamic_tokens.iter_mut().zip(kept) {
+        dynamic_len += 1;
         *token = [
             (f32::from(r.cell.col) - ego_col) / d,
             (f32::from(r.cell.row) - ego_row) / d,
@@ -277,7 +370,7 @@ fn assemble(
         static_len: nodes.len().min(MAX_NODES),
         static_ego: ego,
         dynamic_tokens,
-        dynamic_len: intents.len().min(MAX_AGENTS),
+        dynamic_len,
         fov,
         vector: [dx, dy, distance / d, previous / 4.0],
         valid,

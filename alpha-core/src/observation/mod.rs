@@ -8,8 +8,8 @@ pub mod intent;
 pub mod static_graph;
 
 pub use assembly::{
-    AgentState, DYNAMIC_FEATURES, FeatureScales, NetworkInput, Observation, ObservationScratch, STATIC_FEATURES,
-    observe,
+    AgentState, DYNAMIC_FEATURES, FeatureScales, IntentRecords, NetworkInput, Observation, ObservationScratch,
+    STATIC_FEATURES, observe,
 };
 pub use fov::{LocalView, local_view};
 pub use intent::{Intent, intent, path_ahead};

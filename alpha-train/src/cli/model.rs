@@ -9,7 +9,7 @@ use alpha_core::net_config::NetConfig;
 use alpha_core::network::{LstmState, Network, Workspace};
 use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
-use alpha_core::observation::{FeatureScales, NetworkInput};
+use alpha_core::observation::{FeatureScales, IntentRecords, NetworkInput};
 use alpha_train::features::TeamObserver;
 use alpha_train::generate::{MapKind, generate};
 use alpha_train::instance::sample_instance;
@@ -242,20 +242,21 @@ fn model_info_json(path: &Path, out: &mut String) -> anyhow::Result<()> {
 
 /// The observation `model check` runs the network on: agent 0 at its start, on a 20 × 20 room
 /// map (seed 1) with 8 agents (seed 1), built by the simulator's observation code.
-fn check_input(scales: &FeatureScales) -> anyhow::Result<NetworkInput> {
+fn check_input(scales: &FeatureScales, records: IntentRecords) -> anyhow::Result<NetworkInput> {
     let grid = generate(MapKind::Room, 20, 1)?;
     let instance = sample_instance(&grid, 8, 1)?;
     let mut observer = TeamObserver::new(&grid, instance.goals(), Thinning::MedialAxis, DEFAULT_INTENT_HORIZON)?;
     let sim = Simulator::new(grid.clone(), &instance, Default::default())?;
     let intents = observer.intents(&sim)?;
-    Ok(observer.observe(&sim, &intents, 0)?.normalise(scales))
+    Ok(observer.observe(&sim, &intents, 0)?.normalise(scales, records))
 }
 
 fn model_check(path: &Path, out: &mut String) -> anyhow::Result<()> {
     let bytes = model::load(path)?;
     let blob = Blob::read(&bytes).map_err(blob_error(path))?;
     let network = Network::new(&blob).map_err(blob_error(path))?;
-    let input = check_input(network.feature_scales()).context("building the check observation")?;
+    let input =
+        check_input(network.feature_scales(), network.intent_records()).context("building the check observation")?;
     let precisions: &[Precision] = match blob.precision() {
         Precision::Int8 => &[Precision::Int8, Precision::F32],
         Precision::F32 => &[Precision::F32],

@@ -6,7 +6,7 @@ use std::io::{BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 
 use alpha_core::capacity::{FOV_CHANNELS, FOV_SIZE, MAX_NODES};
-use alpha_core::observation::FeatureScales;
+use alpha_core::observation::{FeatureScales, IntentRecords};
 use alpha_core::{Action, Cell, Intent, LocalView, NetworkInput, NodeFeature, Observation};
 use serde::{Deserialize, Serialize};
 
@@ -265,14 +265,20 @@ impl Episode {
         self.records.get(step * n..(step + 1) * n).unwrap_or(&[])
     }
 
-    /// The network input of `sample` (one of this episode's) with the feature scales of the
-    /// network being trained: the dynamic graph is the agent's own record, then the others'
-    /// records of the step chosen by [`received_records`] (the selection rule of
+    /// The network input of `sample` (one of this episode's) with the feature scales and the K
+    /// (`seen`) of the network being trained: the dynamic graph is the agent's own record,
+    /// then the others' records of the step chosen by [`received_records`] (the selection rule of
     /// [`TeamObserver`](crate::features::TeamObserver)), and the whole is normalised by
-    /// [`NetworkInput::from_parts`], the arithmetic of [`Observation::normalise`]. Equal, bit for
-    /// bit, to the input `observe` built for the agent. Errors only for a sample of another
-    /// episode (no record of its agent at its step).
-    pub fn input(&self, sample: &Sample, scales: &FeatureScales) -> Result<NetworkInput, alpha_core::Error> {
+    /// [`NetworkInput::from_parts`], the arithmetic and the nearest-K choice of
+    /// [`Observation::normalise`]. Equal, bit for bit, to the input `observe` and `normalise` built
+    /// for the agent. Errors only for a sample of another episode (no record of its agent at its
+    /// step).
+    pub fn input(
+        &self,
+        sample: &Sample,
+        scales: &FeatureScales,
+        seen: IntentRecords,
+    ) -> Result<NetworkInput, alpha_core::Error> {
         let records = self.step_records(sample.step);
         let own = records.get(sample.agent).ok_or(alpha_core::Error::LengthMismatch {
             agents: records.len(),
@@ -281,7 +287,15 @@ impl Episode {
         let mut dynamic = Vec::with_capacity(records.len());
         received_records(records, sample.agent, own.cell, &mut dynamic);
         dynamic.insert(0, *own);
-        NetworkInput::from_parts(&sample.nodes, sample.ego, &dynamic, &sample.local, sample.valid, scales)
+        NetworkInput::from_parts(
+            &sample.nodes,
+            sample.ego,
+            &dynamic,
+            &sample.local,
+            sample.valid,
+            scales,
+            seen,
+        )
     }
 }
 

@@ -40,7 +40,7 @@ use std::time::{Duration, Instant};
 
 use alpha_core::Action;
 use alpha_core::nn::Precision;
-use alpha_core::observation::FeatureScales;
+use alpha_core::observation::{FeatureScales, IntentRecords};
 use alpha_core::robot::ActionChoice;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rand::SeedableRng;
@@ -875,7 +875,7 @@ fn rows(
     for cursor in cursors {
         let episode = &episodes[cursor.episode];
         for sample in episode.step_samples(cursor.step) {
-            inputs.push(episode.input(sample, scales)?);
+            inputs.push(episode.input(sample, scales, IntentRecords::ALL)?);
             let label = &sample.label;
             let on_goal = sample.cell == sample.goal;
             let w = if !label.valid {

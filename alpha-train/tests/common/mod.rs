@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
-use alpha_core::observation::{FeatureScales, NetworkInput};
+use alpha_core::observation::{FeatureScales, IntentRecords, NetworkInput};
 use alpha_core::{Action, Cell, HostGrid, Thinning};
 use alpha_train::expert::Plan;
 use alpha_train::features::TeamObserver;
@@ -103,11 +103,24 @@ pub fn write(dir: &Path, name: &str, text: &str) -> String {
     path.display().to_string()
 }
 
-/// Every agent's network input (default feature scales) at each of the first `steps` steps of
-/// an episode on a generated map: `agents` agents on a `kind` map of side `side` (map and
-/// instance seeded with `seed`) follow their shortest paths, one agent in five taking a random
-/// action instead each step, so that waits, detours and previous actions vary.
+/// Every agent's network input (default feature scales, every intent record) at each of the
+/// first `steps` steps of an episode on a generated map: `agents` agents on a `kind` map of side
+/// `side` (map and instance seeded with `seed`) follow their shortest paths, one agent in five
+/// taking a random action instead each step, so that waits, detours and previous actions vary.
 pub fn episode_inputs(kind: MapKind, side: usize, agents: usize, seed: u64, steps: usize) -> Vec<NetworkInput> {
+    episode_inputs_seeing(kind, side, agents, seed, steps, IntentRecords::ALL)
+}
+
+/// [`episode_inputs`] for a network that sees `records` intent records (its own and the nearest
+/// others).
+pub fn episode_inputs_seeing(
+    kind: MapKind,
+    side: usize,
+    agents: usize,
+    seed: u64,
+    steps: usize,
+    records: IntentRecords,
+) -> Vec<NetworkInput> {
     let grid = generate(kind, side, seed).unwrap();
     let instance = sample_instance(&grid, agents, seed).unwrap();
     let mut observer =
@@ -121,7 +134,7 @@ pub fn episode_inputs(kind: MapKind, side: usize, agents: usize, seed: u64, step
         let intents = observer.intents(&sim).unwrap();
         for agent in 0..agents {
             let observation = observer.observe(&sim, &intents, agent).unwrap();
-            inputs.push(observation.normalise(&FeatureScales::default()));
+            inputs.push(observation.normalise(&FeatureScales::default(), records));
         }
         policy.act(&sim, &mut actions).unwrap();
         for action in &mut actions {
