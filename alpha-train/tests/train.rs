@@ -9,7 +9,7 @@ use alpha_core::net_config::{ACTIONS, NetConfig};
 use alpha_core::network::{LstmState, NetOutput, Network, Workspace};
 use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
-use alpha_core::observation::{DYNAMIC_FEATURES, NetworkInput, STATIC_FEATURES};
+use alpha_core::observation::{DYNAMIC_FEATURES, IntentRecords, NetworkInput, STATIC_FEATURES};
 use alpha_train::generate::MapKind;
 use alpha_train::model::{quantize_blob, random_blob, tensor_table};
 use alpha_train::train::{AlphaNet, Batch, LstmBatch, NetForward, TrainError, greedy_actions, masked_log_softmax};
@@ -18,7 +18,7 @@ use tch::{Device, Kind, Tensor, nn};
 
 mod common;
 
-use common::episode_inputs;
+use common::{episode_inputs, episode_inputs_seeing};
 
 /// The relative tolerance of the parity: `|a − b| ≤ TOLERANCE · max(1, |b|)`.
 const TOLERANCE: f32 = 1e-4;
@@ -62,6 +62,21 @@ fn simulated_inputs() -> Vec<NetworkInput> {
     ];
     runs.iter()
         .flat_map(|&(kind, side, agents, seed, steps)| episode_inputs(kind, side, agents, seed, steps))
+        .collect()
+}
+
+/// The network inputs of a network that sees `k` intent records, from episodes of 4 to 64
+/// agents (most of them larger than `k`).
+fn simulated_inputs_seeing(k: usize) -> Vec<NetworkInput> {
+    let runs = [
+        (MapKind::Room, 20, 4, 1, 20),
+        (MapKind::Warehouse, 24, 16, 3, 12),
+        (MapKind::Room, 40, 32, 5, 8),
+        (MapKind::Room, 40, 64, 6, 6),
+    ];
+    let records = IntentRecords::new(k).unwrap();
+    runs.iter()
+        .flat_map(|&(kind, side, agents, seed, steps)| episode_inputs_seeing(kind, side, agents, seed, steps, records))
         .collect()
 }
 
@@ -137,10 +152,10 @@ fn greedy(logits: &[f32; ACTIONS], valid: &[bool; ACTIONS]) -> usize {
         .unwrap_or(0)
 }
 
-/// A default network after a few Adam steps on random targets, so that the exported weights
+/// A network of `config` after a few Adam steps on random targets, so that the exported weights
 /// are not the initialisation's.
-fn trained_net(vs: &nn::VarStore, inputs: &[NetworkInput]) -> AlphaNet {
-    let net = AlphaNet::new(&vs.root(), &NetConfig::default(), 11).unwrap();
+fn trained_net(vs: &nn::VarStore, config: &NetConfig, inputs: &[NetworkInput]) -> AlphaNet {
+    let net = AlphaNet::new(&vs.root(), config, 11).unwrap();
     let mut opt = nn::Adam::default().build(vs, 1e-3).unwrap();
     let batch = Batch::new(&inputs[..128], Device::Cpu).unwrap();
     let labels: Vec<i64> = (0..128).map(|i| i * 7 % ACTIONS as i64).collect();
@@ -231,14 +246,50 @@ fn the_action_choice_is_over_valid_actions() {
 fn exported_f32_blob_matches_the_tch_forward_and_int8_agrees_on_greedy_actions() {
     let inputs = simulated_inputs();
     assert!(inputs.len() >= 1000, "{} observations", inputs.len());
+    check_parity(&NetConfig::default(), &inputs);
+}
+
+#[test]
+fn parity_holds_when_the_network_sees_fewer_records_than_the_team() {
+    let k = 8;
+    let config = NetConfig {
+        max_agents: k as u16,
+        ..NetConfig::default()
+    };
+    let inputs = simulated_inputs_seeing(k);
+    assert!(inputs.iter().all(|x| x.dynamic_len <= k));
+    let cut = inputs.iter().filter(|x| x.dynamic_len == k).count();
+    assert!(cut * 2 > inputs.len(), "{cut} of {} inputs see K records", inputs.len());
+    check_parity(&config, &inputs);
+    // An input with more than K records (built for another K) is refused by both networks.
     let vs = nn::VarStore::new(Device::Cpu);
-    let net = trained_net(&vs, &inputs);
+    let net = AlphaNet::new(&vs.root(), &config, 3).unwrap();
+    let all = &episode_inputs(MapKind::Room, 40, 32, 5, 1)[0];
+    assert!(all.dynamic_len > k);
+    let batch = Batch::new([all], Device::Cpu).unwrap();
+    let state = LstmBatch::zeros(1, 96, Device::Cpu);
+    assert!(matches!(net.forward(&batch, &state), Err(TrainError::Shape { .. })));
+    let bytes = net.to_blob().unwrap();
+    let blob = Blob::read(&bytes).unwrap();
+    assert_eq!(usize::from(blob.config().max_agents), k, "K travels with the weights");
+    let network = Network::new(&blob).unwrap();
+    let mut ws = Workspace::default();
+    let refused = network.forward(Precision::F32, all, &mut LstmState::default(), &mut ws);
+    assert!(refused.is_err());
+}
+
+/// The tch forward of a network of `config` (after a few training steps) against `alpha-core`'s
+/// forward of its exported f32 blob (within [`TOLERANCE`]) on `inputs`, and the int8 export's
+/// greedy actions against f32's (≥ 99 % agree).
+fn check_parity(config: &NetConfig, inputs: &[NetworkInput]) {
+    let vs = nn::VarStore::new(Device::Cpu);
+    let net = trained_net(&vs, config, inputs);
     let states: Vec<LstmState> = random_states(inputs.len(), 96, 7)
         .into_iter()
         .enumerate()
         .map(|(i, s)| if i % 4 == 0 { LstmState::default() } else { s })
         .collect();
-    let expected = tch_outputs(&net, &inputs, &states);
+    let expected = tch_outputs(&net, inputs, &states);
     let f32_blob = net.to_blob().unwrap();
     let blob = Blob::read(&f32_blob).unwrap();
     let network = Network::new(&blob).unwrap();
@@ -262,7 +313,8 @@ fn exported_f32_blob_matches_the_tch_forward_and_int8_agrees_on_greedy_actions()
     let n = inputs.len();
     let agreement = agree as f64 / n as f64;
     println!(
-        "{n} observations: worst relative error {worst:.2e}; int8 greedy agreement {:.2} % ({agree}/{n}); tch greedy = core {tch_greedy}/{n}",
+        "K = {}, {n} observations: worst relative error {worst:.2e}; int8 greedy agreement {:.2} % ({agree}/{n}); tch greedy = core {tch_greedy}/{n}",
+        config.max_agents,
         100.0 * agreement
     );
     assert!(

@@ -5,21 +5,30 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use alpha_core::Thinning;
+use alpha_core::blob::Blob;
 use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
+use alpha_core::nn::Precision;
+use alpha_core::{NetConfig, Thinning};
 use alpha_train::data::{BlockingScope, Expert, GenConfig, generate_file};
 use alpha_train::generate::MapKind;
 use alpha_train::run_folder::{WEIGHTS_FILE, checkpoint_dir};
 use alpha_train::shield::Shield;
 use alpha_train::train::{DaggerSpec, DataSpec, TrainConfig, TrainOptions, ValidationSpec, train};
+use assert_cmd::Command;
 
 /// Demonstrations of LaCAM on small room maps, written into `dir`.
 fn demonstrations(dir: &Path, instances: usize) -> PathBuf {
-    let path = dir.join("tiny.demo");
+    demonstrations_of(dir, "tiny.demo", vec![10, 20], vec![4, 8], instances)
+}
+
+/// Demonstrations of LaCAM on room maps of `sizes` with teams of `agents`, written into
+/// `dir/name`.
+fn demonstrations_of(dir: &Path, name: &str, sizes: Vec<usize>, agents: Vec<usize>, instances: usize) -> PathBuf {
+    let path = dir.join(name);
     let config = GenConfig {
         kinds: vec![MapKind::Room],
-        sizes: vec![10, 20],
-        agents: vec![4, 8],
+        sizes,
+        agents,
         instances,
         seed: 5,
         expert: Expert::Lacam,
@@ -155,4 +164,49 @@ fn dagger_rounds_join_the_training_set_and_a_run_resumed_between_them_matches() 
             .count(),
         3
     );
+}
+
+#[test]
+fn a_network_table_with_k_8_trains_on_teams_of_16_and_its_export_carries_k() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = demonstrations_of(dir.path(), "k.demo", vec![20], vec![16], 2);
+    let text = format!(
+        "seed = 9\nsteps = 6\nbatch_size = 32\nheld_out = 0\nwarmup_steps = 2\n\
+         [[data]]\nfile = {:?}\n[validation]\ninstances = 0\n[network]\nmax_agents = 8\n",
+        data.display().to_string()
+    );
+    let config = TrainConfig::parse(&text).unwrap();
+    let k8 = NetConfig {
+        max_agents: 8,
+        ..NetConfig::default()
+    };
+    assert_eq!(
+        config.network, k8,
+        "a partial [network] table: the other fields default"
+    );
+    // The tch network refuses inputs with more than K records: a run that trains saw K.
+    let run = dir.path().join("run");
+    let report = train(&config, &run, &options(None, false)).unwrap();
+    assert_eq!(report.steps, 6);
+    assert!(report.losses.iter().all(|l| l.is_finite()));
+    let weights = std::fs::read(checkpoint_dir(&run, 6).join(WEIGHTS_FILE)).unwrap();
+    assert_eq!(*Blob::read(&weights).unwrap().config(), k8);
+    let blob = dir.path().join("k8.blob");
+    let export = Command::cargo_bin("alpha")
+        .unwrap()
+        .args(["export", run.to_str().unwrap(), "-o", blob.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(export.status.success(), "{}", String::from_utf8_lossy(&export.stderr));
+    let bytes = std::fs::read(&blob).unwrap();
+    let exported = Blob::read(&bytes).unwrap();
+    assert_eq!(exported.precision(), Precision::Int8);
+    assert_eq!(*exported.config(), k8, "the exported blob carries K = 8");
+    // K outside 1..=MAX_AGENTS is refused when the configuration is read.
+    for bad in ["0", "129"] {
+        let err = TrainConfig::parse(&text.replace("max_agents = 8", &format!("max_agents = {bad}"))).unwrap_err();
+        assert!(err.contains("max_agents"), "{err}");
+    }
+    let err = TrainConfig::parse(&text.replace("max_agents = 8", "max_agent = 8")).unwrap_err();
+    assert!(err.contains("max_agent"), "an unknown field is named: {err}");
 }

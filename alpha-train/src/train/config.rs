@@ -22,13 +22,16 @@
 //! instances = 100
 //! expert = { odrm = { eps = 2.0 } }
 //! time_limit_s = 0.02      # per plan; LaCAM plans where the expert cannot in time
+//!
+//! [network]                # optional: NetConfig's fields, each defaulting to NetConfig::default()
+//! max_agents = 8           # K: the network sees its own intent record and the 7 nearest others
 //! ```
 
 use std::path::PathBuf;
 use std::time::Duration;
 
-use alpha_core::Thinning;
 use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
+use alpha_core::{NetConfig, Thinning};
 use serde::{Deserialize, Serialize};
 
 use crate::data::{BlockingScope, Expert, GenConfig, RolloutConfig};
@@ -78,6 +81,10 @@ pub struct TrainConfig {
     pub validation: ValidationSpec,
     /// DAgger rounds during the run (none without the table).
     pub dagger: Option<DaggerSpec>,
+    /// The network trained: its sizes and switches, and K (`max_agents`), the intent records it
+    /// sees (the own and the K − 1 nearest). Stored in every exported blob, so the robot sees
+    /// the K records the network was trained on.
+    pub network: NetConfig,
 }
 
 impl Default for TrainConfig {
@@ -100,6 +107,7 @@ impl Default for TrainConfig {
             validate_every_min: 5.0,
             validation: ValidationSpec::default(),
             dagger: None,
+            network: NetConfig::default(),
         }
     }
 }
@@ -354,6 +362,7 @@ impl TrainConfig {
         if weights.iter().any(|w| !w.is_finite() || *w < 0.0) {
             return Err("loss weights and final_lr_fraction must be finite and not negative".to_owned());
         }
+        self.network.validate().map_err(|e| format!("[network]: {e}"))?;
         for spec in &self.data {
             if let Some(gen_config) = spec.gen_config() {
                 gen_config.check().map_err(|e| e.to_string())?;

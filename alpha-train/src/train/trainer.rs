@@ -40,7 +40,7 @@ use std::time::{Duration, Instant};
 
 use alpha_core::Action;
 use alpha_core::nn::Precision;
-use alpha_core::observation::{FeatureScales, IntentRecords};
+use alpha_core::observation::FeatureScales;
 use alpha_core::robot::ActionChoice;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rand::SeedableRng;
@@ -302,7 +302,7 @@ pub fn train(config: &TrainConfig, out: &Path, options: &TrainOptions) -> Result
     write_file(&out.join(CONFIG_FILE), &json)?;
     let (train, held_out) = load_data(config, out, options)?;
     let vs = nn::VarStore::new(Device::Cpu);
-    let net = AlphaNet::new(&vs.root(), &alpha_core::NetConfig::default(), config.seed)?;
+    let net = AlphaNet::new(&vs.root(), &config.network, config.seed)?;
     let vars: Vec<Tensor> = net.variables().map(|(_, t)| t.shallow_clone()).collect();
     let adam = Adam {
         m: vars.iter().map(Tensor::zeros_like).collect(),
@@ -869,13 +869,17 @@ fn rows(
     scales: &FeatureScales,
     config: &TrainConfig,
 ) -> Result<(Batch, Targets), TrainerError> {
+    let records = config
+        .network
+        .intent_records()
+        .map_err(|e| TrainerError::Config(e.to_string()))?;
     let mut inputs = Vec::new();
     let (mut action, mut weight, mut executable, mut off_goal) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut blocking, mut blocking_mask) = (Vec::new(), Vec::new());
     for cursor in cursors {
         let episode = &episodes[cursor.episode];
         for sample in episode.step_samples(cursor.step) {
-            inputs.push(episode.input(sample, scales, IntentRecords::ALL)?);
+            inputs.push(episode.input(sample, scales, records)?);
             let label = &sample.label;
             let on_goal = sample.cell == sample.goal;
             let w = if !label.valid {

@@ -235,11 +235,23 @@ impl AlphaNet {
         Ok(())
     }
 
-    /// The forward pass of a batch from the LSTM states `state`; see [`NetForward`].
+    /// The forward pass of a batch from the LSTM states `state`; see [`NetForward`]. The inputs
+    /// must hold at most K intent records (`config().max_agents`), as `alpha-core` builds them
+    /// for this network ([`NetConfig::intent_records`]), the check `alpha-core`'s forward makes.
     ///
-    /// Errors: [`TrainError::Shape`] for states that are not `[B, hidden]`.
+    /// Errors: [`TrainError::Shape`] for states that are not `[B, hidden]`, or inputs with more
+    /// than K dynamic tokens.
     pub fn forward(&self, batch: &Batch, state: &LstmBatch) -> Result<NetForward, TrainError> {
         let b = batch.len();
+        let tokens = batch.dynamic_tokens.size();
+        let k = i64::from(self.config.max_agents);
+        if tokens.get(1).is_some_and(|&nd| nd > k) {
+            return Err(TrainError::Shape {
+                what: "dynamic tokens (at most the network's max_agents)",
+                expected: vec![b, k, tokens.get(2).copied().unwrap_or(0)],
+                got: tokens,
+            });
+        }
         let expected = vec![b, i64::from(self.config.hidden)];
         for (what, t) in [("lstm h", &state.h), ("lstm c", &state.c)] {
             if t.size() != expected {
