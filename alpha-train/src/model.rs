@@ -22,6 +22,10 @@
 //! a trained network), a blob's tensors read back as named f32 values (its import), and the
 //! table of names and stored shapes a configuration declares.
 //!
+//! # K, the intent records the network sees ([`set_intent_records`])
+//! A blob with another `max_agents` and the same bytes otherwise (`alpha model set
+//! --intent-records`).
+//!
 //! # Quantization ([`quantize`])
 //! Symmetric, one scale per row (output channel): `s = max|w| / 127`,
 //! `q = round(w / s)` (half away from zero) clamped to `±127`, so the weight the int8 kernels
@@ -29,7 +33,9 @@
 
 use std::path::{Path, PathBuf};
 
+use alpha_core::ConfigError;
 use alpha_core::blob::{Blob, BlobBody, TensorRecord, encode, encoded_len};
+use alpha_core::capacity::MAX_AGENTS;
 use alpha_core::net_config::{NetConfig, Shape};
 use alpha_core::nn::Precision;
 use alpha_core::observation::FeatureScales;
@@ -419,6 +425,34 @@ pub fn quantize_blob(bytes: &[u8]) -> Result<Vec<u8>, ModelError> {
         });
     }
     encode_tensors(blob.config(), blob.feature_scales(), Precision::Int8, &tensors)
+}
+
+/// The blob `bytes` with K, the intent records its network sees ([`NetConfig::max_agents`]: the
+/// own record and the K − 1 nearest others), set to `records`; everything else (feature
+/// scales, precision, every tensor byte) as it was. No tensor's shape depends on K, so this
+/// measures a trained network at another K without retraining.
+///
+/// Errors: `bytes` is not a valid blob; [`ConfigError::OutOfRange`] for `records` outside
+/// `1..=MAX_AGENTS`.
+pub fn set_intent_records(bytes: &[u8], records: usize) -> Result<Vec<u8>, ModelError> {
+    let blob = Blob::read(bytes)?;
+    let out_of_range = ConfigError::OutOfRange {
+        field: "max_agents",
+        value: records,
+        min: 1,
+        max: MAX_AGENTS,
+    };
+    let config = NetConfig {
+        max_agents: u16::try_from(records).map_err(|_| out_of_range)?,
+        ..*blob.config()
+    };
+    config.validate()?;
+    let mut body = blob.body().clone();
+    body.config = config;
+    let mut out = vec![0; encoded_len(&body)?];
+    let len = encode(&body, &mut out)?;
+    out.truncate(len);
+    Ok(out)
 }
 
 /// Encodes owned tensors (in [`NetConfig::tensors`] order) into a whole blob file.

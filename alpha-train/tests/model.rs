@@ -16,7 +16,8 @@ use alpha_core::{Action, Cell, HostGrid, Thinning};
 use alpha_train::features::{MapFeatures, TeamObserver};
 use alpha_train::instance::Instance;
 use alpha_train::model::{
-    ModelError, NamedTensor, blob_tensors, f32_blob, load, quantize, quantize_blob, random_blob, tensor_table,
+    ModelError, NamedTensor, blob_tensors, f32_blob, load, quantize, quantize_blob, random_blob, set_intent_records,
+    tensor_table,
 };
 use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
 use alpha_train::movingai::{MovingAiMap, Scenario};
@@ -217,6 +218,73 @@ fn model_init_info_check_and_quantize() {
     let stderr = fails(&["model", "quantize", &d("m.blob"), "-o", &d("q2.blob")]);
     assert!(stderr.contains("m.blob") && stderr.contains("already int8"), "{stderr}");
     assert!(!dir.path().join("q2.blob").exists());
+}
+
+#[test]
+fn model_set_changes_the_intent_records_seen_and_nothing_else() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n).display().to_string();
+    succeeds(&["model", "init", "--seed", "5", "-o", &d("m.blob")]);
+    let out = succeeds(&[
+        "model",
+        "set",
+        "--intent-records",
+        "8",
+        &d("m.blob"),
+        "-o",
+        &d("k8.blob"),
+    ]);
+    assert!(out.contains("intent records seen: 8, was 128"), "{out}");
+    let (original, set) = (
+        std::fs::read(d("m.blob")).unwrap(),
+        std::fs::read(d("k8.blob")).unwrap(),
+    );
+    let (a, b) = (Blob::read(&original).unwrap(), Blob::read(&set).unwrap());
+    assert_eq!(b.config().max_agents, 8);
+    assert_eq!(
+        *b.config(),
+        NetConfig {
+            max_agents: 8,
+            ..*a.config()
+        }
+    );
+    assert_eq!(b.tensors(), a.tensors(), "the weights are untouched");
+    assert_eq!((b.precision(), b.feature_scales()), (a.precision(), a.feature_scales()));
+    assert_eq!(
+        Network::new(&b).unwrap().intent_records(),
+        IntentRecords::new(8).unwrap()
+    );
+    assert_eq!(
+        set_intent_records(&set, 128).unwrap(),
+        original,
+        "K = 128 again: the same file"
+    );
+    let check = succeeds(&["model", "check", &d("k8.blob")]);
+    assert!(check.contains("OK"), "{check}");
+    let info = succeeds(&["model", "info", &d("k8.blob"), "--agents", "64"]);
+    assert!(info.contains("max_agents       8 (K"), "{info}");
+    assert!(
+        info.contains(&format!(
+            "the network sees 8 intent records): {}",
+            NetConfig::default().macs(8, 50)
+        )),
+        "{info}"
+    );
+    for bad in ["0", "129"] {
+        let stderr = fails(&[
+            "model",
+            "set",
+            "--intent-records",
+            bad,
+            &d("m.blob"),
+            "-o",
+            &d("bad.blob"),
+        ]);
+        assert!(stderr.contains("max_agents") && stderr.contains("m.blob"), "{stderr}");
+        assert!(!dir.path().join("bad.blob").exists());
+    }
+    let help = succeeds(&["model", "set", "--help"]);
+    assert!(help.contains("--intent-records") && help.contains("nearest"), "{help}");
 }
 
 #[test]

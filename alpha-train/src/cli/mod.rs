@@ -113,7 +113,7 @@ enum Command {
     /// Draw an episode record (from `alpha sim --record`) as an animated GIF or SVG, or its last
     /// state as a PNG: agents as discs, goals as squares of the same colour, fading trails.
     Render(render::Args),
-    /// Create, describe, check and quantize network weight blobs.
+    /// Create, describe, check, change (the intent records seen) and quantize network weight blobs.
     #[command(subcommand)]
     Model(model::Args),
     /// Evaluate policies side by side on a suite of instances: a row per policy, a column per

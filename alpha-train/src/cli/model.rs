@@ -1,10 +1,11 @@
-//! `alpha model`: create, describe, check and quantize network weight blobs.
+//! `alpha model`: create, describe, check, change (the intent records seen) and quantize network
+//! weight blobs.
 
 use std::path::{Path, PathBuf};
 
 use alpha_core::Thinning;
 use alpha_core::blob::Blob;
-use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
+use alpha_core::capacity::{DEFAULT_INTENT_HORIZON, MAX_AGENTS};
 use alpha_core::net_config::NetConfig;
 use alpha_core::network::{LstmState, Network, Workspace};
 use alpha_core::nn::Precision;
@@ -51,7 +52,8 @@ pub enum Args {
     Info {
         /// The blob file.
         blob: PathBuf,
-        /// Dynamic-graph tokens (intent records, the robot's own included) for the MAC count.
+        /// Team size for the MAC count: the network sees min(agents, K) intent records (its
+        /// own included; K is the configuration's max_agents).
         #[arg(long, default_value_t = 64)]
         agents: usize,
         /// Static-graph tokens (map nodes, ego and goal included) for the MAC count.
@@ -74,6 +76,31 @@ pub enum Args {
     Check {
         /// The blob file.
         blob: PathBuf,
+    },
+    /// Write a copy of a blob with one setting of its network configuration changed, the
+    /// weights untouched (an int8 blob stays int8, byte for byte).
+    ///
+    /// --intent-records K sets how many intent records the network sees: its own record and
+    /// the K − 1 others nearest to it (Manhattan distance between the records' cells, ties by
+    /// the lower id); K is the configuration's max_agents, 1..=128, and 128 (the default) sees
+    /// every record of the largest team. No weight's shape depends on K, so a trained model can
+    /// be measured at another K without retraining. A model trained on small teams never saw
+    /// more records than its team size: cutting K to about that size can help it in larger
+    /// teams. The robot, the simulator and the trainer all read K from the blob; to train at a
+    /// K, set `[network] max_agents = K` in the training configuration instead.
+    ///
+    ///   alpha model set --intent-records 8 alpha-room.blob -o alpha-room-k8.blob
+    ///   alpha eval --suite paper-room --block "room 40x40" --agents 64 --policy model:alpha-room-k8.blob@int8@pibt
+    #[command(verbatim_doc_comment)]
+    Set {
+        /// The blob file to copy.
+        input: PathBuf,
+        /// K: the intent records the network sees, its own included (1..=128).
+        #[arg(long, value_name = "K")]
+        intent_records: usize,
+        /// Output blob file.
+        #[arg(short, long)]
+        output: PathBuf,
     },
     /// Quantize an f32 blob to int8: symmetric, one scale per stored row (s = max|w| / 127),
     /// weights rounded half away from zero; vectors stay f32.
@@ -119,6 +146,24 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
         } => model_info(&blob, agents, nodes, tensors, out),
         Args::Info { blob, json: true, .. } => model_info_json(&blob, out),
         Args::Check { blob } => model_check(&blob, out),
+        Args::Set {
+            input,
+            intent_records,
+            output,
+        } => {
+            let bytes = model::load(&input)?;
+            let before = Blob::read(&bytes).map_err(blob_error(&input))?.config().max_agents;
+            let set = model::set_intent_records(&bytes, intent_records)
+                .with_context(|| format!("{}: cannot set --intent-records {intent_records}", input.display()))?;
+            model::write(&output, &set)?;
+            outln!(
+                out,
+                "wrote {} (intent records seen: {intent_records}, was {before}; weights unchanged, {} bytes)",
+                output.display(),
+                set.len()
+            );
+            Ok(())
+        }
         Args::Quantize { input, output } => {
             let bytes = model::load(&input)?;
             let int8 = model::quantize_blob(&bytes).with_context(|| format!("{}: cannot quantize", input.display()))?;
@@ -144,12 +189,10 @@ fn model_info(path: &Path, agents: usize, nodes: usize, tensors: bool, out: &mut
     let bytes = model::load(path)?;
     let blob = Blob::read(&bytes).map_err(blob_error(path))?;
     let c = *blob.config();
-    if !(1..=usize::from(c.max_agents)).contains(&agents) {
-        bail!(
-            "--agents {agents} is outside 1..={} (the network's max_agents)",
-            c.max_agents
-        );
+    if !(1..=MAX_AGENTS).contains(&agents) {
+        bail!("--agents {agents} is outside 1..={MAX_AGENTS} (the largest team, MAX_AGENTS)");
     }
+    let records = agents.min(usize::from(c.max_agents));
     if !(1..=usize::from(c.max_nodes)).contains(&nodes) {
         bail!(
             "--nodes {nodes} is outside 1..={} (the network's max_nodes)",
@@ -180,7 +223,7 @@ fn model_info(path: &Path, agents: usize, nodes: usize, tensors: bool, out: &mut
         ("use_dynamic", on(c.use_dynamic).to_owned()),
         ("hidden", c.hidden.to_string()),
         ("max_nodes", c.max_nodes.to_string()),
-        ("max_agents", c.max_agents.to_string()),
+        ("max_agents", format!("{} (K, the intent records seen)", c.max_agents)),
         ("fov", c.fov.to_string()),
     ];
     for (name, value) in rows {
@@ -199,10 +242,15 @@ fn model_info(path: &Path, agents: usize, nodes: usize, tensors: bool, out: &mut
         model::payload_bytes(&c, Precision::F32)?,
         model::payload_bytes(&c, Precision::Int8)?
     );
+    let seen = if records < agents {
+        format!(" (the network sees {records} intent records)")
+    } else {
+        String::new()
+    };
     outln!(
         out,
-        "MACs per decision at {agents} agents and {nodes} nodes: {}",
-        c.macs(agents, nodes)
+        "MACs per decision at {agents} agents and {nodes} nodes{seen}: {}",
+        c.macs(records, nodes)
     );
     if tensors {
         outln!(out, "{:<32} {:>10} {:>5} {:>8}", "tensor", "shape", "type", "bytes");
