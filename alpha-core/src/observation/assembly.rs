@@ -44,7 +44,7 @@
 //! done here only, in the assembly behind [`Observation::normalise`] and
 //! [`NetworkInput::from_parts`], which the simulator, the trainer and [`Robot`](crate::Robot)
 //! all call. Cost: one key per record and one `select_nth_unstable` (linear time in the worst
-//! case) over at most `MAX_AGENTS − 1` keys, 1.1 KiB of stack; nothing when no record is
+//! case) over at most `MAX_AGENTS − 1` keys, 1.1 KiB of stack; no keys when no record is
 //! dropped.
 
 use heapless::Vec;
@@ -288,15 +288,16 @@ fn seen_records(intents: &[Intent], records: IntentRecords) -> [bool; MAX_AGENTS
         seen.iter_mut().take(n).for_each(|s| *s = true);
         return seen;
     }
-    // Distance (at most 2 · 65 535, 17 bits) above the id (16 bits) above the position (7 bits):
-    // distinct keys, ordered as the rule says.
+    // Distance (at most 2 · 65 535, 17 bits) above the id (16 bits) above the position (below
+    // MAX_AGENTS, 8 bits): distinct keys, ordered as the rule says.
     let mut keys = [0u64; MAX_AGENTS - 1];
     let others = intents.iter().take(n).enumerate().skip(1);
     for (key, (i, r)) in keys.iter_mut().zip(others) {
         *key = (u64::from(r.cell.manhattan(own.cell)) << 24) | (u64::from(r.agent) << 8) | i as u64;
     }
     let keys = keys.get_mut(..n - 1).unwrap_or(&mut []);
-    // records − 1 < n − 1 = keys.len(): the index is in range, the call cannot panic.
+    // n > K, so keep = K − 1 < n − 1 = keys.len(): the guard holds, select_nth_unstable's index is
+    // in range. Afterwards the `keep` smallest keys come first.
     let keep = records.get() - 1;
     if keep > 0 && keep < keys.len() {
         keys.select_nth_unstable(keep - 1);
