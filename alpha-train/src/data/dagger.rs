@@ -27,7 +27,7 @@ use alpha_core::robot::ActionChoice;
 use alpha_core::{Action, Blob, Cell, HostGrid, Network};
 use serde::{Deserialize, Serialize};
 
-use super::format::{DataHeader, EpisodeInfo};
+use super::format::DataHeader;
 use super::generate::{
     Expert, GenConfig, GenError, GenReport, Generated, InstanceFailure, InstanceSpec, RolloutOutcome, Skip,
     StepRecorder, write_instances,
@@ -122,16 +122,7 @@ fn rollout_inner(config: &RolloutConfig, network: &Network, spec: InstanceSpec) 
             });
         }
     };
-    let info = EpisodeInfo {
-        id: spec.id,
-        seed: spec.seed,
-        kind: spec.kind,
-        size: spec.size,
-        height: grid.height(),
-        width: grid.width(),
-        agents: spec.agents,
-        steps: 0,
-    };
+    let info = spec.episode_info(&grid);
     let generator = &config.generator;
     let features = MapFeatures::build(&grid, generator.thinning)?;
     let settings = ModelSettings {

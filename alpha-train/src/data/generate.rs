@@ -129,6 +129,22 @@ pub struct InstanceSpec {
     pub seed: u64,
 }
 
+impl InstanceSpec {
+    /// The header of this instance's episode on `grid` (its step count still 0).
+    pub fn episode_info(&self, grid: &HostGrid) -> EpisodeInfo {
+        EpisodeInfo {
+            id: self.id,
+            seed: self.seed,
+            kind: self.kind,
+            size: self.size,
+            height: grid.height(),
+            width: grid.width(),
+            agents: self.agents,
+            steps: 0,
+        }
+    }
+}
+
 impl fmt::Display for InstanceSpec {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
@@ -328,16 +344,7 @@ fn generate_inner(config: &GenConfig, spec: InstanceSpec) -> Result<Generated, I
         SolveOutcome::InvalidInstance(e) => return Err(e.into()),
     };
     let start = Instant::now();
-    let info = EpisodeInfo {
-        id: spec.id,
-        seed: spec.seed,
-        kind: spec.kind,
-        size: spec.size,
-        height: grid.height(),
-        width: grid.width(),
-        agents: spec.agents,
-        steps: 0,
-    };
+    let info = spec.episode_info(&grid);
     let (episode, stats) = record_episode(config, &info, grid, &instance, plan)?;
     Ok(Generated {
         spec,
