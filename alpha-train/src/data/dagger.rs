@@ -150,21 +150,22 @@ fn rollout_inner(config: &RolloutConfig, network: &Network, spec: InstanceSpec) 
     let mut expert = Relabeller::new(generator.expert, generator.time_limit, spec.seed, instance.goals());
     let mut executed = vec![Action::Wait; instance.agents()];
     let start = Instant::now();
-    let mut outcome = RolloutOutcome::default();
     while !sim.solved() && sim.steps() < config.step_limit {
         let Some(labels) = expert.labels(&grid, sim.positions(), sim.steps())? else {
-            outcome.expert_failed = true;
             break;
         };
         policy.act(&sim, &mut executed)?;
-        recorder.record(&mut sim, &labels, &executed)?;
+        recorder.record(&mut sim, labels, &executed)?;
         expert.advance();
     }
-    outcome.solved = sim.solved();
-    outcome.steps = sim.steps();
-    outcome.plans = expert.plans;
-    outcome.fallbacks = expert.fallbacks;
-    (outcome.off_goal, outcome.agreed) = recorder.agreement();
+    let (off_goal, agreed) = recorder.agreement();
+    let outcome = RolloutOutcome {
+        solved: sim.solved(),
+        plans: expert.plans,
+        fallbacks: expert.fallbacks,
+        off_goal,
+        agreed,
+    };
     let (episode, stats) = recorder.finish();
     let elapsed = start.elapsed();
     Ok(Generated {
@@ -228,11 +229,11 @@ impl Relabeller {
         grid: &HostGrid,
         positions: &[Cell],
         step: usize,
-    ) -> Result<Option<Vec<Action>>, InstanceFailure> {
+    ) -> Result<Option<&[Action]>, InstanceFailure> {
         if !self.on_plan(positions) && !self.replan(grid, positions, step)? {
             return Ok(None);
         }
-        Ok(self.actions.get(self.t).cloned())
+        Ok(self.actions.get(self.t).map(Vec::as_slice))
     }
 
     /// Moves the plan one step on: the next [`Relabeller::labels`] finds whether the team made

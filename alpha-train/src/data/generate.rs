@@ -241,15 +241,11 @@ pub struct Generated {
 pub struct RolloutOutcome {
     /// Every agent reached its goal within the step limit.
     pub solved: bool,
-    /// Steps recorded.
-    pub steps: usize,
     /// Times the expert planned from the current state (the first plan included): the policy
     /// had left the expert's plan.
     pub plans: usize,
     /// Plans the configured expert could not find in time, made by LaCAM instead.
     pub fallbacks: usize,
-    /// The rollout stopped early because no expert found a plan.
-    pub expert_failed: bool,
     /// Agent-steps off the goal.
     pub off_goal: u64,
     /// Of them, those whose executed move was the expert's label.
