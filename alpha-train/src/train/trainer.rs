@@ -228,12 +228,9 @@ struct Adam {
     v: Vec<Tensor>,
 }
 
-/// Sums of a stretch of steps, for a log line.
-#[derive(Default)]
-struct Sums {
-    steps: u64,
-    rows: u64,
-    loss: f64,
+/// The partial losses and the accuracy counts of one batch, or their sums over a stretch.
+#[derive(Debug, Clone, Copy, Default)]
+struct Figures {
     action: f64,
     blocking: f64,
     valid: f64,
@@ -243,16 +240,19 @@ struct Sums {
     off_counted: f64,
 }
 
+/// Sums of a stretch of steps, for a log line.
+#[derive(Default)]
+struct Sums {
+    steps: u64,
+    rows: u64,
+    loss: f64,
+    figures: Figures,
+}
+
 /// The losses and counts of one batch.
 struct BatchLoss {
     total: Tensor,
-    action: f64,
-    blocking: f64,
-    valid: f64,
-    correct: f64,
-    counted: f64,
-    off_correct: f64,
-    off_counted: f64,
+    figures: Figures,
 }
 
 /// The labels of a batch, as tensors.
@@ -527,7 +527,7 @@ impl Trainer<'_> {
             progress.set_message(format!(
                 "{rate:.0} samples/s, loss {:.3}, acc {:.3}",
                 sums.loss / sums.steps.max(1) as f64,
-                sums.correct / sums.counted.max(1.0)
+                sums.accuracy()
             ));
             if last_log.elapsed() >= every {
                 let time = elapsed + start.elapsed().as_secs_f64();
@@ -729,11 +729,11 @@ impl Trainer<'_> {
             learning_rate: lr,
             samples_per_s: sums.rows as f64 / since.as_secs_f64().max(1e-9),
             loss: sums.loss / n,
-            action_loss: sums.action / n,
-            blocking_loss: sums.blocking / n,
-            valid_loss: sums.valid / n,
-            accuracy: sums.correct / sums.counted.max(1.0),
-            off_goal_accuracy: sums.off_correct / sums.off_counted.max(1.0),
+            action_loss: sums.figures.action / n,
+            blocking_loss: sums.figures.blocking / n,
+            valid_loss: sums.figures.valid / n,
+            accuracy: sums.accuracy(),
+            off_goal_accuracy: sums.off_goal_accuracy(),
             held_out_loss: held.0,
             held_out_accuracy: held.1,
             held_out_off_goal_accuracy: held.2,
@@ -794,8 +794,8 @@ impl Trainer<'_> {
         })?;
         Ok((
             sums.loss / sums.steps.max(1) as f64,
-            sums.correct / sums.counted.max(1.0),
-            sums.off_correct / sums.off_counted.max(1.0),
+            sums.accuracy(),
+            sums.off_goal_accuracy(),
         ))
     }
 
@@ -849,16 +849,27 @@ impl Trainer<'_> {
 impl Sums {
     /// Adds one batch.
     fn add(&mut self, total: f64, rows: u64, loss: &BatchLoss) {
+        let (sum, batch) = (&mut self.figures, &loss.figures);
         self.steps += 1;
         self.rows += rows;
         self.loss += total;
-        self.action += loss.action;
-        self.blocking += loss.blocking;
-        self.valid += loss.valid;
-        self.correct += loss.correct;
-        self.counted += loss.counted;
-        self.off_correct += loss.off_correct;
-        self.off_counted += loss.off_counted;
+        sum.action += batch.action;
+        sum.blocking += batch.blocking;
+        sum.valid += batch.valid;
+        sum.correct += batch.correct;
+        sum.counted += batch.counted;
+        sum.off_correct += batch.off_correct;
+        sum.off_counted += batch.off_counted;
+    }
+
+    /// Greedy accuracy on the executable labels.
+    fn accuracy(&self) -> f64 {
+        self.figures.correct / self.figures.counted.max(1.0)
+    }
+
+    /// The same, off the goal.
+    fn off_goal_accuracy(&self) -> f64 {
+        self.figures.off_correct / self.figures.off_counted.max(1.0)
     }
 }
 
@@ -942,13 +953,15 @@ fn batch_loss(
     let off_hit = hit.logical_and(&targets.off_goal);
     let count = |t: &Tensor| f64::try_from(&t.to_kind(Kind::Float).sum(Kind::Float));
     Ok(BatchLoss {
-        action: f64::try_from(&action)?,
-        blocking: f64::try_from(&blocking)?,
-        valid: f64::try_from(&valid)?,
-        correct: count(&hit)?,
-        counted: count(&targets.executable)?,
-        off_correct: count(&off_hit)?,
-        off_counted: count(&targets.executable.logical_and(&targets.off_goal))?,
+        figures: Figures {
+            action: f64::try_from(&action)?,
+            blocking: f64::try_from(&blocking)?,
+            valid: f64::try_from(&valid)?,
+            correct: count(&hit)?,
+            counted: count(&targets.executable)?,
+            off_correct: count(&off_hit)?,
+            off_counted: count(&targets.executable.logical_and(&targets.off_goal))?,
+        },
         total,
     })
 }
