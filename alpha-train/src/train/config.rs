@@ -164,19 +164,41 @@ impl DataSpec {
                 seed,
                 expert,
                 time_limit_s,
-            } => Some(GenConfig {
-                kinds: kinds.clone(),
-                sizes: sizes.clone(),
-                agents: agents.clone(),
-                instances: *instances,
-                seed: *seed,
-                expert: *expert,
-                time_limit: Duration::from_secs_f64(time_limit_s.max(0.0)),
-                blocking: BlockingScope::default(),
-                horizon: DEFAULT_INTENT_HORIZON,
-                thinning: Thinning::MedialAxis,
-            }),
+            } => Some(generator(
+                kinds,
+                sizes,
+                agents,
+                *instances,
+                *seed,
+                *expert,
+                *time_limit_s,
+            )),
         }
+    }
+}
+
+/// The generator settings of a mix, with the labels every training run uses: the default
+/// blocking scope, intent horizon and thinning (those the robot runs with).
+fn generator(
+    kinds: &[MapKind],
+    sizes: &[usize],
+    agents: &[usize],
+    instances: usize,
+    seed: u64,
+    expert: Expert,
+    time_limit_s: f64,
+) -> GenConfig {
+    GenConfig {
+        kinds: kinds.to_vec(),
+        sizes: sizes.to_vec(),
+        agents: agents.to_vec(),
+        instances,
+        seed,
+        expert,
+        time_limit: Duration::from_secs_f64(time_limit_s.max(0.0)),
+        blocking: BlockingScope::default(),
+        horizon: DEFAULT_INTENT_HORIZON,
+        thinning: Thinning::MedialAxis,
     }
 }
 
@@ -248,18 +270,15 @@ impl DaggerSpec {
     /// The rollouts of round `round` (0 first).
     pub fn round(&self, round: usize) -> RolloutConfig {
         RolloutConfig {
-            generator: GenConfig {
-                kinds: self.kinds.clone(),
-                sizes: self.sizes.clone(),
-                agents: self.agents.clone(),
-                instances: self.instances,
-                seed: self.seed.wrapping_add(round as u64),
-                expert: self.expert,
-                time_limit: Duration::from_secs_f64(self.time_limit_s.max(0.0)),
-                blocking: BlockingScope::default(),
-                horizon: DEFAULT_INTENT_HORIZON,
-                thinning: Thinning::MedialAxis,
-            },
+            generator: generator(
+                &self.kinds,
+                &self.sizes,
+                &self.agents,
+                self.instances,
+                self.seed.wrapping_add(round as u64),
+                self.expert,
+                self.time_limit_s,
+            ),
             shields: self.shields.clone(),
             sampled: self.sampled,
             step_limit: self.step_limit,
