@@ -29,8 +29,14 @@ pub const MAX_INTENT_HORIZON: usize = 32;
 pub const MAX_TOKENS: usize = if MAX_NODES > MAX_AGENTS { MAX_NODES } else { MAX_AGENTS };
 
 /// Largest embedding width `d` of the graph encoders. A token buffer of `MAX_TOKENS × MAX_EMBED`
-/// f32 is 32 KiB.
+/// f32 is 32 KiB (64 KiB with the `large-network` feature, where `MAX_EMBED` is 128).
+#[cfg(not(feature = "large-network"))]
 pub const MAX_EMBED: usize = 64;
+/// Largest embedding width `d` of the graph encoders, raised by the `large-network` feature for
+/// d = 128 networks (Cortex-M7 class RAM): a token buffer of `MAX_TOKENS × MAX_EMBED` f32 is
+/// 64 KiB.
+#[cfg(feature = "large-network")]
+pub const MAX_EMBED: usize = 128;
 
 /// Largest width of one attention head (`d / heads`). Each per-head key or value buffer of an
 /// encoder layer is `MAX_TOKENS × MAX_HEAD_DIM` f32: 8 KiB.
@@ -39,8 +45,15 @@ pub const MAX_HEAD_DIM: usize = 16;
 /// Largest hidden width of an encoder's feed-forward block (a 1 KiB f32 vector).
 pub const MAX_FFN: usize = 256;
 
-/// Largest width of the merged features, the residual block and the LSTM (`H`).
+/// Largest width of the merged features, the residual block and the LSTM (`H`). The LSTM state
+/// of one robot is `2 × MAX_HIDDEN` f32 (1 KiB), its gate buffer `4 × MAX_HIDDEN` (2 KiB).
+#[cfg(not(feature = "large-network"))]
 pub const MAX_HIDDEN: usize = 128;
+/// Largest width of the merged features, the residual block and the LSTM (`H`), raised by the
+/// `large-network` feature for H = 256 networks: the LSTM state of one robot is 2 KiB, its gate
+/// buffer 4 KiB.
+#[cfg(feature = "large-network")]
+pub const MAX_HIDDEN: usize = 256;
 
 /// Largest channel count of a convolution of the local-view CNN. One activation map of
 /// `MAX_CNN_CHANNELS × 9 × 9` f32 is 5 KiB.

@@ -80,7 +80,14 @@ fn macs_grow_by_the_per_token_cost() {
 #[test]
 fn workspace_fits_its_documented_size() {
     println!("Workspace: {} B", Workspace::BYTES);
-    const { assert!(Workspace::BYTES <= 48 * 1024) };
+    #[cfg(not(feature = "large-network"))]
+    const {
+        assert!(Workspace::BYTES <= 48 * 1024)
+    };
+    #[cfg(feature = "large-network")]
+    const {
+        assert!(Workspace::BYTES <= 96 * 1024)
+    };
 }
 
 /// Every ablation of the paper's table, unshared encoders and two encoder layers.

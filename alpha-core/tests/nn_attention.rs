@@ -984,11 +984,21 @@ fn encoder_layer_ego_int8_is_bit_exact_and_close_to_f32() {
 // ---------------------------------------------------------------------------------------------
 // Errors
 
+/// The scratch sizes documented in `focus.rs` and `encoder.rs` (default capacities), and with
+/// the `large-network` feature's MAX_EMBED = 128.
+#[cfg(not(feature = "large-network"))]
+const SCRATCH_BYTES: [usize; 3] = [1024, 3_328, 52_480];
+#[cfg(feature = "large-network")]
+const SCRATCH_BYTES: [usize; 3] = [1_536, 5_120, 87_040];
+
 #[test]
 fn scratch_sizes_are_as_documented() {
-    assert_eq!(size_of::<FocusScratch>(), 1024);
-    assert_eq!(size_of::<EncoderScratch>(), 3_328);
-    assert_eq!(size_of::<FullLayerScratch>(), 52_480);
+    let sizes = [
+        size_of::<FocusScratch>(),
+        size_of::<EncoderScratch>(),
+        size_of::<FullLayerScratch>(),
+    ];
+    assert_eq!(sizes, SCRATCH_BYTES);
 }
 
 fn focus_err(
