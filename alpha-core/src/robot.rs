@@ -49,20 +49,31 @@ use crate::world::grid::{Action, Cell, Grid};
 use crate::world::valid_actions::ValidActions;
 
 /// How a robot picks its action from the policy logits.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ActionChoice {
     /// The valid action with the highest logit (the lowest index on a tie).
     Greedy,
-    /// A draw from the softmax of the valid actions' logits, from a generator seeded with `seed`
-    /// and the robot's id: the same seed gives the same actions.
+    /// A draw from the softmax of the valid actions' logits divided by `temperature`, from a
+    /// generator seeded with `seed` and the robot's id: the same seed gives the same actions.
     Sampled {
         /// Seed of the robot's generator.
         seed: u64,
+        /// Divides the logits before the softmax: 1 draws from the policy's own distribution,
+        /// below 1 sharpens it toward the greedy choice (fewer wasted moves, still a way out
+        /// of a standstill), above 1 flattens it. Finite and positive ([`Robot::new`] checks).
+        temperature: f32,
     },
 }
 
+impl ActionChoice {
+    /// Sampled actions from the policy's own distribution (temperature 1).
+    pub fn sampled(seed: u64) -> ActionChoice {
+        ActionChoice::Sampled { seed, temperature: 1.0 }
+    }
+}
+
 /// A robot's settings.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotConfig {
     /// The robot's id, carried in its intent records.
     pub id: u16,
@@ -208,6 +219,13 @@ impl<'a, const W: usize> Robot<'a, W> {
                 horizon: config.horizon,
                 max: crate::capacity::MAX_INTENT_HORIZON,
             });
+        }
+        if let ActionChoice::Sampled { temperature, .. } = config.choice {
+            if !(temperature.is_finite() && temperature > 0.0) {
+                return Err(Error::InvalidConfig(
+                    "the sampling temperature must be finite and positive",
+                ));
+            }
         }
         if network.needs_full_layers() && buffers.full_layers.is_none() {
             return Err(Error::InvalidConfig(
@@ -370,12 +388,12 @@ impl<'a, const W: usize> Robot<'a, W> {
                     _ => Some((i, *l)),
                 })
                 .map_or(0, |(i, _)| i),
-            ActionChoice::Sampled { .. } => {
+            ActionChoice::Sampled { temperature, .. } => {
                 let max = candidates.clone().fold(f32::NEG_INFINITY, |m, (_, (l, _))| m.max(*l));
                 let mut weights = [0.0f32; ACTIONS];
                 let mut total = 0.0;
                 for (i, (l, _)) in candidates.clone() {
-                    let w = math::exp(l - max);
+                    let w = math::exp((l - max) / temperature);
                     if let Some(slot) = weights.get_mut(i) {
                         *slot = w;
                     }
@@ -424,7 +442,7 @@ impl<'a, const W: usize> Robot<'a, W> {
 fn initial_rng(config: &RobotConfig) -> u64 {
     let seed = match config.choice {
         ActionChoice::Greedy => 0,
-        ActionChoice::Sampled { seed } => seed,
+        ActionChoice::Sampled { seed, .. } => seed,
     };
     seed ^ u64::from(config.id).wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }

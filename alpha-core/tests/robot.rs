@@ -208,7 +208,7 @@ fn sampled_choice_is_seeded() {
     let run = |seed: u64| -> (Vec<Action>, Vec<Action>) {
         let mut owned = Buffers::new(m.grid.cell_count());
         let config = RobotConfig {
-            choice: ActionChoice::Sampled { seed },
+            choice: ActionChoice::sampled(seed),
             ..RobotConfig::default()
         };
         let mut robot = Robot::new(&m.grid, &m.nodes, &net, Cell::new(0, 11), config, owned.get()).unwrap();
@@ -226,6 +226,50 @@ fn sampled_choice_is_seeded() {
     assert_eq!(first, run(1).0);
     assert_eq!(after_reset, first, "a reset robot repeats the episode of a new one");
     assert_ne!(first, run(2).0, "two seeds gave 40 identical draws");
+}
+
+#[test]
+fn a_low_temperature_draws_the_greedy_action_and_a_bad_one_is_refused() {
+    let m = map();
+    let bytes = random_blob(&NetConfig::default(), 8, Precision::Int8);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let episode = |choice: ActionChoice| -> Vec<Action> {
+        let mut owned = Buffers::new(m.grid.cell_count());
+        let config = RobotConfig {
+            choice,
+            ..RobotConfig::default()
+        };
+        let mut robot = Robot::new(&m.grid, &m.nodes, &net, Cell::new(0, 11), config, owned.get()).unwrap();
+        (0..40)
+            .map(|_| robot.step(Cell::new(6, 2), &[], &[]).unwrap().proposed)
+            .collect()
+    };
+    let greedy = episode(ActionChoice::Greedy);
+    let cold = |seed| ActionChoice::Sampled {
+        seed,
+        temperature: 1e-4,
+    };
+    assert_eq!(episode(cold(3)), greedy, "temperature 1e-4 left the greedy action");
+    assert_eq!(episode(cold(4)), greedy, "temperature 1e-4 left the greedy action");
+    let hot = |seed| ActionChoice::Sampled { seed, temperature: 1e3 };
+    assert_ne!(
+        episode(hot(3)),
+        greedy,
+        "temperature 1e3 drew the greedy action 40 times"
+    );
+    for temperature in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+        let mut owned = Buffers::new(m.grid.cell_count());
+        let config = RobotConfig {
+            choice: ActionChoice::Sampled { seed: 1, temperature },
+            ..RobotConfig::default()
+        };
+        let made = Robot::new(&m.grid, &m.nodes, &net, Cell::new(0, 11), config, owned.get());
+        assert!(
+            matches!(made, Err(Error::InvalidConfig(_))),
+            "temperature {temperature}"
+        );
+    }
 }
 
 #[test]

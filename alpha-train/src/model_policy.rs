@@ -112,7 +112,7 @@ impl TeamBuffers {
 }
 
 /// How every robot of a [`ModelPolicy`] runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ModelSettings {
     /// Arithmetic of the forward pass (int8 needs an int8 network; f32 runs on either).
     pub precision: Precision,

@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use alpha_core::NetConfig;
 use alpha_core::nn::Precision;
+use alpha_core::robot::ActionChoice;
 use alpha_train::eval::outputs::{merge, write_instances};
 use alpha_train::eval::run::{EPISODES_FILE, RunOptions, Shard};
 use alpha_train::eval::{EpisodeOutcome, EpisodeRow, LoadedPolicy, PolicySpec, Suite, episodes, run};
@@ -533,4 +534,30 @@ fn cli_runs_a_suite_and_writes_its_tables() {
     assert!(err.contains("shard"), "{err}");
     let err = fails(&["eval", "--suite", "nope", "--policy", "pibt", "--out", "x"]);
     assert!(err.contains("unknown suite"), "{err}");
+}
+
+#[test]
+fn a_sampling_temperature_parses_prints_back_and_is_checked() {
+    let spec = PolicySpec::parse("model:a.blob@sampled:4:0.5@pibt").unwrap();
+    let PolicySpec::Model(model) = &spec else {
+        panic!("not a model policy: {spec:?}")
+    };
+    assert_eq!(
+        model.choice,
+        ActionChoice::Sampled {
+            seed: 4,
+            temperature: 0.5
+        }
+    );
+    assert_eq!(spec.to_string(), "model:a.blob@int8@sampled:4:0.5@pibt");
+    let plain = PolicySpec::parse("model:a.blob@sampled:4").unwrap();
+    assert_eq!(
+        plain.to_string(),
+        "model:a.blob@int8@sampled:4@veto",
+        "temperature 1 is not written"
+    );
+    for bad in ["0", "-1", "inf", "NaN", "x", ""] {
+        let e = PolicySpec::parse(&format!("model:a.blob@sampled:4:{bad}")).unwrap_err();
+        assert!(e.contains("positive temperature"), "{bad}: {e}");
+    }
 }

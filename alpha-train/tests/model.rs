@@ -714,7 +714,7 @@ fn robot_episode(bytes: &[u8], agents: usize, steps: usize, choice: ActionChoice
 #[test]
 fn robots_never_move_into_occupied_or_announced_cells() {
     let bytes = random_blob(&NetConfig::default(), 1, Precision::Int8).unwrap();
-    for choice in [ActionChoice::Greedy, ActionChoice::Sampled { seed: 9 }] {
+    for choice in [ActionChoice::Greedy, ActionChoice::sampled(9)] {
         let (_, vetoes, moves) = robot_episode(&bytes, 32, 40, choice);
         println!("32 robots, 40 steps, {choice:?}: {moves} moves, {vetoes} vetoes");
         if matches!(choice, ActionChoice::Sampled { .. }) {
@@ -726,9 +726,9 @@ fn robots_never_move_into_occupied_or_announced_cells() {
 #[test]
 fn the_same_seed_gives_the_same_episode() {
     let bytes = random_blob(&NetConfig::default(), 4, Precision::Int8).unwrap();
-    let (a, ..) = robot_episode(&bytes, 16, 25, ActionChoice::Sampled { seed: 21 });
-    let (b, ..) = robot_episode(&bytes, 16, 25, ActionChoice::Sampled { seed: 21 });
+    let (a, ..) = robot_episode(&bytes, 16, 25, ActionChoice::sampled(21));
+    let (b, ..) = robot_episode(&bytes, 16, 25, ActionChoice::sampled(21));
     assert_eq!(a, b);
-    let (c, ..) = robot_episode(&bytes, 16, 25, ActionChoice::Sampled { seed: 22 });
+    let (c, ..) = robot_episode(&bytes, 16, 25, ActionChoice::sampled(22));
     assert_ne!(a, c, "another seed, another episode");
 }

@@ -104,8 +104,9 @@ struct RunArgs {
     suite: SuiteArgs,
     /// A policy to evaluate; repeat for a row per policy: shortest-path (optionally @veto, or
     /// @pibt, which is pibt), pibt (plain PIBT), expert:lacam, expert:lacam-star, expert:odrm,
-    /// or model:FILE with options @f32 / @int8 (default int8), @greedy / @sampled:SEED (default
-    /// greedy) and the shield: @none (the robots' own checker off, the simulator settles
+    /// or model:FILE with options @f32 / @int8 (default int8), @greedy / @sampled:SEED or
+    /// @sampled:SEED:T (the logits divided by the temperature T before the draw, default 1;
+    /// below 1 closer to greedy; default greedy) and the shield: @none (the robots' own checker off, the simulator settles
     /// conflicts: the paper's environment; alias @paper) / @veto (default: each robot's checker
     /// turns a conflicting move into a wait, as deployed today; alias @onboard) / @pibt
     /// (CS-PIBT: one PIBT step over the actions ranked by the policy's probabilities), e.g.

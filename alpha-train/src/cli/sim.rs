@@ -154,7 +154,7 @@ impl SimModel {
             bytes
         };
         let choice = match args.sample_seed {
-            Some(seed) => ActionChoice::Sampled { seed },
+            Some(seed) => ActionChoice::sampled(seed),
             None => ActionChoice::Greedy,
         };
         Ok(SimModel {
@@ -173,7 +173,7 @@ impl SimModel {
     fn describe(&self) -> String {
         let choice = match self.settings.choice {
             ActionChoice::Greedy => "greedy".to_owned(),
-            ActionChoice::Sampled { seed } => format!("sampled, seed {seed}"),
+            ActionChoice::Sampled { seed, temperature } => format!("sampled, seed {seed}, temperature {temperature}"),
         };
         let quantized = if self.quantized { ", quantized in memory" } else { "" };
         format!(

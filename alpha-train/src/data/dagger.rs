@@ -128,7 +128,7 @@ fn rollout_inner(config: &RolloutConfig, network: &Network, spec: InstanceSpec) 
     let settings = ModelSettings {
         precision: Precision::F32,
         choice: if config.sampled {
-            ActionChoice::Sampled { seed: spec.seed }
+            ActionChoice::sampled(spec.seed)
         } else {
             ActionChoice::Greedy
         },

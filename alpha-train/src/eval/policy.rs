@@ -67,12 +67,12 @@ pub enum PolicySpec {
 
 /// The `--policy` values, for messages.
 pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt, expert:lacam, expert:lacam-star, \
-     expert:odrm or model:FILE[@f32|@int8][@greedy|@sampled:SEED][@none|@veto|@pibt]";
+     expert:odrm or model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
-    /// in any order: `@f32` / `@int8` (default int8), `@greedy` / `@sampled:SEED` (default
-    /// greedy), the shield `@none` / `@veto` / `@pibt` (default veto; `@paper` is accepted for
+    /// in any order: `@f32` / `@int8` (default int8), `@greedy` / `@sampled:SEED` /
+    /// `@sampled:SEED:T` (temperature T, default 1; default greedy), the shield `@none` / `@veto` / `@pibt` (default veto; `@paper` is accepted for
     /// `@none` and `@onboard` for `@veto`, the names of earlier runs). `shortest-path` takes a
     /// shield too (default none); `shortest-path@pibt` is `pibt`.
     pub fn parse(s: &str) -> Result<PolicySpec, String> {
@@ -105,12 +105,7 @@ impl PolicySpec {
                 "veto" | "onboard" => spec.shield = Shield::Veto,
                 "pibt" => spec.shield = Shield::Pibt,
                 _ => match option.strip_prefix("sampled:") {
-                    Some(seed) => {
-                        let seed = seed
-                            .parse()
-                            .map_err(|_| format!("'{s}': @sampled:SEED needs an integer seed, not '{seed}'"))?;
-                        spec.choice = ActionChoice::Sampled { seed };
-                    }
+                    Some(sampling) => spec.choice = parse_sampled(s, sampling)?,
                     None if option.is_empty() || head.is_empty() => {
                         return Err(format!("'{s}': '@{option}' is not a model option ({POLICY_HELP})"));
                     }
@@ -141,6 +136,20 @@ impl PolicySpec {
     }
 }
 
+/// Parses the `SEED` or `SEED:T` of a `@sampled:` option of the policy `policy`.
+fn parse_sampled(policy: &str, sampling: &str) -> Result<ActionChoice, String> {
+    let (seed, temperature) = sampling.split_once(':').unwrap_or((sampling, "1"));
+    let seed = seed
+        .parse()
+        .map_err(|_| format!("'{policy}': @sampled:SEED needs an integer seed, not '{seed}'"))?;
+    let temperature: f32 = temperature
+        .parse()
+        .ok()
+        .filter(|t: &f32| t.is_finite() && *t > 0.0)
+        .ok_or_else(|| format!("'{policy}': @sampled:SEED:T needs a positive temperature T, not '{temperature}'"))?;
+    Ok(ActionChoice::Sampled { seed, temperature })
+}
+
 impl fmt::Display for PolicySpec {
     /// The canonical spelling, every model option written out: the policy's name in tables.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -157,7 +166,8 @@ impl fmt::Display for PolicySpec {
                 write!(f, "model:{}@{precision}@", m.path.display())?;
                 match m.choice {
                     ActionChoice::Greedy => f.write_str("greedy")?,
-                    ActionChoice::Sampled { seed } => write!(f, "sampled:{seed}")?,
+                    ActionChoice::Sampled { seed, temperature: 1.0 } => write!(f, "sampled:{seed}")?,
+                    ActionChoice::Sampled { seed, temperature } => write!(f, "sampled:{seed}:{temperature}")?,
                 }
                 write!(f, "@{}", m.shield)
             }
