@@ -15,7 +15,7 @@ use super::stats::LabelStats;
 use crate::eval::run::Shard;
 use crate::expert::plan_policy::PlanPolicy;
 use crate::expert::validate::PlanError;
-use crate::expert::{Plan, SolveOutcome, lacam, odrm};
+use crate::expert::{Plan, SolveOutcome, lacam, lns, odrm};
 use crate::features::{ObserveError, TeamObserver};
 use crate::generate::{GenerateError, MapKind, generate};
 use crate::instance::{Instance, InstanceError, SampleError, sample_instance};
@@ -31,6 +31,8 @@ pub enum Expert {
     /// LaCAM\*: LaCAM refined until the time limit (anytime: the plan depends on how far the
     /// refinement got, so files are reproducible only where the search ends before the limit).
     LacamStar,
+    /// LaCAM's first plan refined by LNS until the time limit (anytime, as `LacamStar`).
+    LacamLns,
     /// ODrM\* with heuristic inflation `eps` (deterministic).
     Odrm {
         /// Inflation, at least 1 (1 = optimal).
@@ -52,6 +54,7 @@ impl Expert {
                     seed,
                 },
             ),
+            Expert::LacamLns => lns::solve(grid, instance, &lns::LnsConfig::new(time_limit, seed), &mut |_| {}),
         };
         report.outcome
     }

@@ -20,12 +20,13 @@
 use std::collections::{HashMap, VecDeque};
 use std::time::Duration;
 
-use alpha_core::{Cell, HostGrid};
+use alpha_core::HostGrid;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::deadline::Deadline;
+use super::graph::{adjacency, cell_of, indices};
 use super::{Plan, SolveOutcome, SolveReport};
 use crate::instance::{Instance, InstanceError};
 use crate::policy::GoalFields;
@@ -322,7 +323,6 @@ struct Search {
     /// Per-agent random tie-break of priorities, in [0, 1).
     tiebreak: Vec<f64>,
     rng: ChaCha8Rng,
-    width: usize,
 }
 
 impl Search {
@@ -333,25 +333,8 @@ impl Search {
         let n = instance.agents();
         let cells = grid.cell_count();
         // Checked: every cell is on the map.
-        let to_index = |cells: &[Cell]| -> Config {
-            cells
-                .iter()
-                .filter_map(|&c| grid.index(c).ok())
-                .map(|i| i as u32)
-                .collect()
-        };
-        let (starts, goals) = (to_index(instance.starts()), to_index(instance.goals()));
-        let width = grid.width();
-        let adj: Vec<Vec<u32>> = (0..cells)
-            .map(|i| match grid.cell(i) {
-                Some(cell) if grid.is_free_index(i) => grid
-                    .free_neighbours(cell)
-                    .filter_map(|c| grid.index(c).ok())
-                    .map(|c| c as u32)
-                    .collect(),
-                _ => Vec::new(),
-            })
-            .collect();
+        let (starts, goals) = (indices(grid, instance.starts()), indices(grid, instance.goals()));
+        let adj = adjacency(grid);
         let Ok(fields) = GoalFields::new(grid, instance.goals()) else {
             // Not reached: the check put every goal on a free cell of `grid`.
             return Setup::NoSolution;
@@ -378,7 +361,6 @@ impl Search {
             explored: HashMap::new(),
             tiebreak,
             rng,
-            width,
         }))
     }
 
@@ -542,14 +524,14 @@ impl Search {
             current = p;
         }
         chain.reverse();
-        let cell = |v: u32| {
-            let v = v as usize;
-            grid.cell(v)
-                .unwrap_or(Cell::new((v / self.width) as u16, (v % self.width) as u16))
-        };
         let n = self.goals.len();
         let paths = (0..n)
-            .map(|i| chain.iter().map(|&id| cell(self.nodes[id].config[i])).collect())
+            .map(|i| {
+                chain
+                    .iter()
+                    .map(|&id| cell_of(grid, self.nodes[id].config[i]))
+                    .collect()
+            })
             .collect();
         Plan { paths }
     }

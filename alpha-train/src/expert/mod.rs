@@ -3,6 +3,7 @@
 //!
 //! - [`odrm`]: ODrM\* (M\* with operator decomposition and recursive collision sets), inflated.
 //! - [`lacam`]: LaCAM and LaCAM\* (configuration search over PIBT successors, anytime refinement).
+//! - [`lns`]: LaCAM's first plan refined by large neighbourhood search (MAPF-LNS), anytime.
 //! - [`validate`]: the plan validator every solver's output goes through, the plan metrics and
 //!   lower bounds, and the per-step action labels for imitation.
 //!
@@ -11,7 +12,9 @@
 //! (an agent's cost is the time it last arrives at its goal).
 
 pub mod deadline;
+mod graph;
 pub mod lacam;
+pub mod lns;
 pub mod odrm;
 pub mod plan_policy;
 pub mod validate;

@@ -135,7 +135,7 @@ pub enum DataSpec {
         /// Seed of the instances.
         #[serde(default = "one")]
         seed: u64,
-        /// The expert (`"lacam"`, `"lacam-star"`, `{ odrm = { eps = 2.0 } }`).
+        /// The expert (`"lacam"`, `"lacam-star"`, `"lacam-lns"`, `{ odrm = { eps = 2.0 } }`).
         expert: Expert,
         /// The expert's time limit per instance, seconds.
         #[serde(default = "one_f64")]

@@ -1,0 +1,665 @@
+//! LaCAM + LNS: LaCAM's first plan, refined by large neighbourhood search until the time limit.
+//!
+//! Written from the published algorithm (Li, Chen, Harabor, Stuckey, Koenig, "Anytime
+//! Multi-Agent Path Finding via Large Neighborhood Search", IJCAI-21). Each iteration destroys a
+//! neighbourhood of agents (removes their paths), replans them one at a time in random order by
+//! space-time A\* against every other path (prioritized planning), and keeps the result only
+//! when the sum of costs drops; otherwise the old paths come back. Three destroy heuristics, chosen
+//! adaptively (each one's weight follows the improvements it has brought):
+//!
+//! - **random**: agents drawn uniformly;
+//! - **agent-based**: the most delayed agent (its cost over its distance; one not picked since the
+//!   last reset), and the agents met by random walks along space-time points from which it could
+//!   still arrive sooner: the agents in its way;
+//! - **map-based**: the agents whose paths visit cells near a random intersection (a cell of three
+//!   or more free neighbours), nearest cells first.
+//!
+//! Paths end at the agent's arrival (its cost: the time from which it stays on its goal), and an
+//! arrived agent rests on its goal for the rest of time: a replanned agent may not enter a cell
+//! where another rests from then on, and may arrive only after the last time another path visits
+//! its goal. A search never looks past the time at which the neighbourhood could still improve:
+//! its agent's cost is bounded by the neighbourhood's old cost, less what the agents planned before
+//! it cost and the distances of those after it, less one. That bound is also what makes every
+//! search finite.
+//!
+//! Determinism: the same seed gives the same plan when the refinement is stopped by
+//! [`LnsConfig::iterations`] (or ends because the plan reached the lower bound) before the time
+//! limit; stopped by the time limit, the plan depends on how far the refinement got, as with
+//! LaCAM\*. The time limit is checked between iterations and every 256 expansions of a search.
+
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, VecDeque};
+use std::time::Duration;
+
+use alpha_core::{HostGrid, UNREACHABLE};
+use rand::seq::{IndexedRandom, SliceRandom};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::deadline::Deadline;
+use super::graph::{adjacency, cell_of, indices};
+use super::lacam::{self, LacamConfig};
+use super::validate::{PlanError, validate};
+use super::{Plan, SolveOutcome, SolveReport};
+use crate::instance::Instance;
+use crate::policy::GoalFields;
+
+/// Agents per neighbourhood by default (MAPF-LNS's usual size).
+pub const DEFAULT_NEIGHBOURHOOD: usize = 8;
+
+/// Settings of [`solve`] and [`refine`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LnsConfig {
+    /// Wall-clock budget of the whole solve, LaCAM's first solution included.
+    pub time_limit: Duration,
+    /// Seed of LaCAM and of every choice of the refinement: same seed, same search.
+    pub seed: u64,
+    /// Stop after this many destroy-and-repair iterations (`None`: refine until the time
+    /// limit). Stopping by count makes the plan independent of the machine's speed.
+    pub iterations: Option<u64>,
+    /// Agents destroyed and replanned per iteration (at least 1; capped at the team size).
+    pub neighbourhood: usize,
+}
+
+impl LnsConfig {
+    /// Refinement until `time_limit` with neighbourhoods of [`DEFAULT_NEIGHBOURHOOD`] agents.
+    pub fn new(time_limit: Duration, seed: u64) -> Self {
+        LnsConfig {
+            time_limit,
+            seed,
+            iterations: None,
+            neighbourhood: DEFAULT_NEIGHBOURHOOD,
+        }
+    }
+}
+
+/// A better plan found: when, and its sum of costs (as [`super::validate::metrics`] counts it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Improvement {
+    /// Time since the solve (or, for [`refine`], its deadline) started.
+    pub elapsed: Duration,
+    /// The plan's sum of costs.
+    pub sum_of_costs: usize,
+}
+
+/// What [`refine`] returns.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Refined {
+    /// The best plan: never of a higher sum of costs than the plan refined.
+    pub plan: Plan,
+    /// Destroy-and-repair iterations run.
+    pub iterations: u64,
+    /// Iterations whose result was kept (each lowered the sum of costs).
+    pub accepted: u64,
+    /// Space-time A\* nodes expanded.
+    pub expanded: u64,
+}
+
+/// Solves `instance` with LaCAM (first solution, [`lacam::solve`] with `config.seed`) and refines
+/// its plan with [`refine`] for the rest of `config.time_limit`. `observer` hears the first
+/// solution and then every improvement. The outcome is LaCAM's when it finds no plan; `expanded`
+/// adds LaCAM's low-level nodes and the refinement's A\* nodes.
+pub fn solve(
+    grid: &HostGrid,
+    instance: &Instance,
+    config: &LnsConfig,
+    observer: &mut dyn FnMut(Improvement),
+) -> SolveReport {
+    let clock = Deadline::after(config.time_limit);
+    let first = lacam::solve(
+        grid,
+        instance,
+        &LacamConfig {
+            star: false,
+            time_limit: config.time_limit,
+            seed: config.seed,
+        },
+    );
+    let mut expanded = first.expanded;
+    let outcome = match first.outcome {
+        SolveOutcome::Solved(plan) => {
+            observer(Improvement {
+                elapsed: clock.elapsed(),
+                sum_of_costs: sum_of_costs(instance, &plan),
+            });
+            // LaCAM's plans pass the validator, so `refine` accepts them; were one not to, it is
+            // returned unrefined for the caller's validator to report.
+            match refine(grid, instance, &plan, config, &clock, observer) {
+                Ok(refined) => {
+                    expanded += refined.expanded;
+                    SolveOutcome::Solved(refined.plan)
+                }
+                Err(_) => SolveOutcome::Solved(plan),
+            }
+        }
+        other => other,
+    };
+    SolveReport {
+        outcome,
+        elapsed: clock.elapsed(),
+        expanded,
+    }
+}
+
+/// Refines the valid plan `plan` of `instance` by LNS until `clock` expires, `config.iterations`
+/// have run or the plan's sum of costs reaches its lower bound (`config.time_limit` is not read:
+/// `clock` is the budget). `observer` hears every improvement. Errors when `plan` does not pass
+/// [`validate`].
+pub fn refine(
+    grid: &HostGrid,
+    instance: &Instance,
+    plan: &Plan,
+    config: &LnsConfig,
+    clock: &Deadline,
+    observer: &mut dyn FnMut(Improvement),
+) -> Result<Refined, PlanError> {
+    validate(grid, instance, plan)?;
+    let fields = GoalFields::new(grid, instance.goals()).map_err(|source| PlanError::Distance { agent: 0, source })?;
+    let mut lns = Lns::new(grid, instance, plan, fields.into_fields(), config.seed);
+    let size = config.neighbourhood.clamp(1, instance.agents().max(1));
+    let (mut iterations, mut accepted) = (0, 0);
+    while instance.agents() > 0
+        && config.iterations.is_none_or(|limit| iterations < limit)
+        && lns.soc > lns.lower_bound
+        && !clock.expired()
+    {
+        let Some(gain) = lns.iterate(size, clock) else {
+            break; // no agent is delayed: the plan is optimal
+        };
+        iterations += 1;
+        if gain > 0 {
+            accepted += 1;
+            observer(Improvement {
+                elapsed: clock.elapsed(),
+                sum_of_costs: lns.soc,
+            });
+        }
+    }
+    Ok(Refined {
+        plan: lns.plan(grid),
+        iterations,
+        accepted,
+        expanded: lns.astar.expanded,
+    })
+}
+
+/// The sum of costs of a plan: per agent, the first time from which it stays on its goal.
+fn sum_of_costs(instance: &Instance, plan: &Plan) -> usize {
+    plan.paths
+        .iter()
+        .zip(instance.goals())
+        .map(|(path, &goal)| path.iter().rposition(|&c| c != goal).map_or(0, |t| t + 1))
+        .sum()
+}
+
+/// No agent.
+const NONE: u32 = u32::MAX;
+
+/// How much of an improvement a destroy heuristic's weight takes in (the rest is its old weight).
+const REACTION: f64 = 0.1;
+
+/// The smallest weight of a destroy heuristic, so that every heuristic keeps being tried.
+const MIN_WEIGHT: f64 = 0.01;
+
+/// Random walks the agent-based heuristic tries per agent wanted.
+const WALKS_PER_AGENT: usize = 4;
+
+/// Cells the map-based heuristic looks at, at most, around its intersection.
+const MAP_CELLS: usize = 256;
+
+/// The destroy heuristics, in the order of their weights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Destroy {
+    Random,
+    Agent,
+    Map,
+}
+
+const DESTROYS: [Destroy; 3] = [Destroy::Random, Destroy::Agent, Destroy::Map];
+
+/// The space-time occupancy of every planned path.
+struct Table {
+    cells: usize,
+    /// `occupant[t * cells + v]`: the agent on cell `v` at time `t`, up to its arrival.
+    occupant: Vec<u32>,
+    /// Per cell: the time from which an arrived agent rests there, and that agent.
+    resting: Vec<(u32, u32)>,
+}
+
+impl Table {
+    fn new(cells: usize) -> Self {
+        Table {
+            cells,
+            occupant: Vec::new(),
+            resting: vec![(u32::MAX, NONE); cells],
+        }
+    }
+
+    fn horizon(&self) -> u32 {
+        (self.occupant.len() / self.cells.max(1)) as u32
+    }
+
+    /// The agent whose path is on `v` at `t` before or at its arrival.
+    fn moving(&self, v: u32, t: u32) -> u32 {
+        self.occupant
+            .get(t as usize * self.cells + v as usize)
+            .copied()
+            .unwrap_or(NONE)
+    }
+
+    /// The agent on `v` at `t`, moving or resting.
+    fn at(&self, v: u32, t: u32) -> u32 {
+        match self.moving(v, t) {
+            NONE => {
+                let (from, agent) = self.resting[v as usize];
+                if from <= t { agent } else { NONE }
+            }
+            agent => agent,
+        }
+    }
+
+    fn insert(&mut self, agent: u32, path: &[u32]) {
+        let needed = path.len() * self.cells;
+        if self.occupant.len() < needed {
+            self.occupant.resize(needed, NONE);
+        }
+        for (t, &v) in path.iter().enumerate() {
+            self.occupant[t * self.cells + v as usize] = agent;
+        }
+        if let Some(&goal) = path.last() {
+            self.resting[goal as usize] = ((path.len() - 1) as u32, agent);
+        }
+    }
+
+    fn remove(&mut self, path: &[u32]) {
+        for (t, &v) in path.iter().enumerate() {
+            self.occupant[t * self.cells + v as usize] = NONE;
+        }
+        if let Some(&goal) = path.last() {
+            self.resting[goal as usize] = (u32::MAX, NONE);
+        }
+    }
+
+    /// The first time at which an agent may arrive at `goal` and rest there: after the last
+    /// visit of any path in the table.
+    fn earliest_rest(&self, goal: u32) -> u32 {
+        (0..self.horizon())
+            .rev()
+            .find(|&t| self.moving(goal, t) != NONE)
+            .map_or(0, |t| t + 1)
+    }
+}
+
+/// Space-time A\* for one agent against a [`Table`], with its scratch space kept between searches.
+#[derive(Default)]
+struct Astar {
+    /// `seen[t * cells + v] == stamp`: the state was generated in this search.
+    seen: Vec<u32>,
+    stamp: u32,
+    /// Generated states: cell, time, parent (index into `nodes`).
+    nodes: Vec<(u32, u32, u32)>,
+    /// (f, h, node), smallest first; the node index breaks ties first-generated first.
+    open: BinaryHeap<Reverse<(u32, u32, u32)>>,
+    expanded: u64,
+}
+
+/// Why a search found no path.
+enum NoPath {
+    /// No path within the bound.
+    Bound,
+    /// The clock ran out.
+    Timeout,
+}
+
+/// One single-agent search: the map, the agent's distances, its endpoints and its cost bound.
+struct Query<'a> {
+    adj: &'a [Vec<u32>],
+    dist: &'a [u16],
+    start: u32,
+    goal: u32,
+    /// The largest arrival time accepted.
+    bound: u32,
+}
+
+impl Astar {
+    /// The cheapest path of `query`'s agent that avoids every path of `table` (vertex and swap
+    /// conflicts, resting agents included) and arrives within the bound, ending on its goal at its
+    /// arrival.
+    fn search(&mut self, query: &Query, table: &Table, clock: &Deadline) -> Result<Vec<u32>, NoPath> {
+        let cells = table.cells;
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.seen.fill(0);
+            self.stamp = 1;
+        }
+        self.nodes.clear();
+        self.open.clear();
+        let earliest = table.earliest_rest(query.goal);
+        let h = |v: u32| u32::from(query.dist[v as usize]);
+        let start_f = h(query.start).max(earliest);
+        if start_f > query.bound || query.dist[query.start as usize] == UNREACHABLE {
+            return Err(NoPath::Bound);
+        }
+        self.mark(query.start as usize);
+        self.nodes.push((query.start, 0, NONE));
+        self.open.push(Reverse((start_f, h(query.start), 0)));
+        while let Some(Reverse((_, _, id))) = self.open.pop() {
+            self.expanded += 1;
+            if self.expanded % 256 == 0 && clock.expired() {
+                return Err(NoPath::Timeout);
+            }
+            let (v, t, _) = self.nodes[id as usize];
+            if v == query.goal && t >= earliest {
+                return Ok(self.path(id));
+            }
+            let t1 = t + 1;
+            let wait = std::iter::once(v);
+            for u in query.adj[v as usize].iter().copied().chain(wait) {
+                if query.dist[u as usize] == UNREACHABLE {
+                    continue;
+                }
+                let f = (t1 + h(u)).max(earliest);
+                let key = t1 as usize * cells + u as usize;
+                if f > query.bound || self.seen.get(key) == Some(&self.stamp) || table.at(u, t1) != NONE {
+                    continue;
+                }
+                if u != v {
+                    let other = table.moving(u, t);
+                    if other != NONE && table.moving(v, t1) == other {
+                        continue; // swap
+                    }
+                }
+                self.mark(key);
+                let node = self.nodes.len() as u32;
+                self.nodes.push((u, t1, id));
+                self.open.push(Reverse((f, h(u), node)));
+            }
+        }
+        Err(NoPath::Bound)
+    }
+
+    fn mark(&mut self, key: usize) {
+        if self.seen.len() <= key {
+            self.seen.resize(key + 1, 0);
+        }
+        self.seen[key] = self.stamp;
+    }
+
+    /// The cells from the start to node `id`.
+    fn path(&self, mut id: u32) -> Vec<u32> {
+        let mut path = Vec::with_capacity(self.nodes[id as usize].1 as usize + 1);
+        while id != NONE {
+            let (v, _, parent) = self.nodes[id as usize];
+            path.push(v);
+            id = parent;
+        }
+        path.reverse();
+        path
+    }
+}
+
+/// The refinement's state: the paths, their table, and the destroy heuristics' state.
+struct Lns {
+    adj: Vec<Vec<u32>>,
+    /// `dist[i][v]`: distance from cell `v` to agent i's goal.
+    dist: Vec<Vec<u16>>,
+    starts: Vec<u32>,
+    goals: Vec<u32>,
+    /// Per agent: its path up to its arrival.
+    paths: Vec<Vec<u32>>,
+    table: Table,
+    astar: Astar,
+    soc: usize,
+    lower_bound: usize,
+    /// Cells of three or more free neighbours (every free cell on a map without any).
+    intersections: Vec<u32>,
+    weights: [f64; 3],
+    /// Agents the agent-based heuristic picked since its last reset.
+    tabu: Vec<bool>,
+    /// Scratch: agents in the neighbourhood being built.
+    chosen: Vec<bool>,
+    rng: ChaCha8Rng,
+}
+
+impl Lns {
+    fn new(grid: &HostGrid, instance: &Instance, plan: &Plan, dist: Vec<Vec<u16>>, seed: u64) -> Self {
+        let adj = adjacency(grid);
+        let goals = indices(grid, instance.goals());
+        let starts = indices(grid, instance.starts());
+        let n = goals.len();
+        let mut table = Table::new(grid.cell_count());
+        let paths: Vec<Vec<u32>> = plan
+            .paths
+            .iter()
+            .zip(&goals)
+            .map(|(path, &goal)| {
+                let mut path = indices(grid, path);
+                let arrival = path.iter().rposition(|&v| v != goal).map_or(0, |t| t + 1);
+                path.truncate(arrival + 1);
+                path
+            })
+            .collect();
+        for (i, path) in paths.iter().enumerate() {
+            table.insert(i as u32, path);
+        }
+        let soc = paths.iter().map(|p| p.len() - 1).sum();
+        let lower_bound = (0..n).map(|i| usize::from(dist[i][starts[i] as usize])).sum();
+        let mut intersections: Vec<u32> = (0..adj.len() as u32).filter(|&v| adj[v as usize].len() >= 3).collect();
+        if intersections.is_empty() {
+            intersections = (0..adj.len() as u32).filter(|&v| !adj[v as usize].is_empty()).collect();
+        }
+        Lns {
+            adj,
+            dist,
+            starts,
+            goals,
+            paths,
+            table,
+            astar: Astar::default(),
+            soc,
+            lower_bound,
+            intersections,
+            weights: [1.0; 3],
+            tabu: vec![false; n],
+            chosen: vec![false; n],
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    fn cost(&self, agent: usize) -> u32 {
+        (self.paths[agent].len() - 1) as u32
+    }
+
+    fn lower(&self, agent: usize) -> u32 {
+        u32::from(self.dist[agent][self.starts[agent] as usize])
+    }
+
+    /// One destroy-and-repair iteration with a neighbourhood of about `size` agents; returns the
+    /// drop of the sum of costs (0 when the old paths were kept), `None` when no agent is delayed.
+    fn iterate(&mut self, size: usize, clock: &Deadline) -> Option<usize> {
+        let total: f64 = self.weights.iter().sum();
+        let mut pick = self.rng.random::<f64>() * total;
+        let mut which = DESTROYS.len() - 1;
+        for (k, &w) in self.weights.iter().enumerate() {
+            if pick < w {
+                which = k;
+                break;
+            }
+            pick -= w;
+        }
+        let mut agents = match DESTROYS[which] {
+            Destroy::Random => rand::seq::index::sample(&mut self.rng, self.paths.len(), size)
+                .into_iter()
+                .map(|i| i as u32)
+                .collect(),
+            Destroy::Agent => self.agent_based(size)?,
+            Destroy::Map => self.map_based(size),
+        };
+        agents.shuffle(&mut self.rng);
+        let gain = self.repair(&agents, clock);
+        let w = &mut self.weights[which];
+        *w = ((1.0 - REACTION) * *w + REACTION * gain as f64).max(MIN_WEIGHT);
+        Some(gain)
+    }
+
+    /// Replans `agents` in order against the others; keeps the new paths if their costs sum to
+    /// less than the old ones', else restores the old. Returns the drop.
+    fn repair(&mut self, agents: &[u32], clock: &Deadline) -> usize {
+        let old: Vec<Vec<u32>> = agents
+            .iter()
+            .map(|&i| std::mem::take(&mut self.paths[i as usize]))
+            .collect();
+        for path in &old {
+            self.table.remove(path);
+        }
+        let old_cost: u32 = old.iter().map(|p| (p.len() - 1) as u32).sum();
+        let mut later: u32 = agents.iter().map(|&i| self.lower(i as usize)).sum();
+        let mut new_cost = 0;
+        let mut planned = 0;
+        for &i in agents {
+            let i = i as usize;
+            later -= self.lower(i);
+            // The neighbourhood must end at least one below its old cost.
+            let Some(bound) = old_cost.checked_sub(1 + new_cost + later) else {
+                break;
+            };
+            let query = Query {
+                adj: &self.adj,
+                dist: &self.dist[i],
+                start: self.starts[i],
+                goal: self.goals[i],
+                bound,
+            };
+            let Ok(path) = self.astar.search(&query, &self.table, clock) else {
+                break;
+            };
+            new_cost += (path.len() - 1) as u32;
+            self.table.insert(i as u32, &path);
+            self.paths[i] = path;
+            planned += 1;
+        }
+        if planned == agents.len() {
+            let gain = (old_cost - new_cost) as usize;
+            self.soc -= gain;
+            return gain;
+        }
+        for &i in &agents[..planned] {
+            self.table.remove(&self.paths[i as usize]);
+        }
+        for (&i, path) in agents.iter().zip(old) {
+            self.table.insert(i, &path);
+            self.paths[i as usize] = path;
+        }
+        0
+    }
+
+    /// The most delayed agent not picked since the last reset (the tabu list resets when every
+    /// delayed agent has been picked), and the agents in its way; `None` when none is delayed.
+    fn agent_based(&mut self, size: usize) -> Option<Vec<u32>> {
+        let delayed = |lns: &Lns, i: usize| lns.cost(i) > lns.lower(i);
+        let most_delayed = |lns: &Lns| {
+            (0..lns.paths.len())
+                .filter(|&i| !lns.tabu[i] && delayed(lns, i))
+                .max_by_key(|&i| (lns.cost(i) - lns.lower(i), Reverse(i)))
+        };
+        let agent = match most_delayed(self) {
+            Some(agent) => agent,
+            None => {
+                self.tabu.fill(false);
+                most_delayed(self)?
+            }
+        };
+        self.tabu[agent] = true;
+        let cost = self.cost(agent);
+        let mut agents = vec![agent as u32];
+        self.chosen[agent] = true;
+        let mut options = Vec::with_capacity(5);
+        for _ in 0..size * WALKS_PER_AGENT {
+            if agents.len() >= size {
+                break;
+            }
+            // A walk through points from which the agent could still arrive before `cost`.
+            let mut t = self.rng.random_range(0..cost);
+            let mut v = self.paths[agent][t as usize];
+            while t < cost && agents.len() < size {
+                options.clear();
+                let wait = std::iter::once(v);
+                options.extend(
+                    self.adj[v as usize]
+                        .iter()
+                        .copied()
+                        .chain(wait)
+                        .filter(|&u| t + 1 + u32::from(self.dist[agent][u as usize]) < cost),
+                );
+                let Some(&u) = options.choose(&mut self.rng) else {
+                    break;
+                };
+                (v, t) = (u, t + 1);
+                let other = self.table.at(v, t);
+                if other != NONE && !self.chosen[other as usize] {
+                    self.chosen[other as usize] = true;
+                    agents.push(other);
+                }
+            }
+        }
+        for &i in &agents {
+            self.chosen[i as usize] = false;
+        }
+        Some(agents)
+    }
+
+    /// The agents visiting the cells nearest a random intersection, nearest cells first (in time
+    /// order on each cell), up to `size`.
+    fn map_based(&mut self, size: usize) -> Vec<u32> {
+        let mut agents = Vec::with_capacity(size);
+        let Some(&centre) = self.intersections.choose(&mut self.rng) else {
+            return agents;
+        };
+        let mut queue = VecDeque::from([centre]);
+        let mut visited = vec![centre];
+        while let Some(v) = queue.pop_front() {
+            let resting = self.table.resting[v as usize].1;
+            let visitors = (0..self.table.horizon())
+                .map(|t| self.table.moving(v, t))
+                .chain(std::iter::once(resting));
+            for other in visitors {
+                if other != NONE && !self.chosen[other as usize] && agents.len() < size {
+                    self.chosen[other as usize] = true;
+                    agents.push(other);
+                }
+            }
+            if agents.len() >= size {
+                break;
+            }
+            for &u in &self.adj[v as usize] {
+                if visited.len() < MAP_CELLS && !visited.contains(&u) {
+                    visited.push(u);
+                    queue.push_back(u);
+                }
+            }
+        }
+        for &i in &agents {
+            self.chosen[i as usize] = false;
+        }
+        agents
+    }
+
+    /// The paths as a plan, each padded with its goal to the longest one's length.
+    fn plan(&self, grid: &HostGrid) -> Plan {
+        let len = self.paths.iter().map(Vec::len).max().unwrap_or(1);
+        let paths = self
+            .paths
+            .iter()
+            .zip(&self.goals)
+            .map(|(path, &goal)| {
+                path.iter()
+                    .copied()
+                    .chain(std::iter::repeat(goal))
+                    .take(len)
+                    .map(|v| cell_of(grid, v))
+                    .collect()
+            })
+            .collect();
+        Plan { paths }
+    }
+}
