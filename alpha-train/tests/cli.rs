@@ -359,10 +359,11 @@ fn solve_writes_a_plan_that_the_simulator_executes() {
         ])
         .assert()
         .success();
-    for solver in ["lacam", "lacam-star", "odrm"] {
+    for solver in ["lacam", "lacam-star", "lacam-lns", "odrm"] {
         let out = alpha()
             .args([
                 "solve",
+                "--anytime-log",
                 "--map",
                 &d("m.map"),
                 "--scen",
@@ -380,10 +381,26 @@ fn solve_writes_a_plan_that_the_simulator_executes() {
             "{solver}: {}",
             String::from_utf8_lossy(&out.stderr)
         );
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(stdout.contains("sum of costs"), "{solver}");
+        // The anytime log: `time_s sum_of_costs` rows, each better than the one before, the last
+        // one the plan's.
+        let log: Vec<(f64, u64)> = stdout
+            .lines()
+            .skip_while(|l| *l != "time_s sum_of_costs")
+            .skip(1)
+            .map_while(|l| {
+                let (t, c) = l.split_once(' ')?;
+                Some((t.parse().ok()?, c.parse().ok()?))
+            })
+            .collect();
+        assert!(!log.is_empty(), "{solver}: no anytime log in {stdout}");
         assert!(
-            String::from_utf8_lossy(&out.stdout).contains("sum of costs"),
-            "{solver}"
+            log.windows(2).all(|w| w[0].0 <= w[1].0 && w[1].1 < w[0].1),
+            "{solver}: {log:?}"
         );
+        let last = log[log.len() - 1].1;
+        assert!(stdout.contains(&format!("sum of costs {last} ")), "{solver}: {stdout}");
         let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d("plan.json")).unwrap()).unwrap();
         assert_eq!(json["solved"], true);
         let paths = json["paths"].as_array().unwrap();

@@ -59,6 +59,9 @@ pub enum ExpertArg {
     /// LaCAM*: LaCAM refined until the time limit (near-optimal sum of costs; the plans, and so
     /// the file, depend on how far the refinement got).
     LacamStar,
+    /// LaCAM refined by LNS until the time limit (like lacam-star, the plans depend on how far
+    /// the refinement got).
+    LacamLns,
     /// ODrM* inflated by --eps: near-optimal, reproducible, slow for large teams.
     Odrm,
 }
@@ -136,6 +139,7 @@ fn generate(args: GenArgs, out: &mut String) -> anyhow::Result<()> {
         expert: match args.expert {
             ExpertArg::Lacam => Expert::Lacam,
             ExpertArg::LacamStar => Expert::LacamStar,
+            ExpertArg::LacamLns => Expert::LacamLns,
             ExpertArg::Odrm => Expert::Odrm { eps: args.eps },
         },
         time_limit: args.time_limit,

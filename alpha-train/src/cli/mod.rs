@@ -261,6 +261,9 @@ enum PolicyName {
     /// Execute a LaCAM* plan (the instance is solved first, within `--time-limit`).
     #[value(name = "expert:lacam-star")]
     ExpertLacamStar,
+    /// Execute a plan of LaCAM refined by LNS (solved first, within `--time-limit`).
+    #[value(name = "expert:lacam-lns")]
+    ExpertLacamLns,
     /// Execute a LaCAM plan.
     #[value(name = "expert:lacam")]
     ExpertLacam,
@@ -275,6 +278,7 @@ impl PolicyName {
         match self {
             PolicyName::ShortestPath | PolicyName::Pibt => None,
             PolicyName::ExpertLacamStar => Some(SolverName::LacamStar),
+            PolicyName::ExpertLacamLns => Some(SolverName::LacamLns),
             PolicyName::ExpertLacam => Some(SolverName::Lacam),
             PolicyName::ExpertOdrm => Some(SolverName::Odrm),
         }
@@ -335,7 +339,7 @@ fn make_policy(
         };
         return Ok((policy, None));
     };
-    let report = solve::run_solver(solver, grid, instance, EXPERT_ODRM_EPS, time_limit, 0)?;
+    let report = solve::run_solver(solver, grid, instance, EXPERT_ODRM_EPS, time_limit, 0, &mut |_| {})?;
     match report.outcome {
         SolveOutcome::Solved(plan) => Ok((Box::new(PlanPolicy::new(grid, instance, plan)?), None)),
         SolveOutcome::Timeout => Ok((Box::new(Stay), Some(PlannerFailure::Timeout(time_limit)))),

@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use alpha_core::HostGrid;
-use alpha_train::expert::validate::{metrics, validate};
+use alpha_train::expert::lns::{self, Improvement, LnsConfig};
+use alpha_train::expert::validate::metrics;
 use alpha_train::expert::{SolveOutcome, SolveReport, lacam, odrm};
 use alpha_train::instance::Instance;
 use alpha_train::movingai::Scenario;
@@ -23,6 +24,8 @@ pub enum SolverName {
     Lacam,
     /// LaCAM*: LaCAM, then anytime refinement of the sum of costs until the time limit.
     LacamStar,
+    /// LaCAM's first plan refined by large neighbourhood search (MAPF-LNS) until the time limit.
+    LacamLns,
 }
 
 /// The arguments of `solve`.
@@ -42,6 +45,10 @@ pub struct Args {
     /// Seed of the planner's random tie-breaks (LaCAM).
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Print `time_s sum_of_costs` each time the plan improves (for lacam-lns: the first plan and
+    /// every improvement; the other planners report their one plan).
+    #[arg(long)]
+    anytime_log: bool,
     /// Write `{"solved": bool, "paths": [[[row, col], ...], ...]}` and the metrics here.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -76,7 +83,8 @@ pub struct SweepArgs {
     seed: u64,
 }
 
-/// Runs the chosen planner; a returned plan has passed the validator.
+/// Runs the chosen planner; a returned plan has passed the validator. `observer` hears every
+/// improvement of an anytime planner that reports them (lacam-lns), else the one plan found.
 pub fn run_solver(
     solver: SolverName,
     grid: &HostGrid,
@@ -84,6 +92,7 @@ pub fn run_solver(
     eps: f64,
     time_limit: Duration,
     seed: u64,
+    observer: &mut dyn FnMut(Improvement),
 ) -> anyhow::Result<SolveReport> {
     let report = match solver {
         SolverName::Odrm => odrm::solve(grid, instance, &odrm::OdrmConfig { eps, time_limit }),
@@ -95,9 +104,16 @@ pub fn run_solver(
             };
             lacam::solve(grid, instance, &config)
         }
+        SolverName::LacamLns => lns::solve(grid, instance, &LnsConfig::new(time_limit, seed), observer),
     };
     if let SolveOutcome::Solved(plan) = &report.outcome {
-        validate(grid, instance, plan).context("the planner returned an invalid plan")?;
+        let m = metrics(grid, instance, plan).context("the planner returned an invalid plan")?;
+        if solver != SolverName::LacamLns {
+            observer(Improvement {
+                elapsed: report.elapsed,
+                sum_of_costs: m.sum_of_costs,
+            });
+        }
     }
     Ok(report)
 }
@@ -105,7 +121,16 @@ pub fn run_solver(
 /// Runs `solve`.
 pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
     let (grid, instance) = args.instance.load()?;
-    let report = run_solver(args.solver, &grid, &instance, args.eps, args.time_limit, args.seed)?;
+    let mut log = Vec::new();
+    let report = run_solver(
+        args.solver,
+        &grid,
+        &instance,
+        args.eps,
+        args.time_limit,
+        args.seed,
+        &mut |step| log.push(step),
+    )?;
     let time = report.elapsed.as_secs_f64();
     let (solved, paths, metrics) = match &report.outcome {
         SolveOutcome::Solved(plan) => (true, plan.paths.clone(), Some(metrics(&grid, &instance, plan)?)),
@@ -120,6 +145,12 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
         args.instance.agents,
         args.solver
     );
+    if args.anytime_log {
+        outln!(out, "time_s sum_of_costs");
+        for step in &log {
+            outln!(out, "{:.4} {}", step.elapsed.as_secs_f64(), step.sum_of_costs);
+        }
+    }
     match (&report.outcome, &metrics) {
         (SolveOutcome::Solved(_), Some(m)) => outln!(
             out,
@@ -181,7 +212,15 @@ pub fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
                 let scen = Scenario::read(&args.maps_dir.join(format!("{name}-random-{k}.scen")))?;
                 scen.validate(&grid)?;
                 let instance = scen.instance(&grid, agents)?;
-                let report = run_solver(args.solver, &grid, &instance, args.eps, args.time_limit, args.seed)?;
+                let report = run_solver(
+                    args.solver,
+                    &grid,
+                    &instance,
+                    args.eps,
+                    args.time_limit,
+                    args.seed,
+                    &mut |_| {},
+                )?;
                 times.push(report.elapsed.as_secs_f64());
                 if let SolveOutcome::Solved(plan) = &report.outcome {
                     let m = metrics(&grid, &instance, plan)?;

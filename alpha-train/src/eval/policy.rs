@@ -21,6 +21,8 @@ pub enum Expert {
     Lacam,
     /// LaCAM*, refined until the time limit.
     LacamStar,
+    /// LaCAM refined by LNS until the time limit.
+    LacamLns,
     /// ODrM* with inflation [`EXPERT_ODRM_EPS`].
     Odrm,
 }
@@ -29,11 +31,12 @@ pub enum Expert {
 pub const EXPERT_ODRM_EPS: f64 = 2.0;
 
 impl Expert {
-    /// The `expert:` suffix: `lacam`, `lacam-star` or `odrm`.
+    /// The `expert:` suffix: `lacam`, `lacam-star`, `lacam-lns` or `odrm`.
     pub const fn as_str(self) -> &'static str {
         match self {
             Expert::Lacam => "lacam",
             Expert::LacamStar => "lacam-star",
+            Expert::LacamLns => "lacam-lns",
             Expert::Odrm => "odrm",
         }
     }
@@ -67,7 +70,7 @@ pub enum PolicySpec {
 
 /// The `--policy` values, for messages.
 pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt, expert:lacam, expert:lacam-star, \
-     expert:odrm or model:FILE[@f32|@int8][@greedy|@sampled:SEED][@none|@veto|@pibt]";
+     expert:lacam-lns, expert:odrm or model:FILE[@f32|@int8][@greedy|@sampled:SEED][@none|@veto|@pibt]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
@@ -82,6 +85,7 @@ impl PolicySpec {
             "pibt" | "shortest-path@pibt" => return Ok(PolicySpec::ShortestPath(Shield::Pibt)),
             "expert:lacam" => return Ok(PolicySpec::Expert(Expert::Lacam)),
             "expert:lacam-star" => return Ok(PolicySpec::Expert(Expert::LacamStar)),
+            "expert:lacam-lns" => return Ok(PolicySpec::Expert(Expert::LacamLns)),
             "expert:odrm" => return Ok(PolicySpec::Expert(Expert::Odrm)),
             _ => {}
         }

@@ -17,7 +17,7 @@ use super::policy::{EXPERT_ODRM_EPS, Expert, LoadedPolicy, PolicySpec};
 use super::suite::{EpisodeSpec, Suite, SuiteError};
 use crate::episode::{Episode, EpisodeError, RecordedStep, run_episode};
 use crate::expert::plan_policy::PlanPolicy;
-use crate::expert::{SolveOutcome, lacam, odrm};
+use crate::expert::{SolveOutcome, lacam, lns, odrm};
 use crate::features::MapFeatures;
 use crate::file::{self, FileError};
 use crate::instance::Instance;
@@ -449,6 +449,7 @@ fn run_job(
                         seed: 0,
                     },
                 ),
+                Expert::LacamLns => lns::solve(&grid, &instance, &lns::LnsConfig::new(time_limit, 0), &mut |_| {}),
             };
             row.planner_s = report.elapsed.as_secs_f64();
             let mut p: Box<dyn Policy> = match report.outcome {
