@@ -298,9 +298,18 @@ struct Astar {
     stamp: u32,
     /// Generated states: cell, time, parent (index into `nodes`).
     nodes: Vec<(u32, u32, u32)>,
-    /// (f, h, node), smallest first; the node index breaks ties first-generated first.
-    open: BinaryHeap<Reverse<(u32, u32, u32)>>,
+    /// [`open_key`]s, smallest first.
+    open: BinaryHeap<Reverse<u64>>,
     expanded: u64,
+}
+
+/// The latest arrival a search considers (times and f-values fit 16 bits of an [`open_key`]).
+const MAX_TIME: u32 = 0xFFFF;
+
+/// The open list's order of a state: lowest `f` first, then the latest time (the deepest state,
+/// nearest its goal), then the first generated. `f` and `time` are at most [`MAX_TIME`].
+fn open_key(f: u32, time: u32, node: u32) -> u64 {
+    (u64::from(f) << 48) | (u64::from(MAX_TIME - time) << 32) | u64::from(node)
 }
 
 /// Why a search found no path.
@@ -336,14 +345,16 @@ impl Astar {
         self.open.clear();
         let earliest = table.earliest_rest(query.goal);
         let h = |v: u32| u32::from(query.dist[v as usize]);
+        let bound = query.bound.min(MAX_TIME);
         let start_f = h(query.start).max(earliest);
-        if start_f > query.bound || query.dist[query.start as usize] == UNREACHABLE {
+        if start_f > bound || query.dist[query.start as usize] == UNREACHABLE {
             return Err(NoPath::Bound);
         }
         self.mark(query.start as usize);
         self.nodes.push((query.start, 0, NONE));
-        self.open.push(Reverse((start_f, h(query.start), 0)));
-        while let Some(Reverse((_, _, id))) = self.open.pop() {
+        self.open.push(Reverse(open_key(start_f, 0, 0)));
+        while let Some(Reverse(entry)) = self.open.pop() {
+            let id = entry as u32; // the low 32 bits: the node
             self.expanded += 1;
             if self.expanded % 256 == 0 && clock.expired() {
                 return Err(NoPath::Timeout);
@@ -360,7 +371,7 @@ impl Astar {
                 }
                 let f = (t1 + h(u)).max(earliest);
                 let key = t1 as usize * cells + u as usize;
-                if f > query.bound || self.seen.get(key) == Some(&self.stamp) || table.at(u, t1) != NONE {
+                if f > bound || self.seen.get(key) == Some(&self.stamp) || table.at(u, t1) != NONE {
                     continue;
                 }
                 if u != v {
@@ -372,7 +383,7 @@ impl Astar {
                 self.mark(key);
                 let node = self.nodes.len() as u32;
                 self.nodes.push((u, t1, id));
-                self.open.push(Reverse((f, h(u), node)));
+                self.open.push(Reverse(open_key(f, t1, node)));
             }
         }
         Err(NoPath::Bound)
