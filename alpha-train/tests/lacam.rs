@@ -3,7 +3,7 @@
 use std::time::Duration;
 
 use alpha_core::{Cell, HostGrid};
-use alpha_train::expert::lacam::{LacamConfig, solve};
+use alpha_train::expert::lacam::{LacamConfig, solve, solve_observed};
 use alpha_train::expert::{Plan, SolveOutcome};
 use alpha_train::instance::{Instance, InstanceError};
 
@@ -238,4 +238,25 @@ fn star_no_worse_than_plain() {
         eprintln!("{map} scen {scen} {agents}: LaCAM {cp}, LaCAM* {cs}");
         assert!(cs <= cp, "{map}: LaCAM* {cs} > LaCAM {cp}");
     }
+}
+
+#[test]
+fn lacam_star_reports_each_better_plan_and_returns_the_last() {
+    let (grid, instance) = benchmark_instance("room-32-32-4", 1, 32);
+    let mut heard = Vec::new();
+    let report = solve_observed(&grid, &instance, &config(true, 500, 1), &mut |step| {
+        heard.push(step.sum_of_costs);
+    });
+    let SolveOutcome::Solved(plan) = report.outcome else {
+        panic!("{:?}", report.outcome);
+    };
+    validate(&grid, &instance, &plan);
+    assert!(heard.len() >= 2, "the refinement improved nothing: {heard:?}");
+    assert!(heard.windows(2).all(|w| w[1] < w[0]), "{heard:?}");
+    assert_eq!(heard.last(), Some(&sum_of_costs(&plan)));
+    let mut first = Vec::new();
+    solve_observed(&grid, &instance, &config(false, 500, 1), &mut |step| {
+        first.push(step.sum_of_costs)
+    });
+    assert_eq!(first.len(), 1, "LaCAM reports its one plan");
 }

@@ -7,10 +7,10 @@ use std::time::Duration;
 use alpha_core::{Cell, HostGrid};
 use alpha_train::expert::deadline::Deadline;
 use alpha_train::expert::lacam::{self, LacamConfig};
-use alpha_train::expert::lns::{self, Improvement, LnsConfig, Refined, refine};
+use alpha_train::expert::lns::{self, LnsConfig, Refined, refine};
 use alpha_train::expert::odrm::{self, OdrmConfig};
 use alpha_train::expert::validate::{PlanError, metrics, validate};
-use alpha_train::expert::{Plan, SolveOutcome};
+use alpha_train::expert::{Improvement, Plan, SolveOutcome};
 use alpha_train::instance::Instance;
 
 mod common;

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use alpha_core::HostGrid;
-use alpha_train::expert::lns::{self, Improvement, LnsConfig};
+use alpha_train::expert::lns::{self, LnsConfig};
 use alpha_train::expert::validate::metrics;
-use alpha_train::expert::{SolveOutcome, SolveReport, lacam, odrm};
+use alpha_train::expert::{Improvement, SolveOutcome, SolveReport, lacam, odrm};
 use alpha_train::instance::Instance;
 use alpha_train::movingai::Scenario;
 use anyhow::Context;
@@ -45,8 +45,8 @@ pub struct Args {
     /// Seed of the planner's random tie-breaks (LaCAM).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Print `time_s sum_of_costs` each time the plan improves (for lacam-lns: the first plan and
-    /// every improvement; the other planners report their one plan).
+    /// Print `time_s sum_of_costs` each time the plan improves (the first plan, then every better
+    /// one of lacam-star and lacam-lns; odrm reports its one plan).
     #[arg(long)]
     anytime_log: bool,
     /// Write `{"solved": bool, "paths": [[[row, col], ...], ...]}` and the metrics here.
@@ -83,8 +83,8 @@ pub struct SweepArgs {
     seed: u64,
 }
 
-/// Runs the chosen planner; a returned plan has passed the validator. `observer` hears every
-/// improvement of an anytime planner that reports them (lacam-lns), else the one plan found.
+/// Runs the chosen planner; a returned plan has passed the validator. `observer` hears the first
+/// plan and every improvement of the LaCAM planners, and ODrM*'s one plan.
 pub fn run_solver(
     solver: SolverName,
     grid: &HostGrid,
@@ -102,13 +102,13 @@ pub fn run_solver(
                 time_limit,
                 seed,
             };
-            lacam::solve(grid, instance, &config)
+            lacam::solve_observed(grid, instance, &config, observer)
         }
         SolverName::LacamLns => lns::solve(grid, instance, &LnsConfig::new(time_limit, seed), observer),
     };
     if let SolveOutcome::Solved(plan) = &report.outcome {
         let m = metrics(grid, instance, plan).context("the planner returned an invalid plan")?;
-        if solver != SolverName::LacamLns {
+        if solver == SolverName::Odrm {
             observer(Improvement {
                 elapsed: report.elapsed,
                 sum_of_costs: m.sum_of_costs,

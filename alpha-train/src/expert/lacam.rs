@@ -27,7 +27,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::deadline::Deadline;
 use super::graph::{adjacency, cell_of, indices};
-use super::{Plan, SolveOutcome, SolveReport};
+use super::{Improvement, Plan, SolveOutcome, SolveReport};
 use crate::instance::{Instance, InstanceError};
 use crate::policy::GoalFields;
 
@@ -88,11 +88,28 @@ impl Node {
 /// [`SolveOutcome::InvalidInstance`] when `instance` does not fit `grid` ([`Instance::check`]).
 /// `expanded` counts low-level nodes popped.
 pub fn solve(grid: &HostGrid, instance: &Instance, config: &LacamConfig) -> SolveReport {
+    solve_observed(grid, instance, config, &mut |_| {})
+}
+
+/// [`solve`], with `observer` hearing the first solution and, for LaCAM\*, every plan of a lower
+/// sum of costs the refinement finds.
+pub fn solve_observed(
+    grid: &HostGrid,
+    instance: &Instance,
+    config: &LacamConfig,
+    observer: &mut dyn FnMut(Improvement),
+) -> SolveReport {
     let clock = Deadline::after(config.time_limit);
     let mut expanded = 0;
     let outcome = match Search::setup(grid, instance, config.seed, &clock) {
         Setup::Ready(mut search) => {
-            let outcome = search.run(grid, config.star, &clock, &mut expanded);
+            let mut heard = Heard {
+                observer,
+                g: u64::MAX,
+                sum_of_costs: usize::MAX,
+                chain: Vec::new(),
+            };
+            let outcome = search.run(grid, config.star, &clock, &mut expanded, &mut heard);
             // Freeing a long LaCAM* search (millions of small allocations) takes ~0.1 s: do it
             // off the caller's clock so the time limit holds (inline if no thread can start).
             let _ = std::thread::Builder::new().spawn(move || drop(search));
@@ -107,6 +124,17 @@ pub fn solve(grid: &HostGrid, instance: &Instance, config: &LacamConfig) -> Solv
         elapsed: clock.elapsed(),
         expanded,
     }
+}
+
+/// The best plan of a solve and its observer: the g-cost and the sum of costs of the last plan
+/// reported, and its chain of nodes, root first. A plan of a lower g-cost may cost more (g counts
+/// a wait on the goal as free even when the agent leaves it later), so the solve returns this
+/// chain, not the last one found; the g-cost lets it skip plans that cannot be better.
+struct Heard<'a> {
+    observer: &'a mut dyn FnMut(Improvement),
+    g: u64,
+    sum_of_costs: usize,
+    chain: Vec<usize>,
 }
 
 enum Setup {
@@ -449,7 +477,41 @@ impl Search {
         }
     }
 
-    fn run(&mut self, grid: &HostGrid, star: bool, clock: &Deadline, expanded: &mut u64) -> SolveOutcome {
+    /// Reports the plan ending at node `goal` to `heard`, and keeps its chain there, if its
+    /// g-cost dropped and its sum of costs with it.
+    fn report(&self, goal: usize, clock: &Deadline, heard: &mut Heard) {
+        let g = self.nodes[goal].g;
+        if g >= heard.g {
+            return;
+        }
+        heard.g = g;
+        let chain = self.chain(goal);
+        let sum_of_costs = (0..self.goals.len())
+            .map(|i| {
+                chain
+                    .iter()
+                    .rposition(|&id| self.nodes[id].config[i] != self.goals[i])
+                    .map_or(0, |t| t + 1)
+            })
+            .sum();
+        if sum_of_costs < heard.sum_of_costs {
+            heard.sum_of_costs = sum_of_costs;
+            heard.chain = chain;
+            (heard.observer)(Improvement {
+                elapsed: clock.elapsed(),
+                sum_of_costs,
+            });
+        }
+    }
+
+    fn run(
+        &mut self,
+        grid: &HostGrid,
+        star: bool,
+        clock: &Deadline,
+        expanded: &mut u64,
+        heard: &mut Heard,
+    ) -> SolveOutcome {
         let root = self.add_node(self.starts.clone(), None, 0);
         let mut open = vec![root];
         let mut best: Option<usize> = None;
@@ -466,6 +528,7 @@ impl Search {
             }
             if best.is_none() && self.nodes[top].config == self.goals {
                 best = Some(top);
+                self.report(top, clock, heard);
                 if !star {
                     break;
                 }
@@ -489,6 +552,9 @@ impl Search {
                 self.pibt.to = next;
                 if star {
                     self.rewrite(top, known, best, &mut open, clock);
+                    if let Some(goal) = best {
+                        self.report(goal, clock, heard);
+                    }
                 }
                 let insert = if self.rng.random::<f64>() >= RESTART_RATE {
                     known
@@ -509,14 +575,14 @@ impl Search {
             }
         }
         match best {
-            Some(goal) => SolveOutcome::Solved(self.plan(grid, goal)),
+            Some(_) => SolveOutcome::Solved(self.plan(grid, &heard.chain)),
             None if timed_out => SolveOutcome::Timeout,
             None => SolveOutcome::NoSolution,
         }
     }
 
-    /// The plan ending at node `goal`, by backtracking parents.
-    fn plan(&self, grid: &HostGrid, goal: usize) -> Plan {
+    /// The nodes from the root to node `goal`, by backtracking parents.
+    fn chain(&self, goal: usize) -> Vec<usize> {
         let mut chain = vec![goal];
         let mut current = goal;
         while let Some(p) = self.nodes[current].parent {
@@ -524,6 +590,11 @@ impl Search {
             current = p;
         }
         chain.reverse();
+        chain
+    }
+
+    /// The plan of a chain of nodes, root first.
+    fn plan(&self, grid: &HostGrid, chain: &[usize]) -> Plan {
         let n = self.goals.len();
         let paths = (0..n)
             .map(|i| {

@@ -40,7 +40,7 @@ use super::deadline::Deadline;
 use super::graph::{adjacency, cell_of, indices};
 use super::lacam::{self, LacamConfig};
 use super::validate::{PlanError, validate};
-use super::{Plan, SolveOutcome, SolveReport};
+use super::{Improvement, Plan, SolveOutcome, SolveReport};
 use crate::instance::Instance;
 use crate::policy::GoalFields;
 
@@ -73,15 +73,6 @@ impl LnsConfig {
     }
 }
 
-/// A better plan found: when, and its sum of costs (as [`super::validate::metrics`] counts it).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Improvement {
-    /// Time since the solve (or, for [`refine`], its deadline) started.
-    pub elapsed: Duration,
-    /// The plan's sum of costs.
-    pub sum_of_costs: usize,
-}
-
 /// What [`refine`] returns.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Refined {
@@ -106,7 +97,7 @@ pub fn solve(
     observer: &mut dyn FnMut(Improvement),
 ) -> SolveReport {
     let clock = Deadline::after(config.time_limit);
-    let first = lacam::solve(
+    let first = lacam::solve_observed(
         grid,
         instance,
         &LacamConfig {
@@ -114,14 +105,11 @@ pub fn solve(
             time_limit: config.time_limit,
             seed: config.seed,
         },
+        observer,
     );
     let mut expanded = first.expanded;
     let outcome = match first.outcome {
         SolveOutcome::Solved(plan) => {
-            observer(Improvement {
-                elapsed: clock.elapsed(),
-                sum_of_costs: sum_of_costs(instance, &plan),
-            });
             // LaCAM's plans pass the validator, so `refine` accepts them; were one not to, it is
             // returned unrefined for the caller's validator to report.
             match refine(grid, instance, &plan, config, &clock, observer) {
@@ -181,15 +169,6 @@ pub fn refine(
         accepted,
         expanded: lns.astar.expanded,
     })
-}
-
-/// The sum of costs of a plan: per agent, the first time from which it stays on its goal.
-fn sum_of_costs(instance: &Instance, plan: &Plan) -> usize {
-    plan.paths
-        .iter()
-        .zip(instance.goals())
-        .map(|(path, &goal)| path.iter().rposition(|&c| c != goal).map_or(0, |t| t + 1))
-        .sum()
 }
 
 /// No agent.

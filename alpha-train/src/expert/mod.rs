@@ -47,6 +47,16 @@ pub enum SolveOutcome {
     InvalidInstance(InstanceError),
 }
 
+/// A better plan found by an anytime solver: when, and its sum of costs (as
+/// [`validate::metrics`] counts it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Improvement {
+    /// Time since the solve started.
+    pub elapsed: Duration,
+    /// The plan's sum of costs.
+    pub sum_of_costs: usize,
+}
+
 /// What a solver reports besides its outcome.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SolveReport {
