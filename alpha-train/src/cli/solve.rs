@@ -194,6 +194,7 @@ pub fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
         }
         maps.sort();
     }
+    let (solver, eps, time_limit, seed) = (args.solver, args.eps, args.time_limit, args.seed);
     let runs = maps.len() * args.agents.len() * args.scens.len();
     let bar = progress_bar(runs, "solves");
     outln!(
@@ -212,15 +213,7 @@ pub fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
                 let scen = Scenario::read(&args.maps_dir.join(format!("{name}-random-{k}.scen")))?;
                 scen.validate(&grid)?;
                 let instance = scen.instance(&grid, agents)?;
-                let report = run_solver(
-                    args.solver,
-                    &grid,
-                    &instance,
-                    args.eps,
-                    args.time_limit,
-                    args.seed,
-                    &mut |_| {},
-                )?;
+                let report = run_solver(solver, &grid, &instance, eps, time_limit, seed, &mut |_| {})?;
                 times.push(report.elapsed.as_secs_f64());
                 if let SolveOutcome::Solved(plan) = &report.outcome {
                     let m = metrics(&grid, &instance, plan)?;
