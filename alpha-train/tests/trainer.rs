@@ -210,3 +210,35 @@ fn a_network_table_with_k_8_trains_on_teams_of_16_and_its_export_carries_k() {
     let err = TrainConfig::parse(&text.replace("max_agents = 8", "max_agent = 8")).unwrap_err();
     assert!(err.contains("max_agent"), "an unknown field is named: {err}");
 }
+
+/// The training configurations in `fixtures/train` (and its folders) are the documented
+/// commands of the README: every one must parse. The size study's larger network needs the
+/// `large-network` capacities and is refused without them.
+#[test]
+fn every_training_configuration_in_fixtures_parses() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/train");
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(&root).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            files.extend(std::fs::read_dir(&path).unwrap().map(|e| e.unwrap().path()));
+        } else {
+            files.push(path);
+        }
+    }
+    files.retain(|p| p.extension().is_some_and(|e| e == "toml"));
+    assert!(files.len() >= 5, "{files:?}");
+    for file in files {
+        let text = std::fs::read_to_string(&file).unwrap();
+        let parsed = TrainConfig::parse(&text);
+        if text.contains("embed = 128") && !cfg!(feature = "large-network") {
+            assert!(
+                parsed.is_err(),
+                "{}: d = 128 parsed without large-network",
+                file.display()
+            );
+        } else {
+            parsed.unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+        }
+    }
+}
