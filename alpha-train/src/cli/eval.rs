@@ -103,14 +103,14 @@ struct RunArgs {
     #[command(flatten)]
     suite: SuiteArgs,
     /// A policy to evaluate; repeat for a row per policy: shortest-path (optionally @veto, or
-    /// @pibt, which is pibt), pibt (plain PIBT), expert:lacam, expert:lacam-star, expert:odrm,
-    /// or model:FILE with options @f32 / @int8 (default int8), @greedy / @sampled:SEED or
-    /// @sampled:SEED:T (the logits divided by the temperature T before the draw, default 1;
-    /// below 1 closer to greedy; default greedy) and the shield: @none (the robots' own checker off, the simulator settles
-    /// conflicts: the paper's environment; alias @paper) / @veto (default: each robot's checker
-    /// turns a conflicting move into a wait, as deployed today; alias @onboard) / @pibt
-    /// (CS-PIBT: one PIBT step over the actions ranked by the policy's probabilities), e.g.
-    /// model:alpha.blob@f32@pibt.
+    /// @pibt, which is pibt), pibt (plain PIBT), expert:lacam, expert:lacam-star,
+    /// expert:lacam-lns, expert:odrm, or model:FILE with options @f32 / @int8 (default int8),
+    /// @greedy / @sampled:SEED or @sampled:SEED:T (the logits divided by the temperature T
+    /// before the draw, default 1; below 1 closer to greedy; default greedy) and the shield:
+    /// @none (the robots' own checker off, the simulator settles conflicts: the paper's
+    /// environment; alias @paper) / @veto (default: each robot's checker turns a conflicting
+    /// move into a wait, as deployed today; alias @onboard) / @pibt (CS-PIBT: one PIBT step over
+    /// the actions ranked by the policy's probabilities), e.g. model:alpha.blob@f32@pibt.
     #[arg(long, required = true, value_parser = PolicySpec::parse)]
     policy: Vec<PolicySpec>,
     /// Planning time limit of each expert: policy, per episode (default 10s); a timeout is a

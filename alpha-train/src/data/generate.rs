@@ -15,7 +15,7 @@ use super::stats::LabelStats;
 use crate::eval::run::Shard;
 use crate::expert::plan_policy::PlanPolicy;
 use crate::expert::validate::PlanError;
-use crate::expert::{Plan, SolveOutcome, lacam, lns, odrm};
+use crate::expert::{Plan, SolveOutcome, SolveReport, lacam, lns, odrm};
 use crate::features::{ObserveError, TeamObserver};
 use crate::generate::{GenerateError, MapKind, generate};
 use crate::instance::{Instance, InstanceError, SampleError, sample_instance};
@@ -43,7 +43,12 @@ pub enum Expert {
 impl Expert {
     /// Solves `instance` within `time_limit`; `seed` seeds LaCAM's tie-breaks.
     pub fn solve(&self, grid: &HostGrid, instance: &Instance, time_limit: Duration, seed: u64) -> SolveOutcome {
-        let report = match *self {
+        self.plan(grid, instance, time_limit, seed).outcome
+    }
+
+    /// [`solve`](Self::solve) with the planner's whole report (its time, for the evaluation).
+    pub fn plan(&self, grid: &HostGrid, instance: &Instance, time_limit: Duration, seed: u64) -> SolveReport {
+        match *self {
             Expert::Odrm { eps } => odrm::solve(grid, instance, &odrm::OdrmConfig { eps, time_limit }),
             Expert::Lacam | Expert::LacamStar => lacam::solve(
                 grid,
@@ -55,8 +60,7 @@ impl Expert {
                 },
             ),
             Expert::LacamLns => lns::solve(grid, instance, &lns::LnsConfig::new(time_limit, seed), &mut |_| {}),
-        };
-        report.outcome
+        }
     }
 }
 

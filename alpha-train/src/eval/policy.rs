@@ -31,6 +31,16 @@ pub enum Expert {
 pub const EXPERT_ODRM_EPS: f64 = 2.0;
 
 impl Expert {
+    /// The planner this policy runs (ODrM\* at [`EXPERT_ODRM_EPS`]).
+    pub const fn planner(self) -> crate::data::Expert {
+        match self {
+            Expert::Lacam => crate::data::Expert::Lacam,
+            Expert::LacamStar => crate::data::Expert::LacamStar,
+            Expert::LacamLns => crate::data::Expert::LacamLns,
+            Expert::Odrm => crate::data::Expert::Odrm { eps: EXPERT_ODRM_EPS },
+        }
+    }
+
     /// The `expert:` suffix: `lacam`, `lacam-star`, `lacam-lns` or `odrm`.
     pub const fn as_str(self) -> &'static str {
         match self {

@@ -13,11 +13,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::episodes::{self, EpisodeOutcome, EpisodeRow, EpisodesError};
-use super::policy::{EXPERT_ODRM_EPS, Expert, LoadedPolicy, PolicySpec};
+use super::policy::{LoadedPolicy, PolicySpec};
 use super::suite::{EpisodeSpec, Suite, SuiteError};
 use crate::episode::{Episode, EpisodeError, RecordedStep, run_episode};
+use crate::expert::SolveOutcome;
 use crate::expert::plan_policy::PlanPolicy;
-use crate::expert::{SolveOutcome, lacam, lns, odrm};
 use crate::features::MapFeatures;
 use crate::file::{self, FileError};
 use crate::instance::Instance;
@@ -431,26 +431,7 @@ fn run_job(
         }
         PolicySpec::Expert(expert) => {
             let time_limit = policy.time_limit.unwrap_or_default();
-            let report = match expert {
-                Expert::Odrm => odrm::solve(
-                    &grid,
-                    &instance,
-                    &odrm::OdrmConfig {
-                        eps: EXPERT_ODRM_EPS,
-                        time_limit,
-                    },
-                ),
-                Expert::Lacam | Expert::LacamStar => lacam::solve(
-                    &grid,
-                    &instance,
-                    &lacam::LacamConfig {
-                        star: *expert == Expert::LacamStar,
-                        time_limit,
-                        seed: 0,
-                    },
-                ),
-                Expert::LacamLns => lns::solve(&grid, &instance, &lns::LnsConfig::new(time_limit, 0), &mut |_| {}),
-            };
+            let report = expert.planner().plan(&grid, &instance, time_limit, 0);
             row.planner_s = report.elapsed.as_secs_f64();
             let mut p: Box<dyn Policy> = match report.outcome {
                 SolveOutcome::Solved(plan) => {
