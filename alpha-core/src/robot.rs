@@ -9,7 +9,8 @@
 //! 2. [`Robot::step`]: builds the observation with [`observe`] (the one builder the simulator
 //!    and the trainer use), runs the [`Network`], keeps the LSTM state, and chooses the action:
 //!    greedy (highest logit) or sampled from the softmax of the logits, in both cases over the
-//!    valid actions only.
+//!    valid actions only, and ranks its actions for a PIBT shield ([`Decision::preferences`]);
+//!    a robot out of patience ([`RobotConfig::patience`]) ranks them by distance instead.
 //! 3. The collision checker ([`veto`]) then turns a move into a wait when its target cell is
 //!    occupied (by a sensed agent, or the `cell` of a received record), or when a robot with a
 //!    lower id (or one it senses but has no record of) stands next to the target: of the robots
@@ -44,7 +45,8 @@ use crate::network::nn::math;
 use crate::network::{LstmState, NetOutput, Network, Workspace};
 use crate::observation::intent::{Intent, intent};
 use crate::observation::{AgentState, NetworkInput, ObservationScratch, observe};
-use crate::world::distance_field::distance_field;
+use crate::shield::{Preferences, ranked_actions};
+use crate::world::distance_field::{UNREACHABLE, distance_field};
 use crate::world::grid::{Action, Cell, Grid};
 use crate::world::valid_actions::ValidActions;
 
@@ -87,10 +89,18 @@ pub struct RobotConfig {
     /// off only to reproduce the paper's environment, where the simulator alone settles
     /// conflicts (then [`Decision::vetoed`] is always false and `action == proposed`).
     pub collision_checker: bool,
+    /// Steps the robot may stand still off its goal before it ranks its actions as plain PIBT
+    /// does, by the shortest-path distance of the cell each leads to (ties at random), instead
+    /// of by the policy, and keeps ranking so until it reaches its goal ([`Decision::impatient`]).
+    /// A learned policy can wait forever behind a robot resting on its goal in a corridor, or
+    /// walk a loop back to where it waited; ranked by distance, the robot asks the PIBT shield
+    /// for the cells ahead, and priority inheritance pushes the resting robot aside. 0: never
+    /// (the policy alone ranks).
+    pub patience: u16,
 }
 
 impl Default for RobotConfig {
-    /// Robot 0, int8, greedy, the default horizon, the collision checker on.
+    /// Robot 0, int8, greedy, the default horizon, the collision checker on, no patience limit.
     fn default() -> Self {
         RobotConfig {
             id: 0,
@@ -98,6 +108,7 @@ impl Default for RobotConfig {
             choice: ActionChoice::Greedy,
             horizon: DEFAULT_INTENT_HORIZON,
             collision_checker: true,
+            patience: 0,
         }
     }
 }
@@ -121,8 +132,14 @@ pub struct RobotBuffers<'a> {
 pub struct Decision {
     /// The action to execute.
     pub action: Action,
-    /// The action the policy chose before the collision checker.
+    /// The action the policy chose before the collision checker (the first of `preferences`).
     pub proposed: Action,
+    /// The robot's five actions, most preferred first, for the PIBT shield: the policy's
+    /// ranking ([`ranked_actions`]), or the shortest-path ranking when `impatient`.
+    pub preferences: Preferences,
+    /// Whether the robot ranked its actions by distance instead of by the policy: it stood still
+    /// off its goal for [`RobotConfig::patience`] steps and has not reached its goal since.
+    pub impatient: bool,
     /// Whether the collision checker turned `proposed` into a wait.
     pub vetoed: bool,
     /// The valid actions the policy chose from (the mask of its softmax).
@@ -192,6 +209,10 @@ pub struct Robot<'a, const W: usize> {
     workspace: Workspace,
     last_position: Option<Cell>,
     last_action: Action,
+    /// Consecutive steps the robot stood on one cell off its goal, this one included.
+    still: u16,
+    /// Out of patience: ranking by distance until the goal.
+    impatient: bool,
     rng: u64,
 }
 
@@ -256,6 +277,8 @@ impl<'a, const W: usize> Robot<'a, W> {
             workspace: Workspace::default(),
             last_position: None,
             last_action: Action::Wait,
+            still: 0,
+            impatient: false,
             rng: initial_rng(&config),
         })
     }
@@ -290,6 +313,8 @@ impl<'a, const W: usize> Robot<'a, W> {
         self.lstm = LstmState::default();
         self.last_position = None;
         self.last_action = Action::Wait;
+        self.still = 0;
+        self.impatient = false;
     }
 
     /// One decision at `position`. `sensed`: the (cell, goal) of the other agents the robot
@@ -341,7 +366,21 @@ impl<'a, const W: usize> Robot<'a, W> {
         )?;
         let input = observation.normalise(self.network.feature_scales(), self.network.intent_records());
         let output = self.decide(&input)?;
-        let proposed = self.choose(&output.logits, &input.valid);
+        self.still = if self.last_position == Some(position) && position != self.goal {
+            self.still.saturating_add(1)
+        } else {
+            0
+        };
+        self.impatient = position != self.goal
+            && (self.impatient || (self.config.patience > 0 && self.still >= self.config.patience));
+        let impatient = self.impatient;
+        let preferences = if impatient {
+            self.distance_ranked(position, observation.valid)?
+        } else {
+            let first = self.choose(&output.logits, &input.valid);
+            ranked_actions(first, &output.logits, observation.valid)
+        };
+        let proposed = preferences[0];
         let (action, vetoed) = match forced {
             Some(action) => (action, false),
             None => {
@@ -355,6 +394,8 @@ impl<'a, const W: usize> Robot<'a, W> {
         let decision = Decision {
             action,
             proposed,
+            preferences,
+            impatient,
             vetoed,
             valid: observation.valid,
             intent: own,
@@ -415,6 +456,31 @@ impl<'a, const W: usize> Robot<'a, W> {
             }
         };
         Action::from_index(index).unwrap_or(Action::Wait)
+    }
+
+    /// The five actions ranked as plain PIBT ranks them: the valid ones by the goal distance of
+    /// the cell each leads to (a wait by that of `position`), equal distances in a random order
+    /// from the robot's generator (five draws), the invalid ones last.
+    ///
+    /// Errors: a cell off the map (not for a position `observe` accepted).
+    fn distance_ranked(&mut self, position: Cell, valid: ValidActions) -> Result<Preferences, Error> {
+        let mut keyed = [(Action::Wait, true, UNREACHABLE, 0.0f32); ACTIONS];
+        for (slot, action) in keyed.iter_mut().zip(Action::ALL) {
+            let distance = match action.apply(position).filter(|_| valid.is_valid(action)) {
+                Some(cell) => {
+                    let index = self.grid.index(cell)?;
+                    self.goal_field.get(index).copied().unwrap_or(UNREACHABLE)
+                }
+                None => UNREACHABLE,
+            };
+            *slot = (action, !valid.is_valid(action), distance, self.next_unit());
+        }
+        keyed.sort_unstable_by(|a, b| (a.1, a.2).cmp(&(b.1, b.2)).then(a.3.total_cmp(&b.3)));
+        let mut ranked = Action::ALL;
+        for (slot, (action, ..)) in ranked.iter_mut().zip(keyed) {
+            *slot = action;
+        }
+        Ok(ranked)
     }
 
     /// Tells the robot the action it executed when a shield outside it replaced its

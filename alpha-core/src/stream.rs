@@ -134,6 +134,7 @@ impl StreamHeader {
             choice: ActionChoice::Greedy,
             horizon: usize::from(self.horizon),
             collision_checker: self.collision_checker,
+            patience: 0,
         }
     }
 }

@@ -9,6 +9,7 @@ use alpha_core::network::{LstmState, Network, Workspace};
 use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::{ActionChoice, Robot, RobotBuffers, RobotConfig, veto};
+use alpha_core::shield::ranked_actions;
 use alpha_core::{
     Action, Blocked, Cell, CellSlot, Error, FirmwareGrid, HostGrid, Intent, MapGraph, Outcome, intent,
     resolve_joint_move,
@@ -422,4 +423,76 @@ fn set_executed_is_the_previous_action_of_the_next_step() {
     let next: Vec<_> = robots.iter_mut().map(|r| r.step(here, &[], &[]).unwrap()).collect();
     assert_eq!(next[0].output.logits, next[1].output.logits);
     assert_ne!(next[0].output.logits, next[2].output.logits);
+}
+
+#[test]
+fn a_robot_out_of_patience_ranks_by_distance_until_it_reaches_its_goal() {
+    let m = map();
+    let bytes = random_blob(&NetConfig::default(), 9, Precision::F32);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let goal = Cell::new(10, 10);
+    let goal_field = field(&m.grid, goal);
+    let distance = |c: Cell| goal_field[m.grid.index(c).unwrap()];
+    for patience in [0u16, 1, 3] {
+        let mut owned = Buffers::new(m.grid.cell_count());
+        let config = RobotConfig {
+            precision: Precision::F32,
+            patience,
+            ..RobotConfig::default()
+        };
+        let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, config, owned.get()).unwrap();
+        // Held in place (as a shield that keeps it waiting would), then let go one cell on.
+        let stand = Cell::new(2, 2);
+        for step in 0..6u16 {
+            let d = robot.step(stand, &[], &[]).unwrap();
+            assert_eq!(d.proposed, d.preferences[0]);
+            let out_of_patience = patience > 0 && step >= patience;
+            assert_eq!(d.impatient, out_of_patience, "patience {patience}, step {step}");
+            if out_of_patience {
+                let reached: Vec<u16> = d
+                    .preferences
+                    .iter()
+                    .filter(|a| d.valid.is_valid(**a))
+                    .map(|a| distance(a.apply(stand).unwrap()))
+                    .collect();
+                assert!(reached.windows(2).all(|w| w[0] <= w[1]), "{:?}", d.preferences);
+                assert!(reached[0] < distance(stand), "the first choice steps toward the goal");
+                let valid = d.preferences.iter().filter(|a| d.valid.is_valid(**a)).count();
+                assert!(d.preferences[valid..].iter().all(|a| !d.valid.is_valid(*a)));
+            } else {
+                assert_eq!(d.preferences, ranked_actions(d.proposed, &d.output.logits, d.valid));
+            }
+        }
+        let d = robot.step(Cell::new(3, 2), &[], &[]).unwrap();
+        assert_eq!(
+            d.impatient,
+            patience > 0,
+            "a robot that moved on is still out of patience"
+        );
+        assert!(
+            !robot.step(goal, &[], &[]).unwrap().impatient,
+            "on its goal it has its patience back"
+        );
+        assert!(!robot.step(Cell::new(10, 9), &[], &[]).unwrap().impatient);
+    }
+}
+
+#[test]
+fn a_robot_resting_on_its_goal_keeps_its_patience() {
+    let m = map();
+    let bytes = random_blob(&NetConfig::default(), 9, Precision::F32);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let goal = Cell::new(10, 10);
+    let mut owned = Buffers::new(m.grid.cell_count());
+    let config = RobotConfig {
+        precision: Precision::F32,
+        patience: 1,
+        ..RobotConfig::default()
+    };
+    let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, config, owned.get()).unwrap();
+    for _ in 0..4 {
+        assert!(!robot.step(goal, &[], &[]).unwrap().impatient);
+    }
 }

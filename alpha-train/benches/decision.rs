@@ -61,6 +61,7 @@ fn decision(c: &mut Criterion) {
             choice: ActionChoice::Greedy,
             horizon: 10,
             collision_checker: true,
+            patience: 0,
         };
         let buffers = RobotBuffers {
             goal_field: &mut goal_field,

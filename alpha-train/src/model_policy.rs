@@ -12,8 +12,9 @@
 //!    checker may turn the chosen move into a wait (a veto, counted by [`ModelPolicy::vetoes`]);
 //!    under [`Shield::None`] the chosen moves go to the simulator as they are; under
 //!    [`Shield::Pibt`] (CS-PIBT) the robots' checkers are off, each robot's actions ranked by its
-//!    policy ([`ranked_actions`]: its chosen action, greedy or sampled, then the other valid
-//!    actions by probability, invalid ones last) go through one [`pibt_step`] with PIBT's
+//!    policy ([`Decision::preferences`]: its chosen action, greedy or sampled, then the other valid
+//!    actions by probability, invalid ones last; by distance for a robot out of patience,
+//!    [`ModelSettings::patience`]) go through one [`pibt_step`] with PIBT's
 //!    priorities, and each robot is told the move it executes ([`Robot::set_executed`]), so that
 //!    its next previous-action feature is that move. The robots compute the same step by
 //!    messages with [`alpha_core::ShieldNode`] (see [`crate::shield::exchange`]); the simulator
@@ -46,8 +47,7 @@ use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::{ActionChoice, Decision, Robot, RobotBuffers, RobotConfig};
 use alpha_core::{
-    Action, Cell, HostGrid, HostPibtScratch, Intent, MAX_CELLS, PibtSlot, Preferences, pibt_step, ranked_actions,
-    update_priorities,
+    Action, Cell, HostGrid, HostPibtScratch, Intent, MAX_CELLS, PibtSlot, Preferences, pibt_step, update_priorities,
 };
 
 use crate::features::{received_records, visible_agents};
@@ -123,6 +123,9 @@ pub struct ModelSettings {
     /// How proposals become moves (see the [module](self)): each robot's own collision checker
     /// runs only under [`Shield::Veto`].
     pub shield: Shield,
+    /// Steps a robot may stand still off its goal before it ranks its actions by distance
+    /// ([`RobotConfig::patience`]); 0: never.
+    pub patience: u16,
 }
 
 impl Default for ModelSettings {
@@ -133,6 +136,7 @@ impl Default for ModelSettings {
             choice: ActionChoice::Greedy,
             horizon: DEFAULT_INTENT_HORIZON,
             shield: Shield::Veto,
+            patience: 0,
         }
     }
 }
@@ -229,6 +233,7 @@ impl<'a> ModelPolicy<'a> {
                 choice: settings.choice,
                 horizon: settings.horizon,
                 collision_checker: settings.shield == Shield::Veto,
+                patience: settings.patience,
             };
             let robot = Robot::new(grid, map_nodes, network, *goal, config, robot_buffers)
                 .map_err(|source| ModelPolicyError::Robot { robot: i, source })?;
@@ -348,7 +353,7 @@ impl Policy for ModelPolicy<'_> {
         };
         let start = Instant::now();
         for (preferences, d) in pibt.preferences.iter_mut().zip(&self.decisions) {
-            *preferences = ranked_actions(d.proposed, &d.output.logits, d.valid);
+            *preferences = d.preferences;
         }
         let grid = sim.grid();
         pibt_step(

@@ -561,3 +561,28 @@ fn a_sampling_temperature_parses_prints_back_and_is_checked() {
         assert!(e.contains("positive temperature"), "{bad}: {e}");
     }
 }
+
+#[test]
+fn a_patience_parses_prints_back_and_is_checked() {
+    let spec = PolicySpec::parse("model:a.blob@patience:3@pibt").unwrap();
+    let PolicySpec::Model(model) = &spec else {
+        panic!("not a model policy: {spec:?}")
+    };
+    assert_eq!(model.patience, 3);
+    assert_eq!(spec.to_string(), "model:a.blob@int8@greedy@pibt@patience:3");
+    assert_eq!(
+        PolicySpec::parse(&spec.to_string()).unwrap(),
+        spec,
+        "the printed name parses back"
+    );
+    let plain = PolicySpec::parse("model:a.blob@pibt").unwrap();
+    assert_eq!(
+        plain.to_string(),
+        "model:a.blob@int8@greedy@pibt",
+        "no patience is not written"
+    );
+    for bad in ["0", "-1", "x", "", "70000"] {
+        let e = PolicySpec::parse(&format!("model:a.blob@patience:{bad}")).unwrap_err();
+        assert!(e.contains("@patience:N"), "{bad}: {e}");
+    }
+}

@@ -477,6 +477,16 @@ fn sim_runs_the_model_policy_at_both_precisions_without_collisions() {
         "f32",
     ]);
     assert!(stderr.contains("--precision"), "{stderr}");
+    let stderr = fails(&["sim", "--map", map, "--scen", scen, "--agents", "8", "--patience", "3"]);
+    assert!(stderr.contains("--patience"), "{stderr}");
+    // A patience limit runs and is named in the output.
+    let mut args = base.to_vec();
+    args.extend(["--shield", "pibt", "--patience", "3"]);
+    let text = succeeds(&args);
+    assert!(
+        text.contains("shield pibt, patience 3") && text.contains("executed collisions 0"),
+        "{text}"
+    );
     let stderr = fails(&["sim", "--map", map, "--agents", "8", "--policy", "nonsense"]);
     assert!(stderr.contains("model:FILE"), "{stderr}");
 }

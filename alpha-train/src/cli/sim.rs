@@ -97,6 +97,11 @@ pub struct Args {
     /// none for shortest-path; shortest-path with pibt is --policy pibt.
     #[arg(long, value_parser = Shield::from_str)]
     shield: Option<Shield>,
+    /// With `model:`: a robot that stood still off its goal for this many steps ranks its
+    /// actions by distance, as plain PIBT does, until it moves (under --shield pibt the robots
+    /// it pushes make way). Default: never.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    patience: Option<u16>,
     /// Step limit of an episode.
     #[arg(long, default_value_t = EVALUATION_STEP_LIMIT, value_parser = parse_count)]
     max_steps: usize,
@@ -163,6 +168,7 @@ impl SimModel {
                 precision,
                 choice,
                 shield: args.shield.unwrap_or(Shield::Veto),
+                patience: args.patience.unwrap_or(0),
                 ..ModelSettings::default()
             },
             quantized,
@@ -176,8 +182,12 @@ impl SimModel {
             ActionChoice::Sampled { seed, temperature } => format!("sampled, seed {seed}, temperature {temperature}"),
         };
         let quantized = if self.quantized { ", quantized in memory" } else { "" };
+        let patience = match self.settings.patience {
+            0 => String::new(),
+            n => format!(", patience {n}"),
+        };
         format!(
-            "{}{quantized}, {choice}, shield {}",
+            "{}{quantized}, {choice}, shield {}{patience}",
             flag_name(&PrecisionArg::from(self.settings.precision)),
             self.settings.shield
         )
@@ -189,8 +199,8 @@ fn check_flags(args: &Args) -> anyhow::Result<()> {
     match &args.policy {
         PolicyArg::Model(_) => check_time_limit(&policy_name(&args.policy), args.time_limit),
         PolicyArg::Builtin(name) => {
-            if args.precision.is_some() || args.sample_seed.is_some() {
-                bail!("--precision and --sample-seed apply only to --policy model:FILE");
+            if args.precision.is_some() || args.sample_seed.is_some() || args.patience.is_some() {
+                bail!("--precision, --sample-seed and --patience apply only to --policy model:FILE");
             }
             match (name, args.shield) {
                 (_, None) | (PolicyName::ShortestPath, _) | (PolicyName::Pibt, Some(Shield::Pibt)) => {}

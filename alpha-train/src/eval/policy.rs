@@ -63,6 +63,9 @@ pub struct ModelSpec {
     pub choice: ActionChoice,
     /// How proposals become moves.
     pub shield: Shield,
+    /// Steps a robot may stand still off its goal before it ranks its actions by distance, as
+    /// plain PIBT does ([`alpha_core::robot::RobotConfig::patience`]); 0: never.
+    pub patience: u16,
 }
 
 /// One `--policy` of `alpha eval`.
@@ -80,14 +83,15 @@ pub enum PolicySpec {
 
 /// The `--policy` values, for messages.
 pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt, expert:lacam, expert:lacam-star, \
-     expert:lacam-lns, expert:odrm or model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt]";
+     expert:lacam-lns, expert:odrm or model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
     /// in any order: `@f32` / `@int8` (default int8), `@greedy` / `@sampled:SEED` /
     /// `@sampled:SEED:T` (temperature T, default 1; default greedy), the shield `@none` /
     /// `@veto` / `@pibt` (default veto; `@paper` is accepted for `@none` and `@onboard` for
-    /// `@veto`, the names of earlier runs). `shortest-path` takes a shield too (default none);
+    /// `@veto`, the names of earlier runs), and `@patience:N` (a robot that stood still off its
+    /// goal for N steps ranks its actions by distance until it moves; default 0, never). `shortest-path` takes a shield too (default none);
     /// `shortest-path@pibt` is `pibt`.
     pub fn parse(s: &str) -> Result<PolicySpec, String> {
         match s {
@@ -108,6 +112,7 @@ impl PolicySpec {
             precision: Precision::Int8,
             choice: ActionChoice::Greedy,
             shield: Shield::Veto,
+            patience: 0,
         };
         // Options are taken from the end, so that a file name may itself hold an `@`.
         let mut path = rest;
@@ -121,6 +126,7 @@ impl PolicySpec {
                 "pibt" => spec.shield = Shield::Pibt,
                 _ => match option.strip_prefix("sampled:") {
                     Some(sampling) => spec.choice = parse_sampled(s, sampling)?,
+                    None if option.starts_with("patience:") => spec.patience = parse_patience(s, option)?,
                     None if option.is_empty() || head.is_empty() => {
                         return Err(format!("'{s}': '@{option}' is not a model option ({POLICY_HELP})"));
                     }
@@ -165,6 +171,16 @@ fn parse_sampled(policy: &str, sampling: &str) -> Result<ActionChoice, String> {
     Ok(ActionChoice::Sampled { seed, temperature })
 }
 
+/// Parses the `patience:N` option of the policy `policy`: N steps, at least 1.
+fn parse_patience(policy: &str, option: &str) -> Result<u16, String> {
+    let steps = option.trim_start_matches("patience:");
+    steps
+        .parse()
+        .ok()
+        .filter(|n: &u16| *n > 0)
+        .ok_or_else(|| format!("'{policy}': @patience:N needs a whole number of steps from 1 to 65535, not '{steps}'"))
+}
+
 impl fmt::Display for PolicySpec {
     /// The canonical spelling, every model option written out: the policy's name in tables.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -184,7 +200,11 @@ impl fmt::Display for PolicySpec {
                     ActionChoice::Sampled { seed, temperature: 1.0 } => write!(f, "sampled:{seed}")?,
                     ActionChoice::Sampled { seed, temperature } => write!(f, "sampled:{seed}:{temperature}")?,
                 }
-                write!(f, "@{}", m.shield)
+                write!(f, "@{}", m.shield)?;
+                if m.patience > 0 {
+                    write!(f, "@patience:{}", m.patience)?;
+                }
+                Ok(())
             }
         }
     }

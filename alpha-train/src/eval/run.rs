@@ -464,6 +464,7 @@ fn run_job(
                     precision: model.precision,
                     choice: model.choice,
                     shield: model.shield,
+                    patience: model.patience,
                     ..ModelSettings::default()
                 };
                 let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count(), network.needs_full_layers());

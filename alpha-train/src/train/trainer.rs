@@ -1012,6 +1012,7 @@ fn validate(
             precision: Precision::F32,
             choice: ActionChoice::Greedy,
             shield: Shield::Pibt,
+            patience: 0,
         }),
         Duration::ZERO,
     )?;
