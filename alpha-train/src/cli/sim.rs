@@ -90,6 +90,11 @@ pub struct Args {
     /// mixes in its id) instead of taking the most likely one.
     #[arg(long)]
     sample_seed: Option<u64>,
+    /// With `--sample-seed`: divide the logits by this temperature before the draw (below 1:
+    /// closer to the greedy choice, fewer wasted moves; default 1, the policy's own
+    /// distribution).
+    #[arg(long, requires = "sample_seed", value_parser = parse_temperature)]
+    temperature: Option<f32>,
     /// How proposals become moves, for model:FILE and shortest-path: none (the paper's
     /// environment: the simulator keeps colliding agents in place), veto (each robot's own
     /// checker turns a move into an occupied or lower-id-announced cell into a wait) or pibt
@@ -159,7 +164,10 @@ impl SimModel {
             bytes
         };
         let choice = match args.sample_seed {
-            Some(seed) => ActionChoice::sampled(seed),
+            Some(seed) => ActionChoice::Sampled {
+                seed,
+                temperature: args.temperature.unwrap_or(1.0),
+            },
             None => ActionChoice::Greedy,
         };
         Ok(SimModel {
@@ -192,6 +200,14 @@ impl SimModel {
             self.settings.shield
         )
     }
+}
+
+/// A `--temperature`: finite and positive.
+fn parse_temperature(s: &str) -> Result<f32, String> {
+    s.parse()
+        .ok()
+        .filter(|t: &f32| t.is_finite() && *t > 0.0)
+        .ok_or_else(|| format!("'{s}' is not a temperature: give a positive number, e.g. 0.5"))
 }
 
 /// Refuses the flags that the chosen policy does not use.
