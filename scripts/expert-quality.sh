@@ -1,40 +1,69 @@
 #!/usr/bin/env bash
-# The experts' plan quality on the rows of issue 14: SoC / LB (min–max over scenarios) at a time
-# limit for lacam (first solution), lacam-star and lacam-lns, and the first-solution times of lacam
-# and lacam-lns (which starts from the same first solution).
-# Usage: bash scripts/expert-quality.sh [ALPHA] [MAPS_DIR] [TIME_LIMIT] [SCENARIOS]
-#   defaults: target/release/alpha, ../shared/maps, 1s, "1 2 3"
+# The experts' plan quality on the rows of issue 14, SoC / LB (min–max over scenarios) at a time
+# limit, in one of two tables:
+#   planners (default): lacam (first solution), lacam-star and lacam-lns, and the first-solution
+#     times of lacam and lacam-lns (which starts from the same first solution);
+#   ablation: lacam-lns with LaCAM's successor generation switched: as before the lacam3
+#     techniques (--scatter off --monte-carlo 1), + scattering, + Monte-Carlo (MC successors,
+#     default 4), + both; the first-solution time of each.
+# Usage: bash scripts/expert-quality.sh [ALPHA] [MAPS_DIR] [TIME_LIMIT] [SCENARIOS] [TABLE]
+#   defaults: target/release/alpha, ../shared/maps, 1s, "1 2 3", planners; MC=N sets the count.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 alpha=${1:-target/release/alpha}
 maps=${2:-../shared/maps}
 limit=${3:-1s}
 scens=${4:-1 2 3}
+table=${5:-planners}
+mc=${MC:-4}
 rows="room-32-32-4:64 warehouse-10-20-10-2-1:256 den312d:128 random-32-32-20:128 maze-32-32-4:32"
 
 # min–max of the numbers on stdin, with the given printf format.
 range() { sort -g | awk -v f="$1" 'NR == 1 { lo = $1 } { hi = $1 } END { printf f "–" f, lo, hi }'; }
 
-echo "| instance | lacam (first) | lacam-star ($limit) | lacam-lns ($limit) | first solution, ms: lacam / lacam-lns |"
-echo "|---|---|---|---|---|"
+# The columns: a name each, and the solver and flags it runs.
+case $table in
+planners)
+    names=(lacam lacam-star lacam-lns)
+    runs=("--solver lacam" "--solver lacam-star" "--solver lacam-lns")
+    echo "| instance | lacam (first) | lacam-star ($limit) | lacam-lns ($limit) | first solution, ms: lacam / lacam-lns |"
+    echo "|---|---|---|---|---|"
+    ;;
+ablation)
+    names=(today scatter mc both)
+    runs=("--solver lacam-lns --scatter off --monte-carlo 1" "--solver lacam-lns --scatter on --monte-carlo 1"
+        "--solver lacam-lns --scatter off --monte-carlo $mc" "--solver lacam-lns --scatter on --monte-carlo $mc")
+    echo "| instance | lacam-lns ($limit) | + scattering | + Monte-Carlo ($mc) | + both | first solution, ms: the four |"
+    echo "|---|---|---|---|---|---|"
+    ;;
+*)
+    echo "unknown table $table (planners or ablation)" >&2
+    exit 2
+    ;;
+esac
+
 for row in $rows; do
     map=${row%:*} agents=${row#*:}
     declare -A ratios=() times=()
-    for solver in lacam lacam-star lacam-lns; do
+    for c in "${!names[@]}"; do
         for k in $scens; do
+            # shellcheck disable=SC2086 # the flags of a column split into words
             out=$("$alpha" solve --map "$maps/$map.map" --scen "$maps/$map-random-$k.scen" --agents "$agents" \
-                --solver "$solver" --time-limit "$limit" --seed 0 --anytime-log)
-            ratios[$solver]+="$(grep -o 'ratio [0-9.]*' <<< "$out" | cut -d' ' -f2) "
+                ${runs[$c]} --time-limit "$limit" --seed 0 --anytime-log)
+            ratios[$c]+="$(grep -o 'ratio [0-9.]*' <<< "$out" | cut -d' ' -f2) "
             # The first row of the anytime log: the first solution's time.
-            times[$solver]+="$(awk 'seen { print $1 * 1000; exit } /^time_s/ { seen = 1 }' <<< "$out") "
+            times[$c]+="$(awk 'seen { print $1 * 1000; exit } /^time_s/ { seen = 1 }' <<< "$out") "
         done
     done
-    cells=()
-    for solver in lacam lacam-star lacam-lns; do
-        cells+=("$(tr ' ' '\n' <<< "${ratios[$solver]}" | grep . | range %.2f)")
+    cells=() firsts=()
+    for c in "${!names[@]}"; do
+        cells+=("$(tr ' ' '\n' <<< "${ratios[$c]}" | grep . | range %.2f)")
+        firsts+=("$(tr ' ' '\n' <<< "${times[$c]}" | grep . | range %.0f)")
     done
-    first="$(tr ' ' '\n' <<< "${times[lacam]}" | grep . | range %.0f) / $(tr ' ' '\n' <<< "${times[lacam-lns]}" | grep . | range %.0f)"
     n=$(wc -w <<< "$scens")
-    echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} | ${cells[2]} | $first |"
+    case $table in
+    planners) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${firsts[0]} / ${firsts[2]} |" ;;
+    ablation) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${cells[3]} | ${firsts[0]} / ${firsts[1]} / ${firsts[2]} / ${firsts[3]} |" ;;
+    esac
     unset ratios times
 done

@@ -45,11 +45,7 @@ fn report(name: &str, grid: &HostGrid, instance: &Instance, config: &LacamConfig
 fn lacam(c: &mut Criterion) {
     let mut group = c.benchmark_group("lacam");
     let (room, room_inst) = benchmark_instance("room-32-32-4", 1, 64);
-    let first = LacamConfig {
-        star: false,
-        time_limit: Duration::from_secs(1),
-        seed: 0,
-    };
+    let first = LacamConfig::new(Duration::from_secs(1), 0);
     let star = LacamConfig {
         star: true,
         ..first.clone()
@@ -68,11 +64,7 @@ fn lacam(c: &mut Criterion) {
         b.iter(|| solve(black_box(&room), &room_inst, &star))
     });
     let (warehouse, wh_inst) = benchmark_instance("warehouse-10-20-10-2-1", 1, 256);
-    let plain = LacamConfig {
-        star: false,
-        time_limit: Duration::from_secs(10),
-        seed: 0,
-    };
+    let plain = LacamConfig::new(Duration::from_secs(10), 0);
     report("warehouse-10-20-10-2-1 256 agents, LaCAM", &warehouse, &wh_inst, &plain);
     group.bench_function("warehouse-10-20-10-2-1_256", |b| {
         b.iter(|| solve(black_box(&warehouse), &wh_inst, &plain))

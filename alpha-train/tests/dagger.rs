@@ -24,6 +24,7 @@ fn rollouts(agents: usize, instances: usize, expert: Expert) -> RolloutConfig {
             seed: 3,
             expert,
             time_limit: Duration::from_secs(5),
+            switches: None,
             blocking: BlockingScope::default(),
             horizon: 10,
             thinning: Thinning::MedialAxis,

@@ -33,6 +33,7 @@ fn config(instances: usize) -> GenConfig {
         seed: 7,
         expert: Expert::Lacam,
         time_limit: Duration::from_secs(20),
+        switches: None,
         blocking: BlockingScope {
             on_goal_only: true,
             below_agents: Some(8),

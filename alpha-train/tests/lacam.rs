@@ -3,9 +3,14 @@
 use std::time::Duration;
 
 use alpha_core::{Cell, HostGrid};
-use alpha_train::expert::lacam::{LacamConfig, solve, solve_observed};
+use alpha_train::eval::suite::MOVINGAI_LADDERS;
+use alpha_train::expert::lacam::{LacamConfig, Switches, first_successor, solve, solve_observed};
+use alpha_train::expert::validate::validate as checked;
 use alpha_train::expert::{Plan, SolveOutcome};
-use alpha_train::instance::{Instance, InstanceError};
+use alpha_train::generate::{MapKind, generate};
+use alpha_train::instance::{Instance, InstanceError, sample_instance};
+use alpha_train::policy::GoalFields;
+use proptest::prelude::*;
 
 mod common;
 use common::{benchmark_instance, maps_dir, sum_of_costs};
@@ -50,8 +55,7 @@ fn validate(grid: &HostGrid, instance: &Instance, plan: &Plan) {
 fn config(star: bool, ms: u64, seed: u64) -> LacamConfig {
     LacamConfig {
         star,
-        time_limit: Duration::from_millis(ms),
-        seed,
+        ..LacamConfig::new(Duration::from_millis(ms), seed)
     }
 }
 
@@ -185,8 +189,7 @@ fn time_limit_respected() {
             &instance,
             &LacamConfig {
                 star,
-                time_limit: limit,
-                seed: 0,
+                ..LacamConfig::new(limit, 0)
             },
         );
         // The margin covers what runs before the first clock check (1000 goal fields, the first
@@ -259,4 +262,149 @@ fn lacam_star_reports_each_better_plan_and_returns_the_last() {
         first.push(step.sum_of_costs)
     });
     assert_eq!(first.len(), 1, "LaCAM reports its one plan");
+}
+
+/// The settings of the lacam3 techniques tried by the tests below: each alone and both.
+const SWITCHES: [Switches; 4] = [
+    Switches::OFF,
+    Switches {
+        scatter: true,
+        monte_carlo: 1,
+    },
+    Switches {
+        scatter: false,
+        monte_carlo: 4,
+    },
+    Switches {
+        scatter: true,
+        monte_carlo: 4,
+    },
+];
+
+/// LaCAM (first solution, or LaCAM* when `star`) with `switches`.
+fn switched(star: bool, ms: u64, seed: u64, switches: Switches) -> LacamConfig {
+    LacamConfig {
+        star,
+        switches,
+        ..LacamConfig::new(Duration::from_millis(ms), seed)
+    }
+}
+
+#[test]
+fn scattered_and_monte_carlo_plans_pass_the_validator() {
+    for (kind, size, agents) in [
+        (MapKind::Room, 20, 24),
+        (MapKind::Random, 24, 40),
+        (MapKind::Maze, 20, 12),
+        (MapKind::Warehouse, 30, 30),
+    ] {
+        for seed in 0..3u64 {
+            let grid = generate(kind, size, seed).unwrap();
+            let instance = sample_instance(&grid, agents, seed).unwrap();
+            for switches in SWITCHES {
+                for star in [false, true] {
+                    let report = solve(&grid, &instance, &switched(star, 2_000, seed, switches));
+                    let SolveOutcome::Solved(plan) = report.outcome else {
+                        panic!("{kind} {size} seed {seed} {switches:?}: {:?}", report.outcome);
+                    };
+                    validate(&grid, &instance, &plan);
+                    checked(&grid, &instance, &plan).unwrap();
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_plan_with_the_switches_on() {
+    let (grid, instance) = benchmark_instance("room-32-32-4", 1, 64);
+    for switches in &SWITCHES[1..] {
+        let a = solve(&grid, &instance, &switched(false, 10_000, 5, *switches));
+        let b = solve(&grid, &instance, &switched(false, 10_000, 5, *switches));
+        assert!(
+            matches!(a.outcome, SolveOutcome::Solved(_)),
+            "{switches:?}: {:?}",
+            a.outcome
+        );
+        assert_eq!(a.outcome, b.outcome, "{switches:?}");
+        assert_eq!(a.expanded, b.expanded, "{switches:?}");
+        let first = first_successor(&grid, &instance, &switched(false, 10_000, 5, *switches));
+        assert_eq!(
+            first,
+            first_successor(&grid, &instance, &switched(false, 10_000, 5, *switches))
+        );
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Monte-Carlo generation keeps the best of its PIBT runs, the first of which is the one
+    /// plain LaCAM makes (same seed, same random stream): its successor is never farther from
+    /// the goals.
+    #[test]
+    fn monte_carlo_successor_is_never_farther_from_the_goals(
+        kind in prop::sample::select(vec![MapKind::Room, MapKind::Random, MapKind::Maze]),
+        size in 10usize..=24,
+        agents in 2usize..=40,
+        samples in 2usize..=8,
+        scatter in any::<bool>(),
+        seed in any::<u64>(),
+    ) {
+        let grid = generate(kind, size, seed).unwrap();
+        let Ok(instance) = sample_instance(&grid, agents, seed) else {
+            return Ok(()); // a map with too few free cells for the team
+        };
+        let fields = GoalFields::new(&grid, instance.goals()).unwrap();
+        let distance = |cells: &[Cell]| -> u64 { fields.path_lengths(&grid, cells).iter().map(|&d| u64::from(d)).sum() };
+        let plain = first_successor(&grid, &instance, &switched(false, 10_000, seed, Switches { scatter, monte_carlo: 1 })).unwrap();
+        let sampled = first_successor(&grid, &instance, &switched(false, 10_000, seed, Switches { scatter, monte_carlo: samples })).unwrap();
+        match (plain, sampled) {
+            (Some(p), Some(s)) => prop_assert!(distance(&s) <= distance(&p), "{} > {}", distance(&s), distance(&p)),
+            (None, _) => {}
+            (Some(_), None) => prop_assert!(false, "plain PIBT found a successor, Monte-Carlo none"),
+        }
+    }
+}
+
+/// The sizes of `map`'s team-size ladder: `alpha sweep`'s default teams (10 and 50) and, for a
+/// map of the `movingai` evaluation suite, its ladder.
+fn ladder(map: &str) -> Vec<usize> {
+    let mut sizes = vec![10, 50];
+    for (name, teams) in MOVINGAI_LADDERS {
+        if name == map {
+            sizes.extend_from_slice(teams);
+        }
+    }
+    sizes.sort_unstable();
+    sizes.dedup();
+    sizes
+}
+
+/// LaCAM's first solution (its default switches) on scenario 1 of every shared map at every size
+/// of its ladder, each plan through the validator. In the test profile (debug build) on the
+/// 2-core development machine this takes about 30 s.
+#[test]
+fn every_shared_map_and_ladder_size_gives_a_valid_plan() {
+    let mut maps: Vec<String> = std::fs::read_dir(maps_dir())
+        .unwrap()
+        .filter_map(|e| {
+            let name = e.unwrap().file_name().into_string().unwrap();
+            name.strip_suffix(".map").map(str::to_owned)
+        })
+        .collect();
+    maps.sort();
+    assert!(maps.len() >= 5, "too few maps: {maps:?}");
+    for map in &maps {
+        for agents in ladder(map) {
+            let (grid, instance) = benchmark_instance(map, 1, agents);
+            let report = solve(&grid, &instance, &LacamConfig::new(Duration::from_secs(30), 0));
+            let SolveOutcome::Solved(plan) = report.outcome else {
+                panic!("{map} scenario 1, {agents} agents: {:?}", report.outcome);
+            };
+            validate(&grid, &instance, &plan);
+            checked(&grid, &instance, &plan).unwrap_or_else(|e| panic!("{map} {agents}: {e}"));
+            eprintln!("{map} {agents}: {:?}", report.elapsed);
+        }
+    }
 }

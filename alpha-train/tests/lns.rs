@@ -18,11 +18,7 @@ use common::{benchmark_instance, grid_from};
 
 /// LaCAM's first plan of `instance`.
 fn first_plan(grid: &HostGrid, instance: &Instance, seed: u64) -> Plan {
-    let config = LacamConfig {
-        star: false,
-        time_limit: Duration::from_secs(10),
-        seed,
-    };
+    let config = LacamConfig::new(Duration::from_secs(10), seed);
     match lacam::solve(grid, instance, &config).outcome {
         SolveOutcome::Solved(plan) => plan,
         other => panic!("LaCAM found no plan: {other:?}"),

@@ -33,6 +33,7 @@ fn demonstrations_of(dir: &Path, name: &str, sizes: Vec<usize>, agents: Vec<usiz
         seed: 5,
         expert: Expert::Lacam,
         time_limit: Duration::from_secs(1),
+        switches: None,
         blocking: BlockingScope::default(),
         horizon: DEFAULT_INTENT_HORIZON,
         thinning: Thinning::MedialAxis,

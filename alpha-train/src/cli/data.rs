@@ -10,6 +10,7 @@ use alpha_train::generate::MapKind;
 use clap::ValueEnum;
 
 use super::eval::parse_shard;
+use super::solve::SwitchArgs;
 use super::{SkeletonArg, parse_count, parse_duration, parse_eps, progress_bar};
 
 /// `alpha data`'s commands.
@@ -96,6 +97,8 @@ pub struct GenArgs {
     /// The expert's time limit per instance, e.g. 1s, 500ms.
     #[arg(long, default_value = "1s", value_parser = parse_duration)]
     time_limit: Duration,
+    #[command(flatten)]
+    switches: SwitchArgs,
     /// Generate only every N-th instance, starting at I (0-based): I/N.
     #[arg(long, value_parser = parse_shard)]
     shard: Option<Shard>,
@@ -130,19 +133,21 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
 }
 
 fn generate(args: GenArgs, out: &mut String) -> anyhow::Result<()> {
+    let expert = match args.expert {
+        ExpertArg::Lacam => Expert::Lacam,
+        ExpertArg::LacamStar => Expert::LacamStar,
+        ExpertArg::LacamLns => Expert::LacamLns,
+        ExpertArg::Odrm => Expert::Odrm { eps: args.eps },
+    };
     let config = GenConfig {
         kinds: args.kind,
         sizes: args.sizes,
         agents: args.agents,
         instances: args.instances,
         seed: args.seed,
-        expert: match args.expert {
-            ExpertArg::Lacam => Expert::Lacam,
-            ExpertArg::LacamStar => Expert::LacamStar,
-            ExpertArg::LacamLns => Expert::LacamLns,
-            ExpertArg::Odrm => Expert::Odrm { eps: args.eps },
-        },
+        expert,
         time_limit: args.time_limit,
+        switches: args.switches.over(expert.default_switches()),
         blocking: BlockingScope {
             on_goal_only: !args.blocking_any_wait,
             below_agents: (args.blocking_below > 0).then_some(args.blocking_below),
@@ -184,6 +189,14 @@ fn generate(args: GenArgs, out: &mut String) -> anyhow::Result<()> {
         report.record_time.as_secs_f64(),
         per_s(report.record_time.as_secs_f64())
     );
+    if let Some(mean) = report.mean_soc_ratio() {
+        outln!(
+            out,
+            "expert plans: sum of costs / lower bound mean {mean:.3}, max {:.3} ({} plans)",
+            report.soc_ratio_max,
+            report.rated_plans
+        );
+    }
     for line in report.stats.report() {
         outln!(out, "{line}");
     }

@@ -339,7 +339,16 @@ fn make_policy(
         };
         return Ok((policy, None));
     };
-    let report = solve::run_solver(solver, grid, instance, EXPERT_ODRM_EPS, time_limit, 0, &mut |_| {})?;
+    let report = solve::run_solver(
+        solver,
+        grid,
+        instance,
+        EXPERT_ODRM_EPS,
+        time_limit,
+        0,
+        solve::SwitchArgs::default(),
+        &mut |_| {},
+    )?;
     match report.outcome {
         SolveOutcome::Solved(plan) => Ok((Box::new(PlanPolicy::new(grid, instance, plan)?), None)),
         SolveOutcome::Timeout => Ok((Box::new(Stay), Some(PlannerFailure::Timeout(time_limit)))),

@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use alpha_core::HostGrid;
+use alpha_train::data::Expert;
+use alpha_train::expert::lacam::Switches;
 use alpha_train::expert::lns::{self, LnsConfig};
 use alpha_train::expert::validate::metrics;
 use alpha_train::expert::{Improvement, SolveOutcome, SolveReport, lacam, odrm};
@@ -28,6 +30,49 @@ pub enum SolverName {
     LacamLns,
 }
 
+impl SolverName {
+    /// The data generator's expert of the same name (ODrM\* with `eps`).
+    fn expert(self, eps: f64) -> Expert {
+        match self {
+            SolverName::Odrm => Expert::Odrm { eps },
+            SolverName::Lacam => Expert::Lacam,
+            SolverName::LacamStar => Expert::LacamStar,
+            SolverName::LacamLns => Expert::LacamLns,
+        }
+    }
+}
+
+/// LaCAM's successor generation (the lacam3 techniques), as flags; each left out takes the
+/// planner's default.
+#[derive(clap::Args, Debug, Clone, Copy, Default)]
+pub struct SwitchArgs {
+    /// Scattering (lacam3's space-utilisation optimisation): before the search every agent gets
+    /// a single-agent path that avoids the other agents' paths (a few steps longer at most), and
+    /// PIBT steps along it where it can, so fewer agents queue in the same corridors. Costs its
+    /// time before the first solution (at most half the time limit). `on` or `off`; default: the
+    /// planner's (on for lacam, lacam-star and lacam-lns).
+    #[arg(long, value_name = "on|off", value_parser = clap::builder::BoolishValueParser::new())]
+    pub scatter: Option<bool>,
+    /// Monte-Carlo generation: PIBT successors tried per expansion of the LaCAM search, each with
+    /// its own random tie-breaks; the one with the lowest sum of goal distances is kept. 1 is
+    /// plain LaCAM; N makes each expansion N times dearer. Default: the planner's.
+    #[arg(long, value_name = "N", value_parser = parse_count)]
+    pub monte_carlo: Option<usize>,
+}
+
+impl SwitchArgs {
+    /// The flags over `default`; `None` when neither flag was given.
+    pub fn over(&self, default: Switches) -> Option<Switches> {
+        if self.scatter.is_none() && self.monte_carlo.is_none() {
+            return None;
+        }
+        Some(Switches {
+            scatter: self.scatter.unwrap_or(default.scatter),
+            monte_carlo: self.monte_carlo.unwrap_or(default.monte_carlo),
+        })
+    }
+}
+
 /// The arguments of `solve`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -45,6 +90,8 @@ pub struct Args {
     /// Seed of the planner's random tie-breaks (LaCAM).
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    #[command(flatten)]
+    switches: SwitchArgs,
     /// Print `time_s sum_of_costs` each time the plan improves (the first plan, then every better
     /// one of lacam-star and lacam-lns; odrm reports its one plan).
     #[arg(long)]
@@ -81,10 +128,14 @@ pub struct SweepArgs {
     /// Seed of the planner's random tie-breaks.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    #[command(flatten)]
+    switches: SwitchArgs,
 }
 
-/// Runs the chosen planner; a returned plan has passed the validator. `observer` hears the first
-/// plan and every improvement of the LaCAM planners, and ODrM*'s one plan.
+/// Runs the chosen planner, its LaCAM's successor generation set by `switches` over the
+/// planner's default; a returned plan has passed the validator. `observer` hears the first plan
+/// and every improvement of the LaCAM planners, and ODrM*'s one plan.
+#[allow(clippy::too_many_arguments, reason = "the flags of one solve")]
 pub fn run_solver(
     solver: SolverName,
     grid: &HostGrid,
@@ -92,19 +143,28 @@ pub fn run_solver(
     eps: f64,
     time_limit: Duration,
     seed: u64,
+    switches: SwitchArgs,
     observer: &mut dyn FnMut(Improvement),
 ) -> anyhow::Result<SolveReport> {
+    let default = solver.expert(eps).default_switches();
+    let switches = switches.over(default).unwrap_or(default);
     let report = match solver {
         SolverName::Odrm => odrm::solve(grid, instance, &odrm::OdrmConfig { eps, time_limit }),
         SolverName::Lacam | SolverName::LacamStar => {
             let config = lacam::LacamConfig {
                 star: solver == SolverName::LacamStar,
-                time_limit,
-                seed,
+                switches,
+                ..lacam::LacamConfig::new(time_limit, seed)
             };
             lacam::solve_observed(grid, instance, &config, observer)
         }
-        SolverName::LacamLns => lns::solve(grid, instance, &LnsConfig::new(time_limit, seed), observer),
+        SolverName::LacamLns => {
+            let config = LnsConfig {
+                switches,
+                ..LnsConfig::new(time_limit, seed)
+            };
+            lns::solve(grid, instance, &config, observer)
+        }
     };
     if let SolveOutcome::Solved(plan) = &report.outcome {
         let m = metrics(grid, instance, plan).context("the planner returned an invalid plan")?;
@@ -129,6 +189,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
         args.eps,
         args.time_limit,
         args.seed,
+        args.switches,
         &mut |step| log.push(step),
     )?;
     let time = report.elapsed.as_secs_f64();
@@ -140,10 +201,11 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
     };
     outln!(
         out,
-        "map {}  agents {}  solver {:?}",
+        "map {}  agents {}  solver {:?}  {}",
         args.instance.map.display(),
         args.instance.agents,
-        args.solver
+        args.solver,
+        describe(args.solver, args.eps, args.switches)
     );
     if args.anytime_log {
         outln!(out, "time_s sum_of_costs");
@@ -199,9 +261,10 @@ pub fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
     let bar = progress_bar(runs, "solves");
     outln!(
         out,
-        "solver {}  time limit {:?}",
+        "solver {}  time limit {:?}  {}",
         flag_name(&args.solver),
-        args.time_limit
+        args.time_limit,
+        describe(args.solver, args.eps, args.switches)
     );
     outln!(out, "| map | agents | solved | median time (ms) | median SoC / LB |");
     outln!(out, "|---|---|---|---|---|");
@@ -213,7 +276,16 @@ pub fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
                 let scen = Scenario::read(&args.maps_dir.join(format!("{name}-random-{k}.scen")))?;
                 scen.validate(&grid)?;
                 let instance = scen.instance(&grid, agents)?;
-                let report = run_solver(solver, &grid, &instance, eps, time_limit, seed, &mut |_| {})?;
+                let report = run_solver(
+                    solver,
+                    &grid,
+                    &instance,
+                    eps,
+                    time_limit,
+                    seed,
+                    args.switches,
+                    &mut |_| {},
+                )?;
                 times.push(report.elapsed.as_secs_f64());
                 if let SolveOutcome::Solved(plan) = &report.outcome {
                     let m = metrics(&grid, &instance, plan)?;
@@ -232,6 +304,20 @@ pub fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
     }
     bar.finish_and_clear();
     Ok(())
+}
+
+/// The successor generation a solve of `solver` uses, as its flags (empty for ODrM\*).
+fn describe(solver: SolverName, eps: f64, switches: SwitchArgs) -> String {
+    if solver == SolverName::Odrm {
+        return String::new();
+    }
+    let default = solver.expert(eps).default_switches();
+    let s = switches.over(default).unwrap_or(default);
+    format!(
+        "--scatter {} --monte-carlo {}",
+        if s.scatter { "on" } else { "off" },
+        s.monte_carlo
+    )
 }
 
 /// The median of `values` (mean of the middle two for an even count), `None` when empty.

@@ -118,6 +118,7 @@ fn rollout_inner(config: &RolloutConfig, network: &Network, spec: InstanceSpec) 
                 stats: Default::default(),
                 plan_time: Duration::ZERO,
                 record_time: Duration::ZERO,
+                soc_ratio: None,
                 rollout: None,
             });
         }
@@ -174,6 +175,7 @@ fn rollout_inner(config: &RolloutConfig, network: &Network, spec: InstanceSpec) 
         stats,
         plan_time: expert.plan_time,
         record_time: elapsed.saturating_sub(expert.plan_time),
+        soc_ratio: None,
         rollout: Some(outcome),
     })
 }
@@ -251,11 +253,7 @@ impl Relabeller {
         let mut outcome = self.expert.solve(grid, &instance, self.time_limit, seed);
         if !matches!(outcome, SolveOutcome::Solved(_)) && self.expert != Expert::Lacam {
             self.fallbacks += 1;
-            let config = lacam::LacamConfig {
-                star: false,
-                time_limit: self.time_limit.max(Duration::from_millis(100)),
-                seed,
-            };
+            let config = lacam::LacamConfig::new(self.time_limit.max(Duration::from_millis(100)), seed);
             outcome = lacam::solve(grid, &instance, &config).outcome;
         }
         self.plan_time += start.elapsed();

@@ -14,7 +14,7 @@ use super::format::{DataError, DataHeader, DataWriter, EncodedEpisode, EpisodeEn
 use super::stats::LabelStats;
 use crate::eval::run::Shard;
 use crate::expert::plan_policy::PlanPolicy;
-use crate::expert::validate::PlanError;
+use crate::expert::validate::{PlanError, metrics};
 use crate::expert::{Plan, SolveOutcome, SolveReport, lacam, lns, odrm};
 use crate::features::{ObserveError, TeamObserver};
 use crate::generate::{GenerateError, MapKind, generate};
@@ -48,18 +48,43 @@ impl Expert {
 
     /// [`solve`](Self::solve) with the planner's whole report (its time, for the evaluation).
     pub fn plan(&self, grid: &HostGrid, instance: &Instance, time_limit: Duration, seed: u64) -> SolveReport {
+        self.plan_with(grid, instance, time_limit, seed, None)
+    }
+
+    /// [`plan`](Self::plan) with LaCAM's successor generation set by `switches` (`None`: the
+    /// planner's default, [`lacam::Switches::default`] or [`lns::DEFAULT_SWITCHES`]; ODrM\*
+    /// ignores it).
+    pub fn plan_with(
+        &self,
+        grid: &HostGrid,
+        instance: &Instance,
+        time_limit: Duration,
+        seed: u64,
+        switches: Option<lacam::Switches>,
+    ) -> SolveReport {
         match *self {
             Expert::Odrm { eps } => odrm::solve(grid, instance, &odrm::OdrmConfig { eps, time_limit }),
-            Expert::Lacam | Expert::LacamStar => lacam::solve(
-                grid,
-                instance,
-                &lacam::LacamConfig {
-                    star: *self == Expert::LacamStar,
-                    time_limit,
-                    seed,
-                },
-            ),
-            Expert::LacamLns => lns::solve(grid, instance, &lns::LnsConfig::new(time_limit, seed), &mut |_| {}),
+            Expert::Lacam | Expert::LacamStar => {
+                let mut config = lacam::LacamConfig::new(time_limit, seed);
+                config.star = *self == Expert::LacamStar;
+                config.switches = switches.unwrap_or(config.switches);
+                lacam::solve(grid, instance, &config)
+            }
+            Expert::LacamLns => {
+                let mut config = lns::LnsConfig::new(time_limit, seed);
+                config.switches = switches.unwrap_or(config.switches);
+                lns::solve(grid, instance, &config, &mut |_| {})
+            }
+        }
+    }
+
+    /// The successor generation this expert's LaCAM uses by default ([`Expert::Odrm`] has none:
+    /// [`lacam::Switches::OFF`]).
+    pub fn default_switches(&self) -> lacam::Switches {
+        match self {
+            Expert::Lacam | Expert::LacamStar => lacam::Switches::default(),
+            Expert::LacamLns => lns::DEFAULT_SWITCHES,
+            Expert::Odrm { .. } => lacam::Switches::OFF,
         }
     }
 }
@@ -113,6 +138,10 @@ pub struct GenConfig {
     pub expert: Expert,
     /// The expert's time limit per instance.
     pub time_limit: Duration,
+    /// LaCAM's successor generation for the LaCAM experts (`None`, also when absent from a
+    /// file: the expert's default).
+    #[serde(default)]
+    pub switches: Option<lacam::Switches>,
     /// Blocking labels' scope.
     pub blocking: BlockingScope,
     /// Cells of path ahead in each intent record.
@@ -239,6 +268,9 @@ pub struct Generated {
     pub plan_time: Duration,
     /// Wall time of the replay: simulation, observations and encoding.
     pub record_time: Duration,
+    /// The expert plan's sum of costs over its lower bound (`None`: no plan, or a DAgger
+    /// rollout, whose executed moves are the policy's).
+    pub soc_ratio: Option<f64>,
     /// What a DAgger rollout did (`None` for a demonstration).
     pub rollout: Option<RolloutOutcome>,
 }
@@ -331,6 +363,7 @@ fn generate_inner(config: &GenConfig, spec: InstanceSpec) -> Result<Generated, I
         stats: LabelStats::default(),
         plan_time,
         record_time: Duration::ZERO,
+        soc_ratio: None,
         rollout: None,
     };
     let instance = match sample_instance(&grid, spec.agents, spec.seed) {
@@ -338,7 +371,10 @@ fn generate_inner(config: &GenConfig, spec: InstanceSpec) -> Result<Generated, I
         Err(SampleError::TooFewFreeCells { .. }) => return Ok(skipped(Skip::Unplaceable, Duration::ZERO)),
     };
     let start = Instant::now();
-    let outcome = config.expert.solve(&grid, &instance, config.time_limit, spec.seed);
+    let outcome = config
+        .expert
+        .plan_with(&grid, &instance, config.time_limit, spec.seed, config.switches)
+        .outcome;
     let plan_time = start.elapsed();
     let plan = match outcome {
         SolveOutcome::Solved(plan) => plan,
@@ -347,6 +383,8 @@ fn generate_inner(config: &GenConfig, spec: InstanceSpec) -> Result<Generated, I
         SolveOutcome::InvalidInstance(e) => return Err(e.into()),
     };
     let start = Instant::now();
+    let quality = metrics(&grid, &instance, &plan)?;
+    let soc_ratio = quality.sum_of_costs as f64 / quality.soc_lower_bound.max(1) as f64;
     let info = spec.episode_info(&grid);
     let (episode, stats) = record_episode(config, &info, grid, &instance, plan)?;
     Ok(Generated {
@@ -355,6 +393,7 @@ fn generate_inner(config: &GenConfig, spec: InstanceSpec) -> Result<Generated, I
         stats,
         plan_time,
         record_time: start.elapsed(),
+        soc_ratio: Some(soc_ratio),
         rollout: None,
     })
 }
@@ -513,6 +552,13 @@ pub struct GenReport {
     pub plan_time: Duration,
     /// Sum over instances of the replay's wall time: simulation, observations, encoding.
     pub record_time: Duration,
+    /// Expert plans whose sum of costs over its lower bound was measured (every plan of a
+    /// demonstration run; none of a DAgger run).
+    pub rated_plans: usize,
+    /// Sum of those plans' SoC / LB (see [`GenReport::mean_soc_ratio`]).
+    pub soc_ratio_sum: f64,
+    /// The largest of them (0 without any).
+    pub soc_ratio_max: f64,
     /// DAgger rollouts that solved their instance.
     pub rollouts_solved: usize,
     /// Expert plans made during the DAgger rollouts ([`RolloutOutcome::plans`]).
@@ -530,6 +576,12 @@ pub struct GenReport {
 }
 
 impl GenReport {
+    /// The mean SoC / LB of the expert plans of the run, `None` without any: how far the
+    /// demonstrations are from the lower bound of their instances.
+    pub fn mean_soc_ratio(&self) -> Option<f64> {
+        (self.rated_plans > 0).then(|| self.soc_ratio_sum / self.rated_plans as f64)
+    }
+
     fn add(&mut self, g: &Generated) {
         self.instances += 1;
         match g.episode {
@@ -541,6 +593,11 @@ impl GenReport {
         self.stats.merge(&g.stats);
         self.plan_time += g.plan_time;
         self.record_time += g.record_time;
+        if let Some(ratio) = g.soc_ratio {
+            self.rated_plans += 1;
+            self.soc_ratio_sum += ratio;
+            self.soc_ratio_max = self.soc_ratio_max.max(ratio);
+        }
         if let Some(r) = g.rollout {
             self.rollouts_solved += usize::from(r.solved);
             self.rollout_plans += r.plans;

@@ -390,8 +390,8 @@ fn generated(kind: MapKind, size: usize, agents: &[usize], instances: usize) -> 
     }
 }
 
-/// The MovingAI benchmark maps and their team-size ladders.
-const MOVINGAI_LADDERS: [(&str, &[usize]); 5] = [
+/// The MovingAI benchmark maps and their team-size ladders (also the expert tests' ladders).
+pub const MOVINGAI_LADDERS: [(&str, &[usize]); 5] = [
     ("room-32-32-4", &[8, 16, 32, 64]),
     ("random-32-32-20", &[8, 16, 32, 64, 128]),
     ("maze-32-32-4", &[8, 16, 32]),

@@ -23,6 +23,11 @@ impl Deadline {
         self.elapsed() >= self.limit
     }
 
+    /// Time left before the limit (zero once it has run out).
+    pub fn remaining(&self) -> Duration {
+        self.limit.saturating_sub(self.elapsed())
+    }
+
     /// Time since the deadline was made.
     pub fn elapsed(&self) -> Duration {
         self.start.elapsed()

@@ -16,17 +16,30 @@
 //! of costs; an agent pays 1 per step unless it is on its goal and stays there), a cheaper parent
 //! found for a known configuration is propagated to its descendants (Dijkstra), and nodes whose
 //! `f = g + h` (h: sum of goal distances) cannot beat the best solution are pruned.
+//!
+//! Two techniques of lacam3 (Okumura, "Engineering LaCAM\*", AAMAS 2024), each a switch of
+//! [`LacamConfig`], change how PIBT makes a successor:
+//!
+//! - **scattering** ([`Switches::scatter`]): before the search, every agent gets a
+//!   single-agent path that avoids the other agents' paths (space-utilisation optimisation, see
+//!   `scatter.rs`); PIBT tries the next cell of that path first whenever the agent is on it, and
+//!   the other cells by distance.
+//! - **Monte-Carlo generation** ([`Switches::monte_carlo`]): PIBT runs that many times per
+//!   low-level node (each with its own random tie-breaks) and the successor of the lowest sum of
+//!   goal distances is kept (the first of those tied).
 
 use std::collections::{HashMap, VecDeque};
 use std::time::Duration;
 
-use alpha_core::HostGrid;
+use alpha_core::{Cell, HostGrid};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 use super::deadline::Deadline;
 use super::graph::{adjacency, cell_of, indices};
+use super::scatter::Scatter;
 use super::{Improvement, Plan, SolveOutcome, SolveReport};
 use crate::instance::{Instance, InstanceError};
 use crate::policy::GoalFields;
@@ -39,8 +52,55 @@ pub struct LacamConfig {
     pub star: bool,
     /// Wall-clock budget of the whole solve, set-up included.
     pub time_limit: Duration,
-    /// Seed of every random choice (tie-breaks, shuffles, restarts): same seed, same search.
+    /// Seed of every random choice (tie-breaks, shuffles, restarts, the scattering's planning
+    /// order): same seed, same search.
     pub seed: u64,
+    /// How PIBT makes successors: scattering and Monte-Carlo generation.
+    pub switches: Switches,
+}
+
+impl LacamConfig {
+    /// LaCAM (first solution) within `time_limit`, with [`Switches::default`].
+    pub fn new(time_limit: Duration, seed: u64) -> Self {
+        LacamConfig {
+            star: false,
+            time_limit,
+            seed,
+            switches: Switches::default(),
+        }
+    }
+}
+
+/// The two lacam3 techniques of successor generation, each a switch (both off: the LaCAM of the
+/// AAAI-23 and IJCAI-23 papers).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Switches {
+    /// Scattering: guide PIBT along single-agent paths that spread the agents over the map
+    /// (computed before the search, in at most half the time left). Fewer agents queue in the
+    /// same corridors, at the price of the scattering's time before the first solution.
+    pub scatter: bool,
+    /// Monte-Carlo generation: PIBT successors tried per low-level node, the one of the lowest
+    /// sum of goal distances kept (1: plain LaCAM; 0 counts as 1). An expansion costs that many
+    /// PIBT runs.
+    pub monte_carlo: usize,
+}
+
+impl Switches {
+    /// Both techniques off: plain LaCAM's successors.
+    pub const OFF: Switches = Switches {
+        scatter: false,
+        monte_carlo: 1,
+    };
+}
+
+impl Default for Switches {
+    /// The setting measured best for LaCAM's first plan (README, "Expert planners").
+    fn default() -> Self {
+        Switches {
+            scatter: true,
+            monte_carlo: 1,
+        }
+    }
 }
 
 /// Probability of a random restart from the initial configuration when a known configuration is
@@ -101,7 +161,7 @@ pub fn solve_observed(
 ) -> SolveReport {
     let clock = Deadline::after(config.time_limit);
     let mut expanded = 0;
-    let outcome = match Search::setup(grid, instance, config.seed, &clock) {
+    let outcome = match Search::setup(grid, instance, config, &clock) {
         Setup::Ready(mut search) => {
             let mut heard = Heard {
                 observer,
@@ -123,6 +183,28 @@ pub fn solve_observed(
         outcome,
         elapsed: clock.elapsed(),
         expanded,
+    }
+}
+
+/// The first successor of the starts that LaCAM's search generates (its root's PIBT step under
+/// no constraint), made with `config`'s scattering and Monte-Carlo count: one expansion, to see
+/// what the successor generation does. `Ok(None)` when PIBT finds no successor or the time limit
+/// ran out before; an error when `instance` does not fit `grid`.
+pub fn first_successor(
+    grid: &HostGrid,
+    instance: &Instance,
+    config: &LacamConfig,
+) -> Result<Option<Vec<Cell>>, InstanceError> {
+    let clock = Deadline::after(config.time_limit);
+    match Search::setup(grid, instance, config, &clock) {
+        Setup::Ready(mut search) => {
+            let root = search.add_node(search.starts.clone(), None, 0);
+            let constraint = search.nodes[root].tree.pop_front().unwrap_or_default();
+            let found = search.successor(root, &constraint);
+            Ok(found.then(|| search.pibt.to.iter().map(|&v| cell_of(grid, v)).collect()))
+        }
+        Setup::Invalid(error) => Err(error),
+        Setup::NoSolution | Setup::Timeout => Ok(None),
     }
 }
 
@@ -159,11 +241,54 @@ struct Pibt {
     to: Config,
     /// Every agent's goal cell.
     goals: Config,
+    /// Scattered paths to follow, when [`Switches::scatter`] is on.
+    scatter: Option<Scatter>,
+    /// The best successor so far of a Monte-Carlo generation.
+    best: Config,
 }
 
 impl Pibt {
     fn distance(&self, agent: usize, cell: u32) -> u16 {
         self.dist[agent][cell as usize]
+    }
+
+    /// The best of `samples` PIBT successors of `from` respecting `constraint` (the lowest sum of
+    /// goal distances, the first of those tied), left in `self.to`; false if every run failed.
+    fn sample(
+        &mut self,
+        from: &[u32],
+        order: &[u32],
+        constraint: &Constraint,
+        samples: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> bool {
+        if samples <= 1 {
+            return self.generate(from, order, constraint, rng);
+        }
+        let mut best = u64::MAX;
+        for _ in 0..samples {
+            if self.generate(from, order, constraint, rng) {
+                let score = self.sum_of_distances(&self.to);
+                if score < best {
+                    best = score;
+                    std::mem::swap(&mut self.best, &mut self.to);
+                }
+            }
+        }
+        if best == u64::MAX {
+            return false;
+        }
+        std::mem::swap(&mut self.best, &mut self.to);
+        true
+    }
+
+    /// Sum over agents of the distance from their cell in `config` to their goal.
+    fn sum_of_distances(&self, config: &[u32]) -> u64 {
+        config
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| u64::from(self.distance(i, v)))
+            .sum()
     }
 
     /// A successor of `from` respecting `constraint`, left in `self.to`; false if none found.
@@ -222,6 +347,11 @@ impl Pibt {
         let candidates = &mut candidates[..len];
         candidates.shuffle(rng);
         candidates.sort_by_key(|&u| self.distance(i as usize, u));
+        if let Some(guide) = self.scatter.as_ref().and_then(|s| s.next(i as usize, v)) {
+            if let Some(k) = candidates.iter().position(|&u| u == guide) {
+                candidates[..=k].rotate_right(1);
+            }
+        }
         let partner = self.swap_partner(i, candidates[0], from);
         if partner.is_some() {
             candidates.reverse();
@@ -350,11 +480,13 @@ struct Search {
     explored: HashMap<Config, usize>,
     /// Per-agent random tie-break of priorities, in [0, 1).
     tiebreak: Vec<f64>,
+    /// PIBT runs per low-level node ([`Switches::monte_carlo`], at least 1).
+    samples: usize,
     rng: ChaCha8Rng,
 }
 
 impl Search {
-    fn setup(grid: &HostGrid, instance: &Instance, seed: u64, clock: &Deadline) -> Setup {
+    fn setup(grid: &HostGrid, instance: &Instance, config: &LacamConfig, clock: &Deadline) -> Setup {
         if let Err(error) = instance.check(grid) {
             return Setup::Invalid(error);
         }
@@ -371,7 +503,11 @@ impl Search {
             return Setup::Timeout;
         }
         let dist = fields.into_fields();
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let scatter = config.switches.scatter.then(|| {
+            let budget = Deadline::after(clock.remaining() / 2);
+            Scatter::build(&adj, &dist, &starts, &goals, config.seed, &budget)
+        });
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let tiebreak = (0..n).map(|_| rng.random::<f64>()).collect();
         Setup::Ready(Box::new(Search {
             pibt: Pibt {
@@ -382,12 +518,15 @@ impl Search {
                 touched: Vec::new(),
                 to: Vec::with_capacity(n),
                 goals: goals.clone(),
+                scatter,
+                best: Vec::with_capacity(n),
             },
             starts,
             goals,
             nodes: Vec::new(),
             explored: HashMap::new(),
             tiebreak,
+            samples: config.switches.monte_carlo.max(1),
             rng,
         }))
     }
@@ -449,6 +588,15 @@ impl Search {
             child.to.push(u);
             node.tree.push_back(child);
         }
+    }
+
+    /// Grows node `top`'s constraint tree below `constraint` and generates the successor of
+    /// `top` that obeys `constraint`, left in `self.pibt.to`; false if PIBT found none.
+    fn successor(&mut self, top: usize, constraint: &Constraint) -> bool {
+        self.expand_low(top, constraint);
+        let node = &self.nodes[top];
+        self.pibt
+            .sample(&node.config, &node.order, constraint, self.samples, &mut self.rng)
     }
 
     /// LaCAM\*: `from → to` is a (new) edge; propagate cheaper g-costs from `from` onwards.
@@ -539,12 +687,7 @@ impl Search {
                 continue;
             };
             *expanded += 1;
-            self.expand_low(top, &constraint);
-            let node = &self.nodes[top];
-            if !self
-                .pibt
-                .generate(&node.config, &node.order, &constraint, &mut self.rng)
-            {
+            if !self.successor(top, &constraint) {
                 continue;
             }
             let next = std::mem::take(&mut self.pibt.to);

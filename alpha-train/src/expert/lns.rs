@@ -38,7 +38,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::deadline::Deadline;
 use super::graph::{adjacency, cell_of, indices};
-use super::lacam::{self, LacamConfig};
+use super::lacam::{self, LacamConfig, Switches};
 use super::validate::{PlanError, validate};
 use super::{Improvement, Plan, SolveOutcome, SolveReport};
 use crate::instance::Instance;
@@ -59,7 +59,16 @@ pub struct LnsConfig {
     pub iterations: Option<u64>,
     /// Agents destroyed and replanned per iteration (at least 1; capped at the team size).
     pub neighbourhood: usize,
+    /// LaCAM's successor generation for the first plan ([`DEFAULT_SWITCHES`] by default).
+    pub switches: Switches,
 }
+
+/// [`LnsConfig::switches`] by default: the setting measured best for the refined plan at 1 s
+/// (README, "Expert planners").
+pub const DEFAULT_SWITCHES: Switches = Switches {
+    scatter: true,
+    monte_carlo: 1,
+};
 
 impl LnsConfig {
     /// Refinement until `time_limit` with neighbourhoods of [`DEFAULT_NEIGHBOURHOOD`] agents.
@@ -69,6 +78,7 @@ impl LnsConfig {
             seed,
             iterations: None,
             neighbourhood: DEFAULT_NEIGHBOURHOOD,
+            switches: DEFAULT_SWITCHES,
         }
     }
 }
@@ -86,7 +96,8 @@ pub struct Refined {
     pub expanded: u64,
 }
 
-/// Solves `instance` with LaCAM (first solution, [`lacam::solve`] with `config.seed`) and refines
+/// Solves `instance` with LaCAM (first solution, [`lacam::solve`] with `config.seed` and
+/// `config.switches`) and refines
 /// its plan with [`refine`] for the rest of `config.time_limit`. `observer` hears the first
 /// solution and then every improvement. The outcome is LaCAM's when it finds no plan; `expanded`
 /// adds LaCAM's low-level nodes and the refinement's A\* nodes.
@@ -101,9 +112,8 @@ pub fn solve(
         grid,
         instance,
         &LacamConfig {
-            star: false,
-            time_limit: config.time_limit,
-            seed: config.seed,
+            switches: config.switches,
+            ..LacamConfig::new(config.time_limit, config.seed)
         },
         observer,
     );

@@ -3,6 +3,7 @@
 //!
 //! - [`odrm`]: ODrM\* (M\* with operator decomposition and recursive collision sets), inflated.
 //! - [`lacam`]: LaCAM and LaCAM\* (configuration search over PIBT successors, anytime refinement).
+//! - `scatter`: space-utilisation scattering, the single-agent paths LaCAM's PIBT may follow.
 //! - [`lns`]: LaCAM's first plan refined by large neighbourhood search (MAPF-LNS), anytime.
 //! - [`validate`]: the plan validator every solver's output goes through, the plan metrics and
 //!   lower bounds, and the per-step action labels for imitation.
@@ -17,6 +18,7 @@ pub mod lacam;
 pub mod lns;
 pub mod odrm;
 pub mod plan_policy;
+mod scatter;
 pub mod validate;
 
 use std::time::Duration;

@@ -196,6 +196,7 @@ fn generator(
         seed,
         expert,
         time_limit: Duration::from_secs_f64(time_limit_s.max(0.0)),
+        switches: None,
         blocking: BlockingScope::default(),
         horizon: DEFAULT_INTENT_HORIZON,
         thinning: Thinning::MedialAxis,
