@@ -5,7 +5,9 @@
 #     times of lacam and lacam-lns (which starts from the same first solution);
 #   ablation: lacam-lns with LaCAM's successor generation switched: as before the lacam3
 #     techniques (--scatter off --monte-carlo 1), + scattering, + Monte-Carlo (MC successors,
-#     default 4), + both; the first-solution time of each.
+#     default 4), + both; the first-solution time of each;
+#   first: the same four settings for lacam's first solution, with the CPU time of each command
+#     (user + system, map loading included), which unlike wall time does not depend on the load.
 # Usage: bash scripts/expert-quality.sh [ALPHA] [MAPS_DIR] [TIME_LIMIT] [SCENARIOS] [TABLE]
 #   defaults: target/release/alpha, ../shared/maps, 1s, "1 2 3", planners; MC=N sets the count.
 set -euo pipefail
@@ -18,8 +20,11 @@ table=${5:-planners}
 mc=${MC:-4}
 rows="room-32-32-4:64 warehouse-10-20-10-2-1:256 den312d:128 random-32-32-20:128 maze-32-32-4:32"
 
-# min–max of the numbers on stdin, with the given printf format.
-range() { sort -g | awk -v f="$1" 'NR == 1 { lo = $1 } { hi = $1 } END { printf f "–" f, lo, hi }'; }
+# min–max of the numbers on stdin, with the given printf format; "unsolved" lines are counted.
+range() {
+    sort -g | awk -v f="$1" '/unsolved/ { u++; next } !n++ { lo = $1 } { hi = $1 }
+        END { if (n) printf f "–" f, lo, hi; else printf "–"; if (u) printf " (%d unsolved)", u }'
+}
 
 # The columns: a name each, and the solver and flags it runs.
 case $table in
@@ -36,8 +41,15 @@ ablation)
     echo "| instance | lacam-lns ($limit) | + scattering | + Monte-Carlo ($mc) | + both | first solution, ms: the four |"
     echo "|---|---|---|---|---|---|"
     ;;
+first)
+    names=(today scatter mc both)
+    runs=("--solver lacam --scatter off --monte-carlo 1" "--solver lacam --scatter on --monte-carlo 1"
+        "--solver lacam --scatter off --monte-carlo $mc" "--solver lacam --scatter on --monte-carlo $mc")
+    echo "| instance | lacam (first) | + scattering | + Monte-Carlo ($mc) | + both | CPU ms: the four |"
+    echo "|---|---|---|---|---|---|"
+    ;;
 *)
-    echo "unknown table $table (planners or ablation)" >&2
+    echo "unknown table $table (planners, ablation or first)" >&2
     exit 2
     ;;
 esac
@@ -48,11 +60,17 @@ for row in $rows; do
     for c in "${!names[@]}"; do
         for k in $scens; do
             # shellcheck disable=SC2086 # the flags of a column split into words
-            out=$("$alpha" solve --map "$maps/$map.map" --scen "$maps/$map-random-$k.scen" --agents "$agents" \
-                ${runs[$c]} --time-limit "$limit" --seed 0 --anytime-log)
-            ratios[$c]+="$(grep -o 'ratio [0-9.]*' <<< "$out" | cut -d' ' -f2) "
-            # The first row of the anytime log: the first solution's time.
-            times[$c]+="$(awk 'seen { print $1 * 1000; exit } /^time_s/ { seen = 1 }' <<< "$out") "
+            out=$(/usr/bin/time -f "cpu_s %U %S" "$alpha" solve --map "$maps/$map.map" \
+                --scen "$maps/$map-random-$k.scen" --agents "$agents" ${runs[$c]} --time-limit "$limit" --seed 0 \
+                --anytime-log 2>&1)
+            ratio=$(grep -o 'ratio [0-9.]*' <<< "$out" | cut -d' ' -f2 || true)
+            ratios[$c]+="${ratio:-unsolved} "
+            if [ "$table" = first ]; then
+                times[$c]+="$(awk '/^cpu_s/ { print ($2 + $3) * 1000 }' <<< "$out") "
+            else
+                # The first row of the anytime log: the first solution's time.
+                times[$c]+="$(awk 'seen { print $1 * 1000; exit } /^time_s/ { seen = 1 }' <<< "$out") "
+            fi
         done
     done
     cells=() firsts=()
@@ -63,7 +81,7 @@ for row in $rows; do
     n=$(wc -w <<< "$scens")
     case $table in
     planners) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${firsts[0]} / ${firsts[2]} |" ;;
-    ablation) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${cells[3]} | ${firsts[0]} / ${firsts[1]} / ${firsts[2]} / ${firsts[3]} |" ;;
+    ablation | first) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${cells[3]} | ${firsts[0]} / ${firsts[1]} / ${firsts[2]} / ${firsts[3]} |" ;;
     esac
     unset ratios times
 done

@@ -13,6 +13,7 @@ use alpha_train::data::{
 };
 use alpha_train::eval::run::Shard;
 use alpha_train::expert::SolveOutcome;
+use alpha_train::expert::lacam::Switches;
 use alpha_train::expert::plan_policy::PlanPolicy;
 use alpha_train::features::TeamObserver;
 use alpha_train::generate::{MapKind, generate};
@@ -236,4 +237,16 @@ fn the_cli_generates_and_describes_a_file() {
     std::fs::write(&path, b"ALPHADEM").unwrap();
     let stderr = fails(&["data", "info", &path]);
     assert!(stderr.contains(&path) && stderr.contains("truncated"), "{stderr}");
+}
+
+#[test]
+fn the_report_rates_every_plan_against_its_lower_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    for switches in [None, Some(Switches::OFF)] {
+        let config = GenConfig { switches, ..config(6) };
+        let report = write(&config, None, 1, &dir.path().join("d.demo"));
+        assert_eq!(report.rated_plans, report.episodes, "{report:?}");
+        let mean = report.mean_soc_ratio().unwrap();
+        assert!((1.0..=report.soc_ratio_max).contains(&mean), "{report:?}");
+    }
 }

@@ -328,11 +328,10 @@ fn same_seed_same_plan_with_the_switches_on() {
         );
         assert_eq!(a.outcome, b.outcome, "{switches:?}");
         assert_eq!(a.expanded, b.expanded, "{switches:?}");
-        let first = first_successor(&grid, &instance, &switched(false, 10_000, 5, *switches));
-        assert_eq!(
-            first,
-            first_successor(&grid, &instance, &switched(false, 10_000, 5, *switches))
-        );
+        let first = first_successor(&grid, &instance, &switched(false, 10_000, 5, *switches)).unwrap();
+        let again = first_successor(&grid, &instance, &switched(false, 10_000, 5, *switches)).unwrap();
+        assert!(first.is_some(), "{switches:?}");
+        assert_eq!(first, again, "{switches:?}");
     }
 }
 

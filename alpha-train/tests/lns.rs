@@ -16,9 +16,12 @@ use alpha_train::instance::Instance;
 mod common;
 use common::{benchmark_instance, grid_from};
 
-/// LaCAM's first plan of `instance`.
+/// LaCAM's first plan of `instance`, with the switches `lns::solve` gives LaCAM.
 fn first_plan(grid: &HostGrid, instance: &Instance, seed: u64) -> Plan {
-    let config = LacamConfig::new(Duration::from_secs(10), seed);
+    let config = LacamConfig {
+        switches: lns::DEFAULT_SWITCHES,
+        ..LacamConfig::new(Duration::from_secs(10), seed)
+    };
     match lacam::solve(grid, instance, &config).outcome {
         SolveOutcome::Solved(plan) => plan,
         other => panic!("LaCAM found no plan: {other:?}"),

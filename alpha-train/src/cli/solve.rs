@@ -50,12 +50,13 @@ pub struct SwitchArgs {
     /// a single-agent path that avoids the other agents' paths (a few steps longer at most), and
     /// PIBT steps along it where it can, so fewer agents queue in the same corridors. Costs its
     /// time before the first solution (at most half the time limit). `on` or `off`; default: the
-    /// planner's (on for lacam, lacam-star and lacam-lns).
+    /// planner's (on for lacam and lacam-star, off for lacam-lns).
     #[arg(long, value_name = "on|off", value_parser = clap::builder::BoolishValueParser::new())]
     pub scatter: Option<bool>,
     /// Monte-Carlo generation: PIBT successors tried per expansion of the LaCAM search, each with
     /// its own random tie-breaks; the one with the lowest sum of goal distances is kept. 1 is
-    /// plain LaCAM; N makes each expansion N times dearer. Default: the planner's.
+    /// plain LaCAM; N makes each expansion N times dearer. Default: the planner's (4 for lacam
+    /// and lacam-star, 1 for lacam-lns).
     #[arg(long, value_name = "N", value_parser = parse_count)]
     pub monte_carlo: Option<usize>,
 }

@@ -18,7 +18,7 @@
 //! `f = g + h` (h: sum of goal distances) cannot beat the best solution are pruned.
 //!
 //! Two techniques of lacam3 (Okumura, "Engineering LaCAM\*", AAMAS 2024), each a switch of
-//! [`LacamConfig`], change how PIBT makes a successor:
+//! [`Switches`] ([`LacamConfig::switches`]), change how PIBT makes a successor:
 //!
 //! - **scattering** ([`Switches::scatter`]): before the search, every agent gets a
 //!   single-agent path that avoids the other agents' paths (space-utilisation optimisation, see
@@ -77,7 +77,9 @@ impl LacamConfig {
 pub struct Switches {
     /// Scattering: guide PIBT along single-agent paths that spread the agents over the map
     /// (computed before the search, in at most half the time left). Fewer agents queue in the
-    /// same corridors, at the price of the scattering's time before the first solution.
+    /// same corridors, at the price of the scattering's time before the first solution. The
+    /// search stays deterministic for a seed as long as the scattering ends within its budget
+    /// (milliseconds on the trainer's maps, up to 0.2 s of CPU on the larger MovingAI ones).
     pub scatter: bool,
     /// Monte-Carlo generation: PIBT successors tried per low-level node, the one of the lowest
     /// sum of goal distances kept (1: plain LaCAM; 0 counts as 1). An expansion costs that many
@@ -94,11 +96,12 @@ impl Switches {
 }
 
 impl Default for Switches {
-    /// The setting measured best for LaCAM's first plan (README, "Expert planners").
+    /// The setting measured best for LaCAM's first plan, on the MovingAI maps and on the
+    /// trainer's room mix (README, "Expert planners"): both on, 4 PIBT runs per node.
     fn default() -> Self {
         Switches {
             scatter: true,
-            monte_carlo: 1,
+            monte_carlo: 4,
         }
     }
 }
@@ -198,7 +201,8 @@ pub fn first_successor(
     let clock = Deadline::after(config.time_limit);
     match Search::setup(grid, instance, config, &clock) {
         Setup::Ready(mut search) => {
-            let root = search.add_node(search.starts.clone(), None, 0);
+            let starts = search.starts.clone();
+            let root = search.add_node(starts, None, 0);
             let constraint = search.nodes[root].tree.pop_front().unwrap_or_default();
             let found = search.successor(root, &constraint);
             Ok(found.then(|| search.pibt.to.iter().map(|&v| cell_of(grid, v)).collect()))

@@ -63,12 +63,10 @@ pub struct LnsConfig {
     pub switches: Switches,
 }
 
-/// [`LnsConfig::switches`] by default: the setting measured best for the refined plan at 1 s
-/// (README, "Expert planners").
-pub const DEFAULT_SWITCHES: Switches = Switches {
-    scatter: true,
-    monte_carlo: 1,
-};
+/// [`LnsConfig::switches`] by default: both techniques off, measured best for the refined plan
+/// on the trainer's room mix at 1 s (the refinement makes up for the first plan there, and the
+/// scattering's time is the refinement's; README, "Expert planners").
+pub const DEFAULT_SWITCHES: Switches = Switches::OFF;
 
 impl LnsConfig {
     /// Refinement until `time_limit` with neighbourhoods of [`DEFAULT_NEIGHBOURHOOD`] agents.

@@ -36,7 +36,6 @@ const NONE: u32 = u32::MAX;
 const CLOCK_EVERY: u32 = 256;
 
 /// The scattered paths, as each agent's next cell from each cell of its path.
-#[derive(Debug, Clone, Default)]
 pub(crate) struct Scatter {
     /// Per agent: `(cell, next cell)` along its path, sorted by cell.
     next: Vec<Vec<(u32, u32)>>,
