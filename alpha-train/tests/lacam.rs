@@ -302,8 +302,9 @@ fn scattered_and_monte_carlo_plans_pass_the_validator() {
             let grid = generate(kind, size, seed).unwrap();
             let instance = sample_instance(&grid, agents, seed).unwrap();
             for switches in SWITCHES {
-                for star in [false, true] {
-                    let report = solve(&grid, &instance, &switched(star, 2_000, seed, switches));
+                // LaCAM* refines until its limit: a short one keeps the test fast.
+                for (star, ms) in [(false, 5_000), (true, 100)] {
+                    let report = solve(&grid, &instance, &switched(star, ms, seed, switches));
                     let SolveOutcome::Solved(plan) = report.outcome else {
                         panic!("{kind} {size} seed {seed} {switches:?}: {:?}", report.outcome);
                     };
@@ -381,8 +382,8 @@ fn ladder(map: &str) -> Vec<usize> {
 }
 
 /// LaCAM's first solution (its default switches) on scenario 1 of every shared map at every size
-/// of its ladder, each plan through the validator. In the test profile (debug build) on the
-/// 2-core development machine this takes about 30 s.
+/// of its ladder, each plan through the validator. In the test profile (`cargo test`) on the
+/// 2-core development machine it takes about 3 s.
 #[test]
 fn every_shared_map_and_ladder_size_gives_a_valid_plan() {
     let mut maps: Vec<String> = std::fs::read_dir(maps_dir())

@@ -209,13 +209,17 @@ impl Table {
     }
 }
 
+/// An open A\* entry: collisions so far, f = g + h, cell, g (the time), and the cell it came
+/// from. The heap pops the fewest collisions, then the lowest f, then the lowest cell index.
+type Entry = (u32, u32, u32, u32, u32);
+
 /// A\* over cells with time as the step count, least collisions first, then shortest; its
 /// scratch space is kept between agents.
 struct Search {
     /// Per cell: the cell it was first reached from ([`NONE`]: not closed yet).
     parent: Vec<u32>,
     closed: Vec<u32>,
-    open: BinaryHeap<Reverse<(u32, u32, u32, u32, u32)>>,
+    open: BinaryHeap<Reverse<Entry>>,
 }
 
 impl Search {
@@ -240,7 +244,6 @@ impl Search {
         limit: u32,
         budget: &Deadline,
     ) -> Option<Vec<u32>> {
-        // Entries: (collisions, f, cell, g, parent); ties go to the lower cell index.
         self.open
             .push(Reverse((0, u32::from(dist[start as usize]), start, 0, start)));
         let mut pops = 0u32;
