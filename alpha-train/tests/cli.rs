@@ -445,6 +445,32 @@ fn solve_writes_a_plan_that_the_simulator_executes() {
         "ten",
     ]);
     assert!(stderr.contains("ten"), "{stderr}");
+    // LaCAM's switches: the solve echoes the setting it used; a bad value is named.
+    let instance = ["--map", &d("m.map"), "--scen", &d("m.scen"), "--agents", "6"];
+    let out = alpha()
+        .arg("solve")
+        .args(instance)
+        .args(["--solver", "lacam", "--scatter", "off", "--monte-carlo", "3"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && stdout.contains("--scatter off --monte-carlo 3"),
+        "{stdout}"
+    );
+    let mut lns = vec!["solve", "--solver", "lacam-lns", "--time-limit", "200ms"];
+    lns.extend_from_slice(&instance);
+    let stdout = succeeds(&lns);
+    assert!(
+        stdout.contains("--scatter off --monte-carlo 1"),
+        "lacam-lns's defaults: {stdout}"
+    );
+    for (flag, bad) in [("--scatter", "maybe"), ("--monte-carlo", "0")] {
+        let mut args = vec!["solve", flag, bad];
+        args.extend_from_slice(&instance);
+        let stderr = fails(&args);
+        assert!(stderr.contains(bad) && stderr.contains(flag), "{stderr}");
+    }
 }
 
 #[test]

@@ -47,11 +47,16 @@ impl SolverName {
 #[derive(clap::Args, Debug, Clone, Copy, Default)]
 pub struct SwitchArgs {
     /// Scattering (lacam3's space-utilisation optimisation): before the search every agent gets
-    /// a single-agent path that avoids the other agents' paths (a few steps longer at most), and
-    /// PIBT steps along it where it can, so fewer agents queue in the same corridors. Costs its
-    /// time before the first solution (at most half the time limit). `on` or `off`; default: the
-    /// planner's (on for lacam and lacam-star, off for lacam-lns).
-    #[arg(long, value_name = "on|off", value_parser = clap::builder::BoolishValueParser::new())]
+    /// a single-agent path that avoids the other agents' paths (at most 10 steps longer than its
+    /// shortest), and PIBT steps along it where it can, so fewer agents queue in the same
+    /// corridors. Costs its time before the first solution (at most half the time limit). `on`
+    /// or `off`; default: the planner's (on for lacam and lacam-star, off for lacam-lns).
+    #[arg(
+        long,
+        value_name = "on|off",
+        hide_possible_values = true,
+        value_parser = clap::builder::BoolishValueParser::new()
+    )]
     pub scatter: Option<bool>,
     /// Monte-Carlo generation: PIBT successors tried per expansion of the LaCAM search, each with
     /// its own random tie-breaks; the one with the lowest sum of goal distances is kept. 1 is
