@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use alpha_core::{Cell, HostGrid};
 use alpha_train::expert::deadline::Deadline;
-use alpha_train::expert::lacam::{self, LacamConfig};
+use alpha_train::expert::lacam::{self, LacamConfig, Switches};
 use alpha_train::expert::lns::{self, LnsConfig, Refined, refine};
 use alpha_train::expert::odrm::{self, OdrmConfig};
 use alpha_train::expert::validate::{PlanError, metrics, validate};
@@ -232,4 +232,25 @@ fn trainer_configs_name_the_new_expert_beside_the_old_ones() {
         expert("expert = { odrm = { eps = 2.0 } }"),
         Ok(Expert::Odrm { eps: 2.0 })
     );
+}
+
+#[test]
+fn with_the_switches_on_a_seed_and_an_iteration_count_fix_the_plan() {
+    let (grid, instance) = benchmark_instance("den312d", 1, 64);
+    let config = LnsConfig {
+        iterations: Some(40),
+        switches: Switches {
+            scatter: true,
+            monte_carlo: 4,
+        },
+        ..LnsConfig::new(Duration::from_secs(60), 9)
+    };
+    let a = lns::solve(&grid, &instance, &config, &mut |_| {});
+    let b = lns::solve(&grid, &instance, &config, &mut |_| {});
+    let SolveOutcome::Solved(plan) = &a.outcome else {
+        panic!("{:?}", a.outcome);
+    };
+    validate(&grid, &instance, plan).unwrap();
+    assert_eq!(a.outcome, b.outcome);
+    assert_eq!(a.expanded, b.expanded);
 }
