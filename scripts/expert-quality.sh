@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The experts' plan quality on the rows of issue 14, SoC / LB (min–max over scenarios) at a time
 # limit, in one of two tables:
-#   planners (default): lacam (first solution), lacam-star and lacam-lns, and the first-solution
-#     times of lacam and lacam-lns (which starts from the same first solution);
+#   planners (default): lacam (first solution) and lacam-star with both lacam3 techniques
+#     (--scatter on --monte-carlo MC), lacam-lns with its defaults (both off), and the
+#     first-solution times of lacam and lacam-lns;
 #   ablation: lacam-lns with LaCAM's successor generation switched: as before the lacam3
 #     techniques (--scatter off --monte-carlo 1), + scattering, + Monte-Carlo (MC successors,
 #     default 4), + both; the first-solution time of each;
@@ -30,7 +31,8 @@ range() {
 case $table in
 planners)
     names=(lacam lacam-star lacam-lns)
-    runs=("--solver lacam" "--solver lacam-star" "--solver lacam-lns")
+    runs=("--solver lacam --scatter on --monte-carlo $mc" "--solver lacam-star --scatter on --monte-carlo $mc"
+        "--solver lacam-lns")
     echo "| instance | lacam (first) | lacam-star ($limit) | lacam-lns ($limit) | first solution, ms: lacam / lacam-lns |"
     echo "|---|---|---|---|---|"
     ;;

@@ -50,7 +50,8 @@ pub struct SwitchArgs {
     /// a single-agent path that avoids the other agents' paths (at most 10 steps longer than its
     /// shortest), and PIBT steps along it where it can, so fewer agents queue in the same
     /// corridors. Costs its time before the first solution (at most half the time limit). `on`
-    /// or `off`; default: the planner's (on for lacam and lacam-star, off for lacam-lns).
+    /// or `off`; default off (plain LaCAM). `--scatter on --monte-carlo 4` gives lacam's best
+    /// first plans; for lacam-lns it helps on the MovingAI warehouse map.
     #[arg(
         long,
         value_name = "on|off",
@@ -60,8 +61,7 @@ pub struct SwitchArgs {
     pub scatter: Option<bool>,
     /// Monte-Carlo generation: PIBT successors tried per expansion of the LaCAM search, each with
     /// its own random tie-breaks; the one with the lowest sum of goal distances is kept. 1 is
-    /// plain LaCAM; N makes each expansion N times dearer. Default: the planner's (4 for lacam
-    /// and lacam-star, 1 for lacam-lns).
+    /// plain LaCAM; N makes each expansion N times dearer. Default 1.
     #[arg(long, value_name = "N", value_parser = parse_count)]
     pub monte_carlo: Option<usize>,
 }

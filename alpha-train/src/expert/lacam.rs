@@ -96,13 +96,12 @@ impl Switches {
 }
 
 impl Default for Switches {
-    /// The setting measured best for LaCAM's first plan, on the MovingAI maps and on the
-    /// trainer's room mix (README, "Expert planners"): both on, 4 PIBT runs per node.
+    /// Both off: plain LaCAM, the fastest first solution and the planner behind every
+    /// `expert:lacam` row, DAgger fallback and LaCAM training mix measured so far. Both on (4 PIBT
+    /// runs per node) gives far better first plans at 3–9× their time (README, "Expert
+    /// planners"); ask for it with `--scatter on --monte-carlo 4`.
     fn default() -> Self {
-        Switches {
-            scatter: true,
-            monte_carlo: 4,
-        }
+        Switches::OFF
     }
 }
 
