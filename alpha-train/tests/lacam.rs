@@ -141,8 +141,8 @@ fn trivial_instances() {
     );
 }
 
-#[test]
-fn every_map_valid_plan_or_timeout() {
+/// The names (without `.map`) of the shared benchmark maps, sorted.
+fn shared_map_names() -> Vec<String> {
     let mut maps: Vec<String> = std::fs::read_dir(maps_dir())
         .unwrap()
         .filter_map(|e| {
@@ -151,6 +151,12 @@ fn every_map_valid_plan_or_timeout() {
         })
         .collect();
     maps.sort();
+    maps
+}
+
+#[test]
+fn every_map_valid_plan_or_timeout() {
+    let maps = shared_map_names();
     assert!(!maps.is_empty(), "no maps");
     let mut solved = 0;
     let mut total = 0;
@@ -391,14 +397,7 @@ fn ladder(map: &str) -> Vec<usize> {
 /// 2-core development machine it takes about 3 s.
 #[test]
 fn every_shared_map_and_ladder_size_gives_a_valid_plan() {
-    let mut maps: Vec<String> = std::fs::read_dir(maps_dir())
-        .unwrap()
-        .filter_map(|e| {
-            let name = e.unwrap().file_name().into_string().unwrap();
-            name.strip_suffix(".map").map(str::to_owned)
-        })
-        .collect();
-    maps.sort();
+    let maps = shared_map_names();
     assert!(maps.len() >= 5, "too few maps: {maps:?}");
     for map in &maps {
         for agents in ladder(map) {
