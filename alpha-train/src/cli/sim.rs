@@ -10,6 +10,7 @@ use alpha_core::nn::Precision;
 use alpha_core::robot::ActionChoice;
 use alpha_core::{HostGrid, Thinning};
 use alpha_train::episode::{EpisodeRecord, run_episode};
+use alpha_train::eval::policy::parse_temperature;
 use alpha_train::instance::{Instance, sample_instance};
 use alpha_train::model;
 use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
@@ -103,8 +104,8 @@ pub struct Args {
     #[arg(long, value_parser = Shield::from_str)]
     shield: Option<Shield>,
     /// With `model:`: a robot that stood still off its goal for this many steps ranks its
-    /// actions by distance, as plain PIBT does, until it moves (under --shield pibt the robots
-    /// it pushes make way). Default: never.
+    /// actions by distance, as plain PIBT does, until it reaches its goal (under --shield pibt
+    /// the robots it pushes make way). Default: never.
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
     patience: Option<u16>,
     /// Step limit of an episode.
@@ -200,14 +201,6 @@ impl SimModel {
             self.settings.shield
         )
     }
-}
-
-/// A `--temperature`: finite and positive.
-fn parse_temperature(s: &str) -> Result<f32, String> {
-    s.parse()
-        .ok()
-        .filter(|t: &f32| t.is_finite() && *t > 0.0)
-        .ok_or_else(|| format!("'{s}' is not a temperature: give a positive number, e.g. 0.5"))
 }
 
 /// Refuses the flags that the chosen policy does not use.

@@ -91,8 +91,8 @@ impl PolicySpec {
     /// `@sampled:SEED:T` (temperature T, default 1; default greedy), the shield `@none` /
     /// `@veto` / `@pibt` (default veto; `@paper` is accepted for `@none` and `@onboard` for
     /// `@veto`, the names of earlier runs), and `@patience:N` (a robot that stood still off its
-    /// goal for N steps ranks its actions by distance until it moves; default 0, never). `shortest-path` takes a shield too (default none);
-    /// `shortest-path@pibt` is `pibt`.
+    /// goal for N steps ranks its actions by distance until it reaches its goal; default 0,
+    /// never). `shortest-path` takes a shield too (default none); `shortest-path@pibt` is `pibt`.
     pub fn parse(s: &str) -> Result<PolicySpec, String> {
         match s {
             "shortest-path" | "shortest-path@none" => return Ok(PolicySpec::ShortestPath(Shield::None)),
@@ -163,12 +163,18 @@ fn parse_sampled(policy: &str, sampling: &str) -> Result<ActionChoice, String> {
     let seed = seed
         .parse()
         .map_err(|_| format!("'{policy}': @sampled:SEED needs an integer seed, not '{seed}'"))?;
-    let temperature: f32 = temperature
-        .parse()
+    let temperature = parse_temperature(temperature)
+        .map_err(|e| format!("'{policy}': @sampled:SEED:T needs a positive temperature T: {e}"))?;
+    Ok(ActionChoice::Sampled { seed, temperature })
+}
+
+/// Parses a sampling temperature: a finite positive number (what [`alpha_core::robot::Robot::new`]
+/// accepts), for `@sampled:SEED:T` here and `alpha sim --temperature`.
+pub fn parse_temperature(s: &str) -> Result<f32, String> {
+    s.parse()
         .ok()
         .filter(|t: &f32| t.is_finite() && *t > 0.0)
-        .ok_or_else(|| format!("'{policy}': @sampled:SEED:T needs a positive temperature T, not '{temperature}'"))?;
-    Ok(ActionChoice::Sampled { seed, temperature })
+        .ok_or_else(|| format!("'{s}' is not a temperature: give a positive number, e.g. 0.5"))
 }
 
 /// Parses the `patience:N` option of the policy `policy`: N steps, at least 1.
