@@ -61,8 +61,8 @@ pub use observation::{
     path_ahead, static_graph,
 };
 pub use shield::{
-    FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, ShieldNode, ShieldRecord, pibt,
-    pibt_step, ranked_actions, update_priorities,
+    FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, ShieldNode, ShieldRecord,
+    distance_ranked, pibt, pibt_step, ranked_actions, update_priorities,
 };
 pub use world::{
     Action, Blocked, Cell, CellSlot, FirmwareGrid, Grid, HostGrid, MAX_CELLS, Outcome, UNREACHABLE, ValidActions,

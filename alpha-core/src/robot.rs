@@ -45,8 +45,8 @@ use crate::network::nn::math;
 use crate::network::{LstmState, NetOutput, Network, Workspace};
 use crate::observation::intent::{Intent, intent};
 use crate::observation::{AgentState, NetworkInput, ObservationScratch, observe};
-use crate::shield::{Preferences, ranked_actions};
-use crate::world::distance_field::{UNREACHABLE, distance_field};
+use crate::shield::{Preferences, distance_ranked, ranked_actions};
+use crate::world::distance_field::distance_field;
 use crate::world::grid::{Action, Cell, Grid};
 use crate::world::valid_actions::ValidActions;
 
@@ -458,29 +458,21 @@ impl<'a, const W: usize> Robot<'a, W> {
         Action::from_index(index).unwrap_or(Action::Wait)
     }
 
-    /// The five actions ranked as plain PIBT ranks them: the valid ones by the goal distance of
-    /// the cell each leads to (a wait by that of `position`), equal distances in a random order
-    /// from the robot's generator (five draws), the invalid ones last.
+    /// The five actions ranked as plain PIBT ranks them ([`distance_ranked`]), equal distances in
+    /// a random order from the robot's generator (five draws).
     ///
     /// Errors: a cell off the map (not for a position `observe` accepted).
     fn distance_ranked(&mut self, position: Cell, valid: ValidActions) -> Result<Preferences, Error> {
-        let mut keyed = [(Action::Wait, true, UNREACHABLE, 0.0f32); ACTIONS];
-        for (slot, action) in keyed.iter_mut().zip(Action::ALL) {
-            let distance = match action.apply(position).filter(|_| valid.is_valid(action)) {
-                Some(cell) => {
-                    let index = self.grid.index(cell)?;
-                    self.goal_field.get(index).copied().unwrap_or(UNREACHABLE)
-                }
-                None => UNREACHABLE,
-            };
-            *slot = (action, !valid.is_valid(action), distance, self.next_unit());
+        let mut drawn = [(0.0f32, Action::Wait); ACTIONS];
+        for (slot, action) in drawn.iter_mut().zip(Action::ALL) {
+            *slot = (self.next_unit(), action);
         }
-        keyed.sort_unstable_by(|a, b| (a.1, a.2).cmp(&(b.1, b.2)).then(a.3.total_cmp(&b.3)));
-        let mut ranked = Action::ALL;
-        for (slot, (action, ..)) in ranked.iter_mut().zip(keyed) {
+        drawn.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        let mut order = Action::ALL;
+        for (slot, (_, action)) in order.iter_mut().zip(drawn) {
             *slot = action;
         }
-        Ok(ranked)
+        distance_ranked(self.grid, self.goal_field, position, valid, order)
     }
 
     /// Tells the robot the action it executed when a shield outside it replaced its

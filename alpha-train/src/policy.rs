@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 use alpha_core::robot::veto;
 use alpha_core::{
     Action, Cell, HostGrid, HostPibtScratch, Intent, PibtSlot, Preferences, UNREACHABLE, descend, distance_field,
-    pibt_step, update_priorities,
+    distance_ranked, pibt_step, update_priorities, valid_actions,
 };
 
 use rand::SeedableRng;
@@ -209,15 +209,13 @@ pub fn shortest_path_preferences(
     cell: Cell,
     rng: &mut ChaCha8Rng,
 ) -> Preferences {
-    let mut ranked = Action::ALL;
-    shuffle_prefix(rng, &mut ranked, Action::ALL.len());
-    // A stable sort keeps the random order among equal distances.
-    ranked.sort_by_key(|action| {
-        grid.step(cell, *action)
-            .filter(|c| grid.is_free(*c))
-            .map_or(u32::MAX, |c| u32::from(fields.distance(grid, agent, c)))
-    });
-    ranked
+    let mut order = Action::ALL;
+    shuffle_prefix(rng, &mut order, Action::ALL.len());
+    let field = fields.field(agent).unwrap_or(&[]);
+    // An agent stands on a free cell of the map; were it not, the random order stands.
+    valid_actions(grid, cell, None)
+        .and_then(|valid| distance_ranked(grid, field, cell, valid, order))
+        .unwrap_or(order)
 }
 
 /// Plain PIBT with shortest-path preferences (shortest-path under shield `pibt`): the classical

@@ -17,4 +17,4 @@ pub use distributed::{MIN_RADIUS, ShieldNode, ShieldRecord};
 pub use pibt::{
     FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, pibt_step, update_priorities,
 };
-pub use preferences::ranked_actions;
+pub use preferences::{distance_ranked, ranked_actions};

@@ -1,10 +1,61 @@
-//! A learned policy's preference list for the shield (CS-PIBT, Veerapaneni et al., "Improving
-//! Learnt Local MAPF Policies with Heuristic Search", ICAPS 2024): its actions ranked by the
-//! policy's probabilities.
+//! Preference lists for the shield: a learned policy's actions ranked by its probabilities
+//! (CS-PIBT, Veerapaneni et al., "Improving Learnt Local MAPF Policies with Heuristic Search",
+//! ICAPS 2024), and plain PIBT's ranking by the distance to the goal.
 
+use crate::error::Error;
 use crate::shield::pibt::Preferences;
-use crate::world::grid::Action;
+use crate::world::distance_field::UNREACHABLE;
+use crate::world::grid::{Action, Cell, Grid};
 use crate::world::valid_actions::ValidActions;
+
+/// Plain PIBT's preference list on `cell`: the actions of `order` (the caller's tie order, e.g.
+/// a random permutation) sorted by the goal distance (`goal_field`, row-major) of the cell each
+/// leads to, keeping `order` among equals. A wait ranks by the distance of `cell` itself, a
+/// cell cut off from the goal after every reachable one, and the actions outside `valid` last.
+/// Used by the shortest-path baseline and by a robot out of patience.
+///
+/// ```
+/// use alpha_core::shield::distance_ranked;
+/// use alpha_core::{Action, Cell, HostGrid, distance_field, valid_actions};
+///
+/// let grid = HostGrid::from_rows(&["..."])?;
+/// let (mut field, mut queue) = (vec![0; 3], vec![0; 3]);
+/// distance_field(&grid, Cell::new(0, 2), &mut field, &mut queue)?; // the goal
+/// let valid = valid_actions(&grid, Cell::new(0, 1), None)?; // wait, left, right
+/// let ranked = distance_ranked(&grid, &field, Cell::new(0, 1), valid, Action::ALL)?;
+/// assert_eq!(ranked, [Action::Right, Action::Wait, Action::Left, Action::Up, Action::Down]);
+/// # Ok::<(), alpha_core::Error>(())
+/// ```
+///
+/// Errors: `cell` off the map.
+pub fn distance_ranked<const W: usize>(
+    grid: &Grid<W>,
+    goal_field: &[u16],
+    cell: Cell,
+    valid: ValidActions,
+    order: Preferences,
+) -> Result<Preferences, Error> {
+    grid.index(cell)?;
+    let mut keyed = [(0u32, 0usize, Action::Wait); 5];
+    for (rank, (slot, action)) in keyed.iter_mut().zip(order).enumerate() {
+        let distance = match action.apply(cell).filter(|_| valid.is_valid(action)) {
+            Some(target) => u32::from(
+                grid.index(target)
+                    .ok()
+                    .and_then(|i| goal_field.get(i).copied())
+                    .unwrap_or(UNREACHABLE),
+            ),
+            None => u32::MAX,
+        };
+        *slot = (distance, rank, action);
+    }
+    keyed.sort_unstable_by_key(|(distance, rank, _)| (*distance, *rank));
+    let mut ranked = order;
+    for (slot, (.., action)) in ranked.iter_mut().zip(keyed) {
+        *slot = action;
+    }
+    Ok(ranked)
+}
 
 /// The preference list of a policy that chose `first` from the masked softmax of `logits` over
 /// the `valid` actions: `first`, then the other valid actions by decreasing probability (the
