@@ -52,4 +52,4 @@ export LIBTORCH_USE_PYTORCH=1
 export PATH="$PWD/$VENV/bin:$PATH"
 export LD_LIBRARY_PATH="$TORCH_LIB${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 cargo clippy -p alpha-train --all-targets --locked --features torch -- -D warnings
-cargo test -p alpha-train --locked --features torch --test train --test trainer
+cargo test -p alpha-train --locked --features torch --test train --test trainer --test ppo

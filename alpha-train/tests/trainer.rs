@@ -67,6 +67,7 @@ fn options(stop_after: Option<u64>, resume: bool) -> TrainOptions {
         threads: 1,
         progress: false,
         stop_after,
+        stop_after_updates: None,
     }
 }
 

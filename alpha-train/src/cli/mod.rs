@@ -149,8 +149,11 @@ enum Command {
     /// `--features torch`): the configuration names or generates the demonstrations; every few
     /// minutes the run folder gets a line in log.csv, the plot curves.svg (loss, accuracy,
     /// validation SR against time) and a checkpoint that --resume continues from exactly.
+    /// With `mode = "ppo"` (or `"il+ppo"`: imitation first) and a `[ppo]` table, PPO with the
+    /// paper's five losses on rollouts of the current weights, a line in log.csv per update.
     ///
     ///   alpha train --config fixtures/train/room.toml --out runs/room
+    ///   alpha train --config fixtures/train/room-ppo.toml --out runs/room-ppo
     ///   alpha train --out runs/room --resume
     #[command(verbatim_doc_comment)]
     Train(train::TrainArgs),

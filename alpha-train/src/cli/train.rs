@@ -30,6 +30,9 @@ pub struct TrainArgs {
     /// Stop (with a checkpoint) after this many optimizer steps in all.
     #[arg(long, value_parser = super::parse_count)]
     stop_after: Option<usize>,
+    /// Stop (with a checkpoint) after this many PPO updates in all (modes "ppo", "il+ppo").
+    #[arg(long, value_parser = super::parse_count)]
+    stop_after_updates: Option<usize>,
 }
 
 /// The arguments of `alpha export`.
@@ -51,7 +54,7 @@ pub struct ExportArgs {
 /// Runs `alpha train`.
 #[cfg(feature = "torch")]
 pub fn run(args: TrainArgs, out: &mut String) -> anyhow::Result<()> {
-    use alpha_train::train::{TrainConfig, TrainOptions, train, trainer::CONFIG_FILE};
+    use alpha_train::train::{Mode, TrainConfig, TrainOptions, train, train_ppo, trainer::CONFIG_FILE};
     use anyhow::Context;
 
     let config = match (&args.config, args.resume) {
@@ -71,7 +74,27 @@ pub fn run(args: TrainArgs, out: &mut String) -> anyhow::Result<()> {
         threads: args.threads,
         progress: true,
         stop_after: args.stop_after.map(|s| s as u64),
+        stop_after_updates: args.stop_after_updates.map(|s| s as u64),
     };
+    if config.mode != Mode::Imitation {
+        let report = train_ppo(&config, &args.out, &options)?;
+        let last = &report.last;
+        outln!(
+            out,
+            "{} PPO updates, {} agent-steps, {:.1} min: last rollout return {:.3}, rollout SR {:.2}, entropy {:.3}, validation SR {:.2} AR {:.3} MS {:.1}",
+            report.updates,
+            last.agent_steps,
+            last.time_s / 60.0,
+            last.mean_return,
+            last.rollout_sr,
+            last.entropy,
+            last.val_sr,
+            last.val_ar,
+            last.val_ms
+        );
+        outln!(out, "checkpoint {}", report.checkpoint.display());
+        return Ok(());
+    }
     let report = train(&config, &args.out, &options)?;
     let last = &report.last;
     outln!(

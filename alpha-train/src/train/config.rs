@@ -26,6 +26,17 @@
 //! [network]                # optional: NetConfig's fields, each defaulting to NetConfig::default()
 //! max_agents = 8           # K: the network sees its own intent record and the 7 nearest others
 //! ```
+//!
+//! `mode = "ppo"` (no `[[data]]` needed) or `mode = "il+ppo"` adds PPO ([`PpoSpec`], every field
+//! defaulting to the paper's settings):
+//!
+//! ```toml
+//! mode = "ppo"
+//! [ppo]
+//! init = "fixtures/models/alpha-room-f32.blob"   # fine-tune these weights (fresh ones without)
+//! learning_rate = 3e-5
+//! agents = [8, 16]
+//! ```
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -38,10 +49,28 @@ use crate::data::{BlockingScope, Expert, GenConfig, RolloutConfig};
 use crate::generate::MapKind;
 use crate::shield::Shield;
 
-/// Everything a training run needs; every field but `data` has a default.
+/// What a run trains: imitation, PPO, or imitation then PPO from its last weights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Mode {
+    /// Behaviour cloning of `[[data]]` (and DAgger with `[dagger]`).
+    #[default]
+    #[serde(rename = "il")]
+    Imitation,
+    /// PPO (`[ppo]`) from `[ppo] init`, or from fresh weights without it.
+    #[serde(rename = "ppo")]
+    Ppo,
+    /// Imitation for `steps`, then PPO from the imitation's last weights.
+    #[serde(rename = "il+ppo")]
+    ImitationThenPpo,
+}
+
+/// Everything a training run needs; every field but `data` (`[ppo]` for the PPO modes) has a
+/// default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
+    /// Imitation, PPO or both ([`Mode`]; `"il"` by default).
+    pub mode: Mode,
     /// Seed of the initial weights and of the episode order.
     pub seed: u64,
     /// The demonstrations, in order.
@@ -81,6 +110,8 @@ pub struct TrainConfig {
     pub validation: ValidationSpec,
     /// DAgger rounds during the run (none without the table).
     pub dagger: Option<DaggerSpec>,
+    /// The PPO phase (the `"ppo"` and `"il+ppo"` modes need it).
+    pub ppo: Option<PpoSpec>,
     /// The network trained: its sizes and switches, and K (`max_agents`), the intent records it
     /// sees (the own and the K − 1 nearest). Stored in every exported blob, so the robot sees
     /// the K records the network was trained on.
@@ -90,6 +121,7 @@ pub struct TrainConfig {
 impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
+            mode: Mode::Imitation,
             seed: 1,
             data: Vec::new(),
             held_out: 20,
@@ -107,6 +139,7 @@ impl Default for TrainConfig {
             validate_every_min: 5.0,
             validation: ValidationSpec::default(),
             dagger: None,
+            ppo: None,
             network: NetConfig::default(),
         }
     }
@@ -313,6 +346,172 @@ impl DaggerSpec {
     }
 }
 
+/// The PPO phase (`[ppo]`): rollouts of the current weights under the paper's protocol (the
+/// simulator's resolver, the sampled action executed), the paper's Table I rewards with the
+/// blocking term in the scope of the blocking labels, GAE, and the clipped PPO update with the
+/// paper's five losses; with probability `imitation_probability` an update is instead an
+/// imitation pass over fresh expert demonstrations of the same mix. See [`super::ppo`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoSpec {
+    /// Initial weights of mode `"ppo"`, an f32 blob of the `[network]` configuration (e.g.
+    /// `fixtures/models/alpha-room-f32.blob`); fresh weights of `seed` without it. Mode `"il+ppo"` starts from the imitation's weights.
+    pub init: Option<PathBuf>,
+    /// Updates of the phase (one rollout and its optimisation each).
+    pub updates: u64,
+    /// Wall-time budget of the phase in minutes: it stops at the first update past it.
+    pub time_budget_min: f64,
+    /// Map families of the rollouts and demonstrations.
+    pub kinds: Vec<MapKind>,
+    /// Map sides.
+    pub sizes: Vec<usize>,
+    /// Team sizes.
+    pub agents: Vec<usize>,
+    /// Seed of the instances: update u's environment e is instance `u × envs + e` of the mix.
+    pub seed: u64,
+    /// Environments of one rollout, stepped together (every agent of every environment in one
+    /// batched forward pass).
+    pub envs: usize,
+    /// Steps of a rollout episode at most (the paper: 256); an episode ends earlier when every
+    /// agent stands on its goal.
+    pub step_limit: usize,
+    /// Discount γ.
+    pub gamma: f64,
+    /// GAE's λ.
+    pub lambda: f64,
+    /// The clip range ε of the ratio and of the value.
+    pub clip: f64,
+    /// Passes over a rollout's agent-steps.
+    pub epochs: usize,
+    /// Agent-steps per minibatch (the paper: 256).
+    pub minibatch: usize,
+    /// Adam's learning rate (constant over the phase).
+    pub learning_rate: f64,
+    /// Global gradient-norm clip.
+    pub grad_clip: f64,
+    /// Weight α of the clipped policy loss.
+    pub policy_weight: f64,
+    /// Weight β of the value loss.
+    pub value_weight: f64,
+    /// Weight ι of the negative entropy (an entropy bonus).
+    pub entropy_weight: f64,
+    /// Weight ζ of the blocking loss.
+    pub blocking_weight: f64,
+    /// Weight η of the valid-action loss.
+    pub valid_weight: f64,
+    /// First updates that train the value head alone (the other gradients zeroed): an imitation
+    /// model's critic was never trained, its first advantages are noise, and its errors through
+    /// the shared layers would undo the imitation.
+    pub value_warmup_updates: u64,
+    /// Probability that an update is an imitation pass instead (the paper: 0.1).
+    pub imitation_probability: f64,
+    /// Instances solved by the expert for one imitation pass.
+    pub imitation_instances: usize,
+    /// The expert of the imitation passes.
+    pub expert: Expert,
+    /// Its time limit per instance, seconds.
+    pub time_limit_s: f64,
+    /// Worker threads of the rollouts' observations (0: every core).
+    pub threads: usize,
+    /// Minutes between two validations, log lines and checkpoints (a checkpoint also ends the
+    /// phase).
+    pub validate_every_min: f64,
+}
+
+impl Default for PpoSpec {
+    /// The paper's settings on its training mix (room-like maps of side 10–40, 8 agents), 16
+    /// environments a rollout, a value warm-up of 2 updates, learning rate 1e-4.
+    fn default() -> Self {
+        PpoSpec {
+            init: None,
+            updates: 100,
+            time_budget_min: 90.0,
+            kinds: vec![MapKind::Room],
+            sizes: vec![10, 20, 30, 40],
+            agents: vec![8],
+            seed: 1,
+            envs: 16,
+            step_limit: 256,
+            gamma: 0.95,
+            lambda: 0.95,
+            clip: 0.2,
+            epochs: 10,
+            minibatch: 256,
+            learning_rate: 1e-4,
+            grad_clip: 10.0,
+            policy_weight: 1.0,
+            value_weight: 0.08,
+            entropy_weight: 0.01,
+            blocking_weight: 0.5,
+            valid_weight: 0.5,
+            value_warmup_updates: 2,
+            imitation_probability: 0.1,
+            imitation_instances: 32,
+            expert: Expert::Odrm { eps: 2.0 },
+            time_limit_s: 1.0,
+            threads: 0,
+            validate_every_min: 5.0,
+        }
+    }
+}
+
+impl PpoSpec {
+    /// The generator settings of the mix (its expert labels the imitation passes), with `seed`.
+    pub fn gen_config(&self, instances: usize, seed: u64) -> GenConfig {
+        generator(
+            &self.kinds,
+            &self.sizes,
+            &self.agents,
+            instances,
+            seed,
+            self.expert,
+            self.time_limit_s,
+        )
+    }
+
+    /// Refuses settings the phase cannot use.
+    pub fn check(&self) -> Result<(), String> {
+        if self.updates == 0 || self.envs == 0 || self.step_limit == 0 || self.epochs == 0 || self.minibatch == 0 {
+            return Err("[ppo] updates, envs, step_limit, epochs and minibatch must be at least 1".to_owned());
+        }
+        let unit = [self.gamma, self.lambda, self.imitation_probability];
+        if unit.iter().any(|x| !(0.0..=1.0).contains(x)) {
+            return Err("[ppo] gamma, lambda and imitation_probability must lie in 0..=1".to_owned());
+        }
+        let positive = [
+            self.clip,
+            self.learning_rate,
+            self.grad_clip,
+            self.time_budget_min,
+            self.validate_every_min,
+            self.time_limit_s,
+        ];
+        if positive.iter().any(|x| !x.is_finite() || *x <= 0.0) {
+            return Err(
+                "[ppo] clip, learning_rate, grad_clip, time_budget_min, validate_every_min and time_limit_s \
+                 must be positive"
+                    .to_owned(),
+            );
+        }
+        let weights = [
+            self.policy_weight,
+            self.value_weight,
+            self.entropy_weight,
+            self.blocking_weight,
+            self.valid_weight,
+        ];
+        if weights.iter().any(|w| !w.is_finite() || *w < 0.0) {
+            return Err("[ppo] loss weights must be finite and not negative".to_owned());
+        }
+        if self.imitation_probability > 0.0 && self.imitation_instances == 0 {
+            return Err("[ppo] imitation_instances must be at least 1 when imitation_probability > 0".to_owned());
+        }
+        self.gen_config(self.envs, self.seed)
+            .check()
+            .map_err(|e| format!("[ppo] {e}"))
+    }
+}
+
 /// The validation set: room maps of each side × each team size × `instances`, run by the
 /// current weights (f32, greedy) under the `pibt` shield.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -357,8 +556,15 @@ impl TrainConfig {
     ///
     /// Errors: what is wrong, in words.
     pub fn check(&self) -> Result<(), String> {
-        if self.data.is_empty() {
+        if self.mode != Mode::Ppo && self.data.is_empty() {
             return Err("no [[data]]: name a demonstration file or a generator mix".to_owned());
+        }
+        match (&self.ppo, self.mode) {
+            (None, Mode::Ppo | Mode::ImitationThenPpo) => {
+                return Err("mode \"ppo\" and \"il+ppo\" need a [ppo] table".to_owned());
+            }
+            (Some(ppo), _) => ppo.check()?,
+            (None, Mode::Imitation) => {}
         }
         if self.batch_size == 0 || self.steps == 0 {
             return Err("batch_size and steps must be at least 1".to_owned());

@@ -21,16 +21,20 @@
 //! formulas; the summation order differs, so f32 results agree to rounding, which the parity
 //! test bounds).
 
+mod adam;
+mod auxiliary;
 mod batch;
 pub mod config;
 mod net;
 mod policy;
+pub mod ppo;
 pub mod trainer;
 
 pub use batch::{Batch, LstmBatch};
-pub use config::{DaggerSpec, DataSpec, TrainConfig, ValidationSpec};
+pub use config::{DaggerSpec, DataSpec, Mode, PpoSpec, TrainConfig, ValidationSpec};
 pub use net::{AlphaNet, NetForward};
 pub use policy::{greedy_actions, masked_log_softmax};
+pub use ppo::{PpoReport, PpoRow, train_ppo};
 pub use trainer::{LogRow, TrainOptions, TrainReport, TrainerError, train};
 
 use crate::model::ModelError;

@@ -47,8 +47,10 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use tch::{Device, Kind, Reduction, Tensor, nn};
+use tch::{Device, Kind, Tensor, nn};
 
+use super::adam::Adam;
+use super::auxiliary::{blocking_loss, valid_action_loss};
 use super::config::{DaggerSpec, DataSpec, TrainConfig, ValidationSpec};
 use super::{AlphaNet, Batch, LstmBatch, TrainError, greedy_actions, masked_log_softmax};
 use crate::data::{DataError, DataReader, Episode, GenError, generate_file, rollout_file};
@@ -61,12 +63,6 @@ use crate::plot::{self, Figure, Panel, PlotError, PlotOptions, Series};
 use crate::run_folder::{STATE_FILE, WEIGHTS_FILE, checkpoint_dir, checkpoints, checkpoints_dir};
 use crate::shield::Shield;
 
-/// Adam's first-moment decay.
-const BETA1: f64 = 0.9;
-/// Adam's second-moment decay.
-const BETA2: f64 = 0.999;
-/// Adam's denominator guard.
-const ADAM_EPS: f64 = 1e-8;
 /// The run folder's copy of the configuration (JSON): what `--resume` reads.
 pub const CONFIG_FILE: &str = "config.json";
 /// Held-out episodes measured at each validation, at most (bounds its time).
@@ -100,6 +96,9 @@ pub enum TrainerError {
     /// The validation could not run.
     #[error(transparent)]
     Eval(#[from] EvalError),
+    /// A PPO rollout failed.
+    #[error(transparent)]
+    Rollout(#[from] super::ppo::rollout::RolloutError),
     /// The plot could not be drawn.
     #[error(transparent)]
     Plot(#[from] PlotError),
@@ -136,6 +135,8 @@ pub struct TrainOptions {
     /// Stop (with a checkpoint) once this many optimizer steps are done, before
     /// [`TrainConfig::steps`]: an interrupted run, for tests.
     pub stop_after: Option<u64>,
+    /// The same for the PPO phase, in updates ([`PpoSpec::updates`](super::PpoSpec::updates)).
+    pub stop_after_updates: Option<u64>,
 }
 
 /// One line of `log.csv`: the state of the run at a validation.
@@ -222,12 +223,6 @@ struct CheckpointState {
     dagger_rounds: usize,
 }
 
-/// Adam's moments, one pair per network variable (its step count is the run's).
-struct Adam {
-    m: Vec<Tensor>,
-    v: Vec<Tensor>,
-}
-
 /// The partial losses and the accuracy counts of one batch, or their sums over a stretch.
 #[derive(Debug, Clone, Copy, Default)]
 struct Figures {
@@ -304,10 +299,7 @@ pub fn train(config: &TrainConfig, out: &Path, options: &TrainOptions) -> Result
     let vs = nn::VarStore::new(Device::Cpu);
     let net = AlphaNet::new(&vs.root(), &config.network, config.seed)?;
     let vars: Vec<Tensor> = net.variables().map(|(_, t)| t.shallow_clone()).collect();
-    let adam = Adam {
-        m: vars.iter().map(Tensor::zeros_like).collect(),
-        v: vars.iter().map(Tensor::zeros_like).collect(),
-    };
+    let adam = Adam::new(&vars);
     let walk = Walk {
         epoch: 0,
         order: episode_order(config.seed, 0, train.len()),
@@ -374,7 +366,7 @@ fn load_data(
 }
 
 /// The episodes of a demonstration file that have at least one step.
-fn read_episodes(path: &Path) -> Result<Vec<Episode>, TrainerError> {
+pub(super) fn read_episodes(path: &Path) -> Result<Vec<Episode>, TrainerError> {
     let mut reader = DataReader::open(path)?;
     let mut episodes = Vec::new();
     while let Some(episode) = reader.next_episode()? {
@@ -400,7 +392,7 @@ fn episode_order(seed: u64, epoch: u64, episodes: usize) -> Vec<usize> {
 }
 
 /// A progress bar of `len` steps (hidden unless `show`).
-fn bar(show: bool, len: u64, what: &str) -> ProgressBar {
+pub(super) fn bar(show: bool, len: u64, what: &str) -> ProgressBar {
     let bar = ProgressBar::with_draw_target(
         Some(len),
         if show {
@@ -415,7 +407,7 @@ fn bar(show: bool, len: u64, what: &str) -> ProgressBar {
 }
 
 /// Creates a folder and its parents.
-fn create_dir(path: &Path) -> Result<(), TrainerError> {
+pub(super) fn create_dir(path: &Path) -> Result<(), TrainerError> {
     fs::create_dir_all(path).map_err(|e| TrainerError::File {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -423,7 +415,7 @@ fn create_dir(path: &Path) -> Result<(), TrainerError> {
 }
 
 /// Writes a file atomically.
-fn write_file(path: &Path, bytes: &[u8]) -> Result<(), TrainerError> {
+pub(super) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), TrainerError> {
     crate::atomic_file::write(path, bytes).map_err(|e| TrainerError::File {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -431,7 +423,7 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<(), TrainerError> {
 }
 
 /// Reads a file.
-fn read_file(path: &Path) -> Result<Vec<u8>, TrainerError> {
+pub(super) fn read_file(path: &Path) -> Result<Vec<u8>, TrainerError> {
     fs::read(path).map_err(|e| TrainerError::File {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -462,10 +454,9 @@ impl Trainer<'_> {
                 .map(|(_, t)| t.shallow_clone())
                 .ok_or_else(|| bad(format!("state.ot has no tensor {name}")))
         };
-        for (i, (m, v)) in self.adam.m.iter_mut().zip(&mut self.adam.v).enumerate() {
-            *m = find(format!("m.{i}"))?;
-            *v = find(format!("v.{i}"))?;
-        }
+        self.adam
+            .restore(&tensors)
+            .map_err(|name| bad(format!("state.ot has no tensor {name}")))?;
         for round in 0..state.dagger_rounds {
             self.train.extend(read_episodes(&dagger_file(self.out, round))?);
         }
@@ -675,32 +666,8 @@ impl Trainer<'_> {
     /// Adam with the global gradient norm clipped to [`TrainConfig::grad_clip`].
     fn adam_step(&mut self, lr: f64) -> Result<(), TrainerError> {
         let t = (self.step + 1) as i32;
-        let clip = self.config.grad_clip;
-        tch::no_grad(|| -> Result<(), TrainerError> {
-            let grads: Vec<Tensor> = self.vars.iter().map(Tensor::grad).collect();
-            let mut norm2 = 0.0;
-            for g in grads.iter().filter(|g| g.defined()) {
-                norm2 += f64::try_from(&g.square().sum(Kind::Double))?;
-            }
-            let scale = (clip / (norm2.sqrt() + 1e-6)).min(1.0);
-            let (c1, c2) = (1.0 - BETA1.powi(t), 1.0 - BETA2.powi(t));
-            for ((var, g), (m, v)) in self
-                .vars
-                .iter_mut()
-                .zip(&grads)
-                .zip(self.adam.m.iter().zip(&self.adam.v))
-            {
-                if !g.defined() {
-                    continue;
-                }
-                let g = g * scale;
-                m.shallow_clone().f_copy_(&(m * BETA1 + &g * (1.0 - BETA1)))?;
-                v.shallow_clone().f_copy_(&(v * BETA2 + g.square() * (1.0 - BETA2)))?;
-                let update = (m / c1) / ((v / c2).sqrt() + ADAM_EPS) * lr;
-                var.f_copy_(&(&*var - update))?;
-            }
-            Ok(())
-        })
+        self.adam.step(&mut self.vars, t, lr, self.config.grad_clip)?;
+        Ok(())
     }
 
     /// Measures the held-out episodes, runs the validation, appends the log line, redraws the
@@ -811,11 +778,7 @@ impl Trainer<'_> {
         }
         create_dir(&tmp)?;
         model::write(&tmp.join(WEIGHTS_FILE), &self.net.to_blob()?)?;
-        let mut named: Vec<(String, Tensor)> = Vec::new();
-        for (i, (m, v)) in self.adam.m.iter().zip(&self.adam.v).enumerate() {
-            named.push((format!("m.{i}"), m.shallow_clone()));
-            named.push((format!("v.{i}"), v.shallow_clone()));
-        }
+        let mut named = self.adam.named();
         for (k, cursor) in self.walk.cursors.iter().enumerate() {
             named.push((format!("h.{k}"), cursor.h.shallow_clone()));
             named.push((format!("c.{k}"), cursor.c.shallow_clone()));
@@ -936,16 +899,8 @@ fn batch_loss(
         .squeeze_dim(1)
         .masked_fill(&targets.weight.eq(0.0), 0.0);
     let action = -(picked * &targets.weight).sum(Kind::Float) / targets.weight.sum(Kind::Float).clamp_min(1e-8);
-    let valid = logits.f_binary_cross_entropy_with_logits::<Tensor>(
-        &batch.valid.to_kind(Kind::Float),
-        None,
-        None,
-        Reduction::Mean,
-    )?;
-    let per_row =
-        blocking_logits.f_binary_cross_entropy_with_logits::<Tensor>(&targets.blocking, None, None, Reduction::None)?;
-    let blocking =
-        (per_row * &targets.blocking_mask).sum(Kind::Float) / targets.blocking_mask.sum(Kind::Float).clamp_min(1.0);
+    let valid = valid_action_loss(logits, &batch.valid)?;
+    let blocking = blocking_loss(blocking_logits, &targets.blocking, &targets.blocking_mask)?;
     let total = &action + &blocking * config.blocking_weight + &valid * config.valid_weight;
     let hit = greedy_actions(logits, &batch.valid)
         .eq_tensor(&targets.action)
@@ -966,9 +921,70 @@ fn batch_loss(
     })
 }
 
+/// One imitation pass over `episodes` (PPO's imitation updates): all walked together from a
+/// zero LSTM state, one Adam step (`adam`, its step count `t`, learning rate and gradient-norm
+/// clip `(lr, clip)`) per time step on every agent of the episodes still running, with
+/// `config`'s imitation losses and weights. Returns the mean total loss and the rows trained on.
+pub(super) fn imitation_pass(
+    net: &AlphaNet,
+    vars: &mut [Tensor],
+    adam: &mut Adam,
+    t: &mut u64,
+    episodes: &[Episode],
+    config: &TrainConfig,
+    (lr, clip): (f64, f64),
+) -> Result<(f64, u64), TrainerError> {
+    let hidden = i64::from(net.config().hidden);
+    let scales = *net.feature_scales();
+    let mut cursors: Vec<Cursor> = episodes
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| e.info.steps > 0)
+        .map(|(episode, e)| {
+            let zeros = LstmBatch::zeros(e.info.agents as i64, hidden, Device::Cpu);
+            Cursor {
+                episode,
+                step: 0,
+                h: zeros.h,
+                c: zeros.c,
+            }
+        })
+        .collect();
+    let (mut loss_sum, mut passes, mut trained) = (0.0, 0u64, 0u64);
+    while !cursors.is_empty() {
+        let (batch, targets) = rows(episodes, &cursors, &scales, config)?;
+        let state = LstmBatch {
+            h: Tensor::cat(&cursors.iter().map(|c| &c.h).collect::<Vec<_>>(), 0),
+            c: Tensor::cat(&cursors.iter().map(|c| &c.c).collect::<Vec<_>>(), 0),
+        };
+        let forward = net.forward(&batch, &state)?;
+        let loss = batch_loss(config, &forward.logits, &forward.blocking, &batch, &targets)?;
+        for var in vars.iter_mut() {
+            var.zero_grad();
+        }
+        loss.total.f_backward()?;
+        *t += 1;
+        adam.step(vars, *t as i32, lr, clip)?;
+        loss_sum += f64::try_from(&loss.total)?;
+        passes += 1;
+        trained += batch.len() as u64;
+        let (h, c) = (forward.state.h.detach(), forward.state.c.detach());
+        let mut offset = 0;
+        for cursor in &mut cursors {
+            let n = episodes[cursor.episode].info.agents as i64;
+            cursor.h = h.narrow(0, offset, n).copy();
+            cursor.c = c.narrow(0, offset, n).copy();
+            cursor.step += 1;
+            offset += n;
+        }
+        cursors.retain(|c| c.step < episodes[c.episode].info.steps);
+    }
+    Ok((loss_sum / passes.max(1) as f64, trained))
+}
+
 /// SR, AR and MS of the network (f32, greedy, `pibt` shield) on the validation set; NaN when
 /// validation is off.
-fn validate(
+pub(super) fn validate(
     net: &AlphaNet,
     spec: &ValidationSpec,
     out: &Path,
@@ -1058,7 +1074,7 @@ pub struct DaggerRow {
 }
 
 /// Reads a CSV log of the run folder, `log.csv` or `dagger.csv` (no file: no rows).
-fn read_log<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, TrainerError> {
+pub(super) fn read_log<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, TrainerError> {
     if !path.exists() {
         return Ok(Vec::new());
     }
@@ -1071,7 +1087,7 @@ fn read_log<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, Train
 }
 
 /// Writes `log.csv`.
-fn write_log<T: Serialize>(path: &Path, rows: &[T]) -> Result<(), TrainerError> {
+pub(super) fn write_log<T: Serialize>(path: &Path, rows: &[T]) -> Result<(), TrainerError> {
     let bad = |message: String| TrainerError::File {
         path: path.to_path_buf(),
         message,

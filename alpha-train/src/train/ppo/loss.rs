@@ -1,0 +1,132 @@
+//! PPO's loss on a minibatch: the paper's five terms (appendix "RL Training") with the clipped
+//! value loss of PPO2.
+//!
+//! `J = α J_π + β J_V + ι H + ζ J_B + η J_valid`, where
+//! - J_π = −mean(min(r Â, clip(r, 1 − ε, 1 + ε) Â)), r = π(a|o) / π_old(a|o), and Â the
+//!   advantages normalised over the minibatch (mean 0, standard deviation 1);
+//! - J_V = mean(max((V − G)², (V_old + clip(V − V_old, −ε, ε) − G)²));
+//! - H = mean(Σ_a π(a|o) log π(a|o)) over the valid actions: the negative entropy, so that a
+//!   positive ι rewards exploration;
+//! - J_B and J_valid as in imitation ([`blocking_loss`], [`valid_action_loss`]).
+//!
+//! The log-probabilities are those of the masked softmax over the valid actions
+//! ([`masked_log_softmax`]), the distribution the rollouts sampled from.
+
+use tch::{Kind, Tensor};
+
+use crate::train::auxiliary::{blocking_loss, valid_action_loss};
+use crate::train::masked_log_softmax;
+
+/// Guard of the advantages' normalisation (a minibatch of equal advantages).
+const NORM_EPS: f64 = 1e-8;
+
+/// The weights of the five terms and the clip range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LossWeights {
+    /// α, the clipped policy loss.
+    pub policy: f64,
+    /// β, the value loss.
+    pub value: f64,
+    /// ι, the negative entropy.
+    pub entropy: f64,
+    /// ζ, the blocking loss.
+    pub blocking: f64,
+    /// η, the valid-action loss.
+    pub valid: f64,
+    /// ε, of the ratio and of the value.
+    pub clip: f64,
+}
+
+/// What the rollout recorded for a minibatch's rows, as tensors (`[B]` each).
+#[derive(Debug)]
+pub struct PpoTargets {
+    /// The action taken, as [`Action::index`](alpha_core::Action::index) (i64).
+    pub action: Tensor,
+    /// Its log-probability under the rollout's weights.
+    pub old_log_prob: Tensor,
+    /// The critic's value under the rollout's weights.
+    pub old_value: Tensor,
+    /// The GAE advantage (not normalised).
+    pub advantage: Tensor,
+    /// The return G = advantage + old value.
+    pub returns: Tensor,
+    /// The blocking label (0 or 1).
+    pub blocking: Tensor,
+    /// 1 where the row has a blocking label.
+    pub blocking_mask: Tensor,
+}
+
+/// The loss of a minibatch and its parts.
+#[derive(Debug)]
+pub struct PpoLoss {
+    /// The weighted sum, to differentiate.
+    pub total: Tensor,
+    /// J_π.
+    pub policy: f64,
+    /// J_V.
+    pub value: f64,
+    /// H (the negative entropy; the entropy is −H).
+    pub neg_entropy: f64,
+    /// J_B.
+    pub blocking: f64,
+    /// J_valid.
+    pub valid: f64,
+    /// mean(log π_old − log π) of the taken actions: an estimate of KL(π_old ‖ π).
+    pub approx_kl: f64,
+    /// Fraction of rows whose ratio lies outside 1 ± ε.
+    pub clip_fraction: f64,
+}
+
+/// PPO's loss of the network's outputs on a minibatch (`logits` `[B, 5]`, `value` and
+/// `blocking_logits` `[B]`, `valid` `[B, 5]` bool) against the rollout's `targets`; see the
+/// [module docs](self).
+pub fn ppo_loss(
+    logits: &Tensor,
+    value: &Tensor,
+    blocking_logits: &Tensor,
+    valid: &Tensor,
+    targets: &PpoTargets,
+    weights: &LossWeights,
+) -> Result<PpoLoss, tch::TchError> {
+    let eps = weights.clip;
+    let log_p = masked_log_softmax(logits, valid);
+    let new_log_prob = log_p.gather(1, &targets.action.unsqueeze(1), false).squeeze_dim(1);
+    let ratio = (&new_log_prob - &targets.old_log_prob).exp();
+    let advantage = &targets.advantage - targets.advantage.mean(Kind::Float);
+    let advantage = &advantage / (advantage.square().mean(Kind::Float).sqrt() + NORM_EPS);
+    let unclipped = &ratio * &advantage;
+    let clipped = ratio.clamp(1.0 - eps, 1.0 + eps) * &advantage;
+    let policy = -unclipped.minimum(&clipped).mean(Kind::Float);
+    let value_clipped = &targets.old_value + (value - &targets.old_value).clamp(-eps, eps);
+    let value_loss = (value - &targets.returns)
+        .square()
+        .maximum(&(value_clipped - &targets.returns).square())
+        .mean(Kind::Float);
+    // Invalid actions have log π = −∞ and π = 0: their term is 0, and is computed as 0 · 0 so
+    // that no 0 · ∞ reaches the gradient.
+    let finite_log_p = log_p.masked_fill(&valid.logical_not(), 0.0);
+    let p_log_p = log_p.exp() * &finite_log_p;
+    let neg_entropy = p_log_p.sum_dim_intlist(1, false, Kind::Float).mean(Kind::Float);
+    let blocking = blocking_loss(blocking_logits, &targets.blocking, &targets.blocking_mask)?;
+    let valid_loss = valid_action_loss(logits, valid)?;
+    let total = &policy * weights.policy
+        + &value_loss * weights.value
+        + &neg_entropy * weights.entropy
+        + &blocking * weights.blocking
+        + &valid_loss * weights.valid;
+    let (approx_kl, clip_fraction) = tch::no_grad(|| {
+        let kl = (&targets.old_log_prob - &new_log_prob).mean(Kind::Float);
+        let outside = (&ratio - 1.0).abs().gt(eps).to_kind(Kind::Float).mean(Kind::Float);
+        (kl, outside)
+    });
+    Ok(PpoLoss {
+        policy: f64::try_from(&policy)?,
+        value: f64::try_from(&value_loss)?,
+        neg_entropy: f64::try_from(&neg_entropy)?,
+        blocking: f64::try_from(&blocking)?,
+        valid: f64::try_from(&valid_loss)?,
+        approx_kl: f64::try_from(&approx_kl)?,
+        clip_fraction: f64::try_from(&clip_fraction)?,
+        total,
+    })
+}
