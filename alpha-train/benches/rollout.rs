@@ -14,6 +14,7 @@ use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
 use alpha_core::{NetConfig, Thinning};
 use alpha_train::data::{BlockingScope, Expert, GenConfig};
 use alpha_train::generate::MapKind;
+use alpha_train::shield::Shield;
 use alpha_train::train::AlphaNet;
 use alpha_train::train::ppo::rollout::{RolloutSettings, collect};
 use tch::{Device, nn};
@@ -48,6 +49,7 @@ fn main() {
             gamma: 0.95,
             lambda: 0.95,
             threads,
+            shield: Shield::None,
         };
         collect(&net, &settings).expect("warm-up rollout");
         let (mut steps, mut wall, mut observe, mut forward) = (0, 0.0, 0.0, 0.0);

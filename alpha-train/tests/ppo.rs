@@ -11,6 +11,7 @@ use alpha_train::features::TeamObserver;
 use alpha_train::generate::{MapKind, generate};
 use alpha_train::instance::sample_instance;
 use alpha_train::run_folder::{WEIGHTS_FILE, checkpoint_dir};
+use alpha_train::shield::Shield;
 use alpha_train::sim::{Rewards, Simulator};
 use alpha_train::train::ppo::gae::{Step, advantages};
 use alpha_train::train::ppo::loss::{LossWeights, PpoTargets, ppo_loss};
@@ -143,6 +144,7 @@ fn rollout_rows_are_alpha_core_observations_of_the_replayed_episode() {
         gamma: 0.95,
         lambda: 0.95,
         threads: 2,
+        shield: Shield::None,
     };
     let rollout = collect(&net, &settings).unwrap();
     assert_eq!(rollout.stats.envs, 3);
@@ -191,6 +193,41 @@ fn rollout_rows_are_alpha_core_observations_of_the_replayed_episode() {
         }
     }
     assert_eq!(row, rollout.inputs.len());
+}
+
+#[test]
+fn under_the_pibt_shield_no_rollout_move_collides() {
+    let vs = nn::VarStore::new(Device::Cpu);
+    let net = AlphaNet::new(&vs.root(), &NetConfig::default(), 5).unwrap();
+    let mut mix = tiny_mix(13);
+    mix.agents = vec![8];
+    let settings = |shield| RolloutSettings {
+        mix: mix.clone(),
+        update: 0,
+        envs: 4,
+        step_limit: 24,
+        gamma: 0.95,
+        lambda: 0.95,
+        threads: 1,
+        shield,
+    };
+    // Table I: a failed move pays −2; off the blocking labels a shielded agent pays 0 or −0.3.
+    let collisions = |shield| {
+        let rollout = collect(&net, &settings(shield)).unwrap();
+        assert!(rollout.stats.agent_steps > 0);
+        rollout
+            .rewards
+            .iter()
+            .zip(&rollout.blocking)
+            .filter(|(r, b)| **b != Some(true) && **r < -0.31)
+            .count()
+    };
+    assert!(
+        collisions(Shield::None) > 0,
+        "random weights on crowded 10 x 10 maps collide"
+    );
+    assert_eq!(collisions(Shield::Pibt), 0);
+    assert!(collect(&net, &settings(Shield::Veto)).is_err());
 }
 
 /// A PPO configuration on the tiny mix, from fresh weights, without validation.

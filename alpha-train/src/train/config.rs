@@ -375,6 +375,9 @@ pub struct PpoSpec {
     /// Steps of a rollout episode at most (the paper: 256); an episode ends earlier when every
     /// agent stands on its goal.
     pub step_limit: usize,
+    /// How the rollouts' sampled actions become moves: `"none"` (the paper's protocol, the
+    /// default) or `"pibt"` (CS-PIBT, as the robots are deployed).
+    pub shield: Shield,
     /// Discount γ.
     pub gamma: f64,
     /// GAE's λ.
@@ -432,6 +435,7 @@ impl Default for PpoSpec {
             seed: 1,
             envs: 16,
             step_limit: 256,
+            shield: Shield::None,
             gamma: 0.95,
             lambda: 0.95,
             clip: 0.2,
@@ -502,6 +506,9 @@ impl PpoSpec {
         ];
         if weights.iter().any(|w| !w.is_finite() || *w < 0.0) {
             return Err("[ppo] loss weights must be finite and not negative".to_owned());
+        }
+        if self.shield == Shield::Veto {
+            return Err("[ppo] shield must be \"none\" or \"pibt\"".to_owned());
         }
         if self.imitation_probability > 0.0 && self.imitation_instances == 0 {
             return Err("[ppo] imitation_instances must be at least 1 when imitation_probability > 0".to_owned());

@@ -6,7 +6,7 @@
 //! mix and the network imitates them ([`imitation_pass`], the imitation trainer's losses).
 //! Otherwise:
 //! 1. a rollout of the current weights ([`rollout::collect`]: `envs` environments, batched,
-//!    the paper's protocol and rewards, GAE);
+//!    the paper's protocol or the `pibt` shield, the paper's rewards, GAE);
 //! 2. `epochs` passes over its agent-steps in a seeded random order, in minibatches of
 //!    `minibatch` rows, each an Adam step on [`loss::ppo_loss`]. A row's LSTM state is the one it
 //!    was decided with in the rollout, without gradient: the one-step truncation of the
@@ -394,6 +394,7 @@ impl Phase<'_> {
                 gamma: spec.gamma,
                 lambda: spec.lambda,
                 threads: self.threads(),
+                shield: spec.shield,
             };
             let rollout = collect(&self.net, &settings)?;
             let stats: RolloutStats = rollout.stats.clone();

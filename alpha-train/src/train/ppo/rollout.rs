@@ -12,10 +12,15 @@
 //! 3. each agent samples its action from the masked softmax over its valid actions
 //!    ([`masked_log_softmax`]), with the environment's own seeded generator, so the rollout does
 //!    not depend on the threads;
-//! 4. the simulator executes the sampled actions through its resolver (the paper's protocol:
-//!    colliding agents stay) and pays the paper's Table I rewards; the blocking term (−1 per
-//!    agent blocked) and the blocking label go to the agents in the blocking labels' scope
-//!    ([`BlockingScope`]: an agent waiting on its own goal, in teams below 32).
+//! 4. under [`Shield::None`] (the paper's protocol) the simulator executes the sampled actions
+//!    through its resolver (colliding agents stay); under [`Shield::Pibt`] (CS-PIBT, as the
+//!    robots are deployed) each agent's actions ranked by [`ranked_actions`] (the sampled one,
+//!    then the others by probability) go through one [`pibt_step`] with PIBT's priorities, and
+//!    the simulator executes its moves. Either way the row's action is the sampled one: the
+//!    shield is part of the environment. The simulator pays the paper's Table I rewards; the
+//!    blocking term (−1 per agent blocked) and the blocking label go to the agents in the
+//!    blocking labels' scope ([`BlockingScope`]: an agent waiting on its own goal, in teams
+//!    below 32).
 //!
 //! An environment stops when every agent stands on its goal (its last value is 0) or at the step
 //! limit (its last value is the critic's, from one more forward pass). Then GAE
@@ -28,7 +33,10 @@
 use std::time::{Duration, Instant};
 
 use alpha_core::observation::{FeatureScales, IntentRecords, NetworkInput};
-use alpha_core::{Action, Outcome};
+use alpha_core::shield::ranked_actions;
+use alpha_core::{
+    Action, Cell, HostPibtScratch, Outcome, PibtSlot, Preferences, ValidActions, pibt_step, update_priorities,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tch::{Device, Tensor};
@@ -38,6 +46,7 @@ use crate::data::{BlockingScope, GenConfig};
 use crate::features::{ObserveError, TeamObserver};
 use crate::generate::{GenerateError, generate};
 use crate::instance::{InstanceError, sample_instance};
+use crate::shield::Shield;
 use crate::sim::{Rewards, Simulator};
 use crate::train::{AlphaNet, Batch, LstmBatch, TrainError, masked_log_softmax};
 
@@ -69,6 +78,9 @@ pub enum RolloutError {
     /// libtorch failed.
     #[error(transparent)]
     Torch(#[from] tch::TchError),
+    /// A rollout under the veto, which PPO does not support.
+    #[error("PPO rollouts run under the none or the pibt shield, not the veto")]
+    Veto,
 }
 
 /// What a rollout needs besides the weights.
@@ -88,6 +100,9 @@ pub struct RolloutSettings {
     pub lambda: f64,
     /// Worker threads of the observations (at least 1).
     pub threads: usize,
+    /// How the sampled actions become moves: [`Shield::None`] or [`Shield::Pibt`] (a
+    /// [`Shield::Veto`] rollout is refused).
+    pub shield: Shield,
 }
 
 /// The totals of a rollout.
@@ -149,6 +164,18 @@ struct Env {
     /// Each agent's rows, in step order.
     rows: Vec<Vec<usize>>,
     running: bool,
+    /// The PIBT shield's state (under [`Shield::Pibt`]).
+    pibt: Option<PibtState>,
+}
+
+/// The PIBT shield of one environment across its steps.
+struct PibtState {
+    priorities: Vec<u32>,
+    preferences: Vec<Preferences>,
+    executed: Vec<Action>,
+    next: Vec<Cell>,
+    cells: Vec<PibtSlot>,
+    scratch: Box<HostPibtScratch>,
 }
 
 /// SplitMix64's finaliser, for the environments' seeds.
@@ -181,6 +208,14 @@ fn environments(settings: &RolloutSettings, hidden: i64) -> Result<(Vec<Env>, us
             ..Rewards::default()
         };
         let agents = instance.agents();
+        let pibt = (settings.shield == Shield::Pibt).then(|| PibtState {
+            priorities: vec![0; agents],
+            preferences: vec![Action::ALL; agents],
+            executed: vec![Action::Wait; agents],
+            next: vec![Cell::new(0, 0); agents],
+            cells: vec![PibtSlot::EMPTY; grid.cell_count()],
+            scratch: Box::new(HostPibtScratch::new()),
+        });
         envs.push(Env {
             sim: Simulator::new(grid, &instance, rewards)?,
             observer,
@@ -189,30 +224,29 @@ fn environments(settings: &RolloutSettings, hidden: i64) -> Result<(Vec<Env>, us
             state: LstmBatch::zeros(agents as i64, hidden, Device::Cpu),
             rows: vec![Vec::new(); agents],
             running: true,
+            pibt,
         });
     }
     Ok((envs, unplaceable))
 }
 
-/// Every agent's network input in each running environment (empty for the others), on
-/// `threads` worker threads.
+/// Every agent's network input and valid actions in each running environment (empty for the
+/// others), on `threads` worker threads.
 fn observe_all(
     envs: &mut [Env],
     scales: &FeatureScales,
     records: IntentRecords,
     threads: usize,
-) -> Result<Vec<Vec<NetworkInput>>, RolloutError> {
-    let observe_env = |env: &mut Env| -> Result<Vec<NetworkInput>, RolloutError> {
+) -> Result<Vec<Vec<(NetworkInput, ValidActions)>>, RolloutError> {
+    let observe_env = |env: &mut Env| -> Result<Vec<(NetworkInput, ValidActions)>, RolloutError> {
         if !env.running {
             return Ok(Vec::new());
         }
         let intents = env.observer.intents(&env.sim)?;
         (0..env.sim.positions().len())
             .map(|agent| {
-                Ok(env
-                    .observer
-                    .observe(&env.sim, &intents, agent)?
-                    .normalise(scales, records))
+                let obs = env.observer.observe(&env.sim, &intents, agent)?;
+                Ok((obs.normalise(scales, records), obs.valid))
             })
             .collect()
     };
@@ -279,6 +313,9 @@ fn sample(log_p: &[f32], rng: &mut ChaCha8Rng) -> usize {
 
 /// Runs one rollout of `net`; see the [module docs](self).
 pub fn collect(net: &AlphaNet, settings: &RolloutSettings) -> Result<Rollout, RolloutError> {
+    if settings.shield == Shield::Veto {
+        return Err(RolloutError::Veto);
+    }
     let start = Instant::now();
     let hidden = i64::from(net.config().hidden);
     let scales = *net.feature_scales();
@@ -302,7 +339,7 @@ pub fn collect(net: &AlphaNet, settings: &RolloutSettings) -> Result<Rollout, Ro
         let observed = observe_all(&mut envs, &scales, records, settings.threads)?;
         observe_time += t.elapsed();
         let t = Instant::now();
-        let flat: Vec<&NetworkInput> = observed.iter().flatten().collect();
+        let flat: Vec<&NetworkInput> = observed.iter().flatten().map(|(input, _)| input).collect();
         let (log_p, value, state, next_state) = forward(net, &envs, &flat)?;
         forward_time += t.elapsed();
         h_parts.push(state.h);
@@ -318,16 +355,40 @@ pub fn collect(net: &AlphaNet, settings: &RolloutSettings) -> Result<Rollout, Ro
                 c: next_state.c.narrow(0, offset as i64, n as i64),
             };
             actions_of.clear();
-            for agent in 0..n {
+            for (agent, (_, valid)) in env_inputs.iter().enumerate() {
                 let row = offset + agent;
-                let a = sample(&log_p[row * 5..row * 5 + 5], &mut env.rng);
+                let row_log_p = &log_p[row * 5..row * 5 + 5];
+                let a = sample(row_log_p, &mut env.rng);
                 actions_of.push(Action::ALL[a]);
                 actions.push(a as i64);
                 log_probs.push(log_p[row * 5 + a]);
                 values.push(value[row]);
                 env.rows[agent].push(inputs.len() + agent);
+                if let Some(pibt) = &mut env.pibt {
+                    let mut ranked = [0.0; 5];
+                    ranked.copy_from_slice(row_log_p);
+                    pibt.preferences[agent] = ranked_actions(Action::ALL[a], &ranked, *valid);
+                }
             }
-            inputs.extend(env_inputs);
+            inputs.extend(env_inputs.into_iter().map(|(input, _)| input));
+            if let Some(pibt) = &mut env.pibt {
+                let grid = env.sim.grid();
+                let positions = env.sim.positions();
+                pibt_step(
+                    grid,
+                    positions,
+                    &pibt.preferences,
+                    &pibt.priorities,
+                    &mut pibt.cells,
+                    &mut pibt.scratch,
+                    &mut pibt.executed,
+                )?;
+                for ((next, cell), action) in pibt.next.iter_mut().zip(positions).zip(&pibt.executed) {
+                    *next = grid.step(*cell, *action).unwrap_or(*cell);
+                }
+                update_priorities(&pibt.next, env.sim.goals(), &mut pibt.priorities)?;
+                actions_of.copy_from_slice(&pibt.executed);
+            }
             let on_goal: Vec<bool> = env
                 .sim
                 .positions()
@@ -353,7 +414,7 @@ pub fn collect(net: &AlphaNet, settings: &RolloutSettings) -> Result<Rollout, Ro
     let mut bootstrap: Vec<Vec<f32>> = envs.iter().map(|e| vec![0.0; e.rows.len()]).collect();
     if cut.iter().any(|&c| c) {
         let observed = observe_all(&mut envs, &scales, records, settings.threads)?;
-        let flat: Vec<&NetworkInput> = observed.iter().flatten().collect();
+        let flat: Vec<&NetworkInput> = observed.iter().flatten().map(|(input, _)| input).collect();
         let (_, value, _, _) = forward(net, &envs, &flat)?;
         let mut offset = 0;
         for (e, env_inputs) in observed.iter().enumerate() {
