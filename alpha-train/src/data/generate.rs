@@ -191,8 +191,9 @@ impl fmt::Display for InstanceSpec {
     }
 }
 
-/// SplitMix64's finaliser: spreads consecutive inputs over all 64 bits.
-fn mix(mut z: u64) -> u64 {
+/// SplitMix64's finaliser: spreads consecutive inputs over all 64 bits. The one seed-derivation
+/// step of alpha-train (instances, PPO's environments and updates).
+pub fn mix(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);

@@ -768,22 +768,11 @@ impl Trainer<'_> {
 
     /// Writes `checkpoints/step-N/` (through a temporary folder renamed into place).
     fn checkpoint(&self, time: f64) -> Result<PathBuf, TrainerError> {
-        let dir = checkpoint_dir(self.out, self.step);
-        let tmp = dir.with_extension("tmp");
-        if tmp.exists() {
-            fs::remove_dir_all(&tmp).map_err(|e| TrainerError::File {
-                path: tmp.clone(),
-                message: e.to_string(),
-            })?;
-        }
-        create_dir(&tmp)?;
-        model::write(&tmp.join(WEIGHTS_FILE), &self.net.to_blob()?)?;
         let mut named = self.adam.named();
         for (k, cursor) in self.walk.cursors.iter().enumerate() {
             named.push((format!("h.{k}"), cursor.h.shallow_clone()));
             named.push((format!("c.{k}"), cursor.c.shallow_clone()));
         }
-        Tensor::save_multi(&named, tmp.join("state.ot"))?;
         let state = CheckpointState {
             step: self.step,
             samples: self.samples,
@@ -793,20 +782,47 @@ impl Trainer<'_> {
             cursors: self.walk.cursors.iter().map(|c| (c.episode, c.step)).collect(),
             dagger_rounds: self.dagger_rounds,
         };
-        let json = serde_json::to_vec_pretty(&state).map_err(|e| TrainerError::Config(e.to_string()))?;
-        write_file(&tmp.join(STATE_FILE), &json)?;
-        if dir.exists() {
-            fs::remove_dir_all(&dir).map_err(|e| TrainerError::File {
-                path: dir.clone(),
-                message: e.to_string(),
-            })?;
-        }
-        fs::rename(&tmp, &dir).map_err(|e| TrainerError::File {
-            path: dir.clone(),
-            message: e.to_string(),
-        })?;
-        Ok(dir)
+        write_checkpoint(
+            &checkpoint_dir(self.out, self.step),
+            &self.net.to_blob()?,
+            &named,
+            &state,
+        )
     }
+}
+
+/// Writes a checkpoint folder `dir` (imitation's and PPO's): `weights` as [`WEIGHTS_FILE`],
+/// `tensors` as `state.ot` and `state` as [`STATE_FILE`], last, through a temporary folder
+/// renamed into place, so that a killed run leaves no half-written checkpoint.
+pub(super) fn write_checkpoint(
+    dir: &Path,
+    weights: &[u8],
+    tensors: &[(String, Tensor)],
+    state: &impl Serialize,
+) -> Result<PathBuf, TrainerError> {
+    let remove = |path: &Path| {
+        fs::remove_dir_all(path).map_err(|e| TrainerError::File {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
+    };
+    let tmp = dir.with_extension("tmp");
+    if tmp.exists() {
+        remove(&tmp)?;
+    }
+    create_dir(&tmp)?;
+    model::write(&tmp.join(WEIGHTS_FILE), weights)?;
+    Tensor::save_multi(tensors, tmp.join("state.ot"))?;
+    let json = serde_json::to_vec_pretty(state).map_err(|e| TrainerError::Config(e.to_string()))?;
+    write_file(&tmp.join(STATE_FILE), &json)?;
+    if dir.exists() {
+        remove(dir)?;
+    }
+    fs::rename(&tmp, dir).map_err(|e| TrainerError::File {
+        path: dir.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    Ok(dir.to_path_buf())
 }
 
 impl Sums {

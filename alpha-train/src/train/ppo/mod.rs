@@ -45,9 +45,10 @@ use super::adam::Adam;
 use super::config::{Mode, PpoSpec, TrainConfig};
 use super::trainer::{
     CONFIG_FILE, TrainOptions, TrainerError, bar, create_dir, imitation_pass, read_episodes, read_file, read_log,
-    train, validate, write_file, write_log,
+    train, validate, write_checkpoint, write_file, write_log,
 };
 use super::{AlphaNet, Batch, LstmBatch};
+use crate::data::generate::mix;
 use crate::data::generate_file;
 use crate::model;
 use crate::plot::{self, Figure, Panel, PlotOptions, Series};
@@ -149,14 +150,6 @@ struct Phase<'a> {
     optimizer_steps: u64,
     agent_steps: u64,
     log: Vec<PpoRow>,
-}
-
-/// SplitMix64's finaliser, for the per-update seeds.
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// Runs a `"ppo"` or `"il+ppo"` configuration in the run folder `out` (the imitation first for
@@ -506,38 +499,20 @@ impl Phase<'_> {
         Ok(sums)
     }
 
-    /// Writes `checkpoints/step-N/` (N: updates done) through a temporary folder.
+    /// Writes `checkpoints/step-N/` (N: updates done).
     fn checkpoint(&self, time: f64) -> Result<PathBuf, TrainerError> {
-        let dir = checkpoint_dir(&self.dir, self.update);
-        let tmp = dir.with_extension("tmp");
-        let remove = |path: &Path| {
-            fs::remove_dir_all(path).map_err(|e| TrainerError::File {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })
-        };
-        if tmp.exists() {
-            remove(&tmp)?;
-        }
-        create_dir(&tmp)?;
-        model::write(&tmp.join(WEIGHTS_FILE), &self.net.to_blob()?)?;
-        Tensor::save_multi(&self.adam.named(), tmp.join("state.ot"))?;
         let state = PpoState {
             update: self.update,
             optimizer_steps: self.optimizer_steps,
             agent_steps: self.agent_steps,
             elapsed_s: time,
         };
-        let json = serde_json::to_vec_pretty(&state).map_err(|e| TrainerError::Config(e.to_string()))?;
-        write_file(&tmp.join(STATE_FILE), &json)?;
-        if dir.exists() {
-            remove(&dir)?;
-        }
-        fs::rename(&tmp, &dir).map_err(|e| TrainerError::File {
-            path: dir.clone(),
-            message: e.to_string(),
-        })?;
-        Ok(dir)
+        write_checkpoint(
+            &checkpoint_dir(&self.dir, self.update),
+            &self.net.to_blob()?,
+            &self.adam.named(),
+            &state,
+        )
     }
 }
 

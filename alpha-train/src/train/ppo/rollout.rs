@@ -42,6 +42,7 @@ use rand_chacha::ChaCha8Rng;
 use tch::{Device, Tensor};
 
 use super::gae::{Step, advantages};
+use crate::data::generate::mix;
 use crate::data::{BlockingScope, GenConfig};
 use crate::features::{ObserveError, TeamObserver};
 use crate::generate::{GenerateError, generate};
@@ -176,14 +177,6 @@ struct PibtState {
     next: Vec<Cell>,
     cells: Vec<PibtSlot>,
     scratch: Box<HostPibtScratch>,
-}
-
-/// SplitMix64's finaliser, for the environments' seeds.
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// The environments of a rollout, the unplaceable instances counted.
