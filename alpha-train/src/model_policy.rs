@@ -14,7 +14,7 @@
 //!    [`Shield::Pibt`] (CS-PIBT) the robots' checkers are off, each robot's actions ranked by its
 //!    policy ([`Decision::preferences`]: its chosen action, greedy or sampled, then the other valid
 //!    actions by probability, invalid ones last; by distance for a robot out of patience,
-//!    [`ModelSettings::patience`]) go through one [`pibt_step`] with PIBT's
+//!    [`ModelSettings::patience`]) go through one [`pibt_step`](alpha_core::pibt_step) with PIBT's
 //!    priorities, and each robot is told the move it executes ([`Robot::set_executed`]), so that
 //!    its next previous-action feature is that move. The robots compute the same step by
 //!    messages with [`alpha_core::ShieldNode`] (see [`crate::shield::exchange`]); the simulator
@@ -46,13 +46,11 @@ use alpha_core::network::Network;
 use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::{ActionChoice, Decision, Robot, RobotBuffers, RobotConfig};
-use alpha_core::{
-    Action, Cell, HostGrid, HostPibtScratch, Intent, MAX_CELLS, PibtSlot, Preferences, pibt_step, update_priorities,
-};
+use alpha_core::{Action, Cell, HostGrid, Intent, MAX_CELLS};
 
 use crate::features::{received_records, visible_agents};
 use crate::policy::{Policy, PolicyError};
-use crate::shield::Shield;
+use crate::shield::{PibtShield, Shield};
 use crate::sim::Simulator;
 
 /// A robot on a host-sized grid ([`HostGrid`]).
@@ -139,16 +137,6 @@ impl Default for ModelSettings {
             patience: 0,
         }
     }
-}
-
-/// The state of the PIBT shield across the steps of an episode.
-#[derive(Debug)]
-struct PibtShield {
-    priorities: Vec<u32>,
-    preferences: Vec<Preferences>,
-    next: Vec<Cell>,
-    cells: Vec<PibtSlot>,
-    scratch: Box<HostPibtScratch>,
 }
 
 /// Why [`ModelPolicy::new`] could not build the team.
@@ -246,13 +234,7 @@ impl<'a> ModelPolicy<'a> {
             received: Vec::new(),
             sensed: Vec::new(),
             vetoes: 0,
-            pibt: (settings.shield == Shield::Pibt).then(|| PibtShield {
-                priorities: vec![0; goals.len()],
-                preferences: vec![Action::ALL; goals.len()],
-                next: vec![Cell::new(0, 0); goals.len()],
-                cells: vec![PibtSlot::EMPTY; grid.cell_count()],
-                scratch: Box::new(HostPibtScratch::new()),
-            }),
+            pibt: (settings.shield == Shield::Pibt).then(|| PibtShield::new(goals.len(), grid.cell_count())),
             shield_time: Duration::ZERO,
         })
     }
@@ -295,7 +277,7 @@ impl<'a> ModelPolicy<'a> {
         self.vetoes = 0;
         self.shield_time = Duration::ZERO;
         if let Some(pibt) = &mut self.pibt {
-            pibt.priorities.fill(0);
+            pibt.reset();
         }
     }
 }
@@ -352,31 +334,14 @@ impl Policy for ModelPolicy<'_> {
             return Ok(());
         };
         let start = Instant::now();
-        for (preferences, d) in pibt.preferences.iter_mut().zip(&self.decisions) {
+        for (preferences, d) in pibt.preferences_mut().iter_mut().zip(&self.decisions) {
             *preferences = d.preferences;
         }
-        let grid = sim.grid();
-        pibt_step(
-            grid,
-            positions,
-            &pibt.preferences,
-            &pibt.priorities,
-            &mut pibt.cells,
-            &mut pibt.scratch,
-            actions,
-        )
-        .map_err(PolicyError::Shield)?;
-        for (((next, cell), action), robot) in pibt
-            .next
-            .iter_mut()
-            .zip(positions)
-            .zip(actions.iter())
-            .zip(&mut self.robots)
-        {
-            *next = grid.step(*cell, *action).unwrap_or(*cell);
+        pibt.step(sim.grid(), positions, goals, actions)
+            .map_err(PolicyError::Shield)?;
+        for (action, robot) in actions.iter().zip(&mut self.robots) {
             robot.set_executed(*action);
         }
-        update_priorities(&pibt.next, goals, &mut pibt.priorities).map_err(PolicyError::Shield)?;
         self.shield_time += start.elapsed();
         Ok(())
     }

@@ -4,14 +4,14 @@ use std::time::{Duration, Instant};
 
 use alpha_core::robot::veto;
 use alpha_core::{
-    Action, Cell, HostGrid, HostPibtScratch, Intent, PibtSlot, Preferences, UNREACHABLE, descend, distance_field,
-    distance_ranked, pibt_step, update_priorities, valid_actions,
+    Action, Cell, HostGrid, Intent, Preferences, UNREACHABLE, descend, distance_field, distance_ranked, valid_actions,
 };
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::generate::shuffle_prefix;
+use crate::shield::PibtShield;
 use crate::sim::Simulator;
 
 /// A decision rule for the whole team, called once per joint step.
@@ -221,19 +221,15 @@ pub fn shortest_path_preferences(
 /// Plain PIBT with shortest-path preferences (shortest-path under shield `pibt`): the classical
 /// decentralized baseline that every learned policy must beat. Each step every agent ranks its actions with
 /// [`shortest_path_preferences`] (ties in a random order from a ChaCha8 stream seeded once per
-/// episode: the same seed gives the same episode), alpha-core's [`pibt_step`] turns the rankings
-/// into a collision-free joint move, and [`update_priorities`] applies PIBT's priority rule to the
+/// episode: the same seed gives the same episode), alpha-core's [`pibt_step`](alpha_core::pibt_step) turns the rankings
+/// into a collision-free joint move, and [`update_priorities`](alpha_core::update_priorities) applies PIBT's priority rule to the
 /// cells the agents move to (every priority starts at 0).
 #[derive(Debug, Clone)]
 pub struct Pibt {
     fields: GoalFields,
     goals: Vec<Cell>,
     rng: ChaCha8Rng,
-    priorities: Vec<u32>,
-    preferences: Vec<Preferences>,
-    next: Vec<Cell>,
-    cells: Vec<PibtSlot>,
-    scratch: Box<HostPibtScratch>,
+    shield: PibtShield,
     shield_time: Duration,
 }
 
@@ -245,18 +241,14 @@ impl Pibt {
             fields: GoalFields::new(grid, goals)?,
             goals: goals.to_vec(),
             rng: ChaCha8Rng::seed_from_u64(seed),
-            priorities: vec![0; n],
-            preferences: vec![Action::ALL; n],
-            next: vec![Cell::new(0, 0); n],
-            cells: vec![PibtSlot::EMPTY; grid.cell_count()],
-            scratch: Box::new(HostPibtScratch::new()),
+            shield: PibtShield::new(n, grid.cell_count()),
             shield_time: Duration::ZERO,
         })
     }
 
-    /// The agents' PIBT priorities after the last step (see [`pibt_step`] for the order).
+    /// The agents' PIBT priorities after the last step (see [`pibt_step`](alpha_core::pibt_step) for the order).
     pub fn priorities(&self) -> &[u32] {
-        &self.priorities
+        self.shield.priorities()
     }
 
     /// Wall time spent in the shield so far: the PIBT steps and the priority updates (not the
@@ -278,24 +270,13 @@ impl Policy for Pibt {
             });
         }
         let grid = sim.grid();
-        for (agent, (preferences, cell)) in self.preferences.iter_mut().zip(positions).enumerate() {
+        for (agent, (preferences, cell)) in self.shield.preferences_mut().iter_mut().zip(positions).enumerate() {
             *preferences = shortest_path_preferences(grid, &self.fields, agent, *cell, &mut self.rng);
         }
         let start = Instant::now();
-        pibt_step(
-            grid,
-            positions,
-            &self.preferences,
-            &self.priorities,
-            &mut self.cells,
-            &mut self.scratch,
-            actions,
-        )
-        .map_err(PolicyError::Shield)?;
-        for ((next, cell), action) in self.next.iter_mut().zip(positions).zip(actions.iter()) {
-            *next = grid.step(*cell, *action).unwrap_or(*cell);
-        }
-        update_priorities(&self.next, &self.goals, &mut self.priorities).map_err(PolicyError::Shield)?;
+        self.shield
+            .step(grid, positions, &self.goals, actions)
+            .map_err(PolicyError::Shield)?;
         self.shield_time += start.elapsed();
         Ok(())
     }

@@ -14,8 +14,80 @@
 use std::fmt;
 use std::str::FromStr;
 
-use alpha_core::{Action, Cell, HostGrid, PibtSlot, Preferences, ShieldNode, ShieldRecord};
+use alpha_core::{
+    Action, Cell, HostGrid, HostPibtScratch, PibtSlot, Preferences, ShieldNode, ShieldRecord, pibt_step,
+    update_priorities,
+};
 use serde::{Deserialize, Serialize};
+
+/// The centralized PIBT shield of a team across the steps of an episode: each agent's ranked
+/// actions ([`PibtShield::preferences_mut`]) go through one [`pibt_step`] with PIBT's priorities,
+/// which [`update_priorities`] then moves on to the cells the agents step to (every priority
+/// starts at 0). The one host form of the step, for plain PIBT, the model policy and PPO's
+/// rollouts.
+#[derive(Debug, Clone)]
+pub struct PibtShield {
+    priorities: Vec<u32>,
+    preferences: Vec<Preferences>,
+    next: Vec<Cell>,
+    cells: Vec<PibtSlot>,
+    scratch: Box<HostPibtScratch>,
+}
+
+impl PibtShield {
+    /// A shield for `agents` agents on a map of `cells` cells.
+    pub fn new(agents: usize, cells: usize) -> Self {
+        PibtShield {
+            priorities: vec![0; agents],
+            preferences: vec![Action::ALL; agents],
+            next: vec![Cell::new(0, 0); agents],
+            cells: vec![PibtSlot::EMPTY; cells],
+            scratch: Box::new(HostPibtScratch::new()),
+        }
+    }
+
+    /// Each agent's ranked actions for the next [`PibtShield::step`].
+    pub fn preferences_mut(&mut self) -> &mut [Preferences] {
+        &mut self.preferences
+    }
+
+    /// The agents' PIBT priorities after the last step (see [`pibt_step`] for the order).
+    pub fn priorities(&self) -> &[u32] {
+        &self.priorities
+    }
+
+    /// Every priority back to 0, for a new episode.
+    pub fn reset(&mut self) {
+        self.priorities.fill(0);
+    }
+
+    /// One PIBT step of the agents on `positions` (goals `goals`) over their preferences: writes
+    /// the collision-free moves into `actions` and updates the priorities.
+    ///
+    /// Errors: alpha-core's, for lengths that differ from the team's or a map larger than the
+    /// shield's cells.
+    pub fn step(
+        &mut self,
+        grid: &HostGrid,
+        positions: &[Cell],
+        goals: &[Cell],
+        actions: &mut [Action],
+    ) -> Result<(), alpha_core::Error> {
+        pibt_step(
+            grid,
+            positions,
+            &self.preferences,
+            &self.priorities,
+            &mut self.cells,
+            &mut self.scratch,
+            actions,
+        )?;
+        for ((next, cell), action) in self.next.iter_mut().zip(positions).zip(actions.iter()) {
+            *next = grid.step(*cell, *action).unwrap_or(*cell);
+        }
+        update_priorities(&self.next, goals, &mut self.priorities)
+    }
+}
 
 /// How proposals become moves; see the [module](self).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

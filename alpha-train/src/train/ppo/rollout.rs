@@ -34,9 +34,7 @@ use std::time::{Duration, Instant};
 
 use alpha_core::observation::{FeatureScales, IntentRecords, NetworkInput};
 use alpha_core::shield::ranked_actions;
-use alpha_core::{
-    Action, Cell, HostPibtScratch, Outcome, PibtSlot, Preferences, ValidActions, pibt_step, update_priorities,
-};
+use alpha_core::{Action, Outcome, ValidActions};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tch::{Device, Tensor};
@@ -47,7 +45,7 @@ use crate::data::{BlockingScope, GenConfig};
 use crate::features::{ObserveError, TeamObserver};
 use crate::generate::{GenerateError, generate};
 use crate::instance::{InstanceError, sample_instance};
-use crate::shield::Shield;
+use crate::shield::{PibtShield, Shield};
 use crate::sim::{Rewards, Simulator};
 use crate::train::{AlphaNet, Batch, LstmBatch, TrainError, masked_log_softmax};
 
@@ -165,18 +163,8 @@ struct Env {
     /// Each agent's rows, in step order.
     rows: Vec<Vec<usize>>,
     running: bool,
-    /// The PIBT shield's state (under [`Shield::Pibt`]).
-    pibt: Option<PibtState>,
-}
-
-/// The PIBT shield of one environment across its steps.
-struct PibtState {
-    priorities: Vec<u32>,
-    preferences: Vec<Preferences>,
-    executed: Vec<Action>,
-    next: Vec<Cell>,
-    cells: Vec<PibtSlot>,
-    scratch: Box<HostPibtScratch>,
+    /// The PIBT shield (under [`Shield::Pibt`]).
+    pibt: Option<PibtShield>,
 }
 
 /// The environments of a rollout, the unplaceable instances counted.
@@ -201,14 +189,7 @@ fn environments(settings: &RolloutSettings, hidden: i64) -> Result<(Vec<Env>, us
             ..Rewards::default()
         };
         let agents = instance.agents();
-        let pibt = (settings.shield == Shield::Pibt).then(|| PibtState {
-            priorities: vec![0; agents],
-            preferences: vec![Action::ALL; agents],
-            executed: vec![Action::Wait; agents],
-            next: vec![Cell::new(0, 0); agents],
-            cells: vec![PibtSlot::EMPTY; grid.cell_count()],
-            scratch: Box::new(HostPibtScratch::new()),
-        });
+        let pibt = (settings.shield == Shield::Pibt).then(|| PibtShield::new(agents, grid.cell_count()));
         envs.push(Env {
             sim: Simulator::new(grid, &instance, rewards)?,
             observer,
@@ -360,27 +341,13 @@ pub fn collect(net: &AlphaNet, settings: &RolloutSettings) -> Result<Rollout, Ro
                 if let Some(pibt) = &mut env.pibt {
                     let mut ranked = [0.0; 5];
                     ranked.copy_from_slice(row_log_p);
-                    pibt.preferences[agent] = ranked_actions(Action::ALL[a], &ranked, *valid);
+                    pibt.preferences_mut()[agent] = ranked_actions(Action::ALL[a], &ranked, *valid);
                 }
             }
             inputs.extend(env_inputs.into_iter().map(|(input, _)| input));
             if let Some(pibt) = &mut env.pibt {
-                let grid = env.sim.grid();
-                let positions = env.sim.positions();
-                pibt_step(
-                    grid,
-                    positions,
-                    &pibt.preferences,
-                    &pibt.priorities,
-                    &mut pibt.cells,
-                    &mut pibt.scratch,
-                    &mut pibt.executed,
-                )?;
-                for ((next, cell), action) in pibt.next.iter_mut().zip(positions).zip(&pibt.executed) {
-                    *next = grid.step(*cell, *action).unwrap_or(*cell);
-                }
-                update_priorities(&pibt.next, env.sim.goals(), &mut pibt.priorities)?;
-                actions_of.copy_from_slice(&pibt.executed);
+                // The shield's moves replace the sampled actions (which the rows keep).
+                pibt.step(env.sim.grid(), env.sim.positions(), env.sim.goals(), &mut actions_of)?;
             }
             let on_goal: Vec<bool> = env
                 .sim
