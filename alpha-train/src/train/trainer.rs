@@ -556,10 +556,7 @@ impl Trainer<'_> {
         self.fill();
         let scales = *self.net.feature_scales();
         let (batch, targets) = rows(&self.train, &self.walk.cursors, &scales, self.config)?;
-        let state = LstmBatch {
-            h: Tensor::cat(&self.walk.cursors.iter().map(|c| &c.h).collect::<Vec<_>>(), 0),
-            c: Tensor::cat(&self.walk.cursors.iter().map(|c| &c.c).collect::<Vec<_>>(), 0),
-        };
+        let state = cursor_state(&self.walk.cursors);
         let forward = self.net.forward(&batch, &state)?;
         let loss = batch_loss(self.config, &forward.logits, &forward.blocking, &batch, &targets)?;
         for var in &mut self.vars {
@@ -570,17 +567,7 @@ impl Trainer<'_> {
         let total = f64::try_from(&loss.total)?;
         let rows = batch.len() as u64;
         sums.add(total, rows, &loss);
-        let (h, c) = (forward.state.h.detach(), forward.state.c.detach());
-        let mut offset = 0;
-        for cursor in &mut self.walk.cursors {
-            let n = self.train[cursor.episode].info.agents as i64;
-            cursor.h = h.narrow(0, offset, n).copy();
-            cursor.c = c.narrow(0, offset, n).copy();
-            cursor.step += 1;
-            offset += n;
-        }
-        let train = &self.train;
-        self.walk.cursors.retain(|c| c.step < train[c.episode].info.steps);
+        advance(&mut self.walk.cursors, &self.train, &forward.state);
         Ok((total, rows))
     }
 
@@ -739,22 +726,11 @@ impl Trainer<'_> {
                     .collect();
                 while !cursors.is_empty() {
                     let (batch, targets) = rows(group, &cursors, &scales, self.config)?;
-                    let state = LstmBatch {
-                        h: Tensor::cat(&cursors.iter().map(|c| &c.h).collect::<Vec<_>>(), 0),
-                        c: Tensor::cat(&cursors.iter().map(|c| &c.c).collect::<Vec<_>>(), 0),
-                    };
+                    let state = cursor_state(&cursors);
                     let forward = self.net.forward(&batch, &state)?;
                     let loss = batch_loss(self.config, &forward.logits, &forward.blocking, &batch, &targets)?;
                     sums.add(f64::try_from(&loss.total)?, batch.len() as u64, &loss);
-                    let mut offset = 0;
-                    for cursor in &mut cursors {
-                        let n = group[cursor.episode].info.agents as i64;
-                        cursor.h = forward.state.h.narrow(0, offset, n);
-                        cursor.c = forward.state.c.narrow(0, offset, n);
-                        cursor.step += 1;
-                        offset += n;
-                    }
-                    cursors.retain(|c| c.step < group[c.episode].info.steps);
+                    advance(&mut cursors, group, &forward.state);
                 }
             }
             Ok(())
@@ -850,6 +826,29 @@ impl Sums {
     fn off_goal_accuracy(&self) -> f64 {
         self.figures.off_correct / self.figures.off_counted.max(1.0)
     }
+}
+
+/// The walked episodes' LSTM states, stacked in cursor order: the state input of their batch.
+fn cursor_state(cursors: &[Cursor]) -> LstmBatch {
+    LstmBatch {
+        h: Tensor::cat(&cursors.iter().map(|c| &c.h).collect::<Vec<_>>(), 0),
+        c: Tensor::cat(&cursors.iter().map(|c| &c.c).collect::<Vec<_>>(), 0),
+    }
+}
+
+/// Moves every cursor one step on, each keeping its agents' rows of the new `state` (without
+/// gradient), and drops the cursors whose episode has ended.
+fn advance(cursors: &mut Vec<Cursor>, episodes: &[Episode], state: &LstmBatch) {
+    let (h, c) = (state.h.detach(), state.c.detach());
+    let mut offset = 0;
+    for cursor in cursors.iter_mut() {
+        let n = episodes[cursor.episode].info.agents as i64;
+        cursor.h = h.narrow(0, offset, n).copy();
+        cursor.c = c.narrow(0, offset, n).copy();
+        cursor.step += 1;
+        offset += n;
+    }
+    cursors.retain(|c| c.step < episodes[c.episode].info.steps);
 }
 
 /// The batch of the cursors' current steps and its labels.
@@ -969,10 +968,7 @@ pub(super) fn imitation_pass(
     let (mut loss_sum, mut passes, mut trained) = (0.0, 0u64, 0u64);
     while !cursors.is_empty() {
         let (batch, targets) = rows(episodes, &cursors, &scales, config)?;
-        let state = LstmBatch {
-            h: Tensor::cat(&cursors.iter().map(|c| &c.h).collect::<Vec<_>>(), 0),
-            c: Tensor::cat(&cursors.iter().map(|c| &c.c).collect::<Vec<_>>(), 0),
-        };
+        let state = cursor_state(&cursors);
         let forward = net.forward(&batch, &state)?;
         let loss = batch_loss(config, &forward.logits, &forward.blocking, &batch, &targets)?;
         for var in vars.iter_mut() {
@@ -984,16 +980,7 @@ pub(super) fn imitation_pass(
         loss_sum += f64::try_from(&loss.total)?;
         passes += 1;
         trained += batch.len() as u64;
-        let (h, c) = (forward.state.h.detach(), forward.state.c.detach());
-        let mut offset = 0;
-        for cursor in &mut cursors {
-            let n = episodes[cursor.episode].info.agents as i64;
-            cursor.h = h.narrow(0, offset, n).copy();
-            cursor.c = c.narrow(0, offset, n).copy();
-            cursor.step += 1;
-            offset += n;
-        }
-        cursors.retain(|c| c.step < episodes[c.episode].info.steps);
+        advance(&mut cursors, episodes, &forward.state);
     }
     Ok((loss_sum / passes.max(1) as f64, trained))
 }
