@@ -563,6 +563,27 @@ fn a_sampling_temperature_parses_prints_back_and_is_checked() {
 }
 
 #[test]
+fn a_horizon_parses_prints_back_and_is_checked() {
+    let spec = PolicySpec::parse("model:a.blob@horizon:5@pibt").unwrap();
+    let PolicySpec::Model(model) = &spec else {
+        panic!("not a model policy: {spec:?}")
+    };
+    assert_eq!(model.horizon, 5);
+    assert_eq!(spec.to_string(), "model:a.blob@int8@greedy@pibt@horizon:5");
+    assert_eq!(PolicySpec::parse(&spec.to_string()).unwrap(), spec);
+    let default = PolicySpec::parse("model:a.blob@horizon:10@pibt").unwrap();
+    assert_eq!(
+        default.to_string(),
+        "model:a.blob@int8@greedy@pibt",
+        "the default horizon is not written"
+    );
+    for bad in ["0", "33", "x", ""] {
+        let e = PolicySpec::parse(&format!("model:a.blob@horizon:{bad}")).unwrap_err();
+        assert!(e.contains("@horizon:N"), "{bad}: {e}");
+    }
+}
+
+#[test]
 fn a_patience_parses_prints_back_and_is_checked() {
     let spec = PolicySpec::parse("model:a.blob@patience:3@pibt").unwrap();
     let PolicySpec::Model(model) = &spec else {

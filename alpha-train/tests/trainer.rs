@@ -24,6 +24,18 @@ fn demonstrations(dir: &Path, instances: usize) -> PathBuf {
 /// Demonstrations of LaCAM on room maps of `sizes` with teams of `agents`, written into
 /// `dir/name`.
 fn demonstrations_of(dir: &Path, name: &str, sizes: Vec<usize>, agents: Vec<usize>, instances: usize) -> PathBuf {
+    demonstrations_with_horizon(dir, name, sizes, agents, instances, DEFAULT_INTENT_HORIZON)
+}
+
+/// As [`demonstrations_of`], the intent records summarising `horizon` cells.
+fn demonstrations_with_horizon(
+    dir: &Path,
+    name: &str,
+    sizes: Vec<usize>,
+    agents: Vec<usize>,
+    instances: usize,
+    horizon: usize,
+) -> PathBuf {
     let path = dir.join(name);
     let config = GenConfig {
         kinds: vec![MapKind::Room],
@@ -35,7 +47,7 @@ fn demonstrations_of(dir: &Path, name: &str, sizes: Vec<usize>, agents: Vec<usiz
         time_limit: Duration::from_secs(1),
         switches: None,
         blocking: BlockingScope::default(),
-        horizon: DEFAULT_INTENT_HORIZON,
+        horizon,
         thinning: Thinning::MedialAxis,
     };
     generate_file(&config, None, 1, &path, &|_| {}).unwrap();
@@ -216,6 +228,35 @@ fn a_network_table_with_k_8_trains_on_teams_of_16_and_its_export_carries_k() {
 /// The training configurations in `fixtures/train` (and its folders) are the documented
 /// commands of the README: every one must parse. The size study's larger network needs the
 /// `large-network` capacities and is refused without them.
+#[test]
+fn the_intent_horizon_of_the_data_must_be_the_configurations() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = demonstrations_with_horizon(dir.path(), "h5.demo", vec![10], vec![4], 4, 5);
+    let refused = train(
+        &config(data.clone(), 2),
+        &dir.path().join("run10"),
+        &options(None, false),
+    )
+    .unwrap_err();
+    let message = refused.to_string();
+    assert!(
+        message.contains("h5.demo") && message.contains("horizon 5"),
+        "the error names the file and its horizon: {message}"
+    );
+    let config5 = TrainConfig {
+        horizon: 5,
+        ..config(data, 2)
+    };
+    let report = train(&config5, &dir.path().join("run5"), &options(None, false)).unwrap();
+    assert_eq!(report.steps, 2);
+    // DAgger and PPO collect their own episodes with the default horizon: refused.
+    let with_dagger = TrainConfig {
+        dagger: Some(dagger()),
+        ..config5
+    };
+    assert!(with_dagger.check().unwrap_err().contains("horizon = 5"));
+}
+
 #[test]
 fn every_training_configuration_in_fixtures_parses() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/train");

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use alpha_core::Blob;
+use alpha_core::capacity::{DEFAULT_INTENT_HORIZON, MAX_INTENT_HORIZON};
 use alpha_core::nn::Precision;
 use alpha_core::robot::ActionChoice;
 use serde::{Deserialize, Serialize};
@@ -66,6 +67,9 @@ pub struct ModelSpec {
     /// Steps a robot may stand still off its goal before it ranks its actions by distance, as
     /// plain PIBT does ([`alpha_core::robot::RobotConfig::patience`]); 0: never.
     pub patience: u16,
+    /// Cells of the shortest path an intent record summarises: the horizon the model was
+    /// trained with (default [`DEFAULT_INTENT_HORIZON`]).
+    pub horizon: usize,
 }
 
 /// One `--policy` of `alpha eval`.
@@ -83,7 +87,8 @@ pub enum PolicySpec {
 
 /// The `--policy` values, for messages.
 pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt, expert:lacam, expert:lacam-star, \
-     expert:lacam-lns, expert:odrm or model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N]";
+     expert:lacam-lns, expert:odrm or \
+     model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N][@horizon:N]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
@@ -92,7 +97,9 @@ impl PolicySpec {
     /// `@veto` / `@pibt` (default veto; `@paper` is accepted for `@none` and `@onboard` for
     /// `@veto`, the names of earlier runs), and `@patience:N` (a robot that stood still off its
     /// goal for N steps ranks its actions by distance until it reaches its goal; default 0,
-    /// never). `shortest-path` takes a shield too (default none); `shortest-path@pibt` is `pibt`.
+    /// never), and `@horizon:N` (the intent horizon the model was trained with, default
+    /// [`DEFAULT_INTENT_HORIZON`]). `shortest-path` takes a shield too (default none);
+    /// `shortest-path@pibt` is `pibt`.
     pub fn parse(s: &str) -> Result<PolicySpec, String> {
         match s {
             "shortest-path" | "shortest-path@none" => return Ok(PolicySpec::ShortestPath(Shield::None)),
@@ -113,6 +120,7 @@ impl PolicySpec {
             choice: ActionChoice::Greedy,
             shield: Shield::Veto,
             patience: 0,
+            horizon: DEFAULT_INTENT_HORIZON,
         };
         // Options are taken from the end, so that a file name may itself hold an `@`.
         let mut path = rest;
@@ -127,6 +135,7 @@ impl PolicySpec {
                 _ => match option.strip_prefix("sampled:") {
                     Some(sampling) => spec.choice = parse_sampled(s, sampling)?,
                     None if option.starts_with("patience:") => spec.patience = parse_patience(s, option)?,
+                    None if option.starts_with("horizon:") => spec.horizon = parse_horizon(s, option)?,
                     None if option.is_empty() || head.is_empty() => {
                         return Err(format!("'{s}': '@{option}' is not a model option ({POLICY_HELP})"));
                     }
@@ -177,6 +186,20 @@ pub fn parse_temperature(s: &str) -> Result<f32, String> {
         .ok_or_else(|| format!("'{s}' is not a temperature: give a positive number, e.g. 0.5"))
 }
 
+/// Parses the `horizon:N` option of the policy `policy`: 1 to [`MAX_INTENT_HORIZON`] cells.
+fn parse_horizon(policy: &str, option: &str) -> Result<usize, String> {
+    let cells = option.trim_start_matches("horizon:");
+    cells
+        .parse()
+        .ok()
+        .filter(|n: &usize| (1..=MAX_INTENT_HORIZON).contains(n))
+        .ok_or_else(|| {
+            format!(
+                "'{policy}': @horizon:N needs a whole number of cells from 1 to {MAX_INTENT_HORIZON}, not '{cells}'"
+            )
+        })
+}
+
 /// Parses the `patience:N` option of the policy `policy`: N steps, at least 1.
 fn parse_patience(policy: &str, option: &str) -> Result<u16, String> {
     let steps = option.trim_start_matches("patience:");
@@ -209,6 +232,9 @@ impl fmt::Display for PolicySpec {
                 write!(f, "@{}", m.shield)?;
                 if m.patience > 0 {
                     write!(f, "@patience:{}", m.patience)?;
+                }
+                if m.horizon != DEFAULT_INTENT_HORIZON {
+                    write!(f, "@horizon:{}", m.horizon)?;
                 }
                 Ok(())
             }

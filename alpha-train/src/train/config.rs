@@ -5,6 +5,7 @@
 //! steps = 20000            # optimizer steps (the learning-rate schedule spans them)
 //! batch_size = 512         # rows per step: agents of the episodes walked together
 //! learning_rate = 1e-3
+//! horizon = 10             # intent horizon of the demonstrations and validation (default 10)
 //!
 //! [[data]]                 # demonstrations generated at the start (or `file = "x.demo"`)
 //! kinds = ["room"]
@@ -116,6 +117,11 @@ pub struct TrainConfig {
     /// sees (the own and the K − 1 nearest). Stored in every exported blob, so the robot sees
     /// the K records the network was trained on.
     pub network: NetConfig,
+    /// Cells of the shortest path an intent record summarises (the paper's intent horizon):
+    /// the demonstrations generated for the run use it, every data file must have been made
+    /// with it, and the validation robots run with it. The blob does not hold it: evaluate
+    /// such a model with `@horizon:N`. DAgger and PPO run with the default only.
+    pub horizon: usize,
 }
 
 impl Default for TrainConfig {
@@ -141,6 +147,7 @@ impl Default for TrainConfig {
             dagger: None,
             ppo: None,
             network: NetConfig::default(),
+            horizon: DEFAULT_INTENT_HORIZON,
         }
     }
 }
@@ -185,8 +192,9 @@ fn one_f64() -> f64 {
 }
 
 impl DataSpec {
-    /// The generator settings of a [`DataSpec::Generate`] (`None` for a file).
-    pub fn gen_config(&self) -> Option<GenConfig> {
+    /// The generator settings of a [`DataSpec::Generate`] with intent horizon `horizon`
+    /// (`None` for a file).
+    pub fn gen_config(&self, horizon: usize) -> Option<GenConfig> {
         match self {
             DataSpec::File { .. } => None,
             DataSpec::Generate {
@@ -197,15 +205,10 @@ impl DataSpec {
                 seed,
                 expert,
                 time_limit_s,
-            } => Some(generator(
-                kinds,
-                sizes,
-                agents,
-                *instances,
-                *seed,
-                *expert,
-                *time_limit_s,
-            )),
+            } => Some(GenConfig {
+                horizon,
+                ..generator(kinds, sizes, agents, *instances, *seed, *expert, *time_limit_s)
+            }),
         }
     }
 }
@@ -597,9 +600,15 @@ impl TrainConfig {
         }
         self.network.validate().map_err(|e| format!("[network]: {e}"))?;
         for spec in &self.data {
-            if let Some(gen_config) = spec.gen_config() {
+            if let Some(gen_config) = spec.gen_config(self.horizon) {
                 gen_config.check().map_err(|e| e.to_string())?;
             }
+        }
+        if self.horizon != DEFAULT_INTENT_HORIZON && (self.dagger.is_some() || self.mode != Mode::Imitation) {
+            return Err(format!(
+                "horizon = {}: DAgger and PPO run with the default intent horizon ({DEFAULT_INTENT_HORIZON}) only",
+                self.horizon
+            ));
         }
         if let Some(dagger) = &self.dagger {
             dagger.check()?;

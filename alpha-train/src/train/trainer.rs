@@ -334,7 +334,7 @@ fn load_data(
 ) -> Result<(Vec<Episode>, Vec<Episode>), TrainerError> {
     let mut episodes = Vec::new();
     for (k, spec) in config.data.iter().enumerate() {
-        let path = match (spec, spec.gen_config()) {
+        let path = match (spec, spec.gen_config(config.horizon)) {
             (DataSpec::File { file }, _) => file.clone(),
             (_, Some(gen_config)) => {
                 let path = out.join(format!("data-{k}.demo"));
@@ -347,6 +347,14 @@ fn load_data(
             }
             (_, None) => continue,
         };
+        let horizon = DataReader::open(&path)?.header().horizon;
+        if horizon != config.horizon {
+            return Err(TrainerError::Config(format!(
+                "{}: the demonstrations were made with intent horizon {horizon}, the configuration's horizon is {}",
+                path.display(),
+                config.horizon
+            )));
+        }
         episodes.extend(read_episodes(&path)?);
     }
     let (mut train, mut held_out) = (Vec::new(), Vec::new());
@@ -670,6 +678,7 @@ impl Trainer<'_> {
         let val = validate(
             &self.net,
             &self.config.validation,
+            self.config.horizon,
             self.out,
             self.step,
             self.options.threads,
@@ -985,11 +994,12 @@ pub(super) fn imitation_pass(
     Ok((loss_sum / passes.max(1) as f64, trained))
 }
 
-/// SR, AR and MS of the network (f32, greedy, `pibt` shield) on the validation set; NaN when
-/// validation is off.
+/// SR, AR and MS of the network (f32, greedy, `pibt` shield, robots with intent horizon
+/// `horizon`) on the validation set; NaN when validation is off.
 pub(super) fn validate(
     net: &AlphaNet,
     spec: &ValidationSpec,
+    horizon: usize,
     out: &Path,
     step: u64,
     threads: usize,
@@ -1032,6 +1042,7 @@ pub(super) fn validate(
             choice: ActionChoice::Greedy,
             shield: Shield::Pibt,
             patience: 0,
+            horizon,
         }),
         Duration::ZERO,
     )?;

@@ -298,6 +298,7 @@ impl Phase<'_> {
                 let val = validate(
                     &self.net,
                     &self.config.validation,
+                    self.config.horizon,
                     &self.dir,
                     self.update,
                     self.options.threads,
