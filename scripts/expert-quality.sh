@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # The experts' plan quality on the rows of issue 14, SoC / LB (min–max over scenarios) at a time
-# limit, in one of two tables:
+# limit, in one of four tables:
 #   planners (default): lacam (first solution) and lacam-star with both lacam3 techniques
 #     (--scatter on --monte-carlo MC), lacam-lns with its defaults (both off), and the
 #     first-solution times of lacam and lacam-lns;
 #   ablation: lacam-lns with LaCAM's successor generation switched: as before the lacam3
 #     techniques (--scatter off --monte-carlo 1), + scattering, + Monte-Carlo (MC successors,
 #     default 4), + both; the first-solution time of each;
+#   replanner: lacam-lns replanning by space-time A* and by SIPP (--replanner);
 #   first: the same four settings for lacam's first solution, with the CPU time of each command
 #     (user + system, map loading included), which unlike wall time does not depend on the load.
 # Usage: bash scripts/expert-quality.sh [ALPHA] [MAPS_DIR] [TIME_LIMIT] [SCENARIOS] [TABLE]
@@ -43,6 +44,12 @@ ablation)
     echo "| instance | lacam-lns ($limit) | + scattering | + Monte-Carlo ($mc) | + both | first solution, ms: the four |"
     echo "|---|---|---|---|---|---|"
     ;;
+replanner)
+    names=(astar sipp)
+    runs=("--solver lacam-lns --replanner astar" "--solver lacam-lns --replanner sipp")
+    echo "| instance | lacam-lns ($limit), space-time A* | lacam-lns ($limit), SIPP |"
+    echo "|---|---|---|"
+    ;;
 first)
     names=(today scatter mc both)
     runs=("--solver lacam --scatter off --monte-carlo 1" "--solver lacam --scatter on --monte-carlo 1"
@@ -51,7 +58,7 @@ first)
     echo "|---|---|---|---|---|---|"
     ;;
 *)
-    echo "unknown table $table (planners, ablation or first)" >&2
+    echo "unknown table $table (planners, ablation, replanner or first)" >&2
     exit 2
     ;;
 esac
@@ -83,6 +90,7 @@ for row in $rows; do
     n=$(wc -w <<< "$scens")
     case $table in
     planners) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${firsts[0]} / ${firsts[2]} |" ;;
+    replanner) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} |" ;;
     ablation | first) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${cells[3]} | ${firsts[0]} / ${firsts[1]} / ${firsts[2]} / ${firsts[3]} |" ;;
     esac
     unset ratios times

@@ -7,7 +7,7 @@ use std::time::Duration;
 use alpha_core::{Cell, HostGrid};
 use alpha_train::expert::deadline::Deadline;
 use alpha_train::expert::lacam::{self, LacamConfig, Switches};
-use alpha_train::expert::lns::{self, LnsConfig, Refined, refine};
+use alpha_train::expert::lns::{self, LnsConfig, Refined, Replanner, refine};
 use alpha_train::expert::odrm::{self, OdrmConfig};
 use alpha_train::expert::validate::{PlanError, metrics, validate};
 use alpha_train::expert::{Improvement, Plan, SolveOutcome};
@@ -36,8 +36,21 @@ fn refine_by_count(
     iterations: u64,
     seed: u64,
 ) -> (Refined, Vec<Improvement>) {
+    refine_with(grid, instance, plan, iterations, seed, Replanner::default())
+}
+
+/// [`refine_by_count`] replanning with `replanner`.
+fn refine_with(
+    grid: &HostGrid,
+    instance: &Instance,
+    plan: &Plan,
+    iterations: u64,
+    seed: u64,
+    replanner: Replanner,
+) -> (Refined, Vec<Improvement>) {
     let config = LnsConfig {
         iterations: Some(iterations),
+        replanner,
         ..LnsConfig::new(Duration::from_secs(60), seed)
     };
     let mut heard = Vec::new();
@@ -73,12 +86,18 @@ const SHARED: [(&str, u32, usize); 6] = [
 
 #[test]
 fn refined_plans_pass_the_validator_and_never_cost_more() {
+    for replanner in [Replanner::SpaceTimeAstar, Replanner::Sipp] {
+        refined_plans_pass_the_validator_and_never_cost_more_with(replanner);
+    }
+}
+
+fn refined_plans_pass_the_validator_and_never_cost_more_with(replanner: Replanner) {
     let mut improved = 0;
     for (map, scen, agents) in SHARED {
         let (grid, instance) = benchmark_instance(map, scen, agents);
         let plan = first_plan(&grid, &instance, 1);
         let before = soc(&grid, &instance, &plan);
-        let (refined, heard) = refine_by_count(&grid, &instance, &plan, 60, 7);
+        let (refined, heard) = refine_with(&grid, &instance, &plan, 60, 7, replanner);
         validate(&grid, &instance, &refined.plan).unwrap_or_else(|e| panic!("{map}: {e}"));
         let after = soc(&grid, &instance, &refined.plan);
         assert!(after <= before, "{map}: {before} -> {after}");
@@ -97,7 +116,7 @@ fn refined_plans_pass_the_validator_and_never_cost_more() {
     }
     assert!(
         improved >= 4,
-        "the refinement improved only {improved} of {} plans",
+        "{replanner:?}: the refinement improved only {improved} of {} plans",
         SHARED.len()
     );
 }

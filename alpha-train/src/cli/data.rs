@@ -139,6 +139,9 @@ fn generate(args: GenArgs, out: &mut String) -> anyhow::Result<()> {
         ExpertArg::LacamLns => Expert::LacamLns,
         ExpertArg::Odrm => Expert::Odrm { eps: args.eps },
     };
+    if args.switches.replanner.is_some() {
+        anyhow::bail!("--replanner applies to alpha solve and alpha sweep; data gen replans with lacam-lns's default");
+    }
     let config = GenConfig {
         kinds: args.kind,
         sizes: args.sizes,

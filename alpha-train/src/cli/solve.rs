@@ -7,7 +7,7 @@ use std::time::Duration;
 use alpha_core::HostGrid;
 use alpha_train::data::Expert;
 use alpha_train::expert::lacam::Switches;
-use alpha_train::expert::lns::{self, LnsConfig};
+use alpha_train::expert::lns::{self, LnsConfig, Replanner};
 use alpha_train::expert::validate::metrics;
 use alpha_train::expert::{Improvement, SolveOutcome, SolveReport, lacam, odrm};
 use alpha_train::instance::Instance;
@@ -64,10 +64,35 @@ pub struct SwitchArgs {
     /// plain LaCAM; N makes each expansion N times dearer. Default 1.
     #[arg(long, value_name = "N", value_parser = parse_count)]
     pub monte_carlo: Option<usize>,
+    /// The search with which lacam-lns replans each agent of a neighbourhood against the
+    /// others' paths: astar (space-time A*, one state per cell and time step) or sipp
+    /// (safe-interval path planning, one state per cell and safe interval). Both find a cheapest
+    /// path; they differ in speed and in which of equally cheap paths they return. Default astar.
+    #[arg(long, value_enum)]
+    pub replanner: Option<ReplannerArg>,
+}
+
+/// `--replanner`: see [`Replanner`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReplannerArg {
+    /// Space-time A*.
+    Astar,
+    /// Safe-interval path planning.
+    Sipp,
+}
+
+impl ReplannerArg {
+    /// The planner's setting.
+    pub fn replanner(self) -> Replanner {
+        match self {
+            ReplannerArg::Astar => Replanner::SpaceTimeAstar,
+            ReplannerArg::Sipp => Replanner::Sipp,
+        }
+    }
 }
 
 impl SwitchArgs {
-    /// The flags over `default`; `None` when neither flag was given.
+    /// The successor-generation flags over `default`; `None` when neither was given.
     pub fn over(&self, default: Switches) -> Option<Switches> {
         if self.scatter.is_none() && self.monte_carlo.is_none() {
             return None;
@@ -153,6 +178,7 @@ pub fn run_solver(
     observer: &mut dyn FnMut(Improvement),
 ) -> anyhow::Result<SolveReport> {
     let default = solver.expert(eps).default_switches();
+    let replanner = switches.replanner;
     let switches = switches.over(default).unwrap_or(default);
     let report = match solver {
         SolverName::Odrm => odrm::solve(grid, instance, &odrm::OdrmConfig { eps, time_limit }),
@@ -165,9 +191,11 @@ pub fn run_solver(
             lacam::solve_observed(grid, instance, &config, observer)
         }
         SolverName::LacamLns => {
+            let default = LnsConfig::new(time_limit, seed);
             let config = LnsConfig {
                 switches,
-                ..LnsConfig::new(time_limit, seed)
+                replanner: replanner.map_or(default.replanner, ReplannerArg::replanner),
+                ..default
             };
             lns::solve(grid, instance, &config, observer)
         }
@@ -319,11 +347,19 @@ fn describe(solver: SolverName, eps: f64, switches: SwitchArgs) -> String {
     }
     let default = solver.expert(eps).default_switches();
     let s = switches.over(default).unwrap_or(default);
-    format!(
+    let described = format!(
         "--scatter {} --monte-carlo {}",
         if s.scatter { "on" } else { "off" },
         s.monte_carlo
-    )
+    );
+    if solver != SolverName::LacamLns {
+        return described;
+    }
+    let replanner = match switches.replanner.map(ReplannerArg::replanner).unwrap_or_default() {
+        Replanner::SpaceTimeAstar => "astar",
+        Replanner::Sipp => "sipp",
+    };
+    format!("{described} --replanner {replanner}")
 }
 
 /// The median of `values` (mean of the middle two for an even count), `None` when empty.

@@ -3,7 +3,8 @@
 //! Written from the published algorithm (Li, Chen, Harabor, Stuckey, Koenig, "Anytime
 //! Multi-Agent Path Finding via Large Neighborhood Search", IJCAI-21). Each iteration destroys a
 //! neighbourhood of agents (removes their paths), replans them one at a time in random order by
-//! space-time A\* against every other path (prioritized planning), and keeps the result only
+//! space-time A\* or SIPP ([`Replanner`]) against every other path (prioritized planning), and
+//! keeps the result only
 //! when the sum of costs drops; otherwise the old paths come back. Three destroy heuristics, chosen
 //! adaptively (each one's weight follows the improvements it has brought):
 //!
@@ -39,6 +40,7 @@ use rand_chacha::ChaCha8Rng;
 use super::deadline::Deadline;
 use super::graph::{adjacency, cell_of, indices};
 use super::lacam::{self, LacamConfig, Switches};
+use super::sipp::Sipp;
 use super::validate::{PlanError, validate};
 use super::{Improvement, Plan, SolveOutcome, SolveReport};
 use crate::instance::Instance;
@@ -61,6 +63,19 @@ pub struct LnsConfig {
     pub neighbourhood: usize,
     /// LaCAM's successor generation for the first plan ([`DEFAULT_SWITCHES`] by default).
     pub switches: Switches,
+    /// The single-agent search that replans each agent of a neighbourhood.
+    pub replanner: Replanner,
+}
+
+/// The single-agent search of the repair step: both find a cheapest path against the other
+/// paths, so they differ only in which of several equally cheap paths they return and in speed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Replanner {
+    /// Space-time A\*: one state per cell and time step.
+    #[default]
+    SpaceTimeAstar,
+    /// Safe-interval path planning ([`super::sipp`]): one state per cell and safe interval.
+    Sipp,
 }
 
 /// [`LnsConfig::switches`] by default: both techniques off, measured best for the refined plan
@@ -77,6 +92,7 @@ impl LnsConfig {
             iterations: None,
             neighbourhood: DEFAULT_NEIGHBOURHOOD,
             switches: DEFAULT_SWITCHES,
+            replanner: Replanner::default(),
         }
     }
 }
@@ -90,7 +106,7 @@ pub struct Refined {
     pub iterations: u64,
     /// Iterations whose result was kept (each lowered the sum of costs).
     pub accepted: u64,
-    /// Space-time A\* nodes expanded.
+    /// Nodes the replanner expanded (space-time states, or SIPP's interval states).
     pub expanded: u64,
 }
 
@@ -152,6 +168,7 @@ pub fn refine(
     validate(grid, instance, plan)?;
     let fields = GoalFields::new(grid, instance.goals()).map_err(|source| PlanError::Distance { agent: 0, source })?;
     let mut lns = Lns::new(grid, instance, plan, fields.into_fields(), config.seed);
+    lns.replanner = config.replanner;
     let size = config.neighbourhood.clamp(1, instance.agents().max(1));
     let (mut iterations, mut accepted) = (0, 0);
     while instance.agents() > 0
@@ -175,12 +192,12 @@ pub fn refine(
         plan: lns.plan(grid),
         iterations,
         accepted,
-        expanded: lns.astar.expanded,
+        expanded: lns.astar.expanded + lns.sipp.expanded,
     })
 }
 
 /// No agent.
-const NONE: u32 = u32::MAX;
+pub(super) const NONE: u32 = u32::MAX;
 
 /// How much of an improvement a destroy heuristic's weight takes in (the rest is its old weight).
 const REACTION: f64 = 0.1;
@@ -205,10 +222,12 @@ enum Destroy {
 const DESTROYS: [Destroy; 3] = [Destroy::Random, Destroy::Agent, Destroy::Map];
 
 /// The space-time occupancy of every planned path.
-struct Table {
+pub(super) struct Table {
     cells: usize,
     /// `occupant[t * cells + v]`: the agent on cell `v` at time `t`, up to its arrival.
     occupant: Vec<u32>,
+    /// Per cell: the times at which a path stands on it up to its arrival, in order.
+    visits: Vec<Vec<u32>>,
     /// Per cell: the time from which an arrived agent rests there, and that agent.
     resting: Vec<(u32, u32)>,
 }
@@ -218,16 +237,18 @@ impl Table {
         Table {
             cells,
             occupant: Vec::new(),
+            visits: vec![Vec::new(); cells],
             resting: vec![(u32::MAX, NONE); cells],
         }
     }
 
-    fn horizon(&self) -> u32 {
+    /// Time steps the table holds: every path ends before.
+    pub(super) fn horizon(&self) -> u32 {
         (self.occupant.len() / self.cells.max(1)) as u32
     }
 
     /// The agent whose path is on `v` at `t` before or at its arrival.
-    fn moving(&self, v: u32, t: u32) -> u32 {
+    pub(super) fn moving(&self, v: u32, t: u32) -> u32 {
         self.occupant
             .get(t as usize * self.cells + v as usize)
             .copied()
@@ -235,7 +256,7 @@ impl Table {
     }
 
     /// The agent on `v` at `t`, moving or resting.
-    fn at(&self, v: u32, t: u32) -> u32 {
+    pub(super) fn at(&self, v: u32, t: u32) -> u32 {
         match self.moving(v, t) {
             NONE => {
                 let (from, agent) = self.resting[v as usize];
@@ -252,6 +273,9 @@ impl Table {
         }
         for (t, &v) in path.iter().enumerate() {
             self.occupant[t * self.cells + v as usize] = agent;
+            let visits = &mut self.visits[v as usize];
+            let at = visits.partition_point(|&s| s < t as u32);
+            visits.insert(at, t as u32);
         }
         if let Some(&goal) = path.last() {
             self.resting[goal as usize] = ((path.len() - 1) as u32, agent);
@@ -261,19 +285,30 @@ impl Table {
     fn remove(&mut self, path: &[u32]) {
         for (t, &v) in path.iter().enumerate() {
             self.occupant[t * self.cells + v as usize] = NONE;
+            let visits = &mut self.visits[v as usize];
+            if let Ok(at) = visits.binary_search(&(t as u32)) {
+                visits.remove(at);
+            }
         }
         if let Some(&goal) = path.last() {
             self.resting[goal as usize] = (u32::MAX, NONE);
         }
     }
 
+    /// The times at which a path stands on `v` up to its arrival, in order.
+    pub(super) fn visits(&self, v: u32) -> &[u32] {
+        &self.visits[v as usize]
+    }
+
+    /// The time from which an arrived agent rests on `v` (`u32::MAX`: none), and that agent.
+    pub(super) fn resting(&self, v: u32) -> (u32, u32) {
+        self.resting[v as usize]
+    }
+
     /// The first time at which an agent may arrive at `goal` and rest there: after the last
     /// visit of any path in the table.
-    fn earliest_rest(&self, goal: u32) -> u32 {
-        (0..self.horizon())
-            .rev()
-            .find(|&t| self.moving(goal, t) != NONE)
-            .map_or(0, |t| t + 1)
+    pub(super) fn earliest_rest(&self, goal: u32) -> u32 {
+        self.visits[goal as usize].last().map_or(0, |&t| t + 1)
     }
 }
 
@@ -291,7 +326,7 @@ struct Astar {
 }
 
 /// The latest arrival a search considers (times and f-values fit 16 bits of an [`open_key`]).
-const MAX_TIME: u32 = 0xFFFF;
+pub(super) const MAX_TIME: u32 = 0xFFFF;
 
 /// The open list's order of a state: lowest `f` first, then the latest time (the deepest state,
 /// nearest its goal), then the first generated. `f` and `time` are at most [`MAX_TIME`].
@@ -300,7 +335,7 @@ fn open_key(f: u32, time: u32, node: u32) -> u64 {
 }
 
 /// Why a search found no path.
-enum NoPath {
+pub(super) enum NoPath {
     /// No path within the bound.
     Bound,
     /// The clock ran out.
@@ -308,13 +343,13 @@ enum NoPath {
 }
 
 /// One single-agent search: the map, the agent's distances, its endpoints and its cost bound.
-struct Query<'a> {
-    adj: &'a [Vec<u32>],
-    dist: &'a [u16],
-    start: u32,
-    goal: u32,
+pub(super) struct Query<'a> {
+    pub(super) adj: &'a [Vec<u32>],
+    pub(super) dist: &'a [u16],
+    pub(super) start: u32,
+    pub(super) goal: u32,
     /// The largest arrival time accepted.
-    bound: u32,
+    pub(super) bound: u32,
 }
 
 impl Astar {
@@ -406,7 +441,9 @@ struct Lns {
     /// Per agent: its path up to its arrival.
     paths: Vec<Vec<u32>>,
     table: Table,
+    replanner: Replanner,
     astar: Astar,
+    sipp: Sipp,
     soc: usize,
     lower_bound: usize,
     /// Cells of three or more free neighbours (every free cell on a map without any).
@@ -453,7 +490,9 @@ impl Lns {
             goals,
             paths,
             table,
+            replanner: Replanner::default(),
             astar: Astar::default(),
+            sipp: Sipp::default(),
             soc,
             lower_bound,
             intersections,
@@ -528,7 +567,11 @@ impl Lns {
                 goal: self.goals[i],
                 bound,
             };
-            let Ok(path) = self.astar.search(&query, &self.table, clock) else {
+            let found = match self.replanner {
+                Replanner::SpaceTimeAstar => self.astar.search(&query, &self.table, clock),
+                Replanner::Sipp => self.sipp.search(&query, &self.table, clock),
+            };
+            let Ok(path) = found else {
                 break;
             };
             new_cost += (path.len() - 1) as u32;
@@ -659,5 +702,66 @@ impl Lns {
             })
             .collect();
         Plan { paths }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::generate::{MapKind, generate};
+    use crate::instance::sample_instance;
+
+    /// Every agent of LaCAM plans on dense room maps, replanned against the others' paths by
+    /// both searches: SIPP's path is as cheap as space-time A\*'s, and it is free (one cell or
+    /// a wait per step, no other path on its cells, no swap, resting on the goal after every
+    /// other visit).
+    #[test]
+    fn sipp_paths_are_as_cheap_as_space_time_astar_and_free() {
+        let clock = Deadline::after(Duration::from_secs(600));
+        let mut compared = 0;
+        for seed in 0..8 {
+            let grid = generate(MapKind::Room, 20, seed).unwrap();
+            let instance = sample_instance(&grid, 32, seed).unwrap();
+            let SolveOutcome::Solved(plan) =
+                lacam::solve(&grid, &instance, &LacamConfig::new(Duration::from_secs(5), seed)).outcome
+            else {
+                continue;
+            };
+            let fields = GoalFields::new(&grid, instance.goals()).unwrap();
+            let mut lns = Lns::new(&grid, &instance, &plan, fields.into_fields(), seed);
+            for i in 0..instance.agents() {
+                let old = std::mem::take(&mut lns.paths[i]);
+                lns.table.remove(&old);
+                let query = Query {
+                    adj: &lns.adj,
+                    dist: &lns.dist[i],
+                    start: lns.starts[i],
+                    goal: lns.goals[i],
+                    bound: MAX_TIME,
+                };
+                let astar = lns.astar.search(&query, &lns.table, &clock).ok().unwrap();
+                let sipp = lns.sipp.search(&query, &lns.table, &clock).ok().unwrap();
+                assert_eq!(sipp.len(), astar.len(), "seed {seed}, agent {i}");
+                assert_eq!((sipp[0], *sipp.last().unwrap()), (lns.starts[i], lns.goals[i]));
+                for (t, pair) in sipp.windows(2).enumerate() {
+                    let (v, u, t) = (pair[0], pair[1], t as u32);
+                    assert!(
+                        u == v || lns.adj[v as usize].contains(&u),
+                        "seed {seed}, agent {i}, t {t}"
+                    );
+                    assert_eq!(lns.table.at(u, t + 1), NONE, "seed {seed}, agent {i}, t {}", t + 1);
+                    let other = lns.table.moving(u, t);
+                    assert!(
+                        u == v || other == NONE || lns.table.moving(v, t + 1) != other,
+                        "swap at {t}"
+                    );
+                }
+                assert!(sipp.len() as u32 > lns.table.earliest_rest(lns.goals[i]));
+                lns.table.insert(i as u32, &old);
+                lns.paths[i] = old;
+                compared += 1;
+            }
+        }
+        assert!(compared >= 100, "{compared} searches compared");
     }
 }

@@ -5,6 +5,7 @@
 //! - [`lacam`]: LaCAM and LaCAM\* (configuration search over PIBT successors, anytime refinement).
 //! - `scatter`: space-utilisation scattering, the single-agent paths LaCAM's PIBT may follow.
 //! - [`lns`]: LaCAM's first plan refined by large neighbourhood search (MAPF-LNS), anytime.
+//! - `sipp`: safe-interval path planning, one of the two searches LNS replans agents with.
 //! - [`validate`]: the plan validator every solver's output goes through, the plan metrics and
 //!   lower bounds, and the per-step action labels for imitation.
 //!
@@ -19,6 +20,7 @@ pub mod lns;
 pub mod odrm;
 pub mod plan_policy;
 mod scatter;
+mod sipp;
 pub mod validate;
 
 use std::time::Duration;
