@@ -273,3 +273,41 @@ fn with_the_switches_on_a_seed_and_an_iteration_count_fix_the_plan() {
     assert_eq!(a.outcome, b.outcome);
     assert_eq!(a.expanded, b.expanded);
 }
+
+#[test]
+fn a_parallel_refinement_is_valid_never_worse_and_fixed_by_seed_and_thread_count() {
+    let (grid, instance) = benchmark_instance("room-32-32-4", 2, 32);
+    let plan = first_plan(&grid, &instance, 3);
+    let before = soc(&grid, &instance, &plan);
+    let run = |threads: usize| {
+        let config = LnsConfig {
+            iterations: Some(40),
+            threads,
+            ..LnsConfig::new(Duration::from_secs(60), 5)
+        };
+        let mut heard = Vec::new();
+        let refined = refine(
+            &grid,
+            &instance,
+            &plan,
+            &config,
+            &Deadline::after(config.time_limit),
+            &mut |step| heard.push(step.sum_of_costs),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        (refined, heard)
+    };
+    let (two, heard) = run(2);
+    validate(&grid, &instance, &two.plan).unwrap_or_else(|e| panic!("{e}"));
+    let after = soc(&grid, &instance, &two.plan);
+    assert!(after < before, "40 iterations on 2 threads: {before} -> {after}");
+    assert_eq!(two.iterations, 40);
+    assert!(
+        heard.windows(2).all(|w| w[1] < w[0]) && heard.last() == Some(&after),
+        "{heard:?}"
+    );
+    assert_eq!(run(2).0, two, "same seed and thread count, same plan");
+    let (three, _) = run(3);
+    validate(&grid, &instance, &three.plan).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(three.iterations, 42, "whole rounds of 3");
+}
