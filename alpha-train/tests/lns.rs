@@ -181,19 +181,25 @@ fn solve_reaches_the_optimum_of_odrm_within_a_second() {
 fn the_time_limit_is_honoured() {
     let (grid, instance) = benchmark_instance("warehouse-10-20-10-2-1", 1, 100);
     let limit = Duration::from_millis(300);
-    let elapsed: Vec<Duration> = (0..3)
-        .map(|seed| {
-            let report = lns::solve(&grid, &instance, &LnsConfig::new(limit, seed), &mut |_| {});
-            assert!(matches!(report.outcome, SolveOutcome::Solved(_)));
-            report.elapsed
-        })
-        .collect();
-    let best = elapsed.iter().min().copied().unwrap_or_default();
-    assert!(best <= limit + Duration::from_millis(50), "{elapsed:?}");
-    assert!(
-        elapsed.iter().all(|&e| e <= limit + Duration::from_millis(400)),
-        "{elapsed:?}"
-    );
+    for threads in [1, 2] {
+        let elapsed: Vec<Duration> = (0..3)
+            .map(|seed| {
+                let config = LnsConfig {
+                    threads,
+                    ..LnsConfig::new(limit, seed)
+                };
+                let report = lns::solve(&grid, &instance, &config, &mut |_| {});
+                assert!(matches!(report.outcome, SolveOutcome::Solved(_)));
+                report.elapsed
+            })
+            .collect();
+        let best = elapsed.iter().min().copied().unwrap_or_default();
+        assert!(best <= limit + Duration::from_millis(50), "{threads} threads: {elapsed:?}");
+        assert!(
+            elapsed.iter().all(|&e| e <= limit + Duration::from_millis(400)),
+            "{threads} threads: {elapsed:?}"
+        );
+    }
 }
 
 /// A corridor with a bay above its middle: agent 0 rests on (1,2) in the corridor's middle from
