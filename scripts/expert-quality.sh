@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The experts' plan quality on the rows of issue 14, SoC / LB (min–max over scenarios) at a time
-# limit, in one of five tables:
+# limit, in one of four tables:
 #   planners (default): lacam (first solution) and lacam-star with both lacam3 techniques
 #     (--scatter on --monte-carlo MC), lacam-lns with its defaults (both off), and the
 #     first-solution times of lacam and lacam-lns;
@@ -8,7 +8,6 @@
 #     techniques (--scatter off --monte-carlo 1), + scattering, + Monte-Carlo (MC successors,
 #     default 4), + both; the first-solution time of each;
 #   replanner: lacam-lns replanning by space-time A* and by SIPP (--replanner);
-#   threads: lacam-lns refining on 1 and 2 threads (--refine-threads);
 #   first: the same four settings for lacam's first solution, with the CPU time of each command
 #     (user + system, map loading included), which unlike wall time does not depend on the load.
 # Usage: bash scripts/expert-quality.sh [ALPHA] [MAPS_DIR] [TIME_LIMIT] [SCENARIOS] [TABLE]
@@ -45,12 +44,6 @@ ablation)
     echo "| instance | lacam-lns ($limit) | + scattering | + Monte-Carlo ($mc) | + both | first solution, ms: the four |"
     echo "|---|---|---|---|---|---|"
     ;;
-threads)
-    names=(one two)
-    runs=("--solver lacam-lns --refine-threads 1" "--solver lacam-lns --refine-threads 2")
-    echo "| instance | lacam-lns ($limit), 1 refinement thread | lacam-lns ($limit), 2 refinement threads |"
-    echo "|---|---|---|"
-    ;;
 replanner)
     names=(astar sipp)
     runs=("--solver lacam-lns --replanner astar" "--solver lacam-lns --replanner sipp")
@@ -65,7 +58,7 @@ first)
     echo "|---|---|---|---|---|---|"
     ;;
 *)
-    echo "unknown table $table (planners, ablation, replanner, threads or first)" >&2
+    echo "unknown table $table (planners, ablation, replanner or first)" >&2
     exit 2
     ;;
 esac
@@ -97,7 +90,7 @@ for row in $rows; do
     n=$(wc -w <<< "$scens")
     case $table in
     planners) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${firsts[0]} / ${firsts[2]} |" ;;
-    replanner | threads) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} |" ;;
+    replanner) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} |" ;;
     ablation | first) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${cells[3]} | ${firsts[0]} / ${firsts[1]} / ${firsts[2]} / ${firsts[3]} |" ;;
     esac
     unset ratios times

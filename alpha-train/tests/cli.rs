@@ -465,9 +465,9 @@ fn solve_writes_a_plan_that_the_simulator_executes() {
         stdout.contains("--scatter off --monte-carlo 1 --replanner astar"),
         "lacam-lns's defaults: {stdout}"
     );
-    lns.extend_from_slice(&["--replanner", "sipp", "--refine-threads", "2"]);
+    lns.extend_from_slice(&["--replanner", "sipp"]);
     let stdout = succeeds(&lns);
-    assert!(stdout.contains("--replanner sipp --refine-threads 2"), "{stdout}");
+    assert!(stdout.contains("--replanner sipp"), "{stdout}");
     let stderr = fails(&["data", "gen", "--replanner", "sipp", "-o", &d("x.demo")]);
     assert!(stderr.contains("--replanner"), "{stderr}");
     for (flag, bad) in [("--scatter", "maybe"), ("--monte-carlo", "0")] {

@@ -181,25 +181,19 @@ fn solve_reaches_the_optimum_of_odrm_within_a_second() {
 fn the_time_limit_is_honoured() {
     let (grid, instance) = benchmark_instance("warehouse-10-20-10-2-1", 1, 100);
     let limit = Duration::from_millis(300);
-    for threads in [1, 2] {
-        let elapsed: Vec<Duration> = (0..3)
-            .map(|seed| {
-                let config = LnsConfig {
-                    threads,
-                    ..LnsConfig::new(limit, seed)
-                };
-                let report = lns::solve(&grid, &instance, &config, &mut |_| {});
-                assert!(matches!(report.outcome, SolveOutcome::Solved(_)));
-                report.elapsed
-            })
-            .collect();
-        let best = elapsed.iter().min().copied().unwrap_or_default();
-        assert!(best <= limit + Duration::from_millis(50), "{threads} threads: {elapsed:?}");
-        assert!(
-            elapsed.iter().all(|&e| e <= limit + Duration::from_millis(400)),
-            "{threads} threads: {elapsed:?}"
-        );
-    }
+    let elapsed: Vec<Duration> = (0..3)
+        .map(|seed| {
+            let report = lns::solve(&grid, &instance, &LnsConfig::new(limit, seed), &mut |_| {});
+            assert!(matches!(report.outcome, SolveOutcome::Solved(_)));
+            report.elapsed
+        })
+        .collect();
+    let best = elapsed.iter().min().copied().unwrap_or_default();
+    assert!(best <= limit + Duration::from_millis(50), "{elapsed:?}");
+    assert!(
+        elapsed.iter().all(|&e| e <= limit + Duration::from_millis(400)),
+        "{elapsed:?}"
+    );
 }
 
 /// A corridor with a bay above its middle: agent 0 rests on (1,2) in the corridor's middle from
@@ -278,42 +272,4 @@ fn with_the_switches_on_a_seed_and_an_iteration_count_fix_the_plan() {
     validate(&grid, &instance, plan).unwrap();
     assert_eq!(a.outcome, b.outcome);
     assert_eq!(a.expanded, b.expanded);
-}
-
-#[test]
-fn a_parallel_refinement_is_valid_never_worse_and_fixed_by_seed_and_thread_count() {
-    let (grid, instance) = benchmark_instance("room-32-32-4", 2, 32);
-    let plan = first_plan(&grid, &instance, 3);
-    let before = soc(&grid, &instance, &plan);
-    let run = |threads: usize| {
-        let config = LnsConfig {
-            iterations: Some(40),
-            threads,
-            ..LnsConfig::new(Duration::from_secs(60), 5)
-        };
-        let mut heard = Vec::new();
-        let refined = refine(
-            &grid,
-            &instance,
-            &plan,
-            &config,
-            &Deadline::after(config.time_limit),
-            &mut |step| heard.push(step.sum_of_costs),
-        )
-        .unwrap_or_else(|e| panic!("{e}"));
-        (refined, heard)
-    };
-    let (two, heard) = run(2);
-    validate(&grid, &instance, &two.plan).unwrap_or_else(|e| panic!("{e}"));
-    let after = soc(&grid, &instance, &two.plan);
-    assert!(after < before, "40 iterations on 2 threads: {before} -> {after}");
-    assert_eq!(two.iterations, 40);
-    assert!(
-        heard.windows(2).all(|w| w[1] < w[0]) && heard.last() == Some(&after),
-        "{heard:?}"
-    );
-    assert_eq!(run(2).0, two, "same seed and thread count, same plan");
-    let (three, _) = run(3);
-    validate(&grid, &instance, &three.plan).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(three.iterations, 42, "whole rounds of 3");
 }

@@ -139,11 +139,8 @@ fn generate(args: GenArgs, out: &mut String) -> anyhow::Result<()> {
         ExpertArg::LacamLns => Expert::LacamLns,
         ExpertArg::Odrm => Expert::Odrm { eps: args.eps },
     };
-    if args.switches.replanner.is_some() || args.switches.refine_threads.is_some() {
-        anyhow::bail!(
-            "--replanner and --refine-threads apply to alpha solve and alpha sweep; data gen runs lacam-lns with its \
-             defaults (and its instances on --threads)"
-        );
+    if args.switches.replanner.is_some() {
+        anyhow::bail!("--replanner applies to alpha solve and alpha sweep; data gen replans with lacam-lns's default");
     }
     let config = GenConfig {
         kinds: args.kind,

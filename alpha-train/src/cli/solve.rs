@@ -70,12 +70,6 @@ pub struct SwitchArgs {
     /// path; they differ in speed and in which of equally cheap paths they return. Default astar.
     #[arg(long, value_enum)]
     pub replanner: Option<ReplannerArg>,
-    /// Threads of lacam-lns's refinement: in each round every thread runs one destroy-and-repair
-    /// iteration on its own copy of the plan and the largest drop is kept. Deterministic for a
-    /// seed and a thread count when stopped by an iteration count; under the time limit, as with
-    /// one thread, the plan depends on how far the refinement got. Default 1.
-    #[arg(long, value_name = "N", value_parser = parse_count)]
-    pub refine_threads: Option<usize>,
 }
 
 /// `--replanner`: see [`Replanner`].
@@ -184,7 +178,7 @@ pub fn run_solver(
     observer: &mut dyn FnMut(Improvement),
 ) -> anyhow::Result<SolveReport> {
     let default = solver.expert(eps).default_switches();
-    let (replanner, refine_threads) = (switches.replanner, switches.refine_threads);
+    let replanner = switches.replanner;
     let switches = switches.over(default).unwrap_or(default);
     let report = match solver {
         SolverName::Odrm => odrm::solve(grid, instance, &odrm::OdrmConfig { eps, time_limit }),
@@ -201,7 +195,6 @@ pub fn run_solver(
             let config = LnsConfig {
                 switches,
                 replanner: replanner.map_or(default.replanner, ReplannerArg::replanner),
-                threads: refine_threads.unwrap_or(default.threads),
                 ..default
             };
             lns::solve(grid, instance, &config, observer)
@@ -366,8 +359,7 @@ fn describe(solver: SolverName, eps: f64, switches: SwitchArgs) -> String {
         Replanner::SpaceTimeAstar => "astar",
         Replanner::Sipp => "sipp",
     };
-    let threads = switches.refine_threads.unwrap_or(1);
-    format!("{described} --replanner {replanner} --refine-threads {threads}")
+    format!("{described} --replanner {replanner}")
 }
 
 /// The median of `values` (mean of the middle two for an even count), `None` when empty.

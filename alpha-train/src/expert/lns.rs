@@ -27,9 +27,6 @@
 //! [`LnsConfig::iterations`] (or ends because the plan reached the lower bound) before the time
 //! limit; stopped by the time limit, the plan depends on how far the refinement got, as with
 //! LaCAM\*. The time limit is checked between iterations and every 256 expansions of a search.
-//! With [`LnsConfig::threads`] above 1 (rounds of one iteration per thread, each on its own copy
-//! of the plan with its own generator, the largest drop kept) the same holds for the same seed and
-//! thread count, whatever the threads' timing; another thread count gives another plan.
 
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, VecDeque};
@@ -68,9 +65,6 @@ pub struct LnsConfig {
     pub switches: Switches,
     /// The single-agent search that replans each agent of a neighbourhood.
     pub replanner: Replanner,
-    /// Threads of the refinement (1, the default: the loop of [`refine`]; more: rounds of one
-    /// iteration per thread, see [`refine`]).
-    pub threads: usize,
 }
 
 /// The single-agent search of the repair step: both find a cheapest path against the other
@@ -99,7 +93,6 @@ impl LnsConfig {
             neighbourhood: DEFAULT_NEIGHBOURHOOD,
             switches: DEFAULT_SWITCHES,
             replanner: Replanner::default(),
-            threads: 1,
         }
     }
 }
@@ -162,10 +155,8 @@ pub fn solve(
 
 /// Refines the valid plan `plan` of `instance` by LNS until `clock` expires, `config.iterations`
 /// have run or the plan's sum of costs reaches its lower bound (`config.time_limit` is not read:
-/// `clock` is the budget). `observer` hears every improvement. With `config.threads` above 1 the
-/// iterations run in rounds, one per thread on its own copy of the plan, and the round's largest
-/// drop is kept (`refine_in_parallel`: the same seed, thread count and iteration count give the
-/// same plan). Errors when `plan` does not pass [`validate`].
+/// `clock` is the budget). `observer` hears every improvement. Errors when `plan` does not pass
+/// [`validate`].
 pub fn refine(
     grid: &HostGrid,
     instance: &Instance,
@@ -179,16 +170,13 @@ pub fn refine(
     let mut lns = Lns::new(grid, instance, plan, fields.into_fields(), config.seed);
     lns.replanner = config.replanner;
     let size = config.neighbourhood.clamp(1, instance.agents().max(1));
-    if config.threads > 1 {
-        return Ok(refine_in_parallel(grid, lns, size, config, clock, observer));
-    }
     let (mut iterations, mut accepted) = (0, 0);
     while instance.agents() > 0
         && config.iterations.is_none_or(|limit| iterations < limit)
         && lns.soc > lns.lower_bound
         && !clock.expired()
     {
-        let Some(Repair { gain, .. }) = lns.iterate(size, clock) else {
+        let Some(gain) = lns.iterate(size, clock) else {
             break; // no agent is delayed: the plan is optimal
         };
         iterations += 1;
@@ -206,87 +194,6 @@ pub fn refine(
         accepted,
         expanded: lns.astar.expanded + lns.sipp.expanded,
     })
-}
-
-/// [`refine`] on `config.threads` threads: in each round every thread runs one iteration on its
-/// own copy of the plan (its own generator, seeded from `config.seed` and its number, and its own
-/// destroy weights), and the largest drop of the round (the lowest thread of a tie) is applied to
-/// every copy; the other kept repairs are taken back. `config.iterations` counts the iterations of
-/// all threads, whole rounds. The plan does not depend on the threads' timing: stopped by the
-/// iteration count, the same seed and thread count give the same plan.
-fn refine_in_parallel(
-    grid: &HostGrid,
-    lns: Lns,
-    size: usize,
-    config: &LnsConfig,
-    clock: &Deadline,
-    observer: &mut dyn FnMut(Improvement),
-) -> Refined {
-    let mut copies: Vec<Lns> = (0..config.threads as u64)
-        .map(|thread| {
-            let mut copy = lns.clone();
-            copy.rng = ChaCha8Rng::seed_from_u64(config.seed ^ thread.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            copy
-        })
-        .collect();
-    let (mut iterations, mut accepted) = (0, 0);
-    while config.iterations.is_none_or(|limit| iterations < limit)
-        && copies[0].soc > copies[0].lower_bound
-        && !clock.expired()
-    {
-        let repairs: Vec<Option<Repair>> = std::thread::scope(|scope| {
-            let running: Vec<_> = copies
-                .iter_mut()
-                .map(|copy| scope.spawn(move || copy.iterate(size, clock)))
-                .collect();
-            running
-                .into_iter()
-                .map(|thread| thread.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
-                .collect()
-        });
-        if repairs.iter().any(Option::is_none) {
-            break; // no agent is delayed: the plan is optimal
-        }
-        iterations += repairs.len() as u64;
-        let best = repairs
-            .iter()
-            .enumerate()
-            .filter_map(|(thread, r)| r.as_ref().map(|r| (thread, r.gain)))
-            .filter(|&(_, gain)| gain > 0)
-            .max_by_key(|&(thread, gain)| (gain, Reverse(thread)));
-        for (thread, repair) in repairs.iter().enumerate() {
-            if let Some(repair) = repair
-                .as_ref()
-                .filter(|r| r.gain > 0 && Some(thread) != best.map(|b| b.0))
-            {
-                copies[thread].undo(repair);
-            }
-        }
-        let Some((winner, gain)) = best else {
-            continue;
-        };
-        let agents = repairs[winner].as_ref().map(|r| r.agents.clone()).unwrap_or_default();
-        let paths: Vec<Vec<u32>> = agents
-            .iter()
-            .map(|&i| copies[winner].paths[i as usize].clone())
-            .collect();
-        for (thread, copy) in copies.iter_mut().enumerate() {
-            if thread != winner {
-                copy.replace(&agents, &paths, gain);
-            }
-        }
-        accepted += 1;
-        observer(Improvement {
-            elapsed: clock.elapsed(),
-            sum_of_costs: copies[0].soc,
-        });
-    }
-    Refined {
-        plan: copies[0].plan(grid),
-        iterations,
-        accepted,
-        expanded: copies.iter().map(|c| c.astar.expanded + c.sipp.expanded).sum(),
-    }
 }
 
 /// No agent.
@@ -315,7 +222,6 @@ enum Destroy {
 const DESTROYS: [Destroy; 3] = [Destroy::Random, Destroy::Agent, Destroy::Map];
 
 /// The space-time occupancy of every planned path.
-#[derive(Clone)]
 pub(super) struct Table {
     cells: usize,
     /// `occupant[t * cells + v]`: the agent on cell `v` at time `t`, up to its arrival.
@@ -407,7 +313,7 @@ impl Table {
 }
 
 /// Space-time A\* for one agent against a [`Table`], with its scratch space kept between searches.
-#[derive(Clone, Default)]
+#[derive(Default)]
 struct Astar {
     /// `seen[t * cells + v] == stamp`: the state was generated in this search.
     seen: Vec<u32>,
@@ -525,16 +431,7 @@ impl Astar {
     }
 }
 
-/// What one destroy-and-repair iteration did: the neighbourhood and the drop of the sum of costs;
-/// when it kept its new paths (a drop above 0), the old ones, to take it back.
-struct Repair {
-    gain: usize,
-    agents: Vec<u32>,
-    old: Vec<Vec<u32>>,
-}
-
 /// The refinement's state: the paths, their table, and the destroy heuristics' state.
-#[derive(Clone)]
 struct Lns {
     adj: Vec<Vec<u32>>,
     /// `dist[i][v]`: distance from cell `v` to agent i's goal.
@@ -614,10 +511,9 @@ impl Lns {
         u32::from(self.dist[agent][self.starts[agent] as usize])
     }
 
-    /// One destroy-and-repair iteration with a neighbourhood of about `size` agents; returns
-    /// what it did (a drop of the sum of costs of 0 when the old paths were kept), `None` when no
-    /// agent is delayed.
-    fn iterate(&mut self, size: usize, clock: &Deadline) -> Option<Repair> {
+    /// One destroy-and-repair iteration with a neighbourhood of about `size` agents; returns the
+    /// drop of the sum of costs (0 when the old paths were kept), `None` when no agent is delayed.
+    fn iterate(&mut self, size: usize, clock: &Deadline) -> Option<usize> {
         let total: f64 = self.weights.iter().sum();
         let mut pick = self.rng.random::<f64>() * total;
         let mut which = DESTROYS.len() - 1;
@@ -637,15 +533,15 @@ impl Lns {
             Destroy::Map => self.map_based(size),
         };
         agents.shuffle(&mut self.rng);
-        let repair = self.repair(agents, clock);
+        let gain = self.repair(&agents, clock);
         let w = &mut self.weights[which];
-        *w = ((1.0 - REACTION) * *w + REACTION * repair.gain as f64).max(MIN_WEIGHT);
-        Some(repair)
+        *w = ((1.0 - REACTION) * *w + REACTION * gain as f64).max(MIN_WEIGHT);
+        Some(gain)
     }
 
     /// Replans `agents` in order against the others; keeps the new paths if their costs sum to
-    /// less than the old ones', else restores the old.
-    fn repair(&mut self, agents: Vec<u32>, clock: &Deadline) -> Repair {
+    /// less than the old ones', else restores the old. Returns the drop.
+    fn repair(&mut self, agents: &[u32], clock: &Deadline) -> usize {
         let old: Vec<Vec<u32>> = agents
             .iter()
             .map(|&i| std::mem::take(&mut self.paths[i as usize]))
@@ -657,7 +553,7 @@ impl Lns {
         let mut later: u32 = agents.iter().map(|&i| self.lower(i as usize)).sum();
         let mut new_cost = 0;
         let mut planned = 0;
-        for &i in &agents {
+        for &i in agents {
             let i = i as usize;
             later -= self.lower(i);
             // The neighbourhood must end at least one below its old cost.
@@ -686,7 +582,7 @@ impl Lns {
         if planned == agents.len() {
             let gain = (old_cost - new_cost) as usize;
             self.soc -= gain;
-            return Repair { gain, agents, old };
+            return gain;
         }
         for &i in &agents[..planned] {
             self.table.remove(&self.paths[i as usize]);
@@ -695,35 +591,7 @@ impl Lns {
             self.table.insert(i, &path);
             self.paths[i as usize] = path;
         }
-        Repair {
-            gain: 0,
-            agents,
-            old: Vec::new(),
-        }
-    }
-
-    /// Gives `agents` the paths `paths` (their sum of costs `gain` below the current ones').
-    fn replace(&mut self, agents: &[u32], paths: &[Vec<u32>], gain: usize) {
-        self.swap_paths(agents, paths);
-        self.soc -= gain;
-    }
-
-    /// Takes back a kept repair: its agents' old paths return.
-    fn undo(&mut self, repair: &Repair) {
-        self.swap_paths(&repair.agents, &repair.old);
-        self.soc += repair.gain;
-    }
-
-    /// Gives `agents` the paths `paths`: every current path of theirs leaves the table before
-    /// the first new one enters (a new path may use what an old one of another agent held).
-    fn swap_paths(&mut self, agents: &[u32], paths: &[Vec<u32>]) {
-        for &i in agents {
-            self.table.remove(&self.paths[i as usize]);
-        }
-        for (&i, path) in agents.iter().zip(paths) {
-            self.table.insert(i, path);
-            self.paths[i as usize] = path.clone();
-        }
+        0
     }
 
     /// The most delayed agent not picked since the last reset (the tabu list resets when every
