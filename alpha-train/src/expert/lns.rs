@@ -352,6 +352,35 @@ pub(super) struct Query<'a> {
     pub(super) bound: u32,
 }
 
+/// What bounds one search of a [`Query`].
+pub(super) struct Limits {
+    /// The earliest arrival at the goal from which the agent can rest there.
+    pub(super) earliest: u32,
+    /// The largest arrival accepted, at most [`MAX_TIME`].
+    pub(super) bound: u32,
+    /// The start's f-value: its distance, or the earliest arrival if later.
+    pub(super) start_f: u32,
+}
+
+impl Query<'_> {
+    /// The heuristic of cell `v`: its distance to the goal.
+    pub(super) fn h(&self, v: u32) -> u32 {
+        u32::from(self.dist[v as usize])
+    }
+
+    /// The search's limits against `table`; `None` when no path can arrive within the bound.
+    pub(super) fn limits(&self, table: &Table) -> Option<Limits> {
+        let earliest = table.earliest_rest(self.goal);
+        let bound = self.bound.min(MAX_TIME);
+        let start_f = self.h(self.start).max(earliest);
+        (start_f <= bound && self.dist[self.start as usize] != UNREACHABLE).then_some(Limits {
+            earliest,
+            bound,
+            start_f,
+        })
+    }
+}
+
 impl Astar {
     /// The cheapest path of `query`'s agent that avoids every path of `table` (vertex and swap
     /// conflicts, resting agents included) and arrives within the bound, ending on its goal at its
@@ -365,13 +394,11 @@ impl Astar {
         }
         self.nodes.clear();
         self.open.clear();
-        let earliest = table.earliest_rest(query.goal);
-        let h = |v: u32| u32::from(query.dist[v as usize]);
-        let bound = query.bound.min(MAX_TIME);
-        let start_f = h(query.start).max(earliest);
-        if start_f > bound || query.dist[query.start as usize] == UNREACHABLE {
-            return Err(NoPath::Bound);
-        }
+        let Limits {
+            earliest,
+            bound,
+            start_f,
+        } = query.limits(table).ok_or(NoPath::Bound)?;
         self.mark(query.start as usize);
         self.nodes.push((query.start, 0, NONE));
         self.open.push(Reverse(open_key(start_f, 0, 0)));
@@ -391,7 +418,7 @@ impl Astar {
                 if query.dist[u as usize] == UNREACHABLE {
                     continue;
                 }
-                let f = (t1 + h(u)).max(earliest);
+                let f = (t1 + query.h(u)).max(earliest);
                 let key = t1 as usize * cells + u as usize;
                 if f > bound || self.seen.get(key) == Some(&self.stamp) || table.at(u, t1) != NONE {
                     continue;

@@ -19,7 +19,7 @@ use std::collections::BinaryHeap;
 use alpha_core::UNREACHABLE;
 
 use super::deadline::Deadline;
-use super::lns::{MAX_TIME, NONE, NoPath, Query, Table};
+use super::lns::{Limits, MAX_TIME, NONE, NoPath, Query, Table};
 
 /// A safe interval's last step when no path comes back: forever.
 const FOREVER: u32 = u32::MAX;
@@ -57,13 +57,11 @@ impl Sipp {
         }
         self.nodes.clear();
         self.open.clear();
-        let earliest = table.earliest_rest(query.goal);
-        let h = |v: u32| u32::from(query.dist[v as usize]);
-        let bound = query.bound.min(MAX_TIME);
-        let start_f = h(query.start).max(earliest);
-        if start_f > bound || query.dist[query.start as usize] == UNREACHABLE {
-            return Err(NoPath::Bound);
-        }
+        let Limits {
+            earliest,
+            bound,
+            start_f,
+        } = query.limits(table).ok_or(NoPath::Bound)?;
         self.compute(table, query.start);
         let Some(first) = self.intervals[query.start as usize].iter().position(|&(a, _)| a == 0) else {
             return Err(NoPath::Bound);
@@ -101,7 +99,7 @@ impl Sipp {
                     if arrive > e || arrive - 1 > end || arrive > MAX_TIME {
                         continue;
                     }
-                    let f = (arrive + h(u)).max(earliest);
+                    let f = (arrive + query.h(u)).max(earliest);
                     let best = &mut self.best[u as usize][j];
                     if f > bound || *best <= arrive {
                         continue;
