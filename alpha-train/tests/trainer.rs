@@ -255,6 +255,19 @@ fn the_intent_horizon_of_the_data_must_be_the_configurations() {
         ..config5
     };
     assert!(with_dagger.check().unwrap_err().contains("horizon = 5"));
+    for horizon in [0, 33] {
+        let out_of_range = TrainConfig {
+            horizon,
+            dagger: None,
+            ..with_dagger.clone()
+        };
+        assert!(
+            out_of_range
+                .check()
+                .unwrap_err()
+                .contains(&format!("horizon = {horizon}"))
+        );
+    }
 }
 
 #[test]

@@ -42,7 +42,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
+use alpha_core::capacity::{DEFAULT_INTENT_HORIZON, MAX_INTENT_HORIZON};
 use alpha_core::{NetConfig, Thinning};
 use serde::{Deserialize, Serialize};
 
@@ -603,6 +603,12 @@ impl TrainConfig {
             if let Some(gen_config) = spec.gen_config(self.horizon) {
                 gen_config.check().map_err(|e| e.to_string())?;
             }
+        }
+        if !(1..=MAX_INTENT_HORIZON).contains(&self.horizon) {
+            return Err(format!(
+                "horizon = {}: an intent record summarises 1 to {MAX_INTENT_HORIZON} cells",
+                self.horizon
+            ));
         }
         if self.horizon != DEFAULT_INTENT_HORIZON && (self.dagger.is_some() || self.mode != Mode::Imitation) {
             return Err(format!(
