@@ -470,7 +470,11 @@ fn solve_writes_a_plan_that_the_simulator_executes() {
     assert!(stdout.contains("--replanner sipp"), "{stdout}");
     let stderr = fails(&["data", "gen", "--replanner", "sipp", "-o", &d("x.demo")]);
     assert!(stderr.contains("--replanner"), "{stderr}");
-    for (flag, bad) in [("--scatter", "maybe"), ("--monte-carlo", "0")] {
+    for (flag, bad) in [
+        ("--scatter", "maybe"),
+        ("--monte-carlo", "0"),
+        ("--replanner", "dijkstra"),
+    ] {
         let mut args = vec!["solve", flag, bad];
         args.extend_from_slice(&instance);
         let stderr = fails(&args);

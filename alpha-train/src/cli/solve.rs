@@ -2,6 +2,7 @@
 //! benchmark maps.
 
 use std::path::PathBuf;
+use std::str::FromStr;
 use std::time::Duration;
 
 use alpha_core::HostGrid;
@@ -68,27 +69,8 @@ pub struct SwitchArgs {
     /// others' paths: astar (space-time A*, one state per cell and time step) or sipp
     /// (safe-interval path planning, one state per cell and safe interval). Both find a cheapest
     /// path; they differ in speed and in which of equally cheap paths they return. Default astar.
-    #[arg(long, value_enum)]
-    pub replanner: Option<ReplannerArg>,
-}
-
-/// `--replanner`: see [`Replanner`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum ReplannerArg {
-    /// Space-time A*.
-    Astar,
-    /// Safe-interval path planning.
-    Sipp,
-}
-
-impl ReplannerArg {
-    /// The planner's setting.
-    pub fn replanner(self) -> Replanner {
-        match self {
-            ReplannerArg::Astar => Replanner::SpaceTimeAstar,
-            ReplannerArg::Sipp => Replanner::Sipp,
-        }
-    }
+    #[arg(long, value_name = "astar|sipp", value_parser = Replanner::from_str)]
+    pub replanner: Option<Replanner>,
 }
 
 impl SwitchArgs {
@@ -194,7 +176,7 @@ pub fn run_solver(
             let default = LnsConfig::new(time_limit, seed);
             let config = LnsConfig {
                 switches,
-                replanner: replanner.map_or(default.replanner, ReplannerArg::replanner),
+                replanner: replanner.unwrap_or(default.replanner),
                 ..default
             };
             lns::solve(grid, instance, &config, observer)
@@ -355,11 +337,8 @@ fn describe(solver: SolverName, eps: f64, switches: SwitchArgs) -> String {
     if solver != SolverName::LacamLns {
         return described;
     }
-    let replanner = match switches.replanner.map(ReplannerArg::replanner).unwrap_or_default() {
-        Replanner::SpaceTimeAstar => "astar",
-        Replanner::Sipp => "sipp",
-    };
-    format!("{described} --replanner {replanner}")
+    let replanner = switches.replanner.unwrap_or_default();
+    format!("{described} --replanner {}", replanner.as_str())
 }
 
 /// The median of `values` (mean of the middle two for an even count), `None` when empty.

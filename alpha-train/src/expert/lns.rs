@@ -4,9 +4,9 @@
 //! Multi-Agent Path Finding via Large Neighborhood Search", IJCAI-21). Each iteration destroys a
 //! neighbourhood of agents (removes their paths), replans them one at a time in random order by
 //! space-time A\* or SIPP ([`Replanner`]) against every other path (prioritized planning), and
-//! keeps the result only
-//! when the sum of costs drops; otherwise the old paths come back. Three destroy heuristics, chosen
-//! adaptively (each one's weight follows the improvements it has brought):
+//! keeps the result only when the sum of costs drops; otherwise the old paths come back. Three
+//! destroy heuristics, chosen adaptively (each one's weight follows the improvements it has
+//! brought):
 //!
 //! - **random**: agents drawn uniformly;
 //! - **agent-based**: the most delayed agent (its cost over its distance; one not picked since the
@@ -76,6 +76,29 @@ pub enum Replanner {
     SpaceTimeAstar,
     /// Safe-interval path planning ([`super::sipp`]): one state per cell and safe interval.
     Sipp,
+}
+
+impl Replanner {
+    /// `astar` or `sipp`, the spelling of `--replanner`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Replanner::SpaceTimeAstar => "astar",
+            Replanner::Sipp => "sipp",
+        }
+    }
+}
+
+impl std::str::FromStr for Replanner {
+    type Err = String;
+
+    /// `astar` or `sipp`.
+    fn from_str(s: &str) -> Result<Replanner, String> {
+        match s {
+            "astar" => Ok(Replanner::SpaceTimeAstar),
+            "sipp" => Ok(Replanner::Sipp),
+            _ => Err(format!("'{s}' is not a replanner: use astar or sipp")),
+        }
+    }
 }
 
 /// [`LnsConfig::switches`] by default: both techniques off, measured best for the refined plan
@@ -167,8 +190,14 @@ pub fn refine(
 ) -> Result<Refined, PlanError> {
     validate(grid, instance, plan)?;
     let fields = GoalFields::new(grid, instance.goals()).map_err(|source| PlanError::Distance { agent: 0, source })?;
-    let mut lns = Lns::new(grid, instance, plan, fields.into_fields(), config.seed);
-    lns.replanner = config.replanner;
+    let mut lns = Lns::new(
+        grid,
+        instance,
+        plan,
+        fields.into_fields(),
+        config.seed,
+        config.replanner,
+    );
     let size = config.neighbourhood.clamp(1, instance.agents().max(1));
     let (mut iterations, mut accepted) = (0, 0);
     while instance.agents() > 0
@@ -242,8 +271,7 @@ impl Table {
         }
     }
 
-    /// Time steps the table holds: every path ends before.
-    pub(super) fn horizon(&self) -> u32 {
+    fn horizon(&self) -> u32 {
         (self.occupant.len() / self.cells.max(1)) as u32
     }
 
@@ -256,7 +284,7 @@ impl Table {
     }
 
     /// The agent on `v` at `t`, moving or resting.
-    pub(super) fn at(&self, v: u32, t: u32) -> u32 {
+    fn at(&self, v: u32, t: u32) -> u32 {
         match self.moving(v, t) {
             NONE => {
                 let (from, agent) = self.resting[v as usize];
@@ -293,6 +321,12 @@ impl Table {
         if let Some(&goal) = path.last() {
             self.resting[goal as usize] = (u32::MAX, NONE);
         }
+    }
+
+    /// Whether a move from `v` at `t` to `u` at `t + 1` swaps with a path going from `u` to `v`.
+    pub(super) fn swaps(&self, v: u32, u: u32, t: u32) -> bool {
+        let other = self.moving(u, t);
+        other != NONE && self.moving(v, t + 1) == other
     }
 
     /// The times at which a path stands on `v` up to its arrival, in order.
@@ -423,11 +457,8 @@ impl Astar {
                 if f > bound || self.seen.get(key) == Some(&self.stamp) || table.at(u, t1) != NONE {
                     continue;
                 }
-                if u != v {
-                    let other = table.moving(u, t);
-                    if other != NONE && table.moving(v, t1) == other {
-                        continue; // swap
-                    }
+                if u != v && table.swaps(v, u, t) {
+                    continue;
                 }
                 self.mark(key);
                 let node = self.nodes.len() as u32;
@@ -484,7 +515,14 @@ struct Lns {
 }
 
 impl Lns {
-    fn new(grid: &HostGrid, instance: &Instance, plan: &Plan, dist: Vec<Vec<u16>>, seed: u64) -> Self {
+    fn new(
+        grid: &HostGrid,
+        instance: &Instance,
+        plan: &Plan,
+        dist: Vec<Vec<u16>>,
+        seed: u64,
+        replanner: Replanner,
+    ) -> Self {
         let adj = adjacency(grid);
         let goals = indices(grid, instance.goals());
         let starts = indices(grid, instance.starts());
@@ -517,7 +555,7 @@ impl Lns {
             goals,
             paths,
             table,
-            replanner: Replanner::default(),
+            replanner,
             astar: Astar::default(),
             sipp: Sipp::default(),
             soc,
@@ -755,7 +793,7 @@ mod tests {
                 continue;
             };
             let fields = GoalFields::new(&grid, instance.goals()).unwrap();
-            let mut lns = Lns::new(&grid, &instance, &plan, fields.into_fields(), seed);
+            let mut lns = Lns::new(&grid, &instance, &plan, fields.into_fields(), seed, Replanner::Sipp);
             for i in 0..instance.agents() {
                 let old = std::mem::take(&mut lns.paths[i]);
                 lns.table.remove(&old);
@@ -777,11 +815,7 @@ mod tests {
                         "seed {seed}, agent {i}, t {t}"
                     );
                     assert_eq!(lns.table.at(u, t + 1), NONE, "seed {seed}, agent {i}, t {}", t + 1);
-                    let other = lns.table.moving(u, t);
-                    assert!(
-                        u == v || other == NONE || lns.table.moving(v, t + 1) != other,
-                        "swap at {t}"
-                    );
+                    assert!(u == v || !lns.table.swaps(v, u, t), "swap at {t}");
                 }
                 assert!(sipp.len() as u32 > lns.table.earliest_rest(lns.goals[i]));
                 lns.table.insert(i as u32, &old);

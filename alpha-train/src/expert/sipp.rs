@@ -93,7 +93,7 @@ impl Sipp {
                     }
                     let mut arrive = (t + 1).max(c);
                     // One step later while an agent coming from `u` would swap with this one.
-                    while arrive <= e && arrive - 1 <= end && swaps(table, v, u, arrive - 1) {
+                    while arrive <= e && arrive - 1 <= end && table.swaps(v, u, arrive - 1) {
                         arrive += 1;
                     }
                     if arrive > e || arrive - 1 > end || arrive > MAX_TIME {
@@ -145,13 +145,6 @@ impl Sipp {
         }
         path
     }
-}
-
-/// Whether an agent of `table` steps from `u` at `time` onto `v` at `time + 1`: a swap with an
-/// agent going from `v` to `u` then.
-fn swaps(table: &Table, v: u32, u: u32, time: u32) -> bool {
-    let other = table.moving(u, time);
-    other != NONE && table.moving(v, time + 1) == other
 }
 
 /// Fills `intervals` with the maximal time ranges in which no path of `table` stands on `v`,
