@@ -225,9 +225,6 @@ fn a_network_table_with_k_8_trains_on_teams_of_16_and_its_export_carries_k() {
     assert!(err.contains("max_agent"), "an unknown field is named: {err}");
 }
 
-/// The training configurations in `fixtures/train` (and its folders) are the documented
-/// commands of the README: every one must parse. The size study's larger network needs the
-/// `large-network` capacities and is refused without them.
 #[test]
 fn the_intent_horizon_of_the_data_must_be_the_configurations() {
     let dir = tempfile::tempdir().unwrap();
@@ -270,6 +267,9 @@ fn the_intent_horizon_of_the_data_must_be_the_configurations() {
     }
 }
 
+/// The training configurations in `fixtures/train` (and its folders) are the documented
+/// commands of the README: every one must parse. The size study's larger network needs the
+/// `large-network` capacities and is refused without them.
 #[test]
 fn every_training_configuration_in_fixtures_parses() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/train");

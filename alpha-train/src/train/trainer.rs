@@ -347,15 +347,7 @@ fn load_data(
             }
             (_, None) => continue,
         };
-        let horizon = DataReader::open(&path)?.header().horizon;
-        if horizon != config.horizon {
-            return Err(TrainerError::Config(format!(
-                "{}: the demonstrations were made with intent horizon {horizon}, the configuration's horizon is {}",
-                path.display(),
-                config.horizon
-            )));
-        }
-        episodes.extend(read_episodes(&path)?);
+        episodes.extend(read_episodes(&path, config.horizon)?);
     }
     let (mut train, mut held_out) = (Vec::new(), Vec::new());
     for (i, episode) in episodes.into_iter().enumerate() {
@@ -373,9 +365,17 @@ fn load_data(
     Ok((train, held_out))
 }
 
-/// The episodes of a demonstration file that have at least one step.
-pub(super) fn read_episodes(path: &Path) -> Result<Vec<Episode>, TrainerError> {
+/// The episodes of a demonstration file that have at least one step; the file must have been
+/// made with intent horizon `horizon` (the configuration's), or it is refused with its name.
+pub(super) fn read_episodes(path: &Path, horizon: usize) -> Result<Vec<Episode>, TrainerError> {
     let mut reader = DataReader::open(path)?;
+    let made_with = reader.header().horizon;
+    if made_with != horizon {
+        return Err(TrainerError::Config(format!(
+            "{}: the demonstrations were made with intent horizon {made_with}, the configuration's horizon is {horizon}",
+            path.display()
+        )));
+    }
     let mut episodes = Vec::new();
     while let Some(episode) = reader.next_episode()? {
         if episode.info.steps > 0 {
@@ -466,7 +466,8 @@ impl Trainer<'_> {
             .restore(&tensors)
             .map_err(|name| bad(format!("state.ot has no tensor {name}")))?;
         for round in 0..state.dagger_rounds {
-            self.train.extend(read_episodes(&dagger_file(self.out, round))?);
+            self.train
+                .extend(read_episodes(&dagger_file(self.out, round), self.config.horizon)?);
         }
         self.dagger_rounds = state.dagger_rounds;
         if state.cursors.iter().any(|(e, _)| *e >= self.train.len()) {
@@ -603,7 +604,7 @@ impl Trainer<'_> {
         };
         let report = rollout_file(&rollouts, &blob, threads, &path, &|_| bar.inc(1))?;
         bar.finish_and_clear();
-        let episodes = read_episodes(&path)?;
+        let episodes = read_episodes(&path, self.config.horizon)?;
         let row = DaggerRow {
             round,
             step: self.step,

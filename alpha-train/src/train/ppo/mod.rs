@@ -364,7 +364,7 @@ impl Phase<'_> {
             let path = self.dir.join(format!("imitation-{}.demo", u + 1));
             let gen_config = spec.gen_config(spec.imitation_instances, mix(spec.seed ^ 0x494C ^ mix(u)));
             progress.suspend(|| generate_file(&gen_config, None, self.threads(), &path, &|_| {}))?;
-            let episodes = read_episodes(&path)?;
+            let episodes = read_episodes(&path, self.config.horizon)?;
             let (loss, _) = imitation_pass(
                 &self.net,
                 &mut self.vars,
