@@ -8,10 +8,12 @@
 #     techniques (--scatter off --monte-carlo 1), + scattering, + Monte-Carlo (MC successors,
 #     default 4), + both; the first-solution time of each;
 #   replanner: lacam-lns replanning by space-time A* and by SIPP (--replanner);
+#   threads: lacam-lns refining on one thread and on THREADS (default 2; --threads);
 #   first: the same four settings for lacam's first solution, with the CPU time of each command
 #     (user + system, map loading included), which unlike wall time does not depend on the load.
 # Usage: bash scripts/expert-quality.sh [ALPHA] [MAPS_DIR] [TIME_LIMIT] [SCENARIOS] [TABLE]
-#   defaults: target/release/alpha, ../shared/maps, 1s, "1 2 3", planners; MC=N sets the count.
+#   defaults: target/release/alpha, ../shared/maps, 1s, "1 2 3", planners; MC=N sets the count,
+#   THREADS=N the threads.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 alpha=${1:-target/release/alpha}
@@ -20,6 +22,7 @@ limit=${3:-1s}
 scens=${4:-1 2 3}
 table=${5:-planners}
 mc=${MC:-4}
+threads=${THREADS:-2}
 rows="room-32-32-4:64 warehouse-10-20-10-2-1:256 den312d:128 random-32-32-20:128 maze-32-32-4:32"
 
 # min–max of the numbers on stdin, with the given printf format; "unsolved" lines are counted.
@@ -50,6 +53,12 @@ replanner)
     echo "| instance | lacam-lns ($limit), space-time A* | lacam-lns ($limit), SIPP |"
     echo "|---|---|---|"
     ;;
+threads)
+    names=(one many)
+    runs=("--solver lacam-lns --threads 1" "--solver lacam-lns --threads $threads")
+    echo "| instance | lacam-lns ($limit), 1 thread | lacam-lns ($limit), $threads threads |"
+    echo "|---|---|---|"
+    ;;
 first)
     names=(today scatter mc both)
     runs=("--solver lacam --scatter off --monte-carlo 1" "--solver lacam --scatter on --monte-carlo 1"
@@ -58,7 +67,7 @@ first)
     echo "|---|---|---|---|---|---|"
     ;;
 *)
-    echo "unknown table $table (planners, ablation, replanner or first)" >&2
+    echo "unknown table $table (planners, ablation, replanner, threads or first)" >&2
     exit 2
     ;;
 esac
@@ -90,7 +99,7 @@ for row in $rows; do
     n=$(wc -w <<< "$scens")
     case $table in
     planners) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${firsts[0]} / ${firsts[2]} |" ;;
-    replanner) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} |" ;;
+    replanner | threads) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} |" ;;
     ablation | first) echo "| $map, $agents agents ($n scenarios) | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${cells[3]} | ${firsts[0]} / ${firsts[1]} / ${firsts[2]} / ${firsts[3]} |" ;;
     esac
     unset ratios times

@@ -465,15 +465,25 @@ fn solve_writes_a_plan_that_the_simulator_executes() {
         stdout.contains("--scatter off --monte-carlo 1 --replanner astar"),
         "lacam-lns's defaults: {stdout}"
     );
-    lns.extend_from_slice(&["--replanner", "sipp"]);
+    assert!(stdout.contains("--replanner astar --threads 1"), "{stdout}");
+    lns.extend_from_slice(&["--replanner", "sipp", "--threads", "2"]);
     let stdout = succeeds(&lns);
-    assert!(stdout.contains("--replanner sipp"), "{stdout}");
+    assert!(stdout.contains("--replanner sipp --threads 2"), "{stdout}");
+    // The refinement's threads are lacam-lns's: another planner refuses them, naming them.
+    let mut lacam = vec!["solve", "--solver", "lacam", "--threads", "2"];
+    lacam.extend_from_slice(&instance);
+    let stderr = fails(&lacam);
+    assert!(
+        stderr.contains("--threads 2") && stderr.contains("lacam-lns"),
+        "{stderr}"
+    );
     let stderr = fails(&["data", "gen", "--replanner", "sipp", "-o", &d("x.demo")]);
     assert!(stderr.contains("--replanner"), "{stderr}");
     for (flag, bad) in [
         ("--scatter", "maybe"),
         ("--monte-carlo", "0"),
         ("--replanner", "dijkstra"),
+        ("--threads", "0"),
     ] {
         let mut args = vec!["solve", flag, bad];
         args.extend_from_slice(&instance);

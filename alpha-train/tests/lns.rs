@@ -121,6 +121,63 @@ fn refined_plans_pass_the_validator_and_never_cost_more_with(replanner: Replanne
     );
 }
 
+/// On several threads (rounds of one repair per thread, applied in thread order where they still
+/// fit) every plan passes the validator and never costs more, every improvement heard is a
+/// strict drop ending at the plan returned, and a seed, thread count and iteration count fix the
+/// plan, however the threads were scheduled.
+#[test]
+fn a_parallel_refinement_is_valid_never_costs_more_and_a_seed_fixes_it() {
+    let mut improved = 0;
+    for (map, scen, agents) in SHARED {
+        let (grid, instance) = benchmark_instance(map, scen, agents);
+        let plan = first_plan(&grid, &instance, 2);
+        let before = soc(&grid, &instance, &plan);
+        for threads in [2, 3] {
+            let run = || {
+                let config = LnsConfig {
+                    iterations: Some(45),
+                    threads,
+                    ..LnsConfig::new(Duration::from_secs(60), 11)
+                };
+                let mut heard = Vec::new();
+                let refined = refine(
+                    &grid,
+                    &instance,
+                    &plan,
+                    &config,
+                    &Deadline::after(config.time_limit),
+                    &mut |step| heard.push(step.sum_of_costs),
+                )
+                .unwrap_or_else(|e| panic!("{e}"));
+                (refined, heard)
+            };
+            let (refined, heard) = run();
+            validate(&grid, &instance, &refined.plan).unwrap_or_else(|e| panic!("{map}, {threads} threads: {e}"));
+            let after = soc(&grid, &instance, &refined.plan);
+            assert!(after <= before, "{map}, {threads} threads: {before} -> {after}");
+            assert!(
+                heard.windows(2).all(|w| w[1] < w[0]) && heard.first().is_none_or(|&c| c < before),
+                "{map}: {heard:?} from {before}"
+            );
+            assert_eq!(heard.last().copied().unwrap_or(before), after, "{map}");
+            assert_eq!(heard.len() as u64, refined.accepted, "{map}");
+            let optimal = metrics(&grid, &instance, &refined.plan).is_ok_and(|m| m.sum_of_costs == m.soc_lower_bound);
+            assert!(
+                refined.iterations == 45 || optimal,
+                "{map}: {} iterations",
+                refined.iterations
+            );
+            assert_eq!(run().0, refined, "{map}, {threads} threads: same seed, another plan");
+            improved += usize::from(after < before);
+        }
+    }
+    assert!(
+        improved >= 8,
+        "the refinement improved only {improved} of {} plans",
+        2 * SHARED.len()
+    );
+}
+
 #[test]
 fn a_longer_refinement_never_ends_worse_and_a_seed_fixes_the_plan() {
     let (grid, instance) = benchmark_instance("room-32-32-4", 2, 32);
@@ -174,26 +231,35 @@ fn solve_reaches_the_optimum_of_odrm_within_a_second() {
     );
 }
 
-/// The refinement stops within 50 ms of the limit. Wall time also counts the time the process is
-/// not scheduled (the tests run beside each other, maybe on a loaded machine), so the best of
-/// three runs must meet the 50 ms and every run a looser bound.
+/// The refinement stops within 50 ms of the limit, on one thread and on two. Wall time also counts
+/// the time the process is not scheduled (the tests run beside each other, maybe on a loaded
+/// machine), so the best of three runs must meet the 50 ms and every run a looser bound.
 #[test]
 fn the_time_limit_is_honoured() {
     let (grid, instance) = benchmark_instance("warehouse-10-20-10-2-1", 1, 100);
     let limit = Duration::from_millis(300);
-    let elapsed: Vec<Duration> = (0..3)
-        .map(|seed| {
-            let report = lns::solve(&grid, &instance, &LnsConfig::new(limit, seed), &mut |_| {});
-            assert!(matches!(report.outcome, SolveOutcome::Solved(_)));
-            report.elapsed
-        })
-        .collect();
-    let best = elapsed.iter().min().copied().unwrap_or_default();
-    assert!(best <= limit + Duration::from_millis(50), "{elapsed:?}");
-    assert!(
-        elapsed.iter().all(|&e| e <= limit + Duration::from_millis(400)),
-        "{elapsed:?}"
-    );
+    for threads in [1, 2] {
+        let elapsed: Vec<Duration> = (0..3)
+            .map(|seed| {
+                let config = LnsConfig {
+                    threads,
+                    ..LnsConfig::new(limit, seed)
+                };
+                let report = lns::solve(&grid, &instance, &config, &mut |_| {});
+                assert!(matches!(report.outcome, SolveOutcome::Solved(_)));
+                report.elapsed
+            })
+            .collect();
+        let best = elapsed.iter().min().copied().unwrap_or_default();
+        assert!(
+            best <= limit + Duration::from_millis(50),
+            "{threads} threads: {elapsed:?}"
+        );
+        assert!(
+            elapsed.iter().all(|&e| e <= limit + Duration::from_millis(400)),
+            "{threads} threads: {elapsed:?}"
+        );
+    }
 }
 
 /// A corridor with a bay above its middle: agent 0 rests on (1,2) in the corridor's middle from

@@ -350,6 +350,7 @@ fn make_policy(
         time_limit,
         0,
         solve::SwitchArgs::default(),
+        1,
         &mut |_| {},
     )?;
     match report.outcome {

@@ -105,6 +105,8 @@ pub struct Args {
     seed: u64,
     #[command(flatten)]
     switches: SwitchArgs,
+    #[command(flatten)]
+    threads: ThreadsArg,
     /// Print `time_s sum_of_costs` each time the plan improves (the first plan, then every better
     /// one of lacam-star and lacam-lns; odrm reports its one plan).
     #[arg(long)]
@@ -143,10 +145,40 @@ pub struct SweepArgs {
     seed: u64,
     #[command(flatten)]
     switches: SwitchArgs,
+    #[command(flatten)]
+    threads: ThreadsArg,
+}
+
+/// `--threads` of `solve` and `sweep`.
+#[derive(clap::Args, Debug, Clone, Copy)]
+pub struct ThreadsArg {
+    /// Threads of lacam-lns's refinement (LaCAM's first plan is found on one). Each round
+    /// repairs one neighbourhood per thread, each on its own copy of the plan; the repairs are
+    /// then applied in thread order, each that still fits the plan and still lowers its sum of
+    /// costs. The same seed and thread count give the same plan when the refinement stops
+    /// before the time limit; under the limit, as with one thread, the plan depends on how far
+    /// it got. Default 1.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = parse_count)]
+    pub threads: usize,
+}
+
+impl ThreadsArg {
+    /// The thread count, refused above 1 for a planner other than lacam-lns.
+    fn for_solver(self, solver: SolverName) -> anyhow::Result<usize> {
+        if self.threads > 1 && solver != SolverName::LacamLns {
+            anyhow::bail!(
+                "--threads {} applies to --solver lacam-lns only ({} runs on one thread)",
+                self.threads,
+                flag_name(&solver)
+            );
+        }
+        Ok(self.threads)
+    }
 }
 
 /// Runs the chosen planner, its LaCAM's successor generation set by `switches` over the
-/// planner's default; a returned plan has passed the validator. `observer` hears the first plan
+/// planner's default, lacam-lns's refinement on `threads` threads; a returned plan has passed
+/// the validator. `observer` hears the first plan
 /// and every improvement of the LaCAM planners, and ODrM*'s one plan.
 #[allow(clippy::too_many_arguments, reason = "the flags of one solve")]
 pub fn run_solver(
@@ -157,6 +189,7 @@ pub fn run_solver(
     time_limit: Duration,
     seed: u64,
     switches: SwitchArgs,
+    threads: usize,
     observer: &mut dyn FnMut(Improvement),
 ) -> anyhow::Result<SolveReport> {
     let default = solver.expert(eps).default_switches();
@@ -177,6 +210,7 @@ pub fn run_solver(
             let config = LnsConfig {
                 switches,
                 replanner: replanner.unwrap_or(default.replanner),
+                threads,
                 ..default
             };
             lns::solve(grid, instance, &config, observer)
@@ -196,6 +230,7 @@ pub fn run_solver(
 
 /// Runs `solve`.
 pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
+    let threads = args.threads.for_solver(args.solver)?;
     let (grid, instance) = args.instance.load()?;
     let mut log = Vec::new();
     let report = run_solver(
@@ -206,6 +241,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
         args.time_limit,
         args.seed,
         args.switches,
+        threads,
         &mut |step| log.push(step),
     )?;
     let time = report.elapsed.as_secs_f64();
@@ -221,7 +257,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
         args.instance.map.display(),
         args.instance.agents,
         args.solver,
-        describe(args.solver, args.eps, args.switches)
+        describe(args.solver, args.eps, args.switches, threads)
     );
     if args.anytime_log {
         outln!(out, "time_s sum_of_costs");
@@ -273,6 +309,7 @@ pub fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
         maps.sort();
     }
     let (solver, eps, time_limit, seed) = (args.solver, args.eps, args.time_limit, args.seed);
+    let threads = args.threads.for_solver(solver)?;
     let runs = maps.len() * args.agents.len() * args.scens.len();
     let bar = progress_bar(runs, "solves");
     outln!(
@@ -280,7 +317,7 @@ pub fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
         "solver {}  time limit {:?}  {}",
         flag_name(&args.solver),
         args.time_limit,
-        describe(args.solver, args.eps, args.switches)
+        describe(args.solver, args.eps, args.switches, threads)
     );
     outln!(out, "| map | agents | solved | median time (ms) | median SoC / LB |");
     outln!(out, "|---|---|---|---|---|");
@@ -300,6 +337,7 @@ pub fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
                     time_limit,
                     seed,
                     args.switches,
+                    threads,
                     &mut |_| {},
                 )?;
                 times.push(report.elapsed.as_secs_f64());
@@ -322,8 +360,9 @@ pub fn sweep(args: SweepArgs, out: &mut String) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The successor generation a solve of `solver` uses, as its flags (empty for ODrM\*).
-fn describe(solver: SolverName, eps: f64, switches: SwitchArgs) -> String {
+/// The successor generation a solve of `solver` uses, as its flags (empty for ODrM\*), with
+/// lacam-lns's replanner and threads.
+fn describe(solver: SolverName, eps: f64, switches: SwitchArgs, threads: usize) -> String {
     if solver == SolverName::Odrm {
         return String::new();
     }
@@ -338,7 +377,7 @@ fn describe(solver: SolverName, eps: f64, switches: SwitchArgs) -> String {
         return described;
     }
     let replanner = switches.replanner.unwrap_or_default();
-    format!("{described} --replanner {}", replanner.as_str())
+    format!("{described} --replanner {} --threads {threads}", replanner.as_str())
 }
 
 /// The median of `values` (mean of the middle two for an even count), `None` when empty.

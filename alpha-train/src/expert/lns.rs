@@ -27,9 +27,17 @@
 //! [`LnsConfig::iterations`] (or ends because the plan reached the lower bound) before the time
 //! limit; stopped by the time limit, the plan depends on how far the refinement got, as with
 //! LaCAM\*. The time limit is checked between iterations and every 256 expansions of a search.
+//!
+//! With [`LnsConfig::threads`] above 1 the iterations run in rounds: each thread repairs one
+//! neighbourhood on its own copy of the plan, and the repairs are then applied in thread order,
+//! each that still fits the plan as it stands (no conflict with the paths applied before it) and
+//! still lowers the sum of costs. Every choice is made on one thread, so the same seed, thread
+//! count and iteration count give the same plan, whatever the threads' timing; one thread is the
+//! loop above, and another thread count gives another plan.
 
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, VecDeque};
+use std::sync::{Arc, mpsc};
 use std::time::Duration;
 
 use alpha_core::{HostGrid, UNREACHABLE};
@@ -65,6 +73,9 @@ pub struct LnsConfig {
     pub switches: Switches,
     /// The single-agent search that replans each agent of a neighbourhood.
     pub replanner: Replanner,
+    /// Threads of the refinement (at least 1; 1 by default): each round repairs one
+    /// neighbourhood per thread (module documentation).
+    pub threads: usize,
 }
 
 /// The single-agent search of the repair step: both find a cheapest path against the other
@@ -116,6 +127,7 @@ impl LnsConfig {
             neighbourhood: DEFAULT_NEIGHBOURHOOD,
             switches: DEFAULT_SWITCHES,
             replanner: Replanner::default(),
+            threads: 1,
         }
     }
 }
@@ -178,8 +190,8 @@ pub fn solve(
 
 /// Refines the valid plan `plan` of `instance` by LNS until `clock` expires, `config.iterations`
 /// have run or the plan's sum of costs reaches its lower bound (`config.time_limit` is not read:
-/// `clock` is the budget). `observer` hears every improvement. Errors when `plan` does not pass
-/// [`validate`].
+/// `clock` is the budget), on `config.threads` threads (module documentation). `observer` hears
+/// every improvement. Errors when `plan` does not pass [`validate`].
 pub fn refine(
     grid: &HostGrid,
     instance: &Instance,
@@ -199,30 +211,122 @@ pub fn refine(
         config.replanner,
     );
     let size = config.neighbourhood.clamp(1, instance.agents().max(1));
-    let (mut iterations, mut accepted) = (0, 0);
-    while instance.agents() > 0
-        && config.iterations.is_none_or(|limit| iterations < limit)
-        && lns.soc > lns.lower_bound
-        && !clock.expired()
-    {
-        let Some(gain) = lns.iterate(size, clock) else {
-            break; // no agent is delayed: the plan is optimal
-        };
-        iterations += 1;
-        if gain > 0 {
-            accepted += 1;
-            observer(Improvement {
-                elapsed: clock.elapsed(),
-                sum_of_costs: lns.soc,
-            });
-        }
-    }
+    let mut copies: Vec<Lns> = (1..config.threads.max(1)).map(|_| lns.clone()).collect();
+    let (iterations, accepted) = std::thread::scope(|scope| {
+        let workers = copies
+            .iter_mut()
+            .map(|copy| {
+                let (tasks, received) = mpsc::channel::<Task>();
+                let (results, finished) = mpsc::channel();
+                scope.spawn(move || {
+                    for task in received {
+                        for repair in task.applied.iter() {
+                            copy.apply(repair);
+                        }
+                        if results.send(copy.replan(&task.agents, clock)).is_err() {
+                            break;
+                        }
+                    }
+                });
+                Worker { tasks, finished }
+            })
+            .collect();
+        rounds(&mut lns, workers, size, config.iterations, clock, observer)
+    });
     Ok(Refined {
         plan: lns.plan(grid),
         iterations,
         accepted,
-        expanded: lns.astar.expanded + lns.sipp.expanded,
+        expanded: std::iter::once(&lns)
+            .chain(&copies)
+            .map(|copy| copy.astar.expanded + copy.sipp.expanded)
+            .sum(),
     })
+}
+
+/// New paths for a neighbourhood: `paths[k]` is `agents[k]`'s.
+#[derive(Debug, Clone)]
+struct Repair {
+    agents: Vec<u32>,
+    paths: Vec<Vec<u32>>,
+}
+
+/// What a worker thread gets each round: the repairs applied since its last task, in order, and
+/// the neighbourhood it is to repair.
+struct Task {
+    applied: Arc<Vec<Repair>>,
+    agents: Vec<u32>,
+}
+
+/// The caller's ends of a worker thread's channels.
+struct Worker {
+    tasks: mpsc::Sender<Task>,
+    /// The new paths of each task's neighbourhood (`None`: no cheaper ones found).
+    finished: mpsc::Receiver<Option<Vec<Vec<u32>>>>,
+}
+
+/// The refinement's loop: rounds of one neighbourhood for the calling thread and one for each
+/// worker, all chosen here (destroy heuristics, their weights and the generator live in `lns`
+/// alone), repaired side by side, and applied here in that order; each worker is sent the
+/// repairs applied with its next task, so its copy stays `lns`'s. Returns the iterations run and
+/// the kept ones.
+fn rounds(
+    lns: &mut Lns,
+    workers: Vec<Worker>,
+    size: usize,
+    limit: Option<u64>,
+    clock: &Deadline,
+    observer: &mut dyn FnMut(Improvement),
+) -> (u64, u64) {
+    let (mut iterations, mut accepted) = (0, 0);
+    let mut applied = Arc::new(Vec::new());
+    while limit.is_none_or(|limit| iterations < limit) && lns.soc > lns.lower_bound && !clock.expired() {
+        let wanted = limit.map_or(workers.len() + 1, |limit| {
+            (limit - iterations).min(workers.len() as u64 + 1) as usize
+        });
+        let mut hoods = Vec::with_capacity(wanted);
+        while hoods.len() < wanted
+            && let Some(hood) = lns.choose(size)
+        {
+            hoods.push(hood);
+        }
+        let Some(((_, first), others)) = hoods.split_first() else {
+            break; // no agent is delayed: the plan is optimal
+        };
+        for (worker, (_, agents)) in workers.iter().zip(others) {
+            let task = Task {
+                applied: Arc::clone(&applied),
+                agents: agents.clone(),
+            };
+            if worker.tasks.send(task).is_err() {
+                return (iterations, accepted); // the worker panicked: the scope raises it
+            }
+        }
+        let mut repaired = vec![lns.replan(first, clock)];
+        for worker in &workers[..others.len()] {
+            let Ok(paths) = worker.finished.recv() else {
+                return (iterations, accepted);
+            };
+            repaired.push(paths);
+        }
+        let mut kept = Vec::new();
+        for ((which, agents), paths) in hoods.into_iter().zip(repaired) {
+            let repair = paths.map(|paths| Repair { agents, paths });
+            let gain = repair.as_ref().map_or(0, |repair| lns.apply(repair));
+            lns.reward(which, gain);
+            iterations += 1;
+            if let Some(repair) = repair.filter(|_| gain > 0) {
+                accepted += 1;
+                observer(Improvement {
+                    elapsed: clock.elapsed(),
+                    sum_of_costs: lns.soc,
+                });
+                kept.push(repair);
+            }
+        }
+        applied = Arc::new(kept);
+    }
+    (iterations, accepted)
 }
 
 /// No agent.
@@ -251,6 +355,7 @@ enum Destroy {
 const DESTROYS: [Destroy; 3] = [Destroy::Random, Destroy::Agent, Destroy::Map];
 
 /// The space-time occupancy of every planned path.
+#[derive(Clone)]
 pub(super) struct Table {
     cells: usize,
     /// `occupant[t * cells + v]`: the agent on cell `v` at time `t`, up to its arrival.
@@ -344,10 +449,25 @@ impl Table {
     pub(super) fn earliest_rest(&self, goal: u32) -> u32 {
         self.visits[goal as usize].last().map_or(0, |&t| t + 1)
     }
+
+    /// Whether `path` (ending at its arrival) conflicts with no path of the table: no cell held
+    /// by another at the same time (resting agents included), no swap, and no visit of its goal
+    /// after its arrival. What the searches guarantee for the paths they return.
+    fn admits(&self, path: &[u32]) -> bool {
+        let free = path.iter().zip(0..).all(|(&v, t)| self.at(v, t) == NONE);
+        let no_swap = path
+            .windows(2)
+            .zip(0..)
+            .all(|(pair, t)| pair[0] == pair[1] || !self.swaps(pair[0], pair[1], t));
+        let rests = path
+            .last()
+            .is_some_and(|&goal| (self.earliest_rest(goal) as usize) < path.len());
+        free && no_swap && rests
+    }
 }
 
 /// Space-time A\* for one agent against a [`Table`], with its scratch space kept between searches.
-#[derive(Default)]
+#[derive(Clone, Default)]
 struct Astar {
     /// `seen[t * cells + v] == stamp`: the state was generated in this search.
     seen: Vec<u32>,
@@ -489,7 +609,9 @@ impl Astar {
     }
 }
 
-/// The refinement's state: the paths, their table, and the destroy heuristics' state.
+/// The refinement's state: the paths, their table, and the destroy heuristics' state. A worker
+/// thread repairs on a clone of it (whose destroy state goes unused).
+#[derive(Clone)]
 struct Lns {
     adj: Vec<Vec<u32>>,
     /// `dist[i][v]`: distance from cell `v` to agent i's goal.
@@ -576,9 +698,9 @@ impl Lns {
         u32::from(self.dist[agent][self.starts[agent] as usize])
     }
 
-    /// One destroy-and-repair iteration with a neighbourhood of about `size` agents; returns the
-    /// drop of the sum of costs (0 when the old paths were kept), `None` when no agent is delayed.
-    fn iterate(&mut self, size: usize, clock: &Deadline) -> Option<usize> {
+    /// A neighbourhood of about `size` agents, in the order to replan them, and the destroy
+    /// heuristic that chose it (an index into [`DESTROYS`]); `None` when no agent is delayed.
+    fn choose(&mut self, size: usize) -> Option<(usize, Vec<u32>)> {
         let total: f64 = self.weights.iter().sum();
         let mut pick = self.rng.random::<f64>() * total;
         let mut which = DESTROYS.len() - 1;
@@ -598,15 +720,19 @@ impl Lns {
             Destroy::Map => self.map_based(size),
         };
         agents.shuffle(&mut self.rng);
-        let gain = self.repair(&agents, clock);
-        let w = &mut self.weights[which];
-        *w = ((1.0 - REACTION) * *w + REACTION * gain as f64).max(MIN_WEIGHT);
-        Some(gain)
+        Some((which, agents))
     }
 
-    /// Replans `agents` in order against the others; keeps the new paths if their costs sum to
-    /// less than the old ones', else restores the old. Returns the drop.
-    fn repair(&mut self, agents: &[u32], clock: &Deadline) -> usize {
+    /// Moves destroy heuristic `which`'s weight towards the drop `gain` its neighbourhood brought.
+    fn reward(&mut self, which: usize, gain: usize) {
+        let w = &mut self.weights[which];
+        *w = ((1.0 - REACTION) * *w + REACTION * gain as f64).max(MIN_WEIGHT);
+    }
+
+    /// Replans `agents` in order against the others; returns their new paths if these cost less
+    /// than the old ones (`None` otherwise, or when the clock runs out). The plan is left as it
+    /// was: [`Lns::apply`] takes the new paths in.
+    fn replan(&mut self, agents: &[u32], clock: &Deadline) -> Option<Vec<Vec<u32>>> {
         let old: Vec<Vec<u32>> = agents
             .iter()
             .map(|&i| std::mem::take(&mut self.paths[i as usize]))
@@ -644,19 +770,57 @@ impl Lns {
             self.paths[i] = path;
             planned += 1;
         }
-        if planned == agents.len() {
-            let gain = (old_cost - new_cost) as usize;
-            self.soc -= gain;
-            return gain;
+        // Every new path leaves the table before the first old one comes back (an old path may
+        // hold what a new one of another agent held).
+        let mut new = Vec::with_capacity(planned);
+        for (k, (&i, path)) in agents.iter().zip(old).enumerate() {
+            let replanned = std::mem::replace(&mut self.paths[i as usize], path);
+            if k < planned {
+                self.table.remove(&replanned);
+                new.push(replanned);
+            }
         }
-        for &i in &agents[..planned] {
+        for &i in agents {
+            self.table.insert(i, &self.paths[i as usize]);
+        }
+        (planned == agents.len()).then_some(new)
+    }
+
+    /// Gives the repair's agents its paths when these fit the plan as it stands (checked against
+    /// every other path) and cost less than the agents' current paths; returns the drop of the
+    /// sum of costs (0: the plan is left as it was).
+    fn apply(&mut self, repair: &Repair) -> usize {
+        let cost = |paths: &mut dyn Iterator<Item = &Vec<u32>>| paths.map(|p| p.len() - 1).sum::<usize>();
+        let current = cost(&mut repair.agents.iter().map(|&i| &self.paths[i as usize]));
+        let new = cost(&mut repair.paths.iter());
+        if new >= current {
+            return 0;
+        }
+        for &i in &repair.agents {
             self.table.remove(&self.paths[i as usize]);
         }
-        for (&i, path) in agents.iter().zip(old) {
-            self.table.insert(i, &path);
-            self.paths[i as usize] = path;
+        let mut fitted = 0;
+        for (&i, path) in repair.agents.iter().zip(&repair.paths) {
+            if !self.table.admits(path) {
+                break;
+            }
+            self.table.insert(i, path);
+            fitted += 1;
         }
-        0
+        if fitted < repair.agents.len() {
+            for path in &repair.paths[..fitted] {
+                self.table.remove(path);
+            }
+            for &i in &repair.agents {
+                self.table.insert(i, &self.paths[i as usize]);
+            }
+            return 0;
+        }
+        for (&i, path) in repair.agents.iter().zip(&repair.paths) {
+            self.paths[i as usize].clone_from(path);
+        }
+        self.soc -= current - new;
+        current - new
     }
 
     /// The most delayed agent not picked since the last reset (the tabu list resets when every

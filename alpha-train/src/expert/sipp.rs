@@ -25,7 +25,7 @@ use super::lns::{Limits, MAX_TIME, NONE, NoPath, Query, Table};
 const FOREVER: u32 = u32::MAX;
 
 /// SIPP's scratch space, kept between searches.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(super) struct Sipp {
     /// Per cell: its safe intervals (first, last), computed when the search first reaches it.
     intervals: Vec<Vec<(u32, u32)>>,
