@@ -462,13 +462,15 @@ fn solve_writes_a_plan_that_the_simulator_executes() {
     lns.extend_from_slice(&instance);
     let stdout = succeeds(&lns);
     assert!(
-        stdout.contains("--scatter off --monte-carlo 1 --replanner astar"),
+        stdout.contains("--scatter off --monte-carlo 1 --scatter-second on --replanner astar --threads 1"),
         "lacam-lns's defaults: {stdout}"
     );
-    assert!(stdout.contains("--replanner astar --threads 1"), "{stdout}");
-    lns.extend_from_slice(&["--replanner", "sipp", "--threads", "2"]);
+    lns.extend_from_slice(&["--replanner", "sipp", "--threads", "2", "--scatter-second", "off"]);
     let stdout = succeeds(&lns);
-    assert!(stdout.contains("--replanner sipp --threads 2"), "{stdout}");
+    assert!(
+        stdout.contains("--scatter-second off --replanner sipp --threads 2"),
+        "{stdout}"
+    );
     // The refinement's threads are lacam-lns's: another planner refuses them, naming them.
     let mut lacam = vec!["solve", "--solver", "lacam", "--threads", "2"];
     lacam.extend_from_slice(&instance);
@@ -477,13 +479,17 @@ fn solve_writes_a_plan_that_the_simulator_executes() {
         stderr.contains("--threads 2") && stderr.contains("lacam-lns"),
         "{stderr}"
     );
-    let stderr = fails(&["data", "gen", "--replanner", "sipp", "-o", &d("x.demo")]);
-    assert!(stderr.contains("--replanner"), "{stderr}");
+    for flag in ["--replanner", "--scatter-second"] {
+        let value = if flag == "--replanner" { "sipp" } else { "on" };
+        let stderr = fails(&["data", "gen", flag, value, "-o", &d("x.demo")]);
+        assert!(stderr.contains(flag), "{stderr}");
+    }
     for (flag, bad) in [
         ("--scatter", "maybe"),
         ("--monte-carlo", "0"),
         ("--replanner", "dijkstra"),
         ("--threads", "0"),
+        ("--scatter-second", "sometimes"),
     ] {
         let mut args = vec!["solve", flag, bad];
         args.extend_from_slice(&instance);

@@ -178,6 +178,44 @@ fn a_parallel_refinement_is_valid_never_costs_more_and_a_seed_fixes_it() {
     );
 }
 
+/// With `scatter_second` (the default) the refinement starts from the cheaper of LaCAM's plan and
+/// LaCAM's plan with scattering, heard after the first; without it, from LaCAM's plan.
+#[test]
+fn the_refinement_starts_from_the_cheaper_of_the_plain_and_the_scattered_plan() {
+    let (grid, instance) = benchmark_instance("warehouse-10-20-10-2-1", 1, 100);
+    let first = soc(&grid, &instance, &first_plan(&grid, &instance, 0));
+    let config = LacamConfig {
+        switches: Switches {
+            scatter: true,
+            ..lns::DEFAULT_SWITCHES
+        },
+        ..LacamConfig::new(Duration::from_secs(10), 0)
+    };
+    let SolveOutcome::Solved(plan) = lacam::solve(&grid, &instance, &config).outcome else {
+        panic!("LaCAM with scattering found no plan");
+    };
+    let scattered = soc(&grid, &instance, &plan);
+    assert!(
+        scattered < first,
+        "scattering does not help here ({scattered} against {first}): pick another instance"
+    );
+    assert!(LnsConfig::new(Duration::ZERO, 0).scatter_second, "on by default");
+    for (second, start, heard_costs) in [(true, scattered, vec![first, scattered]), (false, first, vec![first])] {
+        let config = LnsConfig {
+            iterations: Some(0),
+            scatter_second: second,
+            ..LnsConfig::new(Duration::from_secs(10), 0)
+        };
+        let mut heard = Vec::new();
+        let report = lns::solve(&grid, &instance, &config, &mut |step| heard.push(step.sum_of_costs));
+        let SolveOutcome::Solved(plan) = report.outcome else {
+            panic!("{:?}", report.outcome);
+        };
+        assert_eq!(soc(&grid, &instance, &plan), start, "scatter_second {second}");
+        assert_eq!(heard, heard_costs, "scatter_second {second}");
+    }
+}
+
 #[test]
 fn a_longer_refinement_never_ends_worse_and_a_seed_fixes_the_plan() {
     let (grid, instance) = benchmark_instance("room-32-32-4", 2, 32);

@@ -139,8 +139,11 @@ fn generate(args: GenArgs, out: &mut String) -> anyhow::Result<()> {
         ExpertArg::LacamLns => Expert::LacamLns,
         ExpertArg::Odrm => Expert::Odrm { eps: args.eps },
     };
-    if args.switches.replanner.is_some() {
-        anyhow::bail!("--replanner applies to alpha solve and alpha sweep; data gen replans with lacam-lns's default");
+    if args.switches.replanner.is_some() || args.switches.scatter_second.is_some() {
+        anyhow::bail!(
+            "--replanner and --scatter-second apply to alpha solve and alpha sweep; data gen runs lacam-lns with their \
+             defaults"
+        );
     }
     let config = GenConfig {
         kinds: args.kind,

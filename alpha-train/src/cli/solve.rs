@@ -71,6 +71,17 @@ pub struct SwitchArgs {
     /// path; they differ in speed and in which of equally cheap paths they return. Default astar.
     #[arg(long, value_name = "astar|sipp", value_parser = Replanner::from_str)]
     pub replanner: Option<Replanner>,
+    /// lacam-lns: after a first plan without scattering, LaCAM once more with it in the time
+    /// left, and refine the cheaper of the two plans. The first plan comes as soon as plain
+    /// LaCAM's; on the MovingAI warehouse map the scattered plan starts the refinement about 0.5
+    /// × the lower bound lower. `on` or `off`; default on.
+    #[arg(
+        long,
+        value_name = "on|off",
+        hide_possible_values = true,
+        value_parser = clap::builder::BoolishValueParser::new()
+    )]
+    pub scatter_second: Option<bool>,
 }
 
 impl SwitchArgs {
@@ -193,7 +204,7 @@ pub fn run_solver(
     observer: &mut dyn FnMut(Improvement),
 ) -> anyhow::Result<SolveReport> {
     let default = solver.expert(eps).default_switches();
-    let replanner = switches.replanner;
+    let (replanner, scatter_second) = (switches.replanner, switches.scatter_second);
     let switches = switches.over(default).unwrap_or(default);
     let report = match solver {
         SolverName::Odrm => odrm::solve(grid, instance, &odrm::OdrmConfig { eps, time_limit }),
@@ -210,6 +221,7 @@ pub fn run_solver(
             let config = LnsConfig {
                 switches,
                 replanner: replanner.unwrap_or(default.replanner),
+                scatter_second: scatter_second.unwrap_or(default.scatter_second),
                 threads,
                 ..default
             };
@@ -377,7 +389,14 @@ fn describe(solver: SolverName, eps: f64, switches: SwitchArgs, threads: usize) 
         return described;
     }
     let replanner = switches.replanner.unwrap_or_default();
-    format!("{described} --replanner {} --threads {threads}", replanner.as_str())
+    let second = switches
+        .scatter_second
+        .unwrap_or(LnsConfig::new(Duration::ZERO, 0).scatter_second);
+    format!(
+        "{described} --scatter-second {} --replanner {} --threads {threads}",
+        if second { "on" } else { "off" },
+        replanner.as_str()
+    )
 }
 
 /// The median of `values` (mean of the middle two for an even count), `None` when empty.
