@@ -3,7 +3,6 @@
 use std::time::Duration;
 
 use alpha_core::{Cell, HostGrid};
-use alpha_train::eval::suite::MOVINGAI_LADDERS;
 use alpha_train::expert::lacam::{LacamConfig, Switches, first_successor, solve, solve_observed};
 use alpha_train::expert::validate::validate as checked;
 use alpha_train::expert::{Plan, SolveOutcome};
@@ -13,7 +12,7 @@ use alpha_train::policy::GoalFields;
 use proptest::prelude::*;
 
 mod common;
-use common::{benchmark_instance, maps_dir, sum_of_costs};
+use common::{benchmark_instance, ladder, shared_map_names, sum_of_costs};
 
 /// Panics unless `plan` is a valid solution of `instance` on `grid`.
 fn validate(grid: &HostGrid, instance: &Instance, plan: &Plan) {
@@ -142,18 +141,6 @@ fn trivial_instances() {
 }
 
 /// The names (without `.map`) of the shared benchmark maps, sorted.
-fn shared_map_names() -> Vec<String> {
-    let mut maps: Vec<String> = std::fs::read_dir(maps_dir())
-        .unwrap()
-        .filter_map(|e| {
-            let name = e.unwrap().file_name().into_string().unwrap();
-            name.strip_suffix(".map").map(str::to_owned)
-        })
-        .collect();
-    maps.sort();
-    maps
-}
-
 #[test]
 fn every_map_valid_plan_or_timeout() {
     let maps = shared_map_names();
@@ -376,20 +363,6 @@ proptest! {
             (Some(_), None) => prop_assert!(false, "plain PIBT found a successor, Monte-Carlo none"),
         }
     }
-}
-
-/// The sizes of `map`'s team-size ladder: `alpha sweep`'s default teams (10 and 50) and, for a
-/// map of the `movingai` evaluation suite, its ladder.
-fn ladder(map: &str) -> Vec<usize> {
-    let mut sizes = vec![10, 50];
-    for (name, teams) in MOVINGAI_LADDERS {
-        if name == map {
-            sizes.extend_from_slice(teams);
-        }
-    }
-    sizes.sort_unstable();
-    sizes.dedup();
-    sizes
 }
 
 /// LaCAM's first solution (its default switches) on scenario 1 of every shared map at every size

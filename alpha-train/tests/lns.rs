@@ -14,7 +14,7 @@ use alpha_train::expert::{Improvement, Plan, SolveOutcome};
 use alpha_train::instance::Instance;
 
 mod common;
-use common::{benchmark_instance, grid_from};
+use common::{benchmark_instance, grid_from, ladder, shared_map_names};
 
 /// LaCAM's first plan of `instance`, with the switches `lns::solve` gives LaCAM.
 fn first_plan(grid: &HostGrid, instance: &Instance, seed: u64) -> Plan {
@@ -176,6 +176,31 @@ fn a_parallel_refinement_is_valid_never_costs_more_and_a_seed_fixes_it() {
         "the refinement improved only {improved} of {} plans",
         2 * SHARED.len()
     );
+}
+
+/// `lacam-lns` with its defaults (both of LaCAM's plans, the scattered one too) on scenario 1
+/// of every shared map at every size of its ladder, refined for a few iterations on two threads:
+/// every plan passes the validator.
+#[test]
+fn every_shared_map_and_ladder_size_gives_a_valid_refined_plan() {
+    let maps = shared_map_names();
+    assert!(maps.len() >= 5, "too few maps: {maps:?}");
+    for map in &maps {
+        for agents in ladder(map) {
+            let (grid, instance) = benchmark_instance(map, 1, agents);
+            let config = LnsConfig {
+                iterations: Some(20),
+                threads: 2,
+                ..LnsConfig::new(Duration::from_secs(60), 0)
+            };
+            let report = lns::solve(&grid, &instance, &config, &mut |_| {});
+            let SolveOutcome::Solved(plan) = report.outcome else {
+                panic!("{map} scenario 1, {agents} agents: {:?}", report.outcome);
+            };
+            validate(&grid, &instance, &plan).unwrap_or_else(|e| panic!("{map} {agents}: {e}"));
+            eprintln!("{map} {agents}: {:?}", report.elapsed);
+        }
+    }
 }
 
 /// With `scatter_second` (the default) the refinement starts from the cheaper of LaCAM's plan and

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
 use alpha_core::observation::{FeatureScales, IntentRecords, NetworkInput};
 use alpha_core::{Action, Cell, HostGrid, Thinning};
+use alpha_train::eval::suite::MOVINGAI_LADDERS;
 use alpha_train::expert::Plan;
 use alpha_train::features::TeamObserver;
 use alpha_train::generate::{MapKind, generate};
@@ -17,6 +18,33 @@ use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{Policy, ShortestPath};
 use alpha_train::sim::Simulator;
 use assert_cmd::Command;
+
+/// The names (without `.map`) of every map of the benchmark folder, sorted.
+pub fn shared_map_names() -> Vec<String> {
+    let mut maps: Vec<String> = std::fs::read_dir(maps_dir())
+        .unwrap()
+        .filter_map(|e| {
+            let name = e.unwrap().file_name().into_string().unwrap();
+            name.strip_suffix(".map").map(str::to_owned)
+        })
+        .collect();
+    maps.sort();
+    maps
+}
+
+/// The sizes of `map`'s team-size ladder: `alpha sweep`'s default teams (10 and 50) and, for a
+/// map of the `movingai` evaluation suite, its ladder.
+pub fn ladder(map: &str) -> Vec<usize> {
+    let mut sizes = vec![10, 50];
+    for (name, teams) in MOVINGAI_LADDERS {
+        if name == map {
+            sizes.extend_from_slice(teams);
+        }
+    }
+    sizes.sort_unstable();
+    sizes.dedup();
+    sizes
+}
 
 /// The public MovingAI benchmark folder: `$ALPHA_MAPS_DIR`, else `shared/maps` beside the
 /// workspace. Panics, naming the path, when it is missing: a test must never pass silently
