@@ -80,7 +80,8 @@ pub struct LnsConfig {
     /// The single-agent search that replans each agent of a neighbourhood.
     pub replanner: Replanner,
     /// Threads of the refinement (at least 1; 1 by default): each round repairs one
-    /// neighbourhood per thread (module documentation).
+    /// neighbourhood per thread (module documentation). A thread the system cannot start is left
+    /// out.
     pub threads: usize,
 }
 
@@ -263,10 +264,10 @@ pub fn refine(
     let (iterations, accepted) = std::thread::scope(|scope| {
         let workers = copies
             .iter_mut()
-            .map(|copy| {
+            .filter_map(|copy| {
                 let (tasks, received) = mpsc::channel::<Task>();
                 let (results, finished) = mpsc::channel();
-                scope.spawn(move || {
+                let work = move || {
                     for task in received {
                         for repair in task.applied.iter() {
                             copy.apply(repair);
@@ -275,8 +276,10 @@ pub fn refine(
                             break;
                         }
                     }
-                });
-                Worker { tasks, finished }
+                };
+                // A thread the system cannot start is left out: the refinement runs on fewer.
+                let started = std::thread::Builder::new().spawn_scoped(scope, work).is_ok();
+                started.then_some(Worker { tasks, finished })
             })
             .collect();
         rounds(&mut lns, workers, size, config.iterations, clock, observer)
@@ -838,9 +841,8 @@ impl Lns {
     /// every other path) and cost less than the agents' current paths; returns the drop of the
     /// sum of costs (0: the plan is left as it was).
     fn apply(&mut self, repair: &Repair) -> usize {
-        let cost = |paths: &mut dyn Iterator<Item = &Vec<u32>>| paths.map(|p| p.len() - 1).sum::<usize>();
-        let current = cost(&mut repair.agents.iter().map(|&i| &self.paths[i as usize]));
-        let new = cost(&mut repair.paths.iter());
+        let current: usize = repair.agents.iter().map(|&i| self.paths[i as usize].len() - 1).sum();
+        let new: usize = repair.paths.iter().map(|p| p.len() - 1).sum();
         if new >= current {
             return 0;
         }
