@@ -82,9 +82,10 @@ fn the_five_losses_match_hand_computed_values() {
         entropy: 0.01,
         blocking: 0.5,
         valid: 0.5,
+        anchor: 0.7,
         clip: 0.2,
     };
-    let loss = ppo_loss(&logits, &value, &blocking_logits, &valid, &targets, &weights).unwrap();
+    let loss = ppo_loss(&logits, &value, &blocking_logits, &valid, &targets, None, &weights).unwrap();
     // Advantages 3, 1 normalise to +1, −1. Ratios: e^(−ln 5 + 1.2) = 0.664 (below 0.8: the clipped
     // term 0.8 is not the minimum of a positive advantage), e^(ln 0.75 + 0.4) = 1.119 (inside).
     let (r0, r1) = ((1.2 - 5f64.ln()).exp(), (0.4 + 0.75f64.ln()).exp());
@@ -106,10 +107,35 @@ fn the_five_losses_match_hand_computed_values() {
     close(loss.clip_fraction, 0.5, "clip fraction");
     let total = loss.policy + 0.08 * loss.value + 0.01 * loss.neg_entropy + 0.5 * loss.blocking + 0.5 * loss.valid;
     close(f64::try_from(&loss.total).unwrap(), total, "total");
+    close(loss.anchor, 0.0, "no anchor, no anchor term");
     // The invalid actions' −∞ log-probabilities reach no gradient.
     loss.total.backward();
     let grad = logits.grad();
     assert!(bool::try_from(grad.isfinite().all()).unwrap(), "{grad}");
+    // The anchor: row 0's anchor puts ln 4 on action 0 (π_0 = 1/2, then 1/8 each); row 1's equals
+    // the policy (KL 0). KL(π_0 ‖ π) of row 0 = ½ ln(½ / ⅕) + 4 · ⅛ ln(⅛ / ⅕).
+    let anchor_logits = Tensor::from_slice(&[4f32.ln(), 0., 0., 0., 0., ln3 as f32, 0., 9., 9., 9.]).reshape([2, 5]);
+    let with = ppo_loss(
+        &logits,
+        &value,
+        &blocking_logits,
+        &valid,
+        &targets,
+        Some(&anchor_logits),
+        &weights,
+    )
+    .unwrap();
+    let kl0 = 0.5 * (0.5f64 / 0.2).ln() + 0.5 * (0.125f64 / 0.2).ln();
+    close(
+        with.anchor,
+        kl0 / 2.0,
+        "anchor KL (row 1's invalid logits do not count)",
+    );
+    close(
+        f64::try_from(&with.total).unwrap(),
+        total + 0.7 * kl0 / 2.0,
+        "total with the anchor",
+    );
 }
 
 /// The mix of the rollout tests: room maps of side 10, 2 agents.

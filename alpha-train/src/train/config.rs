@@ -405,6 +405,11 @@ pub struct PpoSpec {
     pub blocking_weight: f64,
     /// Weight η of the valid-action loss.
     pub valid_weight: f64,
+    /// Weight κ of KL(π_0 ‖ π), the policy's distance from the phase's starting weights π_0 (the
+    /// imitation model), on every minibatch: an anchor that keeps PPO's noisy steps near the
+    /// imitation optimum. 0 (the default, the paper) leaves the term and the anchor's forward
+    /// pass out.
+    pub anchor_weight: f64,
     /// First updates that train the value head alone (the other gradients zeroed): an imitation
     /// model's critic was never trained, its first advantages are noise, and its errors through
     /// the shared layers would undo the imitation.
@@ -451,6 +456,7 @@ impl Default for PpoSpec {
             entropy_weight: 0.01,
             blocking_weight: 0.5,
             valid_weight: 0.5,
+            anchor_weight: 0.0,
             value_warmup_updates: 2,
             imitation_probability: 0.1,
             imitation_instances: 32,
@@ -506,6 +512,7 @@ impl PpoSpec {
             self.entropy_weight,
             self.blocking_weight,
             self.valid_weight,
+            self.anchor_weight,
         ];
         if weights.iter().any(|w| !w.is_finite() || *w < 0.0) {
             return Err("[ppo] loss weights must be finite and not negative".to_owned());

@@ -1,13 +1,16 @@
 //! PPO's loss on a minibatch: the paper's five terms (appendix "RL Training") with the clipped
 //! value loss of PPO2.
 //!
-//! `J = α J_π + β J_V + ι H + ζ J_B + η J_valid`, where
+//! `J = α J_π + β J_V + ι H + ζ J_B + η J_valid + κ J_anchor`, where
 //! - J_π = −mean(min(r Â, clip(r, 1 − ε, 1 + ε) Â)), r = π(a|o) / π_old(a|o), and Â the
 //!   advantages normalised over the minibatch (mean 0, standard deviation 1);
 //! - J_V = mean(max((V − G)², (V_old + clip(V − V_old, −ε, ε) − G)²));
 //! - H = mean(Σ_a π(a|o) log π(a|o)) over the valid actions: the negative entropy, so that a
 //!   positive ι rewards exploration;
-//! - J_B and J_valid as in imitation ([`blocking_loss`], [`valid_action_loss`]).
+//! - J_B and J_valid as in imitation ([`blocking_loss`], [`valid_action_loss`]);
+//! - J_anchor = mean(Σ_a π_0(a|o) (log π_0(a|o) − log π(a|o))) over the valid actions: KL(π_0 ‖ π)
+//!   to an anchor policy π_0 (the phase's starting weights), our addition to the paper's five
+//!   (0 without anchor logits).
 //!
 //! The log-probabilities are those of the masked softmax over the valid actions
 //! ([`masked_log_softmax`]), the distribution the rollouts sampled from.
@@ -33,6 +36,8 @@ pub struct LossWeights {
     pub blocking: f64,
     /// η, the valid-action loss.
     pub valid: f64,
+    /// κ, the KL to the anchor policy.
+    pub anchor: f64,
     /// ε, of the ratio and of the value.
     pub clip: f64,
 }
@@ -71,6 +76,8 @@ pub struct PpoLoss {
     pub blocking: f64,
     /// J_valid.
     pub valid: f64,
+    /// J_anchor (0 without anchor logits).
+    pub anchor: f64,
     /// mean(log π_old − log π) of the taken actions: an estimate of KL(π_old ‖ π).
     pub approx_kl: f64,
     /// Fraction of rows whose ratio lies outside 1 ± ε.
@@ -78,7 +85,8 @@ pub struct PpoLoss {
 }
 
 /// PPO's loss of the network's outputs on a minibatch (`logits` `[B, 5]`, `value` and
-/// `blocking_logits` `[B]`, `valid` `[B, 5]` bool) against the rollout's `targets`; see the
+/// `blocking_logits` `[B]`, `valid` `[B, 5]` bool) against the rollout's `targets`, and the anchor
+/// policy's `anchor_logits` (`[B, 5]`, no gradient) where there is one; see the
 /// [module docs](self).
 pub fn ppo_loss(
     logits: &Tensor,
@@ -86,6 +94,7 @@ pub fn ppo_loss(
     blocking_logits: &Tensor,
     valid: &Tensor,
     targets: &PpoTargets,
+    anchor_logits: Option<&Tensor>,
     weights: &LossWeights,
 ) -> Result<PpoLoss, tch::TchError> {
     let eps = weights.clip;
@@ -104,16 +113,27 @@ pub fn ppo_loss(
         .mean(Kind::Float);
     // Invalid actions have log π = −∞ and π = 0: their term is 0, and is computed as 0 · 0 so
     // that no 0 · ∞ reaches the gradient.
-    let finite_log_p = log_p.masked_fill(&valid.logical_not(), 0.0);
+    let invalid = valid.logical_not();
+    let finite_log_p = log_p.masked_fill(&invalid, 0.0);
     let p_log_p = log_p.exp() * &finite_log_p;
     let neg_entropy = p_log_p.sum_dim_intlist(1, false, Kind::Float).mean(Kind::Float);
+    let anchor = match anchor_logits {
+        Some(anchor_logits) => {
+            let log_q = masked_log_softmax(anchor_logits, valid).masked_fill(&invalid, 0.0);
+            (log_q.exp().masked_fill(&invalid, 0.0) * (&log_q - &finite_log_p))
+                .sum_dim_intlist(1, false, Kind::Float)
+                .mean(Kind::Float)
+        }
+        None => Tensor::zeros([], (Kind::Float, logits.device())),
+    };
     let blocking = blocking_loss(blocking_logits, &targets.blocking, &targets.blocking_mask)?;
     let valid_loss = valid_action_loss(logits, valid)?;
     let total = &policy * weights.policy
         + &value_loss * weights.value
         + &neg_entropy * weights.entropy
         + &blocking * weights.blocking
-        + &valid_loss * weights.valid;
+        + &valid_loss * weights.valid
+        + &anchor * weights.anchor;
     let (approx_kl, clip_fraction) = tch::no_grad(|| {
         let kl = (&targets.old_log_prob - &new_log_prob).mean(Kind::Float);
         let outside = (&ratio - 1.0).abs().gt(eps).to_kind(Kind::Float).mean(Kind::Float);
@@ -125,6 +145,7 @@ pub fn ppo_loss(
         neg_entropy: f64::try_from(&neg_entropy)?,
         blocking: f64::try_from(&blocking)?,
         valid: f64::try_from(&valid_loss)?,
+        anchor: f64::try_from(&anchor)?,
         approx_kl: f64::try_from(&approx_kl)?,
         clip_fraction: f64::try_from(&clip_fraction)?,
         total,

@@ -12,6 +12,10 @@
 //!    was decided with in the rollout, without gradient: the one-step truncation of the
 //!    imitation trainer and of the reference code.
 //!
+//! With `anchor_weight` above 0 every minibatch also pays KL(π_0 ‖ π) to the policy π_0 of the
+//! phase's starting weights (a frozen copy, run on the row's observation and the LSTM state the
+//! rollout decided it with).
+//!
 //! The first `value_warmup_updates` updates train the value head alone (every other gradient is
 //! zeroed): an imitation model's critic was never trained, and its errors would otherwise reach
 //! the shared layers through the value loss and undo the imitation before PPO starts.
@@ -84,6 +88,9 @@ pub struct PpoRow {
     pub blocking_loss: f64,
     /// Mean valid-action loss.
     pub valid_loss: f64,
+    /// Mean KL(π_0 ‖ π) to the anchor policy (0 without one; absent from older logs).
+    #[serde(default)]
+    pub anchor_kl: f64,
     /// Mean approximate KL(old ‖ new).
     pub approx_kl: f64,
     /// Mean fraction of clipped ratios.
@@ -131,6 +138,7 @@ struct UpdateSums {
     neg_entropy: f64,
     blocking: f64,
     valid: f64,
+    anchor: f64,
     approx_kl: f64,
     clip_fraction: f64,
 }
@@ -146,6 +154,8 @@ struct Phase<'a> {
     /// Which of `vars` are the value head's (the only ones the warm-up trains).
     value_head: Vec<bool>,
     adam: Adam,
+    /// The frozen policy of the phase's starting weights, when `anchor_weight` is above 0.
+    anchor: Option<AlphaNet>,
     update: u64,
     optimizer_steps: u64,
     agent_steps: u64,
@@ -215,6 +225,15 @@ pub fn train_ppo(config: &TrainConfig, out: &Path, options: &TrainOptions) -> Re
         return Err(TrainerError::Config("the network has no value.* tensor".to_owned()));
     }
     let adam = Adam::new(&vars);
+    let anchor = if spec.anchor_weight > 0.0 {
+        // The network's tensors outlive their store (libtorch counts their references).
+        let store = nn::VarStore::new(Device::Cpu);
+        let mut anchor = AlphaNet::new(&store.root(), &config.network, config.seed)?;
+        anchor.load_blob(&net.to_blob()?)?;
+        Some(anchor)
+    } else {
+        None
+    };
     let mut phase = Phase {
         config,
         spec,
@@ -224,6 +243,7 @@ pub fn train_ppo(config: &TrainConfig, out: &Path, options: &TrainOptions) -> Re
         vars,
         value_head,
         adam,
+        anchor,
         update: 0,
         optimizer_steps: 0,
         agent_steps: 0,
@@ -353,6 +373,7 @@ impl Phase<'_> {
             entropy: nan,
             blocking_loss: nan,
             valid_loss: nan,
+            anchor_kl: nan,
             approx_kl: nan,
             clip_fraction: nan,
             imitation_loss: nan,
@@ -404,6 +425,7 @@ impl Phase<'_> {
             row.entropy = -sums.neg_entropy / n;
             row.blocking_loss = sums.blocking / n;
             row.valid_loss = sums.valid / n;
+            row.anchor_kl = sums.anchor / n;
             row.approx_kl = sums.approx_kl / n;
             row.clip_fraction = sums.clip_fraction / n;
         }
@@ -430,6 +452,7 @@ impl Phase<'_> {
             entropy: if warm { 0.0 } else { spec.entropy_weight },
             blocking: spec.blocking_weight,
             valid: spec.valid_weight,
+            anchor: spec.anchor_weight,
             clip: spec.clip,
         };
         let rows = rollout.inputs.len();
@@ -467,7 +490,19 @@ impl Phase<'_> {
                     ),
                 };
                 let out = self.net.forward(&batch, &state)?;
-                let loss = ppo_loss(&out.logits, &out.value, &out.blocking, &batch.valid, &targets, &weights)?;
+                let anchor_logits = match &self.anchor {
+                    Some(anchor) => Some(tch::no_grad(|| anchor.forward(&batch, &state))?.logits),
+                    None => None,
+                };
+                let loss = ppo_loss(
+                    &out.logits,
+                    &out.value,
+                    &out.blocking,
+                    &batch.valid,
+                    &targets,
+                    anchor_logits.as_ref(),
+                    &weights,
+                )?;
                 for var in &mut self.vars {
                     var.zero_grad();
                 }
@@ -493,6 +528,7 @@ impl Phase<'_> {
                 sums.neg_entropy += loss.neg_entropy;
                 sums.blocking += loss.blocking;
                 sums.valid += loss.valid;
+                sums.anchor += loss.anchor;
                 sums.approx_kl += loss.approx_kl;
                 sums.clip_fraction += loss.clip_fraction;
             }
@@ -552,7 +588,11 @@ fn curves(rows: &[PpoRow]) -> Result<String, TrainerError> {
             },
             Panel {
                 title: "entropy and KL".to_owned(),
-                series: vec![series("entropy", |r| r.entropy), series("approx KL", |r| r.approx_kl)],
+                series: vec![
+                    series("entropy", |r| r.entropy),
+                    series("approx KL", |r| r.approx_kl),
+                    series("KL to the anchor", |r| r.anchor_kl),
+                ],
             },
         ],
     };
