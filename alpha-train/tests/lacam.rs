@@ -12,7 +12,7 @@ use alpha_train::policy::GoalFields;
 use proptest::prelude::*;
 
 mod common;
-use common::{benchmark_instance, ladder, shared_map_names, sum_of_costs};
+use common::{benchmark_instance, ladder_instances, shared_map_names, sum_of_costs};
 
 /// Panics unless `plan` is a valid solution of `instance` on `grid`.
 fn validate(grid: &HostGrid, instance: &Instance, plan: &Plan) {
@@ -140,7 +140,6 @@ fn trivial_instances() {
     );
 }
 
-/// The names (without `.map`) of the shared benchmark maps, sorted.
 #[test]
 fn every_map_valid_plan_or_timeout() {
     let maps = shared_map_names();
@@ -370,18 +369,13 @@ proptest! {
 /// 2-core development machine it takes about 3 s.
 #[test]
 fn every_shared_map_and_ladder_size_gives_a_valid_plan() {
-    let maps = shared_map_names();
-    assert!(maps.len() >= 5, "too few maps: {maps:?}");
-    for map in &maps {
-        for agents in ladder(map) {
-            let (grid, instance) = benchmark_instance(map, 1, agents);
-            let report = solve(&grid, &instance, &LacamConfig::new(Duration::from_secs(30), 0));
-            let SolveOutcome::Solved(plan) = report.outcome else {
-                panic!("{map} scenario 1, {agents} agents: {:?}", report.outcome);
-            };
-            validate(&grid, &instance, &plan);
-            checked(&grid, &instance, &plan).unwrap_or_else(|e| panic!("{map} {agents}: {e}"));
-            eprintln!("{map} {agents}: {:?}", report.elapsed);
-        }
+    for (map, agents, grid, instance) in ladder_instances() {
+        let report = solve(&grid, &instance, &LacamConfig::new(Duration::from_secs(30), 0));
+        let SolveOutcome::Solved(plan) = report.outcome else {
+            panic!("{map} scenario 1, {agents} agents: {:?}", report.outcome);
+        };
+        validate(&grid, &instance, &plan);
+        checked(&grid, &instance, &plan).unwrap_or_else(|e| panic!("{map} {agents}: {e}"));
+        eprintln!("{map} {agents}: {:?}", report.elapsed);
     }
 }

@@ -14,7 +14,7 @@ use alpha_train::expert::{Improvement, Plan, SolveOutcome};
 use alpha_train::instance::Instance;
 
 mod common;
-use common::{benchmark_instance, grid_from, ladder, shared_map_names};
+use common::{benchmark_instance, grid_from, ladder_instances};
 
 /// LaCAM's first plan of `instance`, with the switches `lns::solve` gives LaCAM.
 fn first_plan(grid: &HostGrid, instance: &Instance, seed: u64) -> Plan {
@@ -183,23 +183,18 @@ fn a_parallel_refinement_is_valid_never_costs_more_and_a_seed_fixes_it() {
 /// every plan passes the validator.
 #[test]
 fn every_shared_map_and_ladder_size_gives_a_valid_refined_plan() {
-    let maps = shared_map_names();
-    assert!(maps.len() >= 5, "too few maps: {maps:?}");
-    for map in &maps {
-        for agents in ladder(map) {
-            let (grid, instance) = benchmark_instance(map, 1, agents);
-            let config = LnsConfig {
-                iterations: Some(20),
-                threads: 2,
-                ..LnsConfig::new(Duration::from_secs(60), 0)
-            };
-            let report = lns::solve(&grid, &instance, &config, &mut |_| {});
-            let SolveOutcome::Solved(plan) = report.outcome else {
-                panic!("{map} scenario 1, {agents} agents: {:?}", report.outcome);
-            };
-            validate(&grid, &instance, &plan).unwrap_or_else(|e| panic!("{map} {agents}: {e}"));
-            eprintln!("{map} {agents}: {:?}", report.elapsed);
-        }
+    let config = LnsConfig {
+        iterations: Some(20),
+        threads: 2,
+        ..LnsConfig::new(Duration::from_secs(60), 0)
+    };
+    for (map, agents, grid, instance) in ladder_instances() {
+        let report = lns::solve(&grid, &instance, &config, &mut |_| {});
+        let SolveOutcome::Solved(plan) = report.outcome else {
+            panic!("{map} scenario 1, {agents} agents: {:?}", report.outcome);
+        };
+        validate(&grid, &instance, &plan).unwrap_or_else(|e| panic!("{map} {agents}: {e}"));
+        eprintln!("{map} {agents}: {:?}", report.elapsed);
     }
 }
 

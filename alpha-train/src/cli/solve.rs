@@ -389,9 +389,7 @@ fn describe(solver: SolverName, eps: f64, switches: SwitchArgs, threads: usize) 
         return described;
     }
     let replanner = switches.replanner.unwrap_or_default();
-    let second = switches
-        .scatter_second
-        .unwrap_or(LnsConfig::new(Duration::ZERO, 0).scatter_second);
+    let second = switches.scatter_second.unwrap_or(lns::DEFAULT_SCATTER_SECOND);
     format!(
         "{described} --scatter-second {} --replanner {} --threads {threads}",
         if second { "on" } else { "off" },

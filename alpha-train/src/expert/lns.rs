@@ -119,6 +119,11 @@ impl std::str::FromStr for Replanner {
     }
 }
 
+/// [`LnsConfig::scatter_second`] by default: on (README, "Expert planners": on warehouse it
+/// lowers the plan at 1 s from 1.04–1.16 to 1.02–1.04 × the lower bound, elsewhere it changes
+/// little).
+pub const DEFAULT_SCATTER_SECOND: bool = true;
+
 /// [`LnsConfig::switches`] by default: both techniques off, measured best for the refined plan
 /// on the trainer's room mix at 1 s (the refinement makes up for the first plan there, and the
 /// scattering's time is the refinement's; README, "Expert planners").
@@ -133,7 +138,7 @@ impl LnsConfig {
             iterations: None,
             neighbourhood: DEFAULT_NEIGHBOURHOOD,
             switches: DEFAULT_SWITCHES,
-            scatter_second: true,
+            scatter_second: DEFAULT_SCATTER_SECOND,
             replanner: Replanner::default(),
             threads: 1,
         }

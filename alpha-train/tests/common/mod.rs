@@ -32,18 +32,28 @@ pub fn shared_map_names() -> Vec<String> {
     maps
 }
 
-/// The sizes of `map`'s team-size ladder: `alpha sweep`'s default teams (10 and 50) and, for a
-/// map of the `movingai` evaluation suite, its ladder.
-pub fn ladder(map: &str) -> Vec<usize> {
-    let mut sizes = vec![10, 50];
-    for (name, teams) in MOVINGAI_LADDERS {
-        if name == map {
-            sizes.extend_from_slice(teams);
+/// Scenario 1 of every shared map (at least five) at every size of the map's team-size ladder:
+/// `alpha sweep`'s default teams (10 and 50) and, for a map of the `movingai` evaluation suite,
+/// its ladder. Map name, team size, grid and instance.
+pub fn ladder_instances() -> Vec<(String, usize, HostGrid, Instance)> {
+    let maps = shared_map_names();
+    assert!(maps.len() >= 5, "too few maps: {maps:?}");
+    let mut instances = Vec::new();
+    for map in maps {
+        let mut sizes = vec![10, 50];
+        for (name, teams) in MOVINGAI_LADDERS {
+            if name == map {
+                sizes.extend_from_slice(teams);
+            }
+        }
+        sizes.sort_unstable();
+        sizes.dedup();
+        for agents in sizes {
+            let (grid, instance) = benchmark_instance(&map, 1, agents);
+            instances.push((map.clone(), agents, grid, instance));
         }
     }
-    sizes.sort_unstable();
-    sizes.dedup();
-    sizes
+    instances
 }
 
 /// The public MovingAI benchmark folder: `$ALPHA_MAPS_DIR`, else `shared/maps` beside the

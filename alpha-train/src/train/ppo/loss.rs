@@ -119,8 +119,9 @@ pub fn ppo_loss(
     let neg_entropy = p_log_p.sum_dim_intlist(1, false, Kind::Float).mean(Kind::Float);
     let anchor = match anchor_logits {
         Some(anchor_logits) => {
-            let log_q = masked_log_softmax(anchor_logits, valid).masked_fill(&invalid, 0.0);
-            (log_q.exp().masked_fill(&invalid, 0.0) * (&log_q - &finite_log_p))
+            // π_0 is 0 on the invalid actions, where both logs are set to 0 as in the entropy.
+            let log_q = masked_log_softmax(anchor_logits, valid);
+            (log_q.exp() * (log_q.masked_fill(&invalid, 0.0) - &finite_log_p))
                 .sum_dim_intlist(1, false, Kind::Float)
                 .mean(Kind::Float)
         }

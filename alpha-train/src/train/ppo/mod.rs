@@ -228,9 +228,7 @@ pub fn train_ppo(config: &TrainConfig, out: &Path, options: &TrainOptions) -> Re
     let anchor = if spec.anchor_weight > 0.0 {
         // The network's tensors outlive their store (libtorch counts their references).
         let store = nn::VarStore::new(Device::Cpu);
-        let mut anchor = AlphaNet::new(&store.root(), &config.network, config.seed)?;
-        anchor.load_blob(&net.to_blob()?)?;
-        Some(anchor)
+        Some(AlphaNet::from_blob(&store.root(), &net.to_blob()?)?)
     } else {
         None
     };
