@@ -10,7 +10,8 @@
 //!    and the trainer use), runs the [`Network`], keeps the LSTM state, and chooses the action:
 //!    greedy (highest logit) or sampled from the softmax of the logits, in both cases over the
 //!    valid actions only, and ranks its actions for a PIBT shield ([`Decision::preferences`]);
-//!    a robot out of patience ([`RobotConfig::patience`]) ranks them by distance instead.
+//!    a robot out of patience ([`RobotConfig::patience`]) ranks them by distance instead, and
+//!    [`RobotConfig::fallback`] may rank the ones after the policy's choice by distance too.
 //! 3. The collision checker ([`veto`]) then turns a move into a wait when its target cell is
 //!    occupied (by a sensed agent, or the `cell` of a received record), or when a robot with a
 //!    lower id (or one it senses but has no record of) stands next to the target: of the robots
@@ -97,6 +98,21 @@ pub struct RobotConfig {
     /// for the cells ahead, and priority inheritance pushes the resting robot aside. 0: never
     /// (the policy alone ranks).
     pub patience: u16,
+    /// How the actions after the first choice are ranked for a PIBT shield.
+    pub fallback: Fallback,
+}
+
+/// How a robot ranks its actions after its first choice, the ones a PIBT shield falls back on
+/// when the first choice is taken ([`Decision::preferences`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Fallback {
+    /// By the policy's probabilities (CS-PIBT, [`ranked_actions`]).
+    #[default]
+    Policy,
+    /// By the goal distance of the cell each leads to, as plain PIBT ranks them (ties at random,
+    /// [`distance_ranked`]): the policy picks the first choice, and the shield falls back as PIBT
+    /// does.
+    Distance,
 }
 
 impl Default for RobotConfig {
@@ -109,6 +125,7 @@ impl Default for RobotConfig {
             horizon: DEFAULT_INTENT_HORIZON,
             collision_checker: true,
             patience: 0,
+            fallback: Fallback::Policy,
         }
     }
 }
@@ -134,8 +151,9 @@ pub struct Decision {
     pub action: Action,
     /// The action the policy chose before the collision checker (the first of `preferences`).
     pub proposed: Action,
-    /// The robot's five actions, most preferred first, for the PIBT shield: the policy's
-    /// ranking ([`ranked_actions`]), or the shortest-path ranking when `impatient`.
+    /// The robot's five actions, most preferred first, for the PIBT shield: the policy's choice,
+    /// then the others as [`RobotConfig::fallback`] ranks them, or the shortest-path ranking
+    /// when `impatient`.
     pub preferences: Preferences,
     /// Whether the robot ranked its actions by distance instead of by the policy: it stood still
     /// off its goal for [`RobotConfig::patience`] steps and has not reached its goal since.
@@ -378,7 +396,10 @@ impl<'a, const W: usize> Robot<'a, W> {
             self.distance_ranked(position, observation.valid)?
         } else {
             let first = self.choose(&output.logits, &input.valid);
-            ranked_actions(first, &output.logits, observation.valid)
+            match self.config.fallback {
+                Fallback::Policy => ranked_actions(first, &output.logits, observation.valid),
+                Fallback::Distance => first_then(first, self.distance_ranked(position, observation.valid)?),
+            }
         };
         let proposed = preferences[0];
         let (action, vetoed) = match forced {
@@ -493,6 +514,17 @@ impl<'a, const W: usize> Robot<'a, W> {
         z ^= z >> 31;
         (z >> 40) as f32 / (1u64 << 24) as f32
     }
+}
+
+/// `ranked` with `first` moved to its front, the others kept in their order.
+fn first_then(first: Action, ranked: Preferences) -> Preferences {
+    let mut out = ranked;
+    out[0] = first;
+    let rest = ranked.iter().filter(|a| **a != first);
+    for (slot, action) in out.iter_mut().skip(1).zip(rest) {
+        *slot = *action;
+    }
+    out
 }
 
 /// The state of a robot's generator at the start: its seed mixed with its id, so that robots

@@ -15,7 +15,7 @@ use crate::capacity::{FOV_SIZE, MAX_AGENTS, MAX_MAP_NODES};
 use crate::error::Error;
 use crate::nn::Precision;
 use crate::observation::intent::Intent;
-use crate::robot::{ActionChoice, RobotConfig};
+use crate::robot::{ActionChoice, Fallback, RobotConfig};
 use crate::world::grid::{Cell, Grid};
 
 /// The first field of every stream: "ARS1" as a little-endian `u32`, so that a wrong file is
@@ -135,6 +135,7 @@ impl StreamHeader {
             horizon: usize::from(self.horizon),
             collision_checker: self.collision_checker,
             patience: 0,
+            fallback: Fallback::Policy,
         }
     }
 }

@@ -8,7 +8,7 @@ use alpha_core::net_config::NetConfig;
 use alpha_core::network::{LstmState, Network, Workspace};
 use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
-use alpha_core::robot::{ActionChoice, Robot, RobotBuffers, RobotConfig, veto};
+use alpha_core::robot::{ActionChoice, Fallback, Robot, RobotBuffers, RobotConfig, veto};
 use alpha_core::shield::ranked_actions;
 use alpha_core::{
     Action, Blocked, Cell, CellSlot, Error, FirmwareGrid, HostGrid, Intent, MapGraph, Outcome, intent,
@@ -495,4 +495,58 @@ fn a_robot_resting_on_its_goal_keeps_its_patience() {
     for _ in 0..4 {
         assert!(!robot.step(goal, &[], &[]).unwrap().impatient);
     }
+}
+
+#[test]
+fn a_distance_fallback_keeps_the_policy_choice_first_and_ranks_the_rest_by_distance() {
+    // Two greedy robots on one network walk the same cells, one ranking its fallbacks by the
+    // policy and one by distance: the same first choice, and after it the valid actions by
+    // non-decreasing goal distance, the invalid ones last.
+    let m = map();
+    let bytes = random_blob(&NetConfig::default(), 11, Precision::F32);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let goal = Cell::new(10, 10);
+    let goal_field = field(&m.grid, goal);
+    let distance = |c: Cell| goal_field[m.grid.index(c).unwrap()];
+    let (mut a, mut b) = (Buffers::new(m.grid.cell_count()), Buffers::new(m.grid.cell_count()));
+    let config = RobotConfig {
+        precision: Precision::F32,
+        ..RobotConfig::default()
+    };
+    let distance_config = RobotConfig {
+        fallback: Fallback::Distance,
+        ..config
+    };
+    let mut by_policy = Robot::new(&m.grid, &m.nodes, &net, goal, config, a.get()).unwrap();
+    let mut by_distance = Robot::new(&m.grid, &m.nodes, &net, goal, distance_config, b.get()).unwrap();
+    let mut differ = 0;
+    for cell in [(2, 2), (2, 3), (3, 3), (3, 4), (7, 4), (8, 8), (1, 0), (0, 11)] {
+        let here = Cell::new(cell.0, cell.1);
+        let p = by_policy.step(here, &[], &[]).unwrap();
+        let d = by_distance.step(here, &[], &[]).unwrap();
+        assert_eq!(
+            p.output, d.output,
+            "the fallback changes nothing upstream of the ranking"
+        );
+        assert_eq!(d.proposed, p.proposed);
+        assert_eq!(d.preferences[0], p.proposed);
+        assert_eq!(p.preferences, ranked_actions(p.proposed, &p.output.logits, p.valid));
+        let valid = d.preferences.iter().filter(|a| d.valid.is_valid(**a)).count();
+        let reached: Vec<u16> = d.preferences[1..valid]
+            .iter()
+            .map(|a| distance(a.apply(here).unwrap()))
+            .collect();
+        assert!(
+            reached.windows(2).all(|w| w[0] <= w[1]),
+            "{here:?}: {:?}",
+            d.preferences
+        );
+        assert!(d.preferences[valid..].iter().all(|a| !d.valid.is_valid(*a)));
+        let mut sorted = d.preferences;
+        sorted.sort_by_key(|a| a.index());
+        assert_eq!(sorted, Action::ALL, "every action once");
+        differ += usize::from(d.preferences != p.preferences);
+    }
+    assert!(differ > 0, "the two rankings never differed: the test shows nothing");
 }

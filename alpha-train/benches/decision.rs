@@ -61,7 +61,7 @@ fn decision(c: &mut Criterion) {
             choice: ActionChoice::Greedy,
             horizon: 10,
             collision_checker: true,
-            patience: 0,
+            ..RobotConfig::default()
         };
         let buffers = RobotBuffers {
             goal_field: &mut goal_field,

@@ -45,7 +45,7 @@ use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
 use alpha_core::network::Network;
 use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
-use alpha_core::robot::{ActionChoice, Decision, Robot, RobotBuffers, RobotConfig};
+use alpha_core::robot::{ActionChoice, Decision, Fallback, Robot, RobotBuffers, RobotConfig};
 use alpha_core::{Action, Cell, HostGrid, Intent, MAX_CELLS};
 
 use crate::features::{received_records, visible_agents};
@@ -124,6 +124,8 @@ pub struct ModelSettings {
     /// Steps a robot may stand still off its goal before it ranks its actions by distance
     /// ([`RobotConfig::patience`]); 0: never.
     pub patience: u16,
+    /// How each robot ranks its actions after its choice ([`RobotConfig::fallback`]).
+    pub fallback: Fallback,
 }
 
 impl Default for ModelSettings {
@@ -135,6 +137,7 @@ impl Default for ModelSettings {
             horizon: DEFAULT_INTENT_HORIZON,
             shield: Shield::Veto,
             patience: 0,
+            fallback: Fallback::Policy,
         }
     }
 }
@@ -222,6 +225,7 @@ impl<'a> ModelPolicy<'a> {
                 horizon: settings.horizon,
                 collision_checker: settings.shield == Shield::Veto,
                 patience: settings.patience,
+                fallback: settings.fallback,
             };
             let robot = Robot::new(grid, map_nodes, network, *goal, config, robot_buffers)
                 .map_err(|source| ModelPolicyError::Robot { robot: i, source })?;

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use alpha_core::NetConfig;
 use alpha_core::nn::Precision;
-use alpha_core::robot::ActionChoice;
+use alpha_core::robot::{ActionChoice, Fallback};
 use alpha_train::eval::outputs::{merge, write_instances};
 use alpha_train::eval::run::{EPISODES_FILE, RunOptions, Shard};
 use alpha_train::eval::{EpisodeOutcome, EpisodeRow, LoadedPolicy, PolicySpec, Suite, episodes, run};
@@ -606,4 +606,29 @@ fn a_patience_parses_prints_back_and_is_checked() {
         let e = PolicySpec::parse(&format!("model:a.blob@patience:{bad}")).unwrap_err();
         assert!(e.contains("@patience:N"), "{bad}: {e}");
     }
+}
+
+#[test]
+fn a_fallback_parses_prints_back_and_is_checked() {
+    let spec = PolicySpec::parse("model:a.blob@fallback:distance@pibt@patience:3").unwrap();
+    let PolicySpec::Model(model) = &spec else {
+        panic!("not a model policy: {spec:?}")
+    };
+    assert_eq!(model.fallback, Fallback::Distance);
+    assert_eq!(
+        spec.to_string(),
+        "model:a.blob@int8@greedy@pibt@patience:3@fallback:distance"
+    );
+    assert_eq!(PolicySpec::parse(&spec.to_string()).unwrap(), spec);
+    let plain = PolicySpec::parse("model:a.blob@pibt@fallback:policy").unwrap();
+    assert_eq!(
+        plain.to_string(),
+        "model:a.blob@int8@greedy@pibt",
+        "the default is not written"
+    );
+    let e = PolicySpec::parse("model:a.blob@fallback:random").unwrap_err();
+    assert!(
+        e.contains("@fallback:random") && e.contains("@fallback:distance"),
+        "{e}"
+    );
 }

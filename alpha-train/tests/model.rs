@@ -487,6 +487,26 @@ fn sim_runs_the_model_policy_at_both_precisions_without_collisions() {
         text.contains("shield pibt, patience 3") && text.contains("executed collisions 0"),
         "{text}"
     );
+    // So does a fallback by distance; like the other model flags it needs the model policy.
+    let mut args = base.to_vec();
+    args.extend(["--shield", "pibt", "--fallback", "distance"]);
+    let text = succeeds(&args);
+    assert!(
+        text.contains("shield pibt, fallback by distance") && text.contains("executed collisions 0"),
+        "{text}"
+    );
+    let stderr = fails(&[
+        "sim",
+        "--map",
+        map,
+        "--agents",
+        "8",
+        "--policy",
+        "pibt",
+        "--fallback",
+        "distance",
+    ]);
+    assert!(stderr.contains("--fallback"), "{stderr}");
     let stderr = fails(&["sim", "--map", map, "--agents", "8", "--policy", "nonsense"]);
     assert!(stderr.contains("model:FILE"), "{stderr}");
 }

@@ -7,7 +7,7 @@ use std::time::Duration;
 use alpha_core::blob::Blob;
 use alpha_core::network::Network;
 use alpha_core::nn::Precision;
-use alpha_core::robot::ActionChoice;
+use alpha_core::robot::{ActionChoice, Fallback};
 use alpha_core::{HostGrid, Thinning};
 use alpha_train::episode::{EpisodeRecord, run_episode};
 use alpha_train::eval::policy::parse_temperature;
@@ -108,6 +108,12 @@ pub struct Args {
     /// the robots it pushes make way). Default: never.
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
     patience: Option<u16>,
+    /// With `model:` under --shield pibt: how a robot ranks the actions after its choice, the
+    /// ones the shield falls back on when that choice is taken: policy (by the policy's
+    /// probabilities, CS-PIBT) or distance (by the goal distance of the cell each leads to, as
+    /// plain PIBT ranks them). Default policy.
+    #[arg(long, value_enum)]
+    fallback: Option<FallbackArg>,
     /// Step limit of an episode.
     #[arg(long, default_value_t = EVALUATION_STEP_LIMIT, value_parser = parse_count)]
     max_steps: usize,
@@ -120,6 +126,24 @@ pub struct Args {
     /// Print the summary and every episode's metrics as JSON instead of text.
     #[arg(long)]
     json: bool,
+}
+
+/// The values of `--fallback`.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum FallbackArg {
+    /// By the policy's probabilities.
+    Policy,
+    /// By the goal distance, as plain PIBT.
+    Distance,
+}
+
+impl From<FallbackArg> for Fallback {
+    fn from(arg: FallbackArg) -> Fallback {
+        match arg {
+            FallbackArg::Policy => Fallback::Policy,
+            FallbackArg::Distance => Fallback::Distance,
+        }
+    }
 }
 
 /// The episodes of a `sim` run, each with the label printed for it.
@@ -178,6 +202,7 @@ impl SimModel {
                 choice,
                 shield: args.shield.unwrap_or(Shield::Veto),
                 patience: args.patience.unwrap_or(0),
+                fallback: args.fallback.map_or(Fallback::Policy, Fallback::from),
                 ..ModelSettings::default()
             },
             quantized,
@@ -195,8 +220,12 @@ impl SimModel {
             0 => String::new(),
             n => format!(", patience {n}"),
         };
+        let fallback = match self.settings.fallback {
+            Fallback::Policy => "",
+            Fallback::Distance => ", fallback by distance",
+        };
         format!(
-            "{}{quantized}, {choice}, shield {}{patience}",
+            "{}{quantized}, {choice}, shield {}{patience}{fallback}",
             flag_name(&PrecisionArg::from(self.settings.precision)),
             self.settings.shield
         )
@@ -208,8 +237,12 @@ fn check_flags(args: &Args) -> anyhow::Result<()> {
     match &args.policy {
         PolicyArg::Model(_) => check_time_limit(&policy_name(&args.policy), args.time_limit),
         PolicyArg::Builtin(name) => {
-            if args.precision.is_some() || args.sample_seed.is_some() || args.patience.is_some() {
-                bail!("--precision, --sample-seed and --patience apply only to --policy model:FILE");
+            if args.precision.is_some()
+                || args.sample_seed.is_some()
+                || args.patience.is_some()
+                || args.fallback.is_some()
+            {
+                bail!("--precision, --sample-seed, --patience and --fallback apply only to --policy model:FILE");
             }
             match (name, args.shield) {
                 (_, None) | (PolicyName::ShortestPath, _) | (PolicyName::Pibt, Some(Shield::Pibt)) => {}

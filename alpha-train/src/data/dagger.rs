@@ -135,7 +135,7 @@ fn rollout_inner(config: &RolloutConfig, network: &Network, spec: InstanceSpec) 
         },
         horizon: generator.horizon,
         shield: config.shield(spec.id),
-        patience: 0,
+        ..ModelSettings::default()
     };
     let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count(), network.needs_full_layers());
     let mut policy = ModelPolicy::new(

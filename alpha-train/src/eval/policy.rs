@@ -8,7 +8,7 @@ use std::time::Duration;
 use alpha_core::Blob;
 use alpha_core::capacity::{DEFAULT_INTENT_HORIZON, MAX_INTENT_HORIZON};
 use alpha_core::nn::Precision;
-use alpha_core::robot::ActionChoice;
+use alpha_core::robot::{ActionChoice, Fallback};
 use serde::{Deserialize, Serialize};
 
 use crate::model::{self, ModelError};
@@ -67,6 +67,9 @@ pub struct ModelSpec {
     /// Steps a robot may stand still off its goal before it ranks its actions by distance, as
     /// plain PIBT does ([`alpha_core::robot::RobotConfig::patience`]); 0: never.
     pub patience: u16,
+    /// How the actions after the policy's choice are ranked for the PIBT shield
+    /// ([`alpha_core::robot::RobotConfig::fallback`]).
+    pub fallback: Fallback,
     /// Cells of the shortest path an intent record summarises: the horizon the model was
     /// trained with (default [`DEFAULT_INTENT_HORIZON`]).
     pub horizon: usize,
@@ -88,7 +91,7 @@ pub enum PolicySpec {
 /// The `--policy` values, for messages.
 pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt, expert:lacam, expert:lacam-star, \
      expert:lacam-lns, expert:odrm or \
-     model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N][@horizon:N]";
+     model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N][@fallback:distance][@horizon:N]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
@@ -97,7 +100,9 @@ impl PolicySpec {
     /// `@veto` / `@pibt` (default veto; `@paper` is accepted for `@none` and `@onboard` for
     /// `@veto`, the names of earlier runs), and `@patience:N` (a robot that stood still off its
     /// goal for N steps ranks its actions by distance until it reaches its goal; default 0,
-    /// never), and `@horizon:N` (the intent horizon the model was trained with, default
+    /// never), `@fallback:distance` (the actions after the policy's choice ranked by distance,
+    /// as plain PIBT ranks them, instead of by probability: `@fallback:policy`, the default),
+    /// and `@horizon:N` (the intent horizon the model was trained with, default
     /// [`DEFAULT_INTENT_HORIZON`]). `shortest-path` takes a shield too (default none);
     /// `shortest-path@pibt` is `pibt`.
     pub fn parse(s: &str) -> Result<PolicySpec, String> {
@@ -120,6 +125,7 @@ impl PolicySpec {
             choice: ActionChoice::Greedy,
             shield: Shield::Veto,
             patience: 0,
+            fallback: Fallback::Policy,
             horizon: DEFAULT_INTENT_HORIZON,
         };
         // Options are taken from the end, so that a file name may itself hold an `@`.
@@ -136,6 +142,7 @@ impl PolicySpec {
                     Some(sampling) => spec.choice = parse_sampled(s, sampling)?,
                     None if option.starts_with("patience:") => spec.patience = parse_patience(s, option)?,
                     None if option.starts_with("horizon:") => spec.horizon = parse_horizon(s, option)?,
+                    None if option.starts_with("fallback:") => spec.fallback = parse_fallback(s, option)?,
                     None if option.is_empty() || head.is_empty() => {
                         return Err(format!("'{s}': '@{option}' is not a model option ({POLICY_HELP})"));
                     }
@@ -200,6 +207,17 @@ fn parse_horizon(policy: &str, option: &str) -> Result<usize, String> {
         })
 }
 
+/// Parses the `fallback:policy` or `fallback:distance` option of the policy `policy`.
+fn parse_fallback(policy: &str, option: &str) -> Result<Fallback, String> {
+    match option {
+        "fallback:policy" => Ok(Fallback::Policy),
+        "fallback:distance" => Ok(Fallback::Distance),
+        _ => Err(format!(
+            "'{policy}': '@{option}' is not a fallback: use @fallback:policy or @fallback:distance"
+        )),
+    }
+}
+
 /// Parses the `patience:N` option of the policy `policy`: N steps, at least 1.
 fn parse_patience(policy: &str, option: &str) -> Result<u16, String> {
     let steps = option.trim_start_matches("patience:");
@@ -232,6 +250,9 @@ impl fmt::Display for PolicySpec {
                 write!(f, "@{}", m.shield)?;
                 if m.patience > 0 {
                     write!(f, "@patience:{}", m.patience)?;
+                }
+                if m.fallback == Fallback::Distance {
+                    f.write_str("@fallback:distance")?;
                 }
                 if m.horizon != DEFAULT_INTENT_HORIZON {
                     write!(f, "@horizon:{}", m.horizon)?;

@@ -465,6 +465,7 @@ fn run_job(
                     choice: model.choice,
                     shield: model.shield,
                     patience: model.patience,
+                    fallback: model.fallback,
                     horizon: model.horizon,
                 };
                 let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count(), network.needs_full_layers());

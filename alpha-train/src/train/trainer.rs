@@ -41,7 +41,7 @@ use std::time::{Duration, Instant};
 use alpha_core::Action;
 use alpha_core::nn::Precision;
 use alpha_core::observation::FeatureScales;
-use alpha_core::robot::ActionChoice;
+use alpha_core::robot::{ActionChoice, Fallback};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -1043,6 +1043,7 @@ pub(super) fn validate(
             choice: ActionChoice::Greedy,
             shield: Shield::Pibt,
             patience: 0,
+            fallback: Fallback::Policy,
             horizon,
         }),
         Duration::ZERO,
