@@ -112,7 +112,9 @@ struct RunArgs {
     /// move into a wait, as deployed today; alias @onboard) / @pibt (CS-PIBT: one PIBT step over
     /// the actions ranked by the policy's probabilities), and @patience:N (a robot that stood
     /// still off its goal for N steps ranks its actions by distance, as plain PIBT, until it
-    /// reaches its goal; default never) and @horizon:N (the intent horizon the model was trained
+    /// reaches its goal; default never), @fallback:distance (under @pibt, the actions after the
+    /// policy's choice ranked by distance, as plain PIBT, instead of by probability; default
+    /// @fallback:policy) and @horizon:N (the intent horizon the model was trained
     /// with, the `horizon` of its training configuration; default 10), e.g.
     /// model:alpha.blob@f32@pibt@patience:3.
     #[arg(long, required = true, value_parser = PolicySpec::parse)]
