@@ -25,7 +25,8 @@
 //! 5. [`shield`]: [`pibt_step`], one step of PIBT over every agent's ranked actions, which turns
 //!    them into a collision-free joint move, [`update_priorities`], PIBT's priority rule,
 //!    [`ranked_actions`], a learned policy's preferences, and [`ShieldNode`], the same step as a
-//!    message exchange between neighbouring robots. Uses only [`world`].
+//!    message exchange between neighbouring robots, and [`plan_escape`], a small complete search
+//!    (LaCAM) for a group of agents that one-step PIBT leaves stuck. Uses only [`world`].
 //! 6. [`robot`]: [`Robot`], the per-robot decision API that runs the world, map, observation and
 //!    network layers.
 //!
@@ -61,8 +62,9 @@ pub use observation::{
     path_ahead, static_graph,
 };
 pub use shield::{
-    FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, ShieldNode, ShieldRecord,
-    distance_ranked, pibt, pibt_step, ranked_actions, update_priorities,
+    EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, FirmwarePibtScratch, HostEscapeScratch, HostPibtScratch,
+    PibtScratch, PibtSlot, Preferences, ShieldNode, ShieldRecord, distance_ranked, escape, pibt, pibt_step,
+    plan_escape, ranked_actions, update_priorities,
 };
 pub use world::{
     Action, Blocked, Cell, CellSlot, FirmwareGrid, Grid, HostGrid, MAX_CELLS, Outcome, UNREACHABLE, ValidActions,

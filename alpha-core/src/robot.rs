@@ -49,6 +49,7 @@ use crate::observation::{AgentState, NetworkInput, ObservationScratch, observe};
 use crate::shield::{Preferences, distance_ranked, ranked_actions};
 use crate::world::distance_field::distance_field;
 use crate::world::grid::{Action, Cell, Grid};
+use crate::world::random::splitmix64;
 use crate::world::valid_actions::ValidActions;
 
 /// How a robot picks its action from the policy logits.
@@ -507,12 +508,7 @@ impl<'a, const W: usize> Robot<'a, W> {
 
     /// A uniform draw in [0, 1) from the robot's SplitMix64 generator (24 random bits).
     fn next_unit(&mut self) -> f32 {
-        self.rng = self.rng.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.rng;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 40) as f32 / (1u64 << 24) as f32
+        (splitmix64(&mut self.rng) >> 40) as f32 / (1u64 << 24) as f32
     }
 }
 

@@ -50,7 +50,7 @@ use alpha_core::{Action, Cell, HostGrid, Intent, MAX_CELLS};
 
 use crate::features::{received_records, visible_agents};
 use crate::policy::{Policy, PolicyError};
-use crate::shield::{PibtShield, Shield};
+use crate::shield::{EscapeSettings, EscapeStats, PibtShield, Shield};
 use crate::sim::Simulator;
 
 /// A robot on a host-sized grid ([`HostGrid`]).
@@ -126,6 +126,8 @@ pub struct ModelSettings {
     pub patience: u16,
     /// How each robot ranks its actions after its choice ([`RobotConfig::fallback`]).
     pub fallback: Fallback,
+    /// Under [`Shield::Pibt`]: plan escapes for stuck robots ([`PibtShield::with_escape`]).
+    pub escape: Option<EscapeSettings>,
 }
 
 impl Default for ModelSettings {
@@ -138,6 +140,7 @@ impl Default for ModelSettings {
             shield: Shield::Veto,
             patience: 0,
             fallback: Fallback::Policy,
+            escape: None,
         }
     }
 }
@@ -176,6 +179,9 @@ pub enum ModelPolicyError {
         #[source]
         source: alpha_core::Error,
     },
+    /// The escape's goal fields could not be computed.
+    #[error("the escape cannot be set up")]
+    Escape(#[source] alpha_core::Error),
 }
 
 /// The learned policy, one [`Robot`] per agent; see the [module docs](self).
@@ -238,7 +244,15 @@ impl<'a> ModelPolicy<'a> {
             received: Vec::new(),
             sensed: Vec::new(),
             vetoes: 0,
-            pibt: (settings.shield == Shield::Pibt).then(|| PibtShield::new(goals.len(), grid.cell_count())),
+            pibt: match (settings.shield, settings.escape) {
+                (Shield::Pibt, None) => Some(PibtShield::new(goals.len(), grid.cell_count())),
+                (Shield::Pibt, Some(escape)) => Some(
+                    PibtShield::new(goals.len(), grid.cell_count())
+                        .with_escape(grid, goals, escape)
+                        .map_err(ModelPolicyError::Escape)?,
+                ),
+                _ => None,
+            },
             shield_time: Duration::ZERO,
         })
     }
@@ -247,6 +261,11 @@ impl<'a> ModelPolicy<'a> {
     /// priority updates); zero under the other shields.
     pub fn shield_time(&self) -> Duration {
         self.shield_time
+    }
+
+    /// What the shield's escapes did this episode (`None` without escapes).
+    pub fn escape_stats(&self) -> Option<EscapeStats> {
+        self.pibt.as_ref().and_then(PibtShield::escape_stats)
     }
 
     /// Moves the robots' own collision checkers turned into waits, summed over every robot and

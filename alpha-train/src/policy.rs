@@ -11,7 +11,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::generate::shuffle_prefix;
-use crate::shield::PibtShield;
+use crate::shield::{EscapeSettings, EscapeStats, PibtShield};
 use crate::sim::Simulator;
 
 /// A decision rule for the whole team, called once per joint step.
@@ -244,6 +244,18 @@ impl Pibt {
             shield: PibtShield::new(n, grid.cell_count()),
             shield_time: Duration::ZERO,
         })
+    }
+
+    /// The same PIBT planning escapes for stuck agents ([`PibtShield::with_escape`]). Errors:
+    /// those of the goal fields.
+    pub fn with_escape(mut self, grid: &HostGrid, settings: EscapeSettings) -> Result<Self, alpha_core::Error> {
+        self.shield = self.shield.with_escape(grid, &self.goals, settings)?;
+        Ok(self)
+    }
+
+    /// What the escapes did this episode (`None` without escapes).
+    pub fn escape_stats(&self) -> Option<EscapeStats> {
+        self.shield.escape_stats()
     }
 
     /// The agents' PIBT priorities after the last step (see [`pibt_step`](alpha_core::pibt_step) for the order).

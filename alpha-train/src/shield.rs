@@ -10,15 +10,23 @@
 //!   its policy ([`alpha_core::ranked_actions`] for a model, shortest-path distances for the
 //!   baseline) go through one PIBT step ([`alpha_core::pibt_step`]), which returns
 //!   collision-free moves. Robots run the same step by messages ([`exchange`]).
+//!
+//! Under [`Shield::Pibt`] a [`PibtShield`] can also plan escapes ([`EscapeSettings`],
+//! [`PibtShield::with_escape`]): an agent that has not come closer to its goal for a while gets
+//! a short joint plan for itself and the agents around it ([`alpha_core::plan_escape`]), which
+//! they follow with the highest PIBT priority. It is centralized: the decentralized exchange
+//! does not run it.
 
 use std::fmt;
 use std::str::FromStr;
 
 use alpha_core::{
-    Action, Cell, HostGrid, HostPibtScratch, PibtSlot, Preferences, ShieldNode, ShieldRecord, pibt_step,
-    update_priorities,
+    Action, Cell, EscapeOutcome, EscapePlan, EscapeRequest, HostEscapeScratch, HostGrid, HostPibtScratch, PibtSlot,
+    Preferences, ShieldNode, ShieldRecord, UNREACHABLE, pibt_step, plan_escape, update_priorities,
 };
 use serde::{Deserialize, Serialize};
+
+use crate::policy::GoalFields;
 
 /// The centralized PIBT shield of a team across the steps of an episode: each agent's ranked
 /// actions ([`PibtShield::preferences_mut`]) go through one [`pibt_step`] with PIBT's priorities,
@@ -32,6 +40,8 @@ pub struct PibtShield {
     next: Vec<Cell>,
     cells: Vec<PibtSlot>,
     scratch: Box<HostPibtScratch>,
+    escape: Option<Escapes>,
+    order: Vec<u32>,
 }
 
 impl PibtShield {
@@ -43,7 +53,26 @@ impl PibtShield {
             next: vec![Cell::new(0, 0); agents],
             cells: vec![PibtSlot::EMPTY; cells],
             scratch: Box::new(HostPibtScratch::new()),
+            escape: None,
+            order: vec![0; agents],
         }
+    }
+
+    /// The same shield planning escapes for the agents of `goals` on `grid` (one goal field an
+    /// agent, computed here). Errors: a goal off the map or on an obstacle.
+    pub fn with_escape(
+        mut self,
+        grid: &HostGrid,
+        goals: &[Cell],
+        settings: EscapeSettings,
+    ) -> Result<Self, alpha_core::Error> {
+        self.escape = Some(Escapes::new(grid, goals, settings)?);
+        Ok(self)
+    }
+
+    /// What the escapes did so far this episode (`None` without escapes).
+    pub fn escape_stats(&self) -> Option<EscapeStats> {
+        self.escape.as_ref().map(|e| e.stats)
     }
 
     /// Each agent's ranked actions for the next [`PibtShield::step`].
@@ -59,6 +88,9 @@ impl PibtShield {
     /// Every priority back to 0, for a new episode.
     pub fn reset(&mut self) {
         self.priorities.fill(0);
+        if let Some(escape) = &mut self.escape {
+            escape.reset();
+        }
     }
 
     /// One PIBT step of the agents on `positions` (goals `goals`) over their preferences: writes
@@ -73,11 +105,19 @@ impl PibtShield {
         goals: &[Cell],
         actions: &mut [Action],
     ) -> Result<(), alpha_core::Error> {
+        let order = match &mut self.escape {
+            Some(escape) => {
+                escape.prepare(grid, positions, goals, &mut self.preferences)?;
+                escape.order(&self.priorities, &mut self.order);
+                &self.order
+            }
+            None => &self.priorities,
+        };
         pibt_step(
             grid,
             positions,
             &self.preferences,
-            &self.priorities,
+            order,
             &mut self.cells,
             &mut self.scratch,
             actions,
@@ -85,7 +125,236 @@ impl PibtShield {
         for ((next, cell), action) in self.next.iter_mut().zip(positions).zip(actions.iter()) {
             *next = grid.step(*cell, *action).unwrap_or(*cell);
         }
+        if let Some(escape) = &mut self.escape {
+            escape.advance(grid, &self.next);
+        }
         update_priorities(&self.next, goals, &mut self.priorities)
+    }
+}
+
+/// When an agent counts as stuck, and how far around it an escape plans.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct EscapeSettings {
+    /// Steps an agent off its goal may go without coming closer to it than ever before before
+    /// it is stuck. The count goes on across short visits to the goal (an agent pushed on and off
+    /// its goal by a neighbour it keeps meeting is stuck too) and starts again once the agent
+    /// has stood on its goal for as many steps.
+    pub after: u16,
+    /// How far the window the escape plans in reaches from the stuck agent, in steps (at most
+    /// [`alpha_core::shield::escape::MAX_ESCAPE_RADIUS`]).
+    pub radius: u16,
+}
+
+/// The escape window's radius when none is given, in steps: room for the way round a loop of
+/// 48 cells.
+pub const DEFAULT_ESCAPE_RADIUS: u16 = 24;
+
+/// What a shield's escapes did in one episode.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EscapeStats {
+    /// Plans made.
+    pub planned: usize,
+    /// Plans carried out to their end.
+    pub finished: usize,
+    /// Plans given up because a member could not make its planned move.
+    pub broken: usize,
+    /// Stuck agents for which no plan was found (no solution in the window, or out of memory).
+    pub unplanned: usize,
+    /// Plan steps the members followed, summed over plans.
+    pub steps: usize,
+}
+
+/// The escape state of a team: progress, the plans under way and the search's memory.
+#[derive(Debug, Clone)]
+struct Escapes {
+    settings: EscapeSettings,
+    fields: GoalFields,
+    /// Smallest goal distance since the episode began.
+    best: Vec<u16>,
+    /// Steps off the goal since `best` last fell (see [`EscapeSettings::after`]).
+    stalled: Vec<u16>,
+    /// Steps the agent has stood on its goal in a row.
+    settled: Vec<u16>,
+    /// Steps before a stuck agent without a plan is tried again.
+    cooldown: Vec<u16>,
+    /// Members of a plan under way.
+    busy: Vec<bool>,
+    active: Vec<ActiveEscape>,
+    scratch: Box<HostEscapeScratch>,
+    plan: Box<EscapePlan>,
+    step: u64,
+    stats: EscapeStats,
+}
+
+/// A plan under way: the next step to make and where its members should stand before it.
+#[derive(Debug, Clone)]
+struct ActiveEscape {
+    plan: Box<EscapePlan>,
+    step: usize,
+    expected: Vec<Cell>,
+}
+
+impl Escapes {
+    fn new(grid: &HostGrid, goals: &[Cell], settings: EscapeSettings) -> Result<Self, alpha_core::Error> {
+        let n = goals.len();
+        Ok(Escapes {
+            settings,
+            fields: GoalFields::new(grid, goals)?,
+            best: vec![UNREACHABLE; n],
+            stalled: vec![0; n],
+            settled: vec![0; n],
+            cooldown: vec![0; n],
+            busy: vec![false; n],
+            active: Vec::new(),
+            scratch: Box::new(HostEscapeScratch::new()),
+            plan: Box::new(EscapePlan::new()),
+            step: 0,
+            stats: EscapeStats::default(),
+        })
+    }
+
+    fn reset(&mut self) {
+        self.best.fill(UNREACHABLE);
+        self.stalled.fill(0);
+        self.settled.fill(0);
+        self.cooldown.fill(0);
+        self.busy.fill(false);
+        self.active.clear();
+        self.step = 0;
+        self.stats = EscapeStats::default();
+    }
+
+    /// Before a step: ends the plans that are done or broken, plans for the agents that are
+    /// stuck (most stalled first), and gives every member its planned move as its only choice.
+    fn prepare(
+        &mut self,
+        grid: &HostGrid,
+        positions: &[Cell],
+        goals: &[Cell],
+        preferences: &mut [Preferences],
+    ) -> Result<(), alpha_core::Error> {
+        let n = self.busy.len();
+        for len in [positions.len(), goals.len(), preferences.len()] {
+            if len != n {
+                return Err(alpha_core::Error::LengthMismatch { agents: n, got: len });
+            }
+        }
+        let (busy, stalled, stats) = (&mut self.busy, &mut self.stalled, &mut self.stats);
+        self.active.retain(|active| {
+            let members = active.plan.members().iter().map(|&m| usize::from(m));
+            let broken = members
+                .clone()
+                .zip(&active.expected)
+                .any(|(m, expected)| positions[m] != *expected);
+            let done = active.step >= active.plan.steps();
+            if !(broken || done) {
+                return true;
+            }
+            for m in members {
+                busy[m] = false;
+                if done {
+                    stalled[m] = 0;
+                }
+            }
+            if broken {
+                stats.broken += 1;
+            } else {
+                stats.finished += 1;
+            }
+            false
+        });
+
+        let mut stuck: Vec<usize> = (0..n)
+            .filter(|&i| {
+                !self.busy[i]
+                    && self.cooldown[i] == 0
+                    && self.stalled[i] >= self.settings.after
+                    && positions[i] != goals[i]
+            })
+            .collect();
+        stuck.sort_by_key(|&i| (std::cmp::Reverse(self.stalled[i]), i));
+        for agent in stuck {
+            if self.busy[agent] {
+                continue;
+            }
+            let request = EscapeRequest {
+                positions,
+                goals,
+                busy: &self.busy,
+                stuck: agent,
+                stuck_field: self.fields.field(agent).unwrap_or(&[]),
+                radius: self.settings.radius,
+                seed: self.step.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ agent as u64,
+            };
+            match plan_escape(grid, &request, &mut self.scratch, &mut self.plan)? {
+                EscapeOutcome::Planned => {
+                    let expected = self.plan.members().iter().map(|&m| positions[usize::from(m)]).collect();
+                    for &m in self.plan.members() {
+                        self.busy[usize::from(m)] = true;
+                    }
+                    self.active.push(ActiveEscape {
+                        plan: self.plan.clone(),
+                        step: 0,
+                        expected,
+                    });
+                    self.stats.planned += 1;
+                }
+                EscapeOutcome::AtTargets | EscapeOutcome::NoPlan | EscapeOutcome::OutOfMemory => {
+                    self.cooldown[agent] = self.settings.after;
+                    self.stats.unplanned += 1;
+                }
+            }
+        }
+
+        for active in &self.active {
+            let moves = active.plan.moves(active.step).unwrap_or(&[]);
+            for (&m, &action) in active.plan.members().iter().zip(moves) {
+                preferences[usize::from(m)] = [action, Action::Wait, Action::Wait, Action::Wait, Action::Wait];
+            }
+        }
+        Ok(())
+    }
+
+    /// The priorities the PIBT step orders the agents by: PIBT's own, and the highest for the
+    /// members of a plan.
+    fn order(&self, priorities: &[u32], order: &mut [u32]) {
+        order.copy_from_slice(priorities);
+        for (slot, busy) in order.iter_mut().zip(&self.busy) {
+            if *busy {
+                *slot = u32::MAX;
+            }
+        }
+    }
+
+    /// After a step to `next`: moves every plan on, and updates each agent's progress.
+    fn advance(&mut self, grid: &HostGrid, next: &[Cell]) {
+        for active in &mut self.active {
+            let moves = active.plan.moves(active.step).unwrap_or(&[]);
+            for (expected, &action) in active.expected.iter_mut().zip(moves) {
+                *expected = grid.step(*expected, action).unwrap_or(*expected);
+            }
+            active.step += 1;
+            self.stats.steps += 1;
+        }
+        for (agent, cell) in next.iter().enumerate() {
+            let distance = self.fields.distance(grid, agent, *cell);
+            if distance == 0 {
+                self.settled[agent] = self.settled[agent].saturating_add(1);
+                if self.settled[agent] >= self.settings.after {
+                    self.stalled[agent] = 0;
+                }
+            } else {
+                self.settled[agent] = 0;
+            }
+            if distance < self.best[agent] {
+                self.best[agent] = distance;
+                self.stalled[agent] = 0;
+            } else if distance > 0 && !self.busy[agent] {
+                self.stalled[agent] = self.stalled[agent].saturating_add(1);
+            }
+            self.cooldown[agent] = self.cooldown[agent].saturating_sub(1);
+        }
+        self.step += 1;
     }
 }
 

@@ -642,3 +642,65 @@ fn export_writes_a_checkpoints_weights_at_either_precision() {
     let err = fails(&["export", &d("nothing"), "-o", &d("x.blob")]);
     assert!(err.contains("no checkpoint"), "{err}");
 }
+
+#[test]
+fn sim_escape_solves_a_head_on_meeting_on_a_loop_and_needs_the_pibt_shield() {
+    // A loop one cell wide; the two agents meet nose to nose, each with its goal behind the
+    // other (MovingAI scenarios give x = column, y = row).
+    let dir = tempfile::tempdir().unwrap();
+    let rows = [
+        "@@@@@@@@@@@@",
+        "@..........@",
+        "@.@@@@@@@@.@",
+        "@.@@@@@@@@.@",
+        "@.@@@@@@@@.@",
+        "@.@@@@@@@@.@",
+        "@.@@@@@@@@.@",
+        "@..........@",
+        "@@@@@@@@@@@@",
+    ];
+    let map = write(
+        dir.path(),
+        "loop.map",
+        &format!("type octile\nheight 9\nwidth 12\nmap\n{}\n", rows.join("\n")),
+    );
+    let scen = write(
+        dir.path(),
+        "loop.scen",
+        "version 1\n0\tloop.map\t12\t9\t1\t3\t1\t5\t2\n0\tloop.map\t12\t9\t1\t4\t1\t2\t2\n",
+    );
+    let base = [
+        "sim",
+        "--map",
+        &map,
+        "--scen",
+        &scen,
+        "--agents",
+        "2",
+        "--max-steps",
+        "200",
+    ];
+    let mut plain = base.to_vec();
+    plain.extend(["--policy", "pibt"]);
+    assert!(succeeds(&plain).contains("SR 0.000"));
+    let mut escaping = plain.clone();
+    escaping.extend(["--escape", "16"]);
+    let text = succeeds(&escaping);
+    assert!(
+        text.contains("escape after 16 steps within 24 steps") && text.contains("escapes: 1 planned"),
+        "{text}"
+    );
+    assert!(
+        text.contains("SR 1.000") && text.contains("executed collisions 0"),
+        "{text}"
+    );
+
+    let mut unshielded = base.to_vec();
+    unshielded.extend(["--escape", "16"]);
+    let stderr = fails(&unshielded);
+    assert!(stderr.contains("--escape needs the PIBT shield"), "{stderr}");
+    let mut wide = escaping.clone();
+    wide.extend(["--escape-radius", "40"]);
+    let stderr = fails(&wide);
+    assert!(stderr.contains("--escape-radius"), "{stderr}");
+}

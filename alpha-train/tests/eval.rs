@@ -12,6 +12,7 @@ use alpha_train::eval::outputs::{merge, write_instances};
 use alpha_train::eval::run::{EPISODES_FILE, RunOptions, Shard};
 use alpha_train::eval::{EpisodeOutcome, EpisodeRow, LoadedPolicy, PolicySpec, Suite, episodes, run};
 use alpha_train::model;
+use alpha_train::shield::{DEFAULT_ESCAPE_RADIUS, EscapeSettings, Shield};
 
 mod common;
 use common::{fails, maps_dir, succeeds, write};
@@ -631,4 +632,39 @@ fn a_fallback_parses_prints_back_and_is_checked() {
         e.contains("@fallback:random") && e.contains("@fallback:distance"),
         "{e}"
     );
+}
+
+#[test]
+fn an_escape_parses_prints_back_and_is_checked() {
+    let spec = PolicySpec::parse("model:a.blob@escape:12@pibt").unwrap();
+    let PolicySpec::Model(model) = &spec else {
+        panic!("not a model policy: {spec:?}")
+    };
+    assert_eq!(
+        model.escape,
+        Some(EscapeSettings {
+            after: 12,
+            radius: DEFAULT_ESCAPE_RADIUS
+        })
+    );
+    assert_eq!(spec.to_string(), "model:a.blob@int8@greedy@pibt@escape:12");
+    assert_eq!(PolicySpec::parse(&spec.to_string()).unwrap(), spec);
+
+    let pibt = PolicySpec::parse("pibt@escape:16:10").unwrap();
+    assert_eq!(pibt, PolicySpec::PibtEscape(EscapeSettings { after: 16, radius: 10 }));
+    assert_eq!(pibt.to_string(), "pibt@escape:16:10");
+    assert_eq!(pibt.shield(), Some(Shield::Pibt));
+    assert_eq!(PolicySpec::parse("shortest-path@pibt@escape:16:10").unwrap(), pibt);
+
+    for (bad, says) in [
+        ("model:a.blob@escape:12", "@pibt"),
+        ("model:a.blob@veto@escape:12", "@pibt"),
+        ("model:a.blob@pibt@escape:0", "@escape:N"),
+        ("model:a.blob@pibt@escape:8:32", "radius"),
+        ("pibt@escape:x", "@escape:N"),
+        ("pibt@veto", "@escape"),
+    ] {
+        let e = PolicySpec::parse(bad).unwrap_err();
+        assert!(e.contains(bad) && e.contains(says), "{bad}: {e}");
+    }
 }

@@ -495,6 +495,19 @@ fn sim_runs_the_model_policy_at_both_precisions_without_collisions() {
         text.contains("shield pibt, fallback by distance") && text.contains("executed collisions 0"),
         "{text}"
     );
+    // So do escapes, which need the PIBT shield.
+    let mut args = base.to_vec();
+    args.extend(["--shield", "pibt", "--escape", "8"]);
+    let text = succeeds(&args);
+    assert!(
+        text.contains("shield pibt, escape after 8 steps within 24 steps")
+            && text.contains("escapes: ")
+            && text.contains("executed collisions 0"),
+        "{text}"
+    );
+    let mut args = base.to_vec();
+    args.extend(["--escape", "8"]);
+    assert!(fails(&args).contains("--escape needs the PIBT shield"));
     let stderr = fails(&[
         "sim",
         "--map",

@@ -1,4 +1,5 @@
-//! The shields: two convoys meeting head-on deadlock under the veto and pass under PIBT; the
+//! The shields: two convoys meeting head-on deadlock under the veto and pass under PIBT; a
+//! head-on meeting on a one-cell loop that PIBT never resolves, solved by an escape; the
 //! decentralized PIBT step gives the centralized moves on room maps with 16 to 128 agents, and
 //! what its exchange costs (run with `--nocapture` for the table).
 
@@ -7,7 +8,7 @@ use alpha_train::episode::run_episode;
 use alpha_train::generate::{MapKind, generate};
 use alpha_train::instance::{Instance, sample_instance};
 use alpha_train::policy::{GoalFields, Pibt, ShortestPath, shortest_path_preferences};
-use alpha_train::shield::{ExchangeCost, exchange};
+use alpha_train::shield::{EscapeSettings, ExchangeCost, exchange};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -54,6 +55,47 @@ fn two_convoys_head_on_deadlock_under_the_veto_and_pass_under_pibt() {
 }
 
 /// Mean and largest value.
+#[test]
+fn a_head_on_meeting_on_a_one_cell_loop_fails_under_pibt_and_passes_with_an_escape() {
+    // A loop one cell wide, 26 cells round. The two agents meet nose to nose on its left side,
+    // each with its goal two cells behind the other: one has to go the long way round, which
+    // no one-step PIBT ranking ever chooses.
+    let grid = grid_from(&[
+        "@@@@@@@@@@@@",
+        "@..........@",
+        "@.@@@@@@@@.@",
+        "@.@@@@@@@@.@",
+        "@.@@@@@@@@.@",
+        "@.@@@@@@@@.@",
+        "@.@@@@@@@@.@",
+        "@..........@",
+        "@@@@@@@@@@@@",
+    ]);
+    let starts = vec![Cell::new(3, 1), Cell::new(4, 1)];
+    let goals = vec![Cell::new(5, 1), Cell::new(2, 1)];
+    let instance = Instance::new(&grid, starts, goals).unwrap();
+    let limit = 200;
+    let escape = EscapeSettings { after: 16, radius: 24 };
+    for seed in 0..3 {
+        let mut pibt = Pibt::new(&grid, instance.goals(), seed).unwrap();
+        let stuck = run_episode(&grid, &instance, &mut pibt, limit, false).unwrap();
+        assert!(!stuck.metrics.success, "seed {seed}: plain PIBT solved it");
+        assert_eq!(pibt.escape_stats(), None);
+
+        let mut escaping = Pibt::new(&grid, instance.goals(), seed)
+            .unwrap()
+            .with_escape(&grid, escape)
+            .unwrap();
+        let passed = run_episode(&grid, &instance, &mut escaping, limit, false).unwrap();
+        assert!(passed.metrics.success, "seed {seed}: the escape did not solve it");
+        assert_eq!(passed.metrics.executed_collisions, 0);
+        let stats = escaping.escape_stats().unwrap();
+        assert_eq!((stats.planned, stats.broken), (1, 0), "seed {seed}: {stats:?}");
+        // Stuck after 16 steps, then the long way round (at least 13 steps) for one of them.
+        assert!(passed.metrics.makespan > 16 + 13, "{}", passed.metrics.makespan);
+    }
+}
+
 fn mean_max(values: &[usize]) -> (f64, usize) {
     let max = values.iter().copied().max().unwrap_or(0);
     (values.iter().sum::<usize>() as f64 / values.len().max(1) as f64, max)

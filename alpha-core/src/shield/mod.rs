@@ -7,13 +7,16 @@
 //! agents' preference lists, and [`update_priorities`] is PIBT's priority rule.
 //! [`ranked_actions`] makes a learned policy's preference list from its probabilities (CS-PIBT),
 //! and [`distributed`] runs the same step as a message exchange between neighbouring robots
-//! ([`ShieldNode`]). Depends only on [`world`](crate::world).
+//! ([`ShieldNode`]). [`escape`] plans a short joint way out for a group of agents that the
+//! one-step shield leaves stuck. Depends only on [`world`](crate::world).
 
 pub mod distributed;
+pub mod escape;
 pub mod pibt;
 pub mod preferences;
 
 pub use distributed::{MIN_RADIUS, ShieldNode, ShieldRecord};
+pub use escape::{EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, HostEscapeScratch, plan_escape};
 pub use pibt::{
     FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, pibt_step, update_priorities,
 };

@@ -5,6 +5,7 @@ pub mod cell;
 pub mod distance_field;
 pub mod grid;
 pub mod joint_move;
+pub(crate) mod random;
 pub mod valid_actions;
 
 pub use cell::{Action, Cell};

@@ -15,8 +15,8 @@ use alpha_train::instance::{Instance, sample_instance};
 use alpha_train::model;
 use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
 use alpha_train::movingai::{MovingAiMap, Scenario};
-use alpha_train::policy::ShortestPath;
-use alpha_train::shield::Shield;
+use alpha_train::policy::{Pibt, ShortestPath};
+use alpha_train::shield::{DEFAULT_ESCAPE_RADIUS, EscapeSettings, EscapeStats, Shield};
 use alpha_train::sim::{EVALUATION_STEP_LIMIT, Summary};
 use anyhow::{Context, anyhow, bail};
 use clap::ValueEnum;
@@ -114,6 +114,18 @@ pub struct Args {
     /// plain PIBT ranks them). Default policy.
     #[arg(long, value_enum)]
     fallback: Option<FallbackArg>,
+    /// With --policy pibt, or model:FILE under --shield pibt: an agent that has not come closer
+    /// to its goal for this many steps is stuck, and gets an escape plan for itself and the
+    /// agents around it (a small LaCAM search over the cells within --escape-radius steps), which they
+    /// follow with the highest PIBT priority. It solves what one-step PIBT cannot: a head-on
+    /// meeting in a corridor on a loop, goals in the wrong order in a dead end. Default: never.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    escape: Option<u16>,
+    /// With --escape: how far the window the escape plans in reaches from the stuck agent, 1 to
+    /// 31 steps.
+    #[arg(long, requires = "escape", default_value_t = DEFAULT_ESCAPE_RADIUS,
+          value_parser = clap::value_parser!(u16).range(1..=31))]
+    escape_radius: u16,
     /// Step limit of an episode.
     #[arg(long, default_value_t = EVALUATION_STEP_LIMIT, value_parser = parse_count)]
     max_steps: usize,
@@ -203,6 +215,7 @@ impl SimModel {
                 shield: args.shield.unwrap_or(Shield::Veto),
                 patience: args.patience.unwrap_or(0),
                 fallback: args.fallback.map_or(Fallback::Policy, Fallback::from),
+                escape: escape_settings(args),
                 ..ModelSettings::default()
             },
             quantized,
@@ -224,16 +237,52 @@ impl SimModel {
             Fallback::Policy => "",
             Fallback::Distance => ", fallback by distance",
         };
+        let escape = self.settings.escape.map_or_else(String::new, describe_escape);
         format!(
-            "{}{quantized}, {choice}, shield {}{patience}{fallback}",
+            "{}{quantized}, {choice}, shield {}{patience}{fallback}{escape}",
             flag_name(&PrecisionArg::from(self.settings.precision)),
             self.settings.shield
         )
     }
 }
 
+/// The escapes of `--escape` and `--escape-radius`.
+fn escape_settings(args: &Args) -> Option<EscapeSettings> {
+    args.escape.map(|after| EscapeSettings {
+        after,
+        radius: args.escape_radius,
+    })
+}
+
+/// Adds one episode's escape counts to the run's.
+fn add_escapes(total: &mut Option<EscapeStats>, episode: Option<EscapeStats>) {
+    if let Some(e) = episode {
+        let t = total.get_or_insert_with(EscapeStats::default);
+        t.planned += e.planned;
+        t.finished += e.finished;
+        t.broken += e.broken;
+        t.unplanned += e.unplanned;
+        t.steps += e.steps;
+    }
+}
+
+/// The output's words for the escapes.
+fn describe_escape(escape: EscapeSettings) -> String {
+    format!(", escape after {} steps within {} steps", escape.after, escape.radius)
+}
+
 /// Refuses the flags that the chosen policy does not use.
 fn check_flags(args: &Args) -> anyhow::Result<()> {
+    let pibt = match &args.policy {
+        PolicyArg::Model(_) => args.shield == Some(Shield::Pibt),
+        PolicyArg::Builtin(name) => {
+            matches!(name, PolicyName::Pibt)
+                || (matches!(name, PolicyName::ShortestPath) && args.shield == Some(Shield::Pibt))
+        }
+    };
+    if args.escape.is_some() && !pibt {
+        bail!("--escape needs the PIBT shield: --policy pibt, or model:FILE with --shield pibt");
+    }
     match &args.policy {
         PolicyArg::Model(_) => check_time_limit(&policy_name(&args.policy), args.time_limit),
         PolicyArg::Builtin(name) => {
@@ -293,6 +342,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
     let mut labels = Vec::new();
     let mut vetoes = Vec::new();
     let mut failures = Vec::new();
+    let mut escapes: Option<EscapeStats> = None;
     for (k, (label, instance)) in episodes.iter().enumerate() {
         let record = args.record.is_some();
         let (episode, episode_vetoes, failure) = match (&args.policy, &model, &network, &map_features) {
@@ -309,7 +359,17 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
                 .with_context(|| label.clone())?;
                 let episode =
                     run_episode(&grid, instance, &mut policy, args.max_steps, record).with_context(|| label.clone())?;
+                add_escapes(&mut escapes, policy.escape_stats());
                 (episode, Some(policy.vetoes()), None)
+            }
+            (PolicyArg::Builtin(_), ..) if args.escape.is_some() => {
+                let escape = escape_settings(&args).context("internal error: no escape settings")?;
+                let mut policy = Pibt::new(&grid, instance.goals(), args.seed.wrapping_add(k as u64))
+                    .and_then(|p| p.with_escape(&grid, escape))?;
+                let episode =
+                    run_episode(&grid, instance, &mut policy, args.max_steps, record).with_context(|| label.clone())?;
+                add_escapes(&mut escapes, policy.escape_stats());
+                (episode, None, None)
             }
             (PolicyArg::Builtin(PolicyName::ShortestPath), ..) if args.shield == Some(Shield::Veto) => {
                 let mut policy = ShortestPath::with_veto(&grid, instance.goals())?;
@@ -384,14 +444,18 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
                 "summary": summary,
                 "vetoes": total_vetoes,
                 "planner_failures": total_failures,
+                "escapes": escapes,
                 "episodes": episodes,
             }))?
         );
     } else {
-        let how = match (&model, args.shield) {
-            (Some(m), _) => format!(" ({})", m.describe()),
-            (None, Some(shield)) => format!(" (shield {shield})"),
-            (None, None) => String::new(),
+        let how = match (&model, args.shield, escape_settings(&args)) {
+            (Some(m), ..) => format!(" ({})", m.describe()),
+            (None, Some(shield), escape) => {
+                format!(" (shield {shield}{})", escape.map_or_else(String::new, describe_escape))
+            }
+            (None, None, Some(escape)) => format!(" ({})", &describe_escape(escape)[2..]),
+            (None, None, None) => String::new(),
         };
         outln!(
             out,
@@ -402,6 +466,17 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
             summary.episodes,
             args.max_steps
         );
+        if let Some(e) = escapes {
+            outln!(
+                out,
+                "escapes: {} planned, {} carried out, {} broken off, {} stuck agents without a plan, {} plan steps",
+                e.planned,
+                e.finished,
+                e.broken,
+                e.unplanned,
+                e.steps
+            );
+        }
         for (l, f) in labels.iter().zip(&failures) {
             if let Some(f) = f {
                 outln!(out, "{l}: the planner failed: {}; every agent waited", f.describe());

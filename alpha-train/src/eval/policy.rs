@@ -12,7 +12,7 @@ use alpha_core::robot::{ActionChoice, Fallback};
 use serde::{Deserialize, Serialize};
 
 use crate::model::{self, ModelError};
-use crate::shield::Shield;
+use crate::shield::{DEFAULT_ESCAPE_RADIUS, EscapeSettings, Shield};
 
 /// A planner whose plan an `expert:` policy executes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -73,6 +73,8 @@ pub struct ModelSpec {
     /// Cells of the shortest path an intent record summarises: the horizon the model was
     /// trained with (default [`DEFAULT_INTENT_HORIZON`]).
     pub horizon: usize,
+    /// Under the PIBT shield: plan escapes for stuck robots ([`crate::shield::PibtShield::with_escape`]).
+    pub escape: Option<EscapeSettings>,
 }
 
 /// One `--policy` of `alpha eval`.
@@ -82,6 +84,9 @@ pub enum PolicySpec {
     /// stops collisions), `veto` (a blocked agent waits) or `pibt` (plain PIBT with
     /// shortest-path preferences, spelled `pibt`).
     ShortestPath(Shield),
+    /// Plain PIBT that plans escapes for stuck agents ([`crate::shield::PibtShield::with_escape`]),
+    /// spelled `pibt@escape:N` or `pibt@escape:N:R`.
+    PibtEscape(EscapeSettings),
     /// Execute an expert planner's plan, solved first within the time limit.
     Expert(Expert),
     /// The learned policy.
@@ -89,9 +94,10 @@ pub enum PolicySpec {
 }
 
 /// The `--policy` values, for messages.
-pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt, expert:lacam, expert:lacam-star, \
-     expert:lacam-lns, expert:odrm or \
-     model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N][@fallback:distance][@horizon:N]";
+pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt[@escape:N[:R]], expert:lacam, \
+     expert:lacam-star, expert:lacam-lns, expert:odrm or \
+     model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N][@fallback:distance]\
+     [@escape:N[:R]][@horizon:N]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
@@ -102,10 +108,21 @@ impl PolicySpec {
     /// goal for N steps ranks its actions by distance until it reaches its goal; default 0,
     /// never), `@fallback:distance` (the actions after the policy's choice ranked by distance,
     /// as plain PIBT ranks them, instead of by probability: `@fallback:policy`, the default),
-    /// and `@horizon:N` (the intent horizon the model was trained with, default
-    /// [`DEFAULT_INTENT_HORIZON`]). `shortest-path` takes a shield too (default none);
-    /// `shortest-path@pibt` is `pibt`.
+    /// `@escape:N` or `@escape:N:R` (with `@pibt`: a robot that has not come closer to its goal
+    /// for N steps gets an escape plan for itself and the robots within R steps, default
+    /// [`DEFAULT_ESCAPE_RADIUS`]), and `@horizon:N` (the intent horizon the model was trained
+    /// with, default [`DEFAULT_INTENT_HORIZON`]). `shortest-path` takes a shield too (default
+    /// none); `shortest-path@pibt` is `pibt`, and `pibt@escape:N[:R]` is plain PIBT with escapes.
     pub fn parse(s: &str) -> Result<PolicySpec, String> {
+        if let Some(option) = s
+            .strip_prefix("pibt@")
+            .or_else(|| s.strip_prefix("shortest-path@pibt@"))
+        {
+            if option.starts_with("escape:") {
+                return Ok(PolicySpec::PibtEscape(parse_escape(s, option)?));
+            }
+            return Err(format!("'{s}': pibt takes only @escape:N[:R]"));
+        }
         match s {
             "shortest-path" | "shortest-path@none" => return Ok(PolicySpec::ShortestPath(Shield::None)),
             "shortest-path@veto" => return Ok(PolicySpec::ShortestPath(Shield::Veto)),
@@ -127,6 +144,7 @@ impl PolicySpec {
             patience: 0,
             fallback: Fallback::Policy,
             horizon: DEFAULT_INTENT_HORIZON,
+            escape: None,
         };
         // Options are taken from the end, so that a file name may itself hold an `@`.
         let mut path = rest;
@@ -143,6 +161,7 @@ impl PolicySpec {
                     None if option.starts_with("patience:") => spec.patience = parse_patience(s, option)?,
                     None if option.starts_with("horizon:") => spec.horizon = parse_horizon(s, option)?,
                     None if option.starts_with("fallback:") => spec.fallback = parse_fallback(s, option)?,
+                    None if option.starts_with("escape:") => spec.escape = Some(parse_escape(s, option)?),
                     None if option.is_empty() || head.is_empty() => {
                         return Err(format!("'{s}': '@{option}' is not a model option ({POLICY_HELP})"));
                     }
@@ -153,6 +172,9 @@ impl PolicySpec {
         }
         if path.is_empty() {
             return Err(format!("'{s}': model: needs a blob file, e.g. model:alpha.blob@int8"));
+        }
+        if spec.escape.is_some() && spec.shield != Shield::Pibt {
+            return Err(format!("'{s}': @escape needs the PIBT shield: add @pibt"));
         }
         spec.path = PathBuf::from(path);
         Ok(PolicySpec::Model(spec))
@@ -167,6 +189,7 @@ impl PolicySpec {
     pub fn shield(&self) -> Option<Shield> {
         match self {
             PolicySpec::ShortestPath(shield) => Some(*shield),
+            PolicySpec::PibtEscape(_) => Some(Shield::Pibt),
             PolicySpec::Model(m) => Some(m.shield),
             PolicySpec::Expert(_) => None,
         }
@@ -218,6 +241,36 @@ fn parse_fallback(policy: &str, option: &str) -> Result<Fallback, String> {
     }
 }
 
+/// Parses the `escape:N` or `escape:N:R` option of the policy `policy`: N steps from 1, a
+/// radius R from 1 to [`MAX_ESCAPE_RADIUS`](alpha_core::shield::escape::MAX_ESCAPE_RADIUS)
+/// (default [`DEFAULT_ESCAPE_RADIUS`]).
+fn parse_escape(policy: &str, option: &str) -> Result<EscapeSettings, String> {
+    let value = option.trim_start_matches("escape:");
+    let (after, radius) = value.split_once(':').unwrap_or((value, ""));
+    let after =
+        after.parse().ok().filter(|n: &u16| *n > 0).ok_or_else(|| {
+            format!("'{policy}': @escape:N needs a whole number of steps from 1 to 65535, not '{after}'")
+        })?;
+    let max = alpha_core::shield::escape::MAX_ESCAPE_RADIUS;
+    let radius = match radius {
+        "" => DEFAULT_ESCAPE_RADIUS,
+        r => r
+            .parse()
+            .ok()
+            .filter(|n: &u16| (1..=max).contains(n))
+            .ok_or_else(|| format!("'{policy}': @escape:N:R needs a radius R from 1 to {max} steps, not '{r}'"))?,
+    };
+    Ok(EscapeSettings { after, radius })
+}
+
+/// `@escape:N`, or `@escape:N:R` when R is not the default: the spelling of [`parse_escape`].
+fn escape_suffix(escape: EscapeSettings) -> String {
+    match escape.radius {
+        DEFAULT_ESCAPE_RADIUS => format!("@escape:{}", escape.after),
+        radius => format!("@escape:{}:{radius}", escape.after),
+    }
+}
+
 /// Parses the `patience:N` option of the policy `policy`: N steps, at least 1.
 fn parse_patience(policy: &str, option: &str) -> Result<u16, String> {
     let steps = option.trim_start_matches("patience:");
@@ -235,6 +288,7 @@ impl fmt::Display for PolicySpec {
             PolicySpec::ShortestPath(Shield::None) => f.write_str("shortest-path"),
             PolicySpec::ShortestPath(Shield::Veto) => f.write_str("shortest-path@veto"),
             PolicySpec::ShortestPath(Shield::Pibt) => f.write_str("pibt"),
+            PolicySpec::PibtEscape(escape) => write!(f, "pibt{}", escape_suffix(*escape)),
             PolicySpec::Expert(e) => write!(f, "expert:{}", e.as_str()),
             PolicySpec::Model(m) => {
                 let precision = match m.precision {
@@ -253,6 +307,9 @@ impl fmt::Display for PolicySpec {
                 }
                 if m.fallback == Fallback::Distance {
                     f.write_str("@fallback:distance")?;
+                }
+                if let Some(escape) = m.escape {
+                    f.write_str(&escape_suffix(escape))?;
                 }
                 if m.horizon != DEFAULT_INTENT_HORIZON {
                     write!(f, "@horizon:{}", m.horizon)?;

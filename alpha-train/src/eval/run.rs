@@ -23,7 +23,7 @@ use crate::file::{self, FileError};
 use crate::instance::Instance;
 use crate::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
 use crate::policy::{GoalFields, Pibt, Policy, ShortestPath, Stay};
-use crate::shield::Shield;
+use crate::shield::{EscapeStats, Shield};
 use crate::sim::EpisodeMetrics;
 
 /// `episodes.csv` in a run's folder.
@@ -420,6 +420,14 @@ fn run_job(
             let episode = episode(&grid, &instance, &mut p, limit, record).map_err(episode_error)?;
             Some((episode, 0, p.shield_time()))
         }
+        PolicySpec::PibtEscape(escape) => {
+            let mut p = Pibt::new(&grid, instance.goals(), spec.index as u64)
+                .and_then(|p| p.with_escape(&grid, *escape))
+                .map_err(|e| episode_error(e.into()))?;
+            let episode = episode(&grid, &instance, &mut p, limit, record).map_err(episode_error)?;
+            row.note = escape_note(p.escape_stats());
+            Some((episode, 0, p.shield_time()))
+        }
         PolicySpec::ShortestPath(shield) => {
             let mut p = match shield {
                 Shield::Veto => ShortestPath::with_veto(&grid, instance.goals()),
@@ -467,6 +475,7 @@ fn run_job(
                     patience: model.patience,
                     fallback: model.fallback,
                     horizon: model.horizon,
+                    escape: model.escape,
                 };
                 let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count(), network.needs_full_layers());
                 let mut p = ModelPolicy::new(
@@ -479,6 +488,7 @@ fn run_job(
                 )
                 .map_err(|e| episode_error(e.into()))?;
                 let episode = episode(&grid, &instance, &mut p, limit, record).map_err(episode_error)?;
+                row.note = escape_note(p.escape_stats());
                 Some((episode, p.vetoes(), p.shield_time()))
             }
         },
@@ -534,6 +544,16 @@ pub struct Recorded {
     pub steps: Vec<RecordedStep>,
     /// The episode's metrics.
     pub metrics: EpisodeMetrics,
+}
+
+/// The episodes table's note on a shield's escapes: empty without escapes.
+fn escape_note(stats: Option<EscapeStats>) -> String {
+    stats.map_or_else(String::new, |s| {
+        format!(
+            "escapes: {} planned, {} finished, {} broken, {} unplanned, {} plan steps",
+            s.planned, s.finished, s.broken, s.unplanned, s.steps
+        )
+    })
 }
 
 /// [`run_episode`] with its error as `anyhow`.

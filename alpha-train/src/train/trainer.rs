@@ -1045,6 +1045,7 @@ pub(super) fn validate(
             patience: 0,
             fallback: Fallback::Policy,
             horizon,
+            escape: None,
         }),
         Duration::ZERO,
     )?;
