@@ -146,9 +146,11 @@ fn the_group_is_the_nearest_agents_inside_the_window_and_never_a_busy_one() {
     let busy = [false, false, true, false, false];
     let (outcome, plan) = plan(&grid, &positions, &goals, &busy, 0, 2, 5);
     assert_eq!(outcome, EscapeOutcome::Planned);
-    assert_eq!(plan.members(), [0, 1, 3]);
-    // Agents 0 and 3 have their goals inside the window; agent 1's lies outside: it comes back.
-    assert_eq!(plan.targets(), [goals[0], positions[1], goals[3]]);
+    // The first group tried is agent 0 and its nearest neighbour, which suffices here; a
+    // larger one would add agent 3 (two steps away), never the busy agent 2 or agent 4 outside.
+    assert_eq!(plan.members(), [0, 1]);
+    // Agent 0's goal lies inside the window; agent 1's lies outside: it comes back.
+    assert_eq!(plan.targets(), [goals[0], positions[1]]);
     let end = execute(&grid, &positions, &plan);
     assert_eq!(members_at(&plan, &end), plan.targets());
 }

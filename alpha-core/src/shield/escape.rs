@@ -9,9 +9,10 @@
 //! 1. **The window**: the free cells within `radius` steps of the stuck agent (a ball of the
 //!    map's shortest paths, inside the square of side `2 × radius + 1` around it), so that a
 //!    corridor and the way round its loop fit in one window.
-//! 2. **The group**: the stuck agent and the agents in the window nearest to it (in steps), up
-//!    to [`ESCAPE_AGENTS`] in all; every other agent in the window, and every agent the caller
-//!    marks busy, is an obstacle where it stands.
+//! 2. **The group**: the stuck agent and the agents in the window nearest to it (in steps):
+//!    2, 4, 8 and then [`ESCAPE_AGENTS`] in all ([`GROUP_SIZES`]), one search each until one
+//!    finds a plan; every other agent in the window, and every agent the caller marks busy, is
+//!    an obstacle where it stands.
 //! 3. **The targets**: a member whose goal lies free in the window goes to its goal. The stuck
 //!    agent whose goal lies outside goes to the window cell nearest to its goal (by the
 //!    caller's distance field). Every other member comes back to the cell it stands on, or, if
@@ -19,7 +20,9 @@
 //! 4. **The search**: LaCAM (Okumura, "LaCAM: Search-Based Algorithm for Quick Multi-Agent
 //!    Pathfinding", AAAI-23), written from the paper: a depth-first search over the group's
 //!    configurations whose successors come from one [`pibt_step`] on the window under the
-//!    constraints of a lazily grown constraint tree. It is complete within its memory: if the
+//!    constraints of a lazily grown constraint tree. A successor already known goes back on top
+//!    of the open stack, as in LaCAM\* (IJCAI-23), so the search goes on from there instead of
+//!    digging deeper into one node's constraints. It is complete within its memory: if the
 //!    window problem has a solution and the scratch holds the search, it finds one.
 //!
 //! The result is an [`EscapePlan`]: the members' moves, one joint move a step, every step free
@@ -30,9 +33,9 @@
 //! # Memory
 //! [`EscapeScratch`]`<NODES, CONSTRAINTS>` holds the window (one distance field a member over
 //! the largest window of 63 × 63 cells, the PIBT table and scratch: about 150 KiB), `NODES`
-//! search nodes (96 bytes each, open stack included) and `CONSTRAINTS` constraint nodes and
-//! hash slots (16 bytes each). [`HostEscapeScratch`] (2048 nodes, 8192 constraints) is about
-//! 470 KiB.
+//! search nodes (92 bytes each) and `CONSTRAINTS` constraint nodes, hash slots and open-stack
+//! entries (20 bytes each). [`HostEscapeScratch`] (2048 nodes, 8192 constraints) is about
+//! 500 KiB.
 
 use crate::error::Error;
 use crate::shield::pibt::{PibtScratch, PibtSlot, Preferences, pibt_step};
@@ -47,6 +50,10 @@ pub const ESCAPE_AGENTS: usize = 16;
 
 /// Largest window radius, in steps: the window lies inside a square of at most 63 × 63 cells.
 pub const MAX_ESCAPE_RADIUS: u16 = 31;
+
+/// The group sizes [`plan_escape`] tries in turn, the first plan winning: a small group
+/// searches fast, a larger one can move more of the agents in the way.
+pub const GROUP_SIZES: [usize; 4] = [2, 4, 8, ESCAPE_AGENTS];
 
 /// Longest plan, in steps. A plan is `ESCAPE_AGENTS` bytes a step: 2 KiB.
 pub const MAX_PLAN_STEPS: usize = 128;
@@ -208,10 +215,10 @@ pub struct EscapeScratch<const NODES: usize, const CONSTRAINTS: usize> {
     constraints: [Constraint; CONSTRAINTS],
     constraint_count: usize,
     table: [u32; CONSTRAINTS],
-    open: [u32; NODES],
+    open: [u32; CONSTRAINTS],
 }
 
-/// The host's escape scratch: 2048 nodes, 8192 constraints (about 470 KiB).
+/// The host's escape scratch: 2048 nodes, 8192 constraints (about 500 KiB).
 pub type HostEscapeScratch = EscapeScratch<2048, 8192>;
 
 impl<const NODES: usize, const CONSTRAINTS: usize> EscapeScratch<NODES, CONSTRAINTS> {
@@ -227,7 +234,7 @@ impl<const NODES: usize, const CONSTRAINTS: usize> EscapeScratch<NODES, CONSTRAI
             constraints: [Constraint::EMPTY; CONSTRAINTS],
             constraint_count: 0,
             table: [NONE; CONSTRAINTS],
-            open: [0; NODES],
+            open: [0; CONSTRAINTS],
         }
     }
 }
@@ -292,8 +299,11 @@ impl Window {
 /// group, the targets and the search). On [`EscapeOutcome::Planned`] the plan is in `plan`;
 /// otherwise `plan` holds no meaningful values.
 ///
-/// Cost: the window's set-up is O(team + window cells × members); the search makes at most one
-/// [`pibt_step`] over the members per constraint node, `CONSTRAINTS` in all.
+/// Cost: per group size of [`GROUP_SIZES`] tried, the window's set-up is O(team + window cells
+/// × members) and the search makes at most one [`pibt_step`] over the members per constraint
+/// node, `CONSTRAINTS` in all. A search that fails spends its whole budget (with
+/// [`HostEscapeScratch`] on the host: 4.5 ms for three agents on a one-cell loop, which no plan
+/// can reorder), so callers wait before they try the same agent again.
 ///
 /// Errors: slices of another length than `positions`, `stuck` outside the team, a `stuck_field`
 /// shorter than the map, a radius above [`MAX_ESCAPE_RADIUS`], a scratch whose `CONSTRAINTS` is
@@ -341,8 +351,26 @@ pub fn plan_escape<const W: usize, const NODES: usize, const CONSTRAINTS: usize>
             "escape scratch: CONSTRAINTS must be a power of two of at least 2 × NODES",
         ));
     }
-    let mut window = open_window(grid, request, scratch)?;
-    if !assign_targets(grid, &mut window, request, scratch)? {
+    let mut outcome = EscapeOutcome::NoPlan;
+    for size in GROUP_SIZES {
+        let (mut window, reachable) = open_window(grid, request, size, scratch)?;
+        outcome = attempt(grid, &mut window, request, scratch, plan)?;
+        if outcome == EscapeOutcome::Planned || window.count > reachable {
+            break;
+        }
+    }
+    Ok(outcome)
+}
+
+/// One search of [`plan_escape`] with the group of `window`.
+fn attempt<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
+    grid: &Grid<W>,
+    window: &mut Window,
+    request: &EscapeRequest<'_>,
+    scratch: &mut EscapeScratch<NODES, CONSTRAINTS>,
+    plan: &mut EscapePlan,
+) -> Result<EscapeOutcome, Error> {
+    if !assign_targets(grid, window, request, scratch)? {
         return Ok(EscapeOutcome::NoPlan);
     }
     for j in 0..window.count {
@@ -355,7 +383,7 @@ pub fn plan_escape<const W: usize, const NODES: usize, const CONSTRAINTS: usize>
     if window.start[..window.count] == window.targets[..window.count] {
         return Ok(EscapeOutcome::AtTargets);
     }
-    search(&window, request.seed, scratch, plan)
+    search(window, request.seed, scratch, plan)
 }
 
 /// The checks of [`plan_escape`] on the request alone.
@@ -381,14 +409,16 @@ fn check_request<const W: usize>(grid: &Grid<W>, request: &EscapeRequest<'_>) ->
     Ok(())
 }
 
-/// The window around the stuck agent, its group (the stuck agent first, then the nearest
-/// others in steps, ties by index) and their cells; targets are not set yet. Uses the first
-/// field of `scratch` for the stuck agent's distances.
+/// The window around the stuck agent, its group of at most `size` (the stuck agent first, then
+/// the nearest others in steps, ties by index) and their cells, and how many others could have
+/// joined; targets are not set yet. Uses the first field of `scratch` for the stuck agent's
+/// distances.
 fn open_window<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
     grid: &Grid<W>,
     request: &EscapeRequest<'_>,
+    size: usize,
     scratch: &mut EscapeScratch<NODES, CONSTRAINTS>,
-) -> Result<Window, Error> {
+) -> Result<(Window, usize), Error> {
     let here = request.positions[request.stuck];
     grid.index(here)?;
     let radius = usize::from(request.radius);
@@ -424,7 +454,8 @@ fn open_window<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
 
     // The nearest others, kept sorted by (steps, index).
     let mut nearest = [(0u16, 0u16); ESCAPE_AGENTS - 1];
-    let mut found = 0;
+    let keep = size.clamp(1, ESCAPE_AGENTS) - 1;
+    let (mut found, mut reachable) = (0, 0);
     for (agent, (&cell, &busy)) in request.positions.iter().zip(request.busy).enumerate() {
         let Some(local) = window.local(cell).filter(|l| window.grid.is_free(*l)) else {
             continue;
@@ -436,7 +467,11 @@ fn open_window<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
         // a larger index is simply never a member.
         let Ok(agent) = u16::try_from(agent) else { continue };
         let key = (reach[window.grid.index(local)?], agent);
-        if found < nearest.len() {
+        reachable += 1;
+        if keep == 0 {
+            continue;
+        }
+        if found < keep {
             nearest[found] = key;
             found += 1;
         } else if key < nearest[found - 1] {
@@ -471,7 +506,7 @@ fn open_window<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
         }
         window.start[j] = window.index(local)?;
     }
-    Ok(window)
+    Ok((window, reachable))
 }
 
 /// Sets every member's target (see the [module](self)). `false` when some member gets none (no
@@ -605,7 +640,15 @@ fn search<const NODES: usize, const CONSTRAINTS: usize>(
         let Some(config) = successor(window, node, constraint, &mut rng, scratch)? else {
             continue;
         };
-        if scratch.find(&config, k).is_some() {
+        if let Some(known) = scratch.find(&config, k) {
+            // Go on from the known configuration (as LaCAM* does): its constraint tree grows on.
+            if known as usize != node {
+                let Some(slot) = scratch.open.get_mut(open_len) else {
+                    return Ok(EscapeOutcome::OutOfMemory);
+                };
+                *slot = known;
+                open_len += 1;
+            }
             continue;
         }
         let parent = &scratch.nodes[node];
@@ -623,8 +666,10 @@ fn search<const NODES: usize, const CONSTRAINTS: usize>(
         if config[..k] == window.targets[..k] {
             return write_plan(window, child, scratch, plan);
         }
-        // Every node enters the open stack once: it never holds more than NODES entries.
-        scratch.open[open_len] = child;
+        let Some(slot) = scratch.open.get_mut(open_len) else {
+            return Ok(EscapeOutcome::OutOfMemory);
+        };
+        *slot = child;
         open_len += 1;
     }
     Ok(EscapeOutcome::NoPlan)
