@@ -103,7 +103,10 @@ struct RunArgs {
     #[command(flatten)]
     suite: SuiteArgs,
     /// A policy to evaluate; repeat for a row per policy: shortest-path (optionally @veto, or
-    /// @pibt, which is pibt), pibt (plain PIBT), expert:lacam, expert:lacam-star,
+    /// @pibt, which is pibt), pibt (plain PIBT), pibt@escape:N or pibt@escape:N:R (plain PIBT
+    /// that plans escapes: an agent that has not come closer to its goal for N steps gets a
+    /// short LaCAM plan for itself and its neighbours within R steps, default 24, which they
+    /// follow first), expert:lacam, expert:lacam-star,
     /// expert:lacam-lns, expert:odrm, or model:FILE with options @f32 / @int8 (default int8),
     /// @greedy / @sampled:SEED or @sampled:SEED:T (the logits divided by the temperature T
     /// before the draw, default 1; below 1 closer to greedy; default greedy) and the shield:
@@ -114,9 +117,9 @@ struct RunArgs {
     /// still off its goal for N steps ranks its actions by distance, as plain PIBT, until it
     /// reaches its goal; default never), @fallback:distance (under @pibt, the actions after the
     /// policy's choice ranked by distance, as plain PIBT, instead of by probability; default
-    /// @fallback:policy) and @horizon:N (the intent horizon the model was trained
-    /// with, the `horizon` of its training configuration; default 10), e.g.
-    /// model:alpha.blob@f32@pibt@patience:3.
+    /// @fallback:policy), @escape:N or @escape:N:R (under @pibt, escapes as for pibt) and
+    /// @horizon:N (the intent horizon the model was trained with, the `horizon` of its
+    /// training configuration; default 10), e.g. model:alpha.blob@f32@pibt@patience:3.
     #[arg(long, required = true, value_parser = PolicySpec::parse)]
     policy: Vec<PolicySpec>,
     /// Planning time limit of each expert: policy, per episode (default 10s); a timeout is a
