@@ -4,7 +4,7 @@
 use std::path::Path;
 
 mod common;
-use common::{alpha, fails, succeeds, write};
+use common::{ONE_CELL_LOOP, alpha, fails, succeeds, write};
 
 const MAP: &str = "type octile\nheight 3\nwidth 4\nmap\n....\n.@@.\n....\n";
 
@@ -648,21 +648,10 @@ fn sim_escape_solves_a_head_on_meeting_on_a_loop_and_needs_the_pibt_shield() {
     // A loop one cell wide; the two agents meet nose to nose, each with its goal behind the
     // other (MovingAI scenarios give x = column, y = row).
     let dir = tempfile::tempdir().unwrap();
-    let rows = [
-        "@@@@@@@@@@@@",
-        "@..........@",
-        "@.@@@@@@@@.@",
-        "@.@@@@@@@@.@",
-        "@.@@@@@@@@.@",
-        "@.@@@@@@@@.@",
-        "@.@@@@@@@@.@",
-        "@..........@",
-        "@@@@@@@@@@@@",
-    ];
     let map = write(
         dir.path(),
         "loop.map",
-        &format!("type octile\nheight 9\nwidth 12\nmap\n{}\n", rows.join("\n")),
+        &format!("type octile\nheight 9\nwidth 12\nmap\n{}\n", ONE_CELL_LOOP.join("\n")),
     );
     let scen = write(
         dir.path(),

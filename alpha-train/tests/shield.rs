@@ -13,7 +13,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 mod common;
-use common::grid_from;
+use common::{ONE_CELL_LOOP, grid_from};
 
 #[test]
 fn two_convoys_head_on_deadlock_under_the_veto_and_pass_under_pibt() {
@@ -60,17 +60,7 @@ fn a_head_on_meeting_on_a_one_cell_loop_fails_under_pibt_and_passes_with_an_esca
     // A loop one cell wide, 26 cells round. The two agents meet nose to nose on its left side,
     // each with its goal two cells behind the other: one has to go the long way round, which
     // no one-step PIBT ranking ever chooses.
-    let grid = grid_from(&[
-        "@@@@@@@@@@@@",
-        "@..........@",
-        "@.@@@@@@@@.@",
-        "@.@@@@@@@@.@",
-        "@.@@@@@@@@.@",
-        "@.@@@@@@@@.@",
-        "@.@@@@@@@@.@",
-        "@..........@",
-        "@@@@@@@@@@@@",
-    ]);
+    let grid = grid_from(&ONE_CELL_LOOP);
     let starts = vec![Cell::new(3, 1), Cell::new(4, 1)];
     let goals = vec![Cell::new(5, 1), Cell::new(2, 1)];
     let instance = Instance::new(&grid, starts, goals).unwrap();

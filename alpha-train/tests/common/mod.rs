@@ -71,6 +71,20 @@ pub fn maps_dir() -> PathBuf {
     dir
 }
 
+/// A loop one cell wide round a block, 26 cells round: two agents meeting nose to nose on it
+/// can pass only if one goes the long way round (the escape tests).
+pub const ONE_CELL_LOOP: [&str; 9] = [
+    "@@@@@@@@@@@@",
+    "@..........@",
+    "@.@@@@@@@@.@",
+    "@.@@@@@@@@.@",
+    "@.@@@@@@@@.@",
+    "@.@@@@@@@@.@",
+    "@.@@@@@@@@.@",
+    "@..........@",
+    "@@@@@@@@@@@@",
+];
+
 /// A grid from rows of tile characters, row 0 first: `@` is an obstacle, any other character
 /// is free. Every row must be as long as the first.
 pub fn grid_from(rows: &[&str]) -> HostGrid {
