@@ -3,11 +3,18 @@
 //! scenario 1, in a mid-episode state: the positions and priorities after 30 steps of the `pibt`
 //! policy, and the agents' shortest-path preferences there. Throughput is in agent-steps.
 //!
+//! And one escape search (`plan_escape`, set-up included) on a loop one cell wide: two agents
+//! meeting head-on, which it plans round, and three whose order on the loop no plan can change,
+//! which it searches to the end of its memory (what a failed search costs).
+//!
 //! `cargo bench -p alpha-train --bench shield -- --warm-up-time 1 --measurement-time 3`
 
 use std::hint::black_box;
 
-use alpha_core::{Action, HostPibtScratch, PibtSlot, Preferences, pibt_step};
+use alpha_core::{
+    Action, Cell, EscapeOutcome, EscapePlan, EscapeRequest, HostEscapeScratch, HostGrid, HostPibtScratch, PibtSlot,
+    Preferences, pibt_step, plan_escape,
+};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{GoalFields, Pibt, Policy, shortest_path_preferences};
 use alpha_train::sim::Simulator;
@@ -69,5 +76,61 @@ fn shield(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, shield);
+fn escape(c: &mut Criterion) {
+    let grid = HostGrid::from_rows(&[
+        "@@@@@@@@@@@@",
+        "@..........@",
+        "@.@@@@@@@@.@",
+        "@.@@@@@@@@.@",
+        "@.@@@@@@@@.@",
+        "@.@@@@@@@@.@",
+        "@.@@@@@@@@.@",
+        "@..........@",
+        "@@@@@@@@@@@@",
+    ])
+    .unwrap();
+    let head_on = (
+        vec![Cell::new(3, 1), Cell::new(4, 1)],
+        vec![Cell::new(5, 1), Cell::new(2, 1)],
+        EscapeOutcome::Planned,
+    );
+    let reordered = (
+        vec![Cell::new(3, 1), Cell::new(4, 1), Cell::new(1, 5)],
+        vec![Cell::new(5, 1), Cell::new(2, 1), Cell::new(1, 1)],
+        EscapeOutcome::OutOfMemory,
+    );
+    let mut scratch = Box::new(HostEscapeScratch::new());
+    let mut plan = Box::new(EscapePlan::new());
+    let mut group = c.benchmark_group("escape");
+    for (name, (positions, goals, expected)) in [("head_on_2_agents", head_on), ("reordered_3_agents", reordered)] {
+        let fields = GoalFields::new(&grid, &goals).unwrap();
+        let busy = vec![false; positions.len()];
+        let request = EscapeRequest {
+            positions: &positions,
+            goals: &goals,
+            busy: &busy,
+            stuck: 0,
+            stuck_field: fields.field(0).unwrap(),
+            radius: 24,
+            seed: 1,
+        };
+        let outcome = plan_escape(&grid, &request, &mut scratch, &mut plan).unwrap();
+        assert_eq!(outcome, expected, "{name}");
+        let steps = if outcome == EscapeOutcome::Planned {
+            plan.steps()
+        } else {
+            0
+        };
+        println!(
+            "{name}: {outcome:?}, {} nodes, {steps} plan steps",
+            scratch.nodes_used()
+        );
+        group.bench_function(format!("plan_escape_one_cell_loop_{name}"), |b| {
+            b.iter(|| plan_escape(&grid, black_box(&request), &mut scratch, &mut plan).unwrap())
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, shield, escape);
 criterion_main!(benches);
