@@ -3,7 +3,8 @@
 //! scenario 1, in a mid-episode state: the positions and priorities after 30 steps of the `pibt`
 //! policy, and the agents' shortest-path preferences there. Throughput is in agent-steps.
 //!
-//! And one escape search (`plan_escape`, set-up included) on a loop one cell wide: two agents
+//! And one escape search (`plan_escape`, set-up included) on a loop one cell wide
+//! (`fixtures/maps/one-cell-loop.map`): two agents
 //! meeting head-on, which it plans round, and three whose order on the loop no plan can change,
 //! which it searches to the end of its memory (what a failed search costs).
 //!
@@ -12,8 +13,8 @@
 use std::hint::black_box;
 
 use alpha_core::{
-    Action, Cell, EscapeOutcome, EscapePlan, EscapeRequest, HostEscapeScratch, HostGrid, HostPibtScratch, PibtSlot,
-    Preferences, pibt_step, plan_escape,
+    Action, Cell, EscapeOutcome, EscapePlan, EscapeRequest, HostEscapeScratch, HostPibtScratch, PibtSlot, Preferences,
+    pibt_step, plan_escape,
 };
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{GoalFields, Pibt, Policy, shortest_path_preferences};
@@ -77,18 +78,10 @@ fn shield(c: &mut Criterion) {
 }
 
 fn escape(c: &mut Criterion) {
-    let grid = HostGrid::from_rows(&[
-        "@@@@@@@@@@@@",
-        "@..........@",
-        "@.@@@@@@@@.@",
-        "@.@@@@@@@@.@",
-        "@.@@@@@@@@.@",
-        "@.@@@@@@@@.@",
-        "@.@@@@@@@@.@",
-        "@..........@",
-        "@@@@@@@@@@@@",
-    ])
-    .unwrap();
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures");
+    let grid = MovingAiMap::read(format!("{dir}/maps/one-cell-loop.map").as_ref())
+        .and_then(|m| m.grid())
+        .unwrap();
     let head_on = (
         vec![Cell::new(3, 1), Cell::new(4, 1)],
         vec![Cell::new(5, 1), Cell::new(2, 1)],

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 mod common;
-use common::{ONE_CELL_LOOP, alpha, fails, succeeds, write};
+use common::{ONE_CELL_LOOP_MAP, alpha, fails, succeeds, write};
 
 const MAP: &str = "type octile\nheight 3\nwidth 4\nmap\n....\n.@@.\n....\n";
 
@@ -648,20 +648,16 @@ fn sim_escape_solves_a_head_on_meeting_on_a_loop_and_needs_the_pibt_shield() {
     // A loop one cell wide; the two agents meet nose to nose, each with its goal behind the
     // other (MovingAI scenarios give x = column, y = row).
     let dir = tempfile::tempdir().unwrap();
-    let map = write(
-        dir.path(),
-        "loop.map",
-        &format!("type octile\nheight 9\nwidth 12\nmap\n{}\n", ONE_CELL_LOOP.join("\n")),
-    );
+    let map = ONE_CELL_LOOP_MAP;
     let scen = write(
         dir.path(),
         "loop.scen",
-        "version 1\n0\tloop.map\t12\t9\t1\t3\t1\t5\t2\n0\tloop.map\t12\t9\t1\t4\t1\t2\t2\n",
+        "version 1\n0\tone-cell-loop.map\t12\t9\t1\t3\t1\t5\t2\n0\tone-cell-loop.map\t12\t9\t1\t4\t1\t2\t2\n",
     );
     let base = [
         "sim",
         "--map",
-        &map,
+        map,
         "--scen",
         &scen,
         "--agents",

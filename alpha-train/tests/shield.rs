@@ -7,13 +7,14 @@ use alpha_core::{Action, Cell, HostPibtScratch, PibtSlot, ShieldNode, pibt_step,
 use alpha_train::episode::run_episode;
 use alpha_train::generate::{MapKind, generate};
 use alpha_train::instance::{Instance, sample_instance};
+use alpha_train::movingai::MovingAiMap;
 use alpha_train::policy::{GoalFields, Pibt, ShortestPath, shortest_path_preferences};
 use alpha_train::shield::{EscapeSettings, ExchangeCost, exchange};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 mod common;
-use common::{ONE_CELL_LOOP, grid_from};
+use common::{ONE_CELL_LOOP_MAP, grid_from};
 
 #[test]
 fn two_convoys_head_on_deadlock_under_the_veto_and_pass_under_pibt() {
@@ -60,7 +61,9 @@ fn a_head_on_meeting_on_a_one_cell_loop_fails_under_pibt_and_passes_with_an_esca
     // A loop one cell wide, 26 cells round. The two agents meet nose to nose on its left side,
     // each with its goal two cells behind the other: one has to go the long way round, which
     // no one-step PIBT ranking ever chooses.
-    let grid = grid_from(&ONE_CELL_LOOP);
+    let grid = MovingAiMap::read(ONE_CELL_LOOP_MAP.as_ref())
+        .and_then(|m| m.grid())
+        .unwrap();
     let starts = vec![Cell::new(3, 1), Cell::new(4, 1)];
     let goals = vec![Cell::new(5, 1), Cell::new(2, 1)];
     let instance = Instance::new(&grid, starts, goals).unwrap();

@@ -71,19 +71,9 @@ pub fn maps_dir() -> PathBuf {
     dir
 }
 
-/// A loop one cell wide round a block, 26 cells round: two agents meeting nose to nose on it
-/// can pass only if one goes the long way round (the escape tests).
-pub const ONE_CELL_LOOP: [&str; 9] = [
-    "@@@@@@@@@@@@",
-    "@..........@",
-    "@.@@@@@@@@.@",
-    "@.@@@@@@@@.@",
-    "@.@@@@@@@@.@",
-    "@.@@@@@@@@.@",
-    "@.@@@@@@@@.@",
-    "@..........@",
-    "@@@@@@@@@@@@",
-];
+/// `fixtures/maps/one-cell-loop.map`: a loop one cell wide round a block, 26 cells round. Two agents
+/// meeting nose to nose on it can pass only if one goes the long way round (the escape tests).
+pub const ONE_CELL_LOOP_MAP: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures/maps/one-cell-loop.map");
 
 /// A grid from rows of tile characters, row 0 first: `@` is an obstacle, any other character
 /// is free. Every row must be as long as the first.
