@@ -126,7 +126,7 @@ impl PibtShield {
             *next = grid.step(*cell, *action).unwrap_or(*cell);
         }
         if let Some(escape) = &mut self.escape {
-            escape.advance(grid, &self.next);
+            escape.advance(grid, positions, &self.next);
         }
         update_priorities(&self.next, goals, &mut self.priorities)
     }
@@ -164,6 +164,27 @@ pub struct EscapeStats {
     pub steps: usize,
 }
 
+impl fmt::Display for EscapeStats {
+    /// The counts in words, as `alpha sim` prints them and `alpha eval` notes them.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} planned, {} carried out, {} broken off, {} stuck agents without a plan, {} plan steps",
+            self.planned, self.finished, self.broken, self.unplanned, self.steps
+        )
+    }
+}
+
+impl std::ops::AddAssign for EscapeStats {
+    fn add_assign(&mut self, other: EscapeStats) {
+        self.planned += other.planned;
+        self.finished += other.finished;
+        self.broken += other.broken;
+        self.unplanned += other.unplanned;
+        self.steps += other.steps;
+    }
+}
+
 /// The escape state of a team: progress, the plans under way and the search's memory.
 #[derive(Debug, Clone)]
 struct Escapes {
@@ -186,12 +207,11 @@ struct Escapes {
     stats: EscapeStats,
 }
 
-/// A plan under way: the next step to make and where its members should stand before it.
+/// A plan under way and the next step to make.
 #[derive(Debug, Clone)]
 struct ActiveEscape {
     plan: Box<EscapePlan>,
     step: usize,
-    expected: Vec<Cell>,
 }
 
 impl Escapes {
@@ -224,8 +244,8 @@ impl Escapes {
         self.stats = EscapeStats::default();
     }
 
-    /// Before a step: ends the plans that are done or broken, plans for the agents that are
-    /// stuck (most stalled first), and gives every member its planned move as its only choice.
+    /// Before a step: plans for the agents that are stuck (most stalled first), and gives every
+    /// member of a plan its planned move as its only choice.
     fn prepare(
         &mut self,
         grid: &HostGrid,
@@ -239,31 +259,6 @@ impl Escapes {
                 return Err(alpha_core::Error::LengthMismatch { agents: n, got: len });
             }
         }
-        let (busy, stalled, stats) = (&mut self.busy, &mut self.stalled, &mut self.stats);
-        self.active.retain(|active| {
-            let members = active.plan.members().iter().map(|&m| usize::from(m));
-            let broken = members
-                .clone()
-                .zip(&active.expected)
-                .any(|(m, expected)| positions[m] != *expected);
-            let done = active.step >= active.plan.steps();
-            if !(broken || done) {
-                return true;
-            }
-            for m in members {
-                busy[m] = false;
-                if done {
-                    stalled[m] = 0;
-                }
-            }
-            if broken {
-                stats.broken += 1;
-            } else {
-                stats.finished += 1;
-            }
-            false
-        });
-
         let mut stuck: Vec<usize> = (0..n)
             .filter(|&i| {
                 !self.busy[i]
@@ -288,14 +283,12 @@ impl Escapes {
             };
             match plan_escape(grid, &request, &mut self.scratch, &mut self.plan)? {
                 EscapeOutcome::Planned => {
-                    let expected = self.plan.members().iter().map(|&m| positions[usize::from(m)]).collect();
                     for &m in self.plan.members() {
                         self.busy[usize::from(m)] = true;
                     }
                     self.active.push(ActiveEscape {
                         plan: self.plan.clone(),
                         step: 0,
-                        expected,
                     });
                     self.stats.planned += 1;
                 }
@@ -326,16 +319,9 @@ impl Escapes {
         }
     }
 
-    /// After a step to `next`: moves every plan on, and updates each agent's progress.
-    fn advance(&mut self, grid: &HostGrid, next: &[Cell]) {
-        for active in &mut self.active {
-            let moves = active.plan.moves(active.step).unwrap_or(&[]);
-            for (expected, &action) in active.expected.iter_mut().zip(moves) {
-                *expected = grid.step(*expected, action).unwrap_or(*expected);
-            }
-            active.step += 1;
-            self.stats.steps += 1;
-        }
+    /// After a step from `positions` to `next`: updates each agent's progress, moves every plan
+    /// on, and ends the plans that are done or broken (a member did not make its planned move).
+    fn advance(&mut self, grid: &HostGrid, positions: &[Cell], next: &[Cell]) {
         for (agent, cell) in next.iter().enumerate() {
             let distance = self.fields.distance(grid, agent, *cell);
             if distance == 0 {
@@ -354,6 +340,33 @@ impl Escapes {
             }
             self.cooldown[agent] = self.cooldown[agent].saturating_sub(1);
         }
+        let (busy, stalled, stats) = (&mut self.busy, &mut self.stalled, &mut self.stats);
+        self.active.retain_mut(|active| {
+            let members = active.plan.members().iter().map(|&m| usize::from(m));
+            let moves = active.plan.moves(active.step).unwrap_or(&[]);
+            let broken = members.clone().zip(moves).any(|(m, &action)| {
+                let planned = grid.step(positions[m], action).unwrap_or(positions[m]);
+                next.get(m) != Some(&planned)
+            });
+            active.step += 1;
+            stats.steps += 1;
+            let done = active.step >= active.plan.steps();
+            if !(broken || done) {
+                return true;
+            }
+            for m in members {
+                busy[m] = false;
+                if done {
+                    stalled[m] = 0;
+                }
+            }
+            if broken {
+                stats.broken += 1;
+            } else {
+                stats.finished += 1;
+            }
+            false
+        });
         self.step += 1;
     }
 }

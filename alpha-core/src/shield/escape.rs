@@ -42,7 +42,7 @@ use crate::shield::pibt::{PibtScratch, PibtSlot, Preferences, pibt_step};
 use crate::shield::preferences::distance_ranked;
 use crate::world::distance_field::{UNREACHABLE, distance_field};
 use crate::world::grid::{Action, Cell, Grid};
-use crate::world::random::splitmix64;
+use crate::world::random::shuffle;
 use crate::world::valid_actions::valid_actions;
 
 /// Largest group of one escape: the stuck agent and up to 15 others.
@@ -237,9 +237,7 @@ impl<const NODES: usize, const CONSTRAINTS: usize> EscapeScratch<NODES, CONSTRAI
             open: [0; CONSTRAINTS],
         }
     }
-}
 
-impl<const NODES: usize, const CONSTRAINTS: usize> EscapeScratch<NODES, CONSTRAINTS> {
     /// High-level nodes (configurations) the last search made: its effort.
     pub fn nodes_used(&self) -> usize {
         self.node_count
@@ -259,6 +257,7 @@ impl<const NODES: usize, const CONSTRAINTS: usize> Default for EscapeScratch<NOD
 
 /// The group's window: its grid (the map's obstacles and every agent outside the group), where
 /// it lies on the map, the members, their cells and their targets (window cell indices).
+#[derive(Clone)]
 struct Window {
     grid: WindowGrid,
     origin: Cell,
@@ -351,11 +350,14 @@ pub fn plan_escape<const W: usize, const NODES: usize, const CONSTRAINTS: usize>
             "escape scratch: CONSTRAINTS must be a power of two of at least 2 × NODES",
         ));
     }
+    let (window, nearest) = open_window(grid, request, scratch)?;
     let mut outcome = EscapeOutcome::NoPlan;
     for size in GROUP_SIZES {
-        let (mut window, reachable) = open_window(grid, request, size, scratch)?;
-        outcome = attempt(grid, &mut window, request, scratch, plan)?;
-        if outcome == EscapeOutcome::Planned || window.count > reachable {
+        let others = nearest.len().min(size - 1);
+        let mut group = window.clone();
+        group.join(request, &nearest[..others])?;
+        outcome = attempt(grid, &mut group, request, scratch, plan)?;
+        if outcome == EscapeOutcome::Planned || others == nearest.len() {
             break;
         }
     }
@@ -409,16 +411,15 @@ fn check_request<const W: usize>(grid: &Grid<W>, request: &EscapeRequest<'_>) ->
     Ok(())
 }
 
-/// The window around the stuck agent, its group of at most `size` (the stuck agent first, then
-/// the nearest others in steps, ties by index) and their cells, and how many others could have
-/// joined; targets are not set yet. Uses the first field of `scratch` for the stuck agent's
-/// distances.
+/// The window around the stuck agent (the map's obstacles, and the cells beyond `radius` steps
+/// blocked), with the stuck agent as its only member, and the others that may join, nearest
+/// first (in steps, ties by index; at most [`ESCAPE_AGENTS`]` − 1`). Uses the first field of
+/// `scratch` for the stuck agent's distances.
 fn open_window<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
     grid: &Grid<W>,
     request: &EscapeRequest<'_>,
-    size: usize,
     scratch: &mut EscapeScratch<NODES, CONSTRAINTS>,
-) -> Result<(Window, usize), Error> {
+) -> Result<(Window, Nearest), Error> {
     let here = request.positions[request.stuck];
     grid.index(here)?;
     let radius = usize::from(request.radius);
@@ -431,10 +432,12 @@ fn open_window<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
         // Both are at most the stuck agent's own coordinates.
         origin: Cell::new(row0 as u16, col0 as u16),
         members: [0; ESCAPE_AGENTS],
-        count: 0,
+        count: 1,
         start: [0; ESCAPE_AGENTS],
         targets: [0; ESCAPE_AGENTS],
     };
+    window.members[0] = u16::try_from(request.stuck)
+        .map_err(|_| Error::InvalidConfig("escape: the stuck agent's index does not fit u16"))?;
     for index in 0..window.grid.cell_count() {
         let local = window.cell(index as u16)?;
         if !grid.is_free(window.global(local)) {
@@ -454,8 +457,7 @@ fn open_window<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
 
     // The nearest others, kept sorted by (steps, index).
     let mut nearest = [(0u16, 0u16); ESCAPE_AGENTS - 1];
-    let keep = size.clamp(1, ESCAPE_AGENTS) - 1;
-    let (mut found, mut reachable) = (0, 0);
+    let mut found = 0;
     for (agent, (&cell, &busy)) in request.positions.iter().zip(request.busy).enumerate() {
         let Some(local) = window.local(cell).filter(|l| window.grid.is_free(*l)) else {
             continue;
@@ -467,11 +469,7 @@ fn open_window<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
         // a larger index is simply never a member.
         let Ok(agent) = u16::try_from(agent) else { continue };
         let key = (reach[window.grid.index(local)?], agent);
-        reachable += 1;
-        if keep == 0 {
-            continue;
-        }
-        if found < keep {
+        if found < nearest.len() {
             nearest[found] = key;
             found += 1;
         } else if key < nearest[found - 1] {
@@ -485,28 +483,43 @@ fn open_window<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
             k -= 1;
         }
     }
-    window.members[0] = u16::try_from(request.stuck)
-        .map_err(|_| Error::InvalidConfig("escape: the stuck agent's index does not fit u16"))?;
-    for (slot, (_, agent)) in window.members[1..].iter_mut().zip(&nearest[..found]) {
-        *slot = *agent;
+    let mut others = Nearest::new();
+    for &(_, agent) in &nearest[..found] {
+        // `found` is at most the capacity, ESCAPE_AGENTS − 1.
+        if others.push(agent).is_err() {
+            break;
+        }
     }
-    window.count = found + 1;
+    Ok((window, others))
+}
 
-    for (agent, &cell) in request.positions.iter().enumerate() {
-        let member = window.members[..window.count].iter().any(|&m| usize::from(m) == agent);
-        if let (false, Some(local)) = (member, window.local(cell)) {
-            window.grid.set_blocked(local, true)?;
+/// The agents that may join a group, nearest first.
+type Nearest = heapless::Vec<u16, { ESCAPE_AGENTS - 1 }>;
+
+impl Window {
+    /// Adds `others` to the group (the window holds the stuck agent alone), makes every other
+    /// agent in the window an obstacle where it stands, and sets the members' cells.
+    fn join(&mut self, request: &EscapeRequest<'_>, others: &[u16]) -> Result<(), Error> {
+        for (slot, &agent) in self.members[1..].iter_mut().zip(others) {
+            *slot = agent;
         }
-    }
-    for j in 0..window.count {
-        let cell = request.positions[usize::from(window.members[j])];
-        let local = window.local(cell).ok_or(Error::CellOutOfMap(cell))?;
-        if !window.grid.is_free(local) {
-            return Err(Error::CellBlocked(cell));
+        self.count = 1 + others.len().min(ESCAPE_AGENTS - 1);
+        for (agent, &cell) in request.positions.iter().enumerate() {
+            let member = self.members[..self.count].iter().any(|&m| usize::from(m) == agent);
+            if let (false, Some(local)) = (member, self.local(cell)) {
+                self.grid.set_blocked(local, true)?;
+            }
         }
-        window.start[j] = window.index(local)?;
+        for j in 0..self.count {
+            let cell = request.positions[usize::from(self.members[j])];
+            let local = self.local(cell).ok_or(Error::CellOutOfMap(cell))?;
+            if !self.grid.is_free(local) {
+                return Err(Error::CellBlocked(cell));
+            }
+            self.start[j] = self.index(local)?;
+        }
+        Ok(())
     }
-    Ok((window, reachable))
 }
 
 /// Sets every member's target (see the [module](self)). `false` when some member gets none (no
@@ -533,27 +546,13 @@ fn assign_targets<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
     }
     // The stuck agent without one: the reachable unclaimed window cell nearest to its goal.
     if targets[0].is_none() {
-        let field = &mut scratch.fields[0];
-        distance_field(&window.grid, window.cell(window.start[0])?, field, &mut scratch.queue)?;
-        let mut best: Option<((u16, u16), u16)> = None;
-        for (index, &local_distance) in field[..window.grid.cell_count()].iter().enumerate() {
-            // index < 4096.
-            let index = index as u16;
-            if local_distance == UNREACHABLE || claimed(&targets, index) {
-                continue;
-            }
-            let global = window.global(window.cell(index)?);
-            let goal_distance = request
-                .stuck_field
-                .get(map.index(global)?)
-                .copied()
-                .unwrap_or(UNREACHABLE);
-            let key = (goal_distance, local_distance);
-            if best.is_none_or(|(b, _)| key < b) {
-                best = Some((key, index));
-            }
-        }
-        targets[0] = best.map(|(_, index)| index);
+        let goal_distance = |local: Cell| {
+            map.index(window.global(local))
+                .ok()
+                .and_then(|i| request.stuck_field.get(i).copied())
+                .unwrap_or(UNREACHABLE)
+        };
+        targets[0] = nearest_free(window, 0, &targets, goal_distance, scratch)?;
     }
     // The others come back to their own cell where nobody else claims it.
     for j in 0..count {
@@ -563,19 +562,9 @@ fn assign_targets<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
     }
     // Or to the nearest unclaimed cell.
     for j in 0..count {
-        if targets[j].is_some() {
-            continue;
+        if targets[j].is_none() {
+            targets[j] = nearest_free(window, j, &targets, |_| 0, scratch)?;
         }
-        let field = &mut scratch.fields[0];
-        distance_field(&window.grid, window.cell(window.start[j])?, field, &mut scratch.queue)?;
-        let mut best: Option<(u16, u16)> = None;
-        for (index, &distance) in field[..window.grid.cell_count()].iter().enumerate() {
-            let index = index as u16;
-            if distance != UNREACHABLE && !claimed(&targets, index) && best.is_none_or(|(d, _)| distance < d) {
-                best = Some((distance, index));
-            }
-        }
-        targets[j] = best.map(|(_, index)| index);
     }
     for (slot, target) in window.targets[..count].iter_mut().zip(&targets[..count]) {
         match target {
@@ -584,6 +573,33 @@ fn assign_targets<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
         }
     }
     Ok(true)
+}
+
+/// The window cell that member `j` reaches and no target claims, of the smallest `(rank(cell),
+/// steps from the member)`, ties by index; `None` if there is none. Uses the first field of
+/// `scratch`.
+fn nearest_free<const NODES: usize, const CONSTRAINTS: usize>(
+    window: &Window,
+    j: usize,
+    targets: &[Option<u16>; ESCAPE_AGENTS],
+    rank: impl Fn(Cell) -> u16,
+    scratch: &mut EscapeScratch<NODES, CONSTRAINTS>,
+) -> Result<Option<u16>, Error> {
+    let field = &mut scratch.fields[0];
+    distance_field(&window.grid, window.cell(window.start[j])?, field, &mut scratch.queue)?;
+    let mut best: Option<((u16, u16), u16)> = None;
+    for (index, &steps) in field[..window.grid.cell_count()].iter().enumerate() {
+        // index < 4096.
+        let index = index as u16;
+        if steps == UNREACHABLE || targets.contains(&Some(index)) {
+            continue;
+        }
+        let key = (rank(window.cell(index)?), steps);
+        if best.is_none_or(|(b, _)| key < b) {
+            best = Some((key, index));
+        }
+    }
+    Ok(best.map(|(_, index)| index))
 }
 
 /// LaCAM over the group's configurations, from the members' cells to their targets.
@@ -872,12 +888,4 @@ fn hash(config: &Config, k: usize) -> usize {
         }
     }
     h as usize
-}
-
-/// Fisher–Yates shuffle of `items` with draws from the SplitMix64 state `rng`.
-fn shuffle<T>(items: &mut [T], rng: &mut u64) {
-    for i in (1..items.len()).rev() {
-        let j = (splitmix64(rng) % (i as u64 + 1)) as usize;
-        items.swap(i, j);
-    }
 }

@@ -257,12 +257,7 @@ fn escape_settings(args: &Args) -> Option<EscapeSettings> {
 /// Adds one episode's escape counts to the run's.
 fn add_escapes(total: &mut Option<EscapeStats>, episode: Option<EscapeStats>) {
     if let Some(e) = episode {
-        let t = total.get_or_insert_with(EscapeStats::default);
-        t.planned += e.planned;
-        t.finished += e.finished;
-        t.broken += e.broken;
-        t.unplanned += e.unplanned;
-        t.steps += e.steps;
+        *total.get_or_insert_with(EscapeStats::default) += e;
     }
 }
 
@@ -449,13 +444,13 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
             }))?
         );
     } else {
-        let how = match (&model, args.shield, escape_settings(&args)) {
-            (Some(m), ..) => format!(" ({})", m.describe()),
-            (None, Some(shield), escape) => {
-                format!(" (shield {shield}{})", escape.map_or_else(String::new, describe_escape))
-            }
-            (None, None, Some(escape)) => format!(" ({})", &describe_escape(escape)[2..]),
-            (None, None, None) => String::new(),
+        // `--escape` runs only under PIBT, which `--policy pibt` is without `--shield`.
+        let shield = args.shield.or(args.escape.map(|_| Shield::Pibt));
+        let escape = escape_settings(&args).map_or_else(String::new, describe_escape);
+        let how = match (&model, shield) {
+            (Some(m), _) => format!(" ({})", m.describe()),
+            (None, Some(shield)) => format!(" (shield {shield}{escape})"),
+            (None, None) => String::new(),
         };
         outln!(
             out,
@@ -467,15 +462,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
             args.max_steps
         );
         if let Some(e) = escapes {
-            outln!(
-                out,
-                "escapes: {} planned, {} carried out, {} broken off, {} stuck agents without a plan, {} plan steps",
-                e.planned,
-                e.finished,
-                e.broken,
-                e.unplanned,
-                e.steps
-            );
+            outln!(out, "escapes: {e}");
         }
         for (l, f) in labels.iter().zip(&failures) {
             if let Some(f) = f {

@@ -247,10 +247,7 @@ fn parse_fallback(policy: &str, option: &str) -> Result<Fallback, String> {
 fn parse_escape(policy: &str, option: &str) -> Result<EscapeSettings, String> {
     let value = option.trim_start_matches("escape:");
     let (after, radius) = value.split_once(':').unwrap_or((value, ""));
-    let after =
-        after.parse().ok().filter(|n: &u16| *n > 0).ok_or_else(|| {
-            format!("'{policy}': @escape:N needs a whole number of steps from 1 to 65535, not '{after}'")
-        })?;
+    let after = parse_steps(policy, "escape", after)?;
     let max = alpha_core::shield::escape::MAX_ESCAPE_RADIUS;
     let radius = match radius {
         "" => DEFAULT_ESCAPE_RADIUS,
@@ -273,12 +270,16 @@ fn escape_suffix(escape: EscapeSettings) -> String {
 
 /// Parses the `patience:N` option of the policy `policy`: N steps, at least 1.
 fn parse_patience(policy: &str, option: &str) -> Result<u16, String> {
-    let steps = option.trim_start_matches("patience:");
+    parse_steps(policy, "patience", option.trim_start_matches("patience:"))
+}
+
+/// Parses the N of the option `@NAME:N` of the policy `policy`: a whole number of steps from 1.
+fn parse_steps(policy: &str, name: &str, steps: &str) -> Result<u16, String> {
     steps
         .parse()
         .ok()
         .filter(|n: &u16| *n > 0)
-        .ok_or_else(|| format!("'{policy}': @patience:N needs a whole number of steps from 1 to 65535, not '{steps}'"))
+        .ok_or_else(|| format!("'{policy}': @{name}:N needs a whole number of steps from 1 to 65535, not '{steps}'"))
 }
 
 impl fmt::Display for PolicySpec {

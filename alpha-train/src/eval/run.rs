@@ -548,12 +548,7 @@ pub struct Recorded {
 
 /// The episodes table's note on a shield's escapes: empty without escapes.
 fn escape_note(stats: Option<EscapeStats>) -> String {
-    stats.map_or_else(String::new, |s| {
-        format!(
-            "escapes: {} planned, {} finished, {} broken, {} unplanned, {} plan steps",
-            s.planned, s.finished, s.broken, s.unplanned, s.steps
-        )
-    })
+    stats.map_or_else(String::new, |s| format!("escapes: {s}"))
 }
 
 /// [`run_episode`] with its error as `anyhow`.
