@@ -62,8 +62,8 @@ pub use observation::{
     path_ahead, static_graph,
 };
 pub use shield::{
-    EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, FirmwarePibtScratch, HostEscapeScratch, HostPibtScratch,
-    PibtScratch, PibtSlot, Preferences, ShieldNode, ShieldRecord, distance_ranked, escape, pibt, pibt_step,
+    EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, FirmwarePibtScratch, HOST_SEARCH_SLOTS, HostPibtScratch,
+    PibtScratch, PibtSlot, Preferences, SearchSlot, ShieldNode, ShieldRecord, distance_ranked, escape, pibt, pibt_step,
     plan_escape, ranked_actions, update_priorities,
 };
 pub use world::{

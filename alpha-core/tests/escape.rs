@@ -5,7 +5,7 @@
 use std::collections::HashSet;
 
 use alpha_core::shield::escape::{
-    ESCAPE_AGENTS, EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, HostEscapeScratch, plan_escape,
+    ESCAPE_AGENTS, EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, HOST_SEARCH_SLOTS, SearchSlot, plan_escape,
 };
 use alpha_core::{Cell, Error, HostGrid};
 use proptest::prelude::*;
@@ -13,7 +13,7 @@ use proptest::prelude::*;
 mod common;
 use common::{Rng, arb_grid, field, grid_from, shuffled_free_cells};
 
-/// Plans for `stuck` with a fresh host scratch.
+/// Plans for `stuck` with a fresh scratch and the host's search memory.
 fn plan(
     grid: &HostGrid,
     positions: &[Cell],
@@ -33,9 +33,10 @@ fn plan(
         radius,
         seed,
     };
-    let mut scratch = Box::new(HostEscapeScratch::new());
+    let mut scratch = Box::new(EscapeScratch::new());
+    let mut memory = vec![SearchSlot::EMPTY; HOST_SEARCH_SLOTS];
     let mut plan = EscapePlan::new();
-    let outcome = plan_escape(grid, &request, &mut scratch, &mut plan).unwrap();
+    let outcome = plan_escape(grid, &request, &mut scratch, &mut memory, &mut plan).unwrap();
     (outcome, plan)
 }
 
@@ -85,6 +86,49 @@ fn a_dead_end_corridor_with_its_goals_in_the_wrong_order_is_planned_in_and_out()
     assert_eq!(plan.members(), [0, 1]);
     assert_eq!(plan.targets(), goals);
     assert_eq!(execute(&grid, &positions, &plan), goals);
+}
+
+#[test]
+fn a_swap_deep_in_a_long_dead_end_needs_the_hosts_memory() {
+    // A one-cell dead end 26 cells long off an open area. Agent 1 stands 18 cells in and must end
+    // 9 cells in; agent 0 at the mouth must pass it to 13 cells in: agent 1 walks all the way
+    // out first. 512 slots (8,192 constraint nodes, what the host lent before) run out; the
+    // host's memory plans it.
+    let wall = format!("....{}", "@".repeat(26));
+    let corridor = ".".repeat(30);
+    let grid = grid_from(&[&wall, &corridor, &wall]);
+    let positions = [Cell::new(1, 4), Cell::new(1, 22)];
+    let goals = [Cell::new(1, 17), Cell::new(1, 13)];
+    let stuck_field = field(&grid, goals[0]);
+    let mut scratch = Box::new(EscapeScratch::new());
+    let mut plan = EscapePlan::new();
+    let mut small = vec![SearchSlot::EMPTY; 512];
+    let mut memory = vec![SearchSlot::EMPTY; HOST_SEARCH_SLOTS];
+    for seed in 0..3 {
+        let request = EscapeRequest {
+            positions: &positions,
+            goals: &goals,
+            busy: &[false; 2],
+            stuck: 0,
+            stuck_field: &stuck_field,
+            radius: 24,
+            seed,
+        };
+        assert_eq!(
+            plan_escape(&grid, &request, &mut scratch, &mut small, &mut plan),
+            Ok(EscapeOutcome::OutOfMemory),
+            "seed {seed}"
+        );
+        assert_eq!(
+            plan_escape(&grid, &request, &mut scratch, &mut memory, &mut plan),
+            Ok(EscapeOutcome::Planned),
+            "seed {seed}"
+        );
+        assert!(scratch.constraints_used() > 8192);
+        assert_eq!(execute(&grid, &positions, &plan), goals);
+        // Agent 1 leaves the corridor (18 steps) and comes back (9): at least 27 steps.
+        assert!(plan.steps() >= 27, "{} steps", plan.steps());
+    }
 }
 
 #[test]
@@ -187,16 +231,17 @@ fn a_search_larger_than_its_scratch_runs_out_of_memory() {
         seed: 1,
     };
     let mut plan = EscapePlan::new();
-    let mut small = Box::new(EscapeScratch::<4, 8>::new());
+    let mut scratch = Box::new(EscapeScratch::new());
+    let mut small = [SearchSlot::EMPTY; 2];
     assert_eq!(
-        plan_escape(&grid, &request, &mut small, &mut plan),
+        plan_escape(&grid, &request, &mut scratch, &mut small, &mut plan),
         Ok(EscapeOutcome::OutOfMemory)
     );
-    let mut odd = Box::new(EscapeScratch::<4, 12>::new());
-    assert!(matches!(
-        plan_escape(&grid, &request, &mut odd, &mut plan),
-        Err(Error::InvalidConfig(_))
-    ));
+    assert!(scratch.nodes_used() <= 2);
+    assert_eq!(
+        plan_escape(&grid, &request, &mut scratch, &mut [], &mut plan),
+        Err(Error::BufferTooSmall { needed: 1, got: 0 })
+    );
 }
 
 #[test]
@@ -214,9 +259,10 @@ fn bad_requests_are_refused() {
         radius: 4,
         seed: 1,
     };
-    let mut scratch = Box::new(HostEscapeScratch::new());
+    let mut scratch = Box::new(EscapeScratch::new());
+    let mut memory = vec![SearchSlot::EMPTY; 64];
     let mut plan = EscapePlan::new();
-    let mut run = |request: EscapeRequest<'_>| plan_escape(&grid, &request, &mut scratch, &mut plan);
+    let mut run = |request: EscapeRequest<'_>| plan_escape(&grid, &request, &mut scratch, &mut memory, &mut plan);
     assert_eq!(run(good), Ok(EscapeOutcome::Planned));
     assert!(matches!(
         run(EscapeRequest { radius: 32, ..good }),
@@ -282,4 +328,12 @@ proptest! {
             prop_assert!(distance(end[stuck]) <= distance(positions[stuck]));
         }
     }
+}
+
+#[test]
+fn the_memory_costs_are_as_documented() {
+    // The module's "Memory" section: a slot is 356 bytes, the scratch about 150 KiB.
+    assert_eq!(size_of::<SearchSlot>(), 356);
+    let scratch = size_of::<EscapeScratch>();
+    assert!((140 * 1024..160 * 1024).contains(&scratch), "{scratch} bytes");
 }

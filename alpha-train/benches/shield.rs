@@ -13,8 +13,8 @@
 use std::hint::black_box;
 
 use alpha_core::{
-    Action, Cell, EscapeOutcome, EscapePlan, EscapeRequest, HostEscapeScratch, HostPibtScratch, PibtSlot, Preferences,
-    pibt_step, plan_escape,
+    Action, Cell, EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, HOST_SEARCH_SLOTS, HostPibtScratch,
+    PibtSlot, Preferences, SearchSlot, pibt_step, plan_escape,
 };
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{GoalFields, Pibt, Policy, shortest_path_preferences};
@@ -92,7 +92,8 @@ fn escape(c: &mut Criterion) {
         vec![Cell::new(5, 1), Cell::new(2, 1), Cell::new(1, 1)],
         EscapeOutcome::OutOfMemory,
     );
-    let mut scratch = Box::new(HostEscapeScratch::new());
+    let mut scratch = Box::new(EscapeScratch::new());
+    let mut memory = vec![SearchSlot::EMPTY; HOST_SEARCH_SLOTS];
     let mut plan = Box::new(EscapePlan::new());
     let mut group = c.benchmark_group("escape");
     for (name, (positions, goals, expected)) in [("head_on_2_agents", head_on), ("reordered_3_agents", reordered)] {
@@ -107,7 +108,7 @@ fn escape(c: &mut Criterion) {
             radius: 24,
             seed: 1,
         };
-        let outcome = plan_escape(&grid, &request, &mut scratch, &mut plan).unwrap();
+        let outcome = plan_escape(&grid, &request, &mut scratch, &mut memory, &mut plan).unwrap();
         assert_eq!(outcome, expected, "{name}");
         let steps = if outcome == EscapeOutcome::Planned {
             plan.steps()
@@ -119,7 +120,7 @@ fn escape(c: &mut Criterion) {
             scratch.nodes_used()
         );
         group.bench_function(format!("plan_escape_one_cell_loop_{name}"), |b| {
-            b.iter(|| plan_escape(&grid, black_box(&request), &mut scratch, &mut plan).unwrap())
+            b.iter(|| plan_escape(&grid, black_box(&request), &mut scratch, &mut memory, &mut plan).unwrap())
         });
     }
     group.finish();

@@ -21,8 +21,9 @@ use std::fmt;
 use std::str::FromStr;
 
 use alpha_core::{
-    Action, Cell, EscapeOutcome, EscapePlan, EscapeRequest, HostEscapeScratch, HostGrid, HostPibtScratch, PibtSlot,
-    Preferences, ShieldNode, ShieldRecord, UNREACHABLE, pibt_step, plan_escape, update_priorities,
+    Action, Cell, EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, HOST_SEARCH_SLOTS, HostGrid,
+    HostPibtScratch, PibtSlot, Preferences, SearchSlot, ShieldNode, ShieldRecord, UNREACHABLE, pibt_step, plan_escape,
+    update_priorities,
 };
 use serde::{Deserialize, Serialize};
 
@@ -149,6 +150,10 @@ pub struct EscapeSettings {
 /// 48 cells.
 pub const DEFAULT_ESCAPE_RADIUS: u16 = 24;
 
+/// Most doublings of the wait before a stuck agent is searched for again: after four searches
+/// without a plan it waits 16 × [`EscapeSettings::after`] steps between searches.
+const MAX_BACKOFF: u8 = 4;
+
 /// What a shield's escapes did in one episode.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct EscapeStats {
@@ -196,12 +201,17 @@ struct Escapes {
     stalled: Vec<u16>,
     /// Steps the agent has stood on its goal in a row.
     settled: Vec<u16>,
-    /// Steps before a stuck agent without a plan is tried again.
+    /// Steps before a stuck agent without a plan is searched for again.
     cooldown: Vec<u16>,
+    /// Searches in a row that found no plan for the agent since it last came closer: each one
+    /// doubles the wait before the next (up to [`MAX_BACKOFF`] doublings).
+    failures: Vec<u8>,
     /// Members of a plan under way.
     busy: Vec<bool>,
     active: Vec<ActiveEscape>,
-    scratch: Box<HostEscapeScratch>,
+    scratch: Box<EscapeScratch>,
+    /// The search's memory, [`HOST_SEARCH_SLOTS`] slots on the heap.
+    memory: Vec<SearchSlot>,
     plan: Box<EscapePlan>,
     step: u64,
     stats: EscapeStats,
@@ -224,9 +234,11 @@ impl Escapes {
             stalled: vec![0; n],
             settled: vec![0; n],
             cooldown: vec![0; n],
+            failures: vec![0; n],
             busy: vec![false; n],
             active: Vec::new(),
-            scratch: Box::new(HostEscapeScratch::new()),
+            scratch: Box::new(EscapeScratch::new()),
+            memory: vec![SearchSlot::EMPTY; HOST_SEARCH_SLOTS],
             plan: Box::new(EscapePlan::new()),
             step: 0,
             stats: EscapeStats::default(),
@@ -238,6 +250,7 @@ impl Escapes {
         self.stalled.fill(0);
         self.settled.fill(0);
         self.cooldown.fill(0);
+        self.failures.fill(0);
         self.busy.fill(false);
         self.active.clear();
         self.step = 0;
@@ -281,7 +294,7 @@ impl Escapes {
                 radius: self.settings.radius,
                 seed: self.step.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ agent as u64,
             };
-            match plan_escape(grid, &request, &mut self.scratch, &mut self.plan)? {
+            match plan_escape(grid, &request, &mut self.scratch, &mut self.memory, &mut self.plan)? {
                 EscapeOutcome::Planned => {
                     for &m in self.plan.members() {
                         self.busy[usize::from(m)] = true;
@@ -293,7 +306,9 @@ impl Escapes {
                     self.stats.planned += 1;
                 }
                 EscapeOutcome::AtTargets | EscapeOutcome::NoPlan | EscapeOutcome::OutOfMemory => {
-                    self.cooldown[agent] = self.settings.after;
+                    let doublings = self.failures[agent].min(MAX_BACKOFF);
+                    self.cooldown[agent] = self.settings.after.saturating_mul(1 << doublings);
+                    self.failures[agent] = self.failures[agent].saturating_add(1);
                     self.stats.unplanned += 1;
                 }
             }
@@ -328,6 +343,7 @@ impl Escapes {
                 self.settled[agent] = self.settled[agent].saturating_add(1);
                 if self.settled[agent] >= self.settings.after {
                     self.stalled[agent] = 0;
+                    self.failures[agent] = 0;
                 }
             } else {
                 self.settled[agent] = 0;
@@ -335,12 +351,13 @@ impl Escapes {
             if distance < self.best[agent] {
                 self.best[agent] = distance;
                 self.stalled[agent] = 0;
+                self.failures[agent] = 0;
             } else if distance > 0 && !self.busy[agent] {
                 self.stalled[agent] = self.stalled[agent].saturating_add(1);
             }
             self.cooldown[agent] = self.cooldown[agent].saturating_sub(1);
         }
-        let (busy, stalled, stats) = (&mut self.busy, &mut self.stalled, &mut self.stats);
+        let (busy, stalled, failures, stats) = (&mut self.busy, &mut self.stalled, &mut self.failures, &mut self.stats);
         self.active.retain_mut(|active| {
             let members = active.plan.members().iter().map(|&m| usize::from(m));
             let moves = active.plan.moves(active.step).unwrap_or(&[]);
@@ -358,6 +375,7 @@ impl Escapes {
                 busy[m] = false;
                 if done {
                     stalled[m] = 0;
+                    failures[m] = 0;
                 }
             }
             if broken {

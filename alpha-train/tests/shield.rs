@@ -1,5 +1,6 @@
 //! The shields: two convoys meeting head-on deadlock under the veto and pass under PIBT; a
-//! head-on meeting on a one-cell loop that PIBT never resolves, solved by an escape; the
+//! head-on meeting on a one-cell loop that PIBT never resolves, solved by an escape, and the
+//! searches for an agent no escape can free spaced out; the
 //! decentralized PIBT step gives the centralized moves on room maps with 16 to 128 agents, and
 //! what its exchange costs (run with `--nocapture` for the table).
 
@@ -87,6 +88,30 @@ fn a_head_on_meeting_on_a_one_cell_loop_fails_under_pibt_and_passes_with_an_esca
         // Stuck after 16 steps, then the long way round (at least 13 steps) for one of them.
         assert!(passed.metrics.makespan > 16 + 13, "{}", passed.metrics.makespan);
     }
+}
+
+#[test]
+fn a_stuck_agent_that_no_plan_can_free_is_searched_for_less_and_less_often() {
+    // Two agents on a line, each with its goal behind the other: no plan exists. The wait
+    // between searches doubles, 16 steps up to 256: in 512 steps each agent is searched for at
+    // most 6 times (it would be 31 times at a fixed wait of 16 steps).
+    let grid = grid_from(&["......"]);
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(0, 1), Cell::new(0, 3)],
+        vec![Cell::new(0, 4), Cell::new(0, 0)],
+    )
+    .unwrap();
+    let escape = EscapeSettings { after: 16, radius: 8 };
+    let mut pibt = Pibt::new(&grid, instance.goals(), 0)
+        .unwrap()
+        .with_escape(&grid, escape)
+        .unwrap();
+    let episode = run_episode(&grid, &instance, &mut pibt, 512, false).unwrap();
+    assert!(!episode.metrics.success);
+    let stats = pibt.escape_stats().unwrap();
+    assert_eq!(stats.planned, 0, "{stats:?}");
+    assert!((1..=12).contains(&stats.unplanned), "{stats:?}");
 }
 
 fn mean_max(values: &[usize]) -> (f64, usize) {

@@ -31,11 +31,13 @@
 //! member that cannot make its planned move ends the plan.
 //!
 //! # Memory
-//! [`EscapeScratch`]`<NODES, CONSTRAINTS>` holds the window (one distance field a member over
-//! the largest window of 63 × 63 cells, the PIBT table and scratch: about 150 KiB), `NODES`
-//! search nodes (92 bytes each) and `CONSTRAINTS` constraint nodes, hash slots and open-stack
-//! entries (20 bytes each). [`HostEscapeScratch`] (2048 nodes, 8192 constraints) is about
-//! 500 KiB.
+//! [`EscapeScratch`] holds the window (one distance field a member over the largest window of
+//! 63 × 63 cells, the PIBT table and scratch: about 150 KiB). The search lives in a slice of
+//! [`SearchSlot`]s the caller lends (356 bytes each: one configuration node and 16 constraint
+//! nodes), so that its size is the caller's choice: a robot lends what it can spare, the host
+//! lends [`HOST_SEARCH_SLOTS`] (4,096 slots, 1.4 MiB). A group of two may use every constraint
+//! node, a group of `k` more `2 / k` of them: each group size costs about the same, and the
+//! smallest groups, whose corridor swaps take the longest searches, get the most.
 
 use crate::error::Error;
 use crate::shield::pibt::{PibtScratch, PibtSlot, Preferences, pibt_step};
@@ -201,40 +203,67 @@ impl Constraint {
     };
 }
 
-/// Working memory of [`plan_escape`]: see the [module](self) for its size. `CONSTRAINTS` must be
-/// a power of two of at least `2 × NODES` (it also sizes the hash table of known
-/// configurations). Its contents between calls carry no meaning.
-#[derive(Debug, Clone)]
-pub struct EscapeScratch<const NODES: usize, const CONSTRAINTS: usize> {
-    fields: [[u16; WINDOW_CELLS]; ESCAPE_AGENTS],
-    queue: [u16; WINDOW_CELLS],
-    slots: [PibtSlot; WINDOW_CELLS],
-    pibt: PibtScratch<ESCAPE_AGENTS>,
-    nodes: [Node; NODES],
-    node_count: usize,
-    constraints: [Constraint; CONSTRAINTS],
-    constraint_count: usize,
-    table: [u32; CONSTRAINTS],
-    open: [u32; CONSTRAINTS],
+/// Constraint nodes (with as many open-stack entries) a [`SearchSlot`] holds beside its one
+/// configuration node: searches measured here make 6–16 constraint nodes a configuration.
+const SLOT_CONSTRAINTS: usize = 16;
+
+/// Hash-table entries of a [`SearchSlot`]: the table of known configurations stays at most half
+/// full.
+const SLOT_TABLE: usize = 2;
+
+/// One unit of the search's memory, lent by the caller: room for one configuration node (92
+/// bytes), 16 constraint nodes with their open-stack entries (16 bytes each)
+/// and two hash-table entries: 356 bytes. A static array on a robot, a `Vec` on the host (see
+/// [`HOST_SEARCH_SLOTS`]). Its contents between calls carry no meaning.
+#[derive(Debug, Clone, Copy)]
+pub struct SearchSlot {
+    node: Node,
+    constraints: [Constraint; SLOT_CONSTRAINTS],
+    open: [u32; SLOT_CONSTRAINTS],
+    table: [u32; SLOT_TABLE],
 }
 
-/// The host's escape scratch: 2048 nodes, 8192 constraints (about 500 KiB).
-pub type HostEscapeScratch = EscapeScratch<2048, 8192>;
+impl SearchSlot {
+    /// An unused slot.
+    pub const EMPTY: SearchSlot = SearchSlot {
+        node: Node::EMPTY,
+        constraints: [Constraint::EMPTY; SLOT_CONSTRAINTS],
+        open: [NONE; SLOT_CONSTRAINTS],
+        table: [NONE; SLOT_TABLE],
+    };
+}
 
-impl<const NODES: usize, const CONSTRAINTS: usize> EscapeScratch<NODES, CONSTRAINTS> {
+/// Search slots the host's shield lends its escapes: 4,096 (1.4 MiB, on the heap), 65,536
+/// constraint nodes.
+pub const HOST_SEARCH_SLOTS: usize = 4096;
+
+/// Most search slots one search uses (larger memory is not an error; the rest stays unused):
+/// constraint indices fit `u32`.
+const MAX_SEARCH_SLOTS: usize = 1 << 24;
+
+/// Working memory of [`plan_escape`] beside its search slots: one distance field a member over
+/// the largest window, the PIBT table and scratch (about 150 KiB). Its contents between calls
+/// carry no meaning.
+#[derive(Debug, Clone)]
+pub struct EscapeScratch {
+    fields: [[u16; WINDOW_CELLS]; ESCAPE_AGENTS],
+    queue: [u16; WINDOW_CELLS],
+    cells: [PibtSlot; WINDOW_CELLS],
+    pibt: PibtScratch<ESCAPE_AGENTS>,
+    node_count: usize,
+    constraint_count: usize,
+}
+
+impl EscapeScratch {
     /// A fresh scratch.
     pub const fn new() -> Self {
         EscapeScratch {
             fields: [[0; WINDOW_CELLS]; ESCAPE_AGENTS],
             queue: [0; WINDOW_CELLS],
-            slots: [PibtSlot::EMPTY; WINDOW_CELLS],
+            cells: [PibtSlot::EMPTY; WINDOW_CELLS],
             pibt: PibtScratch::new(),
-            nodes: [Node::EMPTY; NODES],
             node_count: 0,
-            constraints: [Constraint::EMPTY; CONSTRAINTS],
             constraint_count: 0,
-            table: [NONE; CONSTRAINTS],
-            open: [0; CONSTRAINTS],
         }
     }
 
@@ -249,10 +278,19 @@ impl<const NODES: usize, const CONSTRAINTS: usize> EscapeScratch<NODES, CONSTRAI
     }
 }
 
-impl<const NODES: usize, const CONSTRAINTS: usize> Default for EscapeScratch<NODES, CONSTRAINTS> {
+impl Default for EscapeScratch {
     fn default() -> Self {
         Self::new()
     }
+}
+
+/// The constraint nodes a search of `members` agents may make with `slots` search slots: all
+/// of them for two members, `2 / members` of them for more, so that each group size of
+/// [`GROUP_SIZES`] costs about the same (a constraint node costs one PIBT step over the
+/// members).
+fn search_budget(slots: usize, members: usize) -> usize {
+    let constraints = slots.min(MAX_SEARCH_SLOTS) * SLOT_CONSTRAINTS;
+    2 * constraints / members.max(2)
 }
 
 /// The group's window: its grid (the map's obstacles and every agent outside the group), where
@@ -298,19 +336,20 @@ impl Window {
 /// group, the targets and the search). On [`EscapeOutcome::Planned`] the plan is in `plan`;
 /// otherwise `plan` holds no meaningful values.
 ///
+/// `memory` is the search's: see the [module](self#memory) for what a group may use of it.
+///
 /// Cost: per group size of [`GROUP_SIZES`] tried, the window's set-up is O(team + window cells
 /// × members) and the search makes at most one [`pibt_step`] over the members per constraint
-/// node, `CONSTRAINTS` in all. A search that fails spends its whole budget (with
-/// [`HostEscapeScratch`] on the host: 4.5 ms for three agents on a one-cell loop, which no plan
-/// can reorder), so callers wait before they try the same agent again.
+/// node. A search that fails spends its whole budget (with [`HOST_SEARCH_SLOTS`]: about 35 ms
+/// for three agents on a one-cell loop, which no plan can reorder; see the `shield` bench), so
+/// callers wait before they try the same agent again.
 ///
 /// Errors: slices of another length than `positions`, `stuck` outside the team, a `stuck_field`
-/// shorter than the map, a radius above [`MAX_ESCAPE_RADIUS`], a scratch whose `CONSTRAINTS` is
-/// not a power of two of at least `2 × NODES`, and a member off the map, on an obstacle or on
-/// another member's cell.
+/// shorter than the map, a radius above [`MAX_ESCAPE_RADIUS`], an empty `memory`, and a member
+/// off the map, on an obstacle or on another member's cell.
 ///
 /// ```
-/// use alpha_core::shield::escape::{EscapeOutcome, EscapePlan, EscapeRequest, HostEscapeScratch, plan_escape};
+/// use alpha_core::shield::escape::{EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, SearchSlot, plan_escape};
 /// use alpha_core::{Cell, HostGrid, distance_field};
 ///
 /// // Columns 2-4 of the top row are a dead-end corridor. Agent 0 is deep in, its goal at the
@@ -330,25 +369,25 @@ impl Window {
 ///     radius: 8,
 ///     seed: 1,
 /// };
-/// let mut scratch = Box::new(HostEscapeScratch::new());
+/// let mut scratch = Box::new(EscapeScratch::new());
+/// let mut memory = vec![SearchSlot::EMPTY; 1024];
 /// let mut plan = EscapePlan::new();
-/// assert_eq!(plan_escape(&grid, &request, &mut scratch, &mut plan)?, EscapeOutcome::Planned);
+/// assert_eq!(plan_escape(&grid, &request, &mut scratch, &mut memory, &mut plan)?, EscapeOutcome::Planned);
 /// assert_eq!(plan.members(), [0, 1]);
 /// assert_eq!(plan.targets(), goals);
 /// assert!(plan.steps() >= 6); // out of the corridor and back: at least 3 steps each way
 /// # Ok::<(), alpha_core::Error>(())
 /// ```
-pub fn plan_escape<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
+pub fn plan_escape<const W: usize>(
     grid: &Grid<W>,
     request: &EscapeRequest<'_>,
-    scratch: &mut EscapeScratch<NODES, CONSTRAINTS>,
+    scratch: &mut EscapeScratch,
+    memory: &mut [SearchSlot],
     plan: &mut EscapePlan,
 ) -> Result<EscapeOutcome, Error> {
     check_request(grid, request)?;
-    if NODES == 0 || !CONSTRAINTS.is_power_of_two() || CONSTRAINTS < 2 * NODES {
-        return Err(Error::InvalidConfig(
-            "escape scratch: CONSTRAINTS must be a power of two of at least 2 × NODES",
-        ));
+    if memory.is_empty() {
+        return Err(Error::BufferTooSmall { needed: 1, got: 0 });
     }
     let (window, nearest) = open_window(grid, request, scratch)?;
     let mut outcome = EscapeOutcome::NoPlan;
@@ -356,7 +395,7 @@ pub fn plan_escape<const W: usize, const NODES: usize, const CONSTRAINTS: usize>
         let others = nearest.len().min(size - 1);
         let mut group = window.clone();
         group.join(request, &nearest[..others])?;
-        outcome = attempt(grid, &mut group, request, scratch, plan)?;
+        outcome = attempt(grid, &mut group, request, scratch, memory, plan)?;
         if outcome == EscapeOutcome::Planned || others == nearest.len() {
             break;
         }
@@ -365,11 +404,12 @@ pub fn plan_escape<const W: usize, const NODES: usize, const CONSTRAINTS: usize>
 }
 
 /// One search of [`plan_escape`] with the group of `window`.
-fn attempt<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
+fn attempt<const W: usize>(
     grid: &Grid<W>,
     window: &mut Window,
     request: &EscapeRequest<'_>,
-    scratch: &mut EscapeScratch<NODES, CONSTRAINTS>,
+    scratch: &mut EscapeScratch,
+    memory: &mut [SearchSlot],
     plan: &mut EscapePlan,
 ) -> Result<EscapeOutcome, Error> {
     if !assign_targets(grid, window, request, scratch)? {
@@ -385,7 +425,11 @@ fn attempt<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
     if window.start[..window.count] == window.targets[..window.count] {
         return Ok(EscapeOutcome::AtTargets);
     }
-    search(window, request.seed, scratch, plan)
+    let mut search = Search::new(memory, search_budget(memory.len(), window.count));
+    let outcome = run_search(window, request.seed, scratch, &mut search, plan);
+    scratch.node_count = search.node_count;
+    scratch.constraint_count = search.constraint_count;
+    outcome
 }
 
 /// The checks of [`plan_escape`] on the request alone.
@@ -415,10 +459,10 @@ fn check_request<const W: usize>(grid: &Grid<W>, request: &EscapeRequest<'_>) ->
 /// blocked), with the stuck agent as its only member, and the others that may join, nearest
 /// first (in steps, ties by index; at most [`ESCAPE_AGENTS`]` − 1`). Uses the first field of
 /// `scratch` for the stuck agent's distances.
-fn open_window<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
+fn open_window<const W: usize>(
     grid: &Grid<W>,
     request: &EscapeRequest<'_>,
-    scratch: &mut EscapeScratch<NODES, CONSTRAINTS>,
+    scratch: &mut EscapeScratch,
 ) -> Result<(Window, Nearest), Error> {
     let here = request.positions[request.stuck];
     grid.index(here)?;
@@ -524,11 +568,11 @@ impl Window {
 
 /// Sets every member's target (see the [module](self)). `false` when some member gets none (no
 /// free cell left in its reach).
-fn assign_targets<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
+fn assign_targets<const W: usize>(
     map: &Grid<W>,
     window: &mut Window,
     request: &EscapeRequest<'_>,
-    scratch: &mut EscapeScratch<NODES, CONSTRAINTS>,
+    scratch: &mut EscapeScratch,
 ) -> Result<bool, Error> {
     let count = window.count;
     let mut targets: [Option<u16>; ESCAPE_AGENTS] = [None; ESCAPE_AGENTS];
@@ -578,12 +622,12 @@ fn assign_targets<const W: usize, const NODES: usize, const CONSTRAINTS: usize>(
 /// The window cell that member `j` reaches and no target claims, of the smallest `(rank(cell),
 /// steps from the member)`, ties by index; `None` if there is none. Uses the first field of
 /// `scratch`.
-fn nearest_free<const NODES: usize, const CONSTRAINTS: usize>(
+fn nearest_free(
     window: &Window,
     j: usize,
     targets: &[Option<u16>; ESCAPE_AGENTS],
     rank: impl Fn(Cell) -> u16,
-    scratch: &mut EscapeScratch<NODES, CONSTRAINTS>,
+    scratch: &mut EscapeScratch,
 ) -> Result<Option<u16>, Error> {
     let field = &mut scratch.fields[0];
     distance_field(&window.grid, window.cell(window.start[j])?, field, &mut scratch.queue)?;
@@ -603,36 +647,36 @@ fn nearest_free<const NODES: usize, const CONSTRAINTS: usize>(
 }
 
 /// LaCAM over the group's configurations, from the members' cells to their targets.
-fn search<const NODES: usize, const CONSTRAINTS: usize>(
+fn run_search(
     window: &Window,
     seed: u64,
-    scratch: &mut EscapeScratch<NODES, CONSTRAINTS>,
+    scratch: &mut EscapeScratch,
+    search: &mut Search<'_>,
     plan: &mut EscapePlan,
 ) -> Result<EscapeOutcome, Error> {
     let k = window.count;
     let mut rng = seed;
-    scratch.node_count = 0;
-    scratch.constraint_count = 0;
-    scratch.table.fill(NONE);
     let mut priority = [0u16; ESCAPE_AGENTS];
     for (j, slot) in priority[..k].iter_mut().enumerate() {
         *slot = scratch.fields[j][usize::from(window.start[j])];
     }
-    let Some(root) = scratch.add_node(window.start, priority, NONE, k) else {
+    let Some(root) = search.add_node(window.start, priority, NONE, k) else {
         return Ok(EscapeOutcome::OutOfMemory);
     };
-    scratch.open[0] = root;
+    if !search.set_open(0, root) {
+        return Ok(EscapeOutcome::OutOfMemory);
+    }
     let mut open_len: usize = 1;
     while let Some(top) = open_len.checked_sub(1) {
-        let node = scratch.open[top] as usize;
-        let Some(constraint) = scratch.pop_constraint(node) else {
+        let node = search.open(top) as usize;
+        let Some(constraint) = search.pop_constraint(node) else {
             open_len = top;
             continue;
         };
-        let depth = usize::from(scratch.constraints[constraint as usize].depth);
+        let depth = search.constraint(constraint).map_or(0, |c| usize::from(c.depth));
         if depth < k {
-            let agent = scratch.nodes[node].order[depth];
-            let here = window.cell(scratch.nodes[node].config[usize::from(agent)])?;
+            let agent = search.node(node).order[depth];
+            let here = window.cell(search.node(node).config[usize::from(agent)])?;
             let mut cells = [here; 5];
             let mut m = 1;
             for next in window.grid.free_neighbours(here) {
@@ -648,26 +692,25 @@ fn search<const NODES: usize, const CONSTRAINTS: usize>(
                     agent,
                     depth: depth as u8 + 1,
                 };
-                if !scratch.push_constraint(node, child) {
+                if !search.push_constraint(node, child) {
                     return Ok(EscapeOutcome::OutOfMemory);
                 }
             }
         }
-        let Some(config) = successor(window, node, constraint, &mut rng, scratch)? else {
+        let Some(config) = successor(window, node, constraint, &mut rng, scratch, search)? else {
             continue;
         };
-        if let Some(known) = scratch.find(&config, k) {
+        if let Some(known) = search.find(&config, k) {
             // Go on from the known configuration (as LaCAM* does): its constraint tree grows on.
             if known as usize != node {
-                let Some(slot) = scratch.open.get_mut(open_len) else {
+                if !search.set_open(open_len, known) {
                     return Ok(EscapeOutcome::OutOfMemory);
-                };
-                *slot = known;
+                }
                 open_len += 1;
             }
             continue;
         }
-        let parent = &scratch.nodes[node];
+        let parent = search.node(node);
         let mut priority = parent.priority;
         for j in 0..k {
             priority[j] = if config[j] == window.targets[j] {
@@ -676,16 +719,15 @@ fn search<const NODES: usize, const CONSTRAINTS: usize>(
                 parent.priority[j].saturating_add(1)
             };
         }
-        let Some(child) = scratch.add_node(config, priority, node as u32, k) else {
+        let Some(child) = search.add_node(config, priority, node as u32, k) else {
             return Ok(EscapeOutcome::OutOfMemory);
         };
         if config[..k] == window.targets[..k] {
-            return write_plan(window, child, scratch, plan);
+            return write_plan(window, child, search, plan);
         }
-        let Some(slot) = scratch.open.get_mut(open_len) else {
+        if !search.set_open(open_len, child) {
             return Ok(EscapeOutcome::OutOfMemory);
-        };
-        *slot = child;
+        }
         open_len += 1;
     }
     Ok(EscapeOutcome::NoPlan)
@@ -695,23 +737,16 @@ fn search<const NODES: usize, const CONSTRAINTS: usize>(
 /// constrained members first, in constraint order, then the node's priorities; the others rank
 /// their actions by their distance to their targets, ties at random), or `None` when it breaks
 /// a constraint.
-fn successor<const NODES: usize, const CONSTRAINTS: usize>(
+fn successor(
     window: &Window,
     node: usize,
     constraint: u32,
     rng: &mut u64,
-    scratch: &mut EscapeScratch<NODES, CONSTRAINTS>,
+    scratch: &mut EscapeScratch,
+    search: &Search<'_>,
 ) -> Result<Option<Config>, Error> {
     let k = window.count;
-    let EscapeScratch {
-        fields,
-        slots,
-        pibt,
-        nodes,
-        constraints,
-        ..
-    } = scratch;
-    let node = &nodes[node];
+    let node = search.node(node);
     let mut positions = [Cell::new(0, 0); ESCAPE_AGENTS];
     let mut preferences: [Preferences; ESCAPE_AGENTS] = [Action::ALL; ESCAPE_AGENTS];
     let mut priorities = [0u32; ESCAPE_AGENTS];
@@ -722,11 +757,11 @@ fn successor<const NODES: usize, const CONSTRAINTS: usize>(
         let mut order = Action::ALL;
         shuffle(&mut order, rng);
         let valid = valid_actions(&window.grid, here, None)?;
-        preferences[j] = distance_ranked(&window.grid, &fields[j], here, valid, order)?;
+        preferences[j] = distance_ranked(&window.grid, &scratch.fields[j], here, valid, order)?;
         priorities[j] = u32::from(node.priority[j]);
     }
     let mut link = constraint;
-    while let Some(c) = constraints.get(link as usize).filter(|c| c.depth > 0) {
+    while let Some(c) = search.constraint(link).filter(|c| c.depth > 0) {
         let agent = usize::from(c.agent);
         let action = Action::between(positions[agent], window.cell(c.cell)?).ok_or(Error::InvalidConfig(
             "escape: a constraint names a cell that is not a neighbour",
@@ -742,8 +777,8 @@ fn successor<const NODES: usize, const CONSTRAINTS: usize>(
         &positions[..k],
         &preferences[..k],
         &priorities[..k],
-        slots,
-        pibt,
+        &mut scratch.cells,
+        &mut scratch.pibt,
         &mut actions[..k],
     )?;
     let mut config = node.config;
@@ -758,16 +793,11 @@ fn successor<const NODES: usize, const CONSTRAINTS: usize>(
 }
 
 /// Writes the path from the root to node `goal` into `plan`.
-fn write_plan<const NODES: usize, const CONSTRAINTS: usize>(
-    window: &Window,
-    goal: u32,
-    scratch: &EscapeScratch<NODES, CONSTRAINTS>,
-    plan: &mut EscapePlan,
-) -> Result<EscapeOutcome, Error> {
+fn write_plan(window: &Window, goal: u32, search: &Search<'_>, plan: &mut EscapePlan) -> Result<EscapeOutcome, Error> {
     let k = window.count;
     let mut steps = 0;
     let mut node = goal as usize;
-    while let Some(parent) = scratch.parent(node) {
+    while let Some(parent) = search.parent(node) {
         steps += 1;
         node = parent;
     }
@@ -781,11 +811,11 @@ fn write_plan<const NODES: usize, const CONSTRAINTS: usize>(
     }
     plan.steps = steps;
     let mut node = goal as usize;
-    while let Some(parent) = scratch.parent(node) {
+    while let Some(parent) = search.parent(node) {
         steps -= 1;
         for j in 0..k {
-            let from = window.cell(scratch.nodes[parent].config[j])?;
-            let to = window.cell(scratch.nodes[node].config[j])?;
+            let from = window.cell(search.node(parent).config[j])?;
+            let to = window.cell(search.node(node).config[j])?;
             plan.moves[steps][j] = Action::between(from, to).unwrap_or(Action::Wait);
         }
         node = parent;
@@ -793,11 +823,81 @@ fn write_plan<const NODES: usize, const CONSTRAINTS: usize>(
     Ok(EscapeOutcome::Planned)
 }
 
-impl<const NODES: usize, const CONSTRAINTS: usize> EscapeScratch<NODES, CONSTRAINTS> {
+/// One search's view of the lent [`SearchSlot`]s: as many configuration nodes as slots, at
+/// most `constraints` constraint nodes (and as many open-stack entries) and the hash table of
+/// known configurations (open addressing over all the slots' entries).
+struct Search<'m> {
+    slots: &'m mut [SearchSlot],
+    constraints: usize,
+    node_count: usize,
+    constraint_count: usize,
+}
+
+impl<'m> Search<'m> {
+    /// A search over `memory` (at most [`MAX_SEARCH_SLOTS`] of it) with at most `constraints`
+    /// constraint nodes, its hash table emptied.
+    fn new(memory: &'m mut [SearchSlot], constraints: usize) -> Self {
+        let len = memory.len().min(MAX_SEARCH_SLOTS);
+        let slots = &mut memory[..len];
+        for slot in slots.iter_mut() {
+            slot.table = [NONE; SLOT_TABLE];
+        }
+        Search {
+            constraints: constraints.min(len * SLOT_CONSTRAINTS),
+            slots,
+            node_count: 0,
+            constraint_count: 0,
+        }
+    }
+
+    fn node(&self, index: usize) -> &Node {
+        &self.slots[index].node
+    }
+
+    fn node_mut(&mut self, index: usize) -> &mut Node {
+        &mut self.slots[index].node
+    }
+
+    /// Constraint `index`, if the search made it.
+    fn constraint(&self, index: u32) -> Option<&Constraint> {
+        let index = index as usize;
+        (index < self.constraint_count)
+            .then(|| &self.slots[index / SLOT_CONSTRAINTS].constraints[index % SLOT_CONSTRAINTS])
+    }
+
+    fn constraint_mut(&mut self, index: u32) -> Option<&mut Constraint> {
+        let index = index as usize;
+        (index < self.constraint_count)
+            .then(|| &mut self.slots[index / SLOT_CONSTRAINTS].constraints[index % SLOT_CONSTRAINTS])
+    }
+
+    /// Entries of the hash table.
+    fn table_len(&self) -> usize {
+        self.slots.len() * SLOT_TABLE
+    }
+
+    fn table(&self, entry: usize) -> u32 {
+        self.slots[entry / SLOT_TABLE].table[entry % SLOT_TABLE]
+    }
+
+    /// Entry `entry` of the open stack (below the stack's length).
+    fn open(&self, entry: usize) -> u32 {
+        self.slots[entry / SLOT_CONSTRAINTS].open[entry % SLOT_CONSTRAINTS]
+    }
+
+    /// Sets entry `entry` of the open stack; `false` when the stack is full.
+    fn set_open(&mut self, entry: usize, node: u32) -> bool {
+        if entry >= self.constraints {
+            return false;
+        }
+        self.slots[entry / SLOT_CONSTRAINTS].open[entry % SLOT_CONSTRAINTS] = node;
+        true
+    }
+
     /// A new node with its root constraint, entered in the table of known configurations; `None`
     /// when the nodes or constraints are full.
     fn add_node(&mut self, config: Config, priority: [u16; ESCAPE_AGENTS], parent: u32, k: usize) -> Option<u32> {
-        if self.node_count >= NODES {
+        if self.node_count >= self.slots.len() {
             return None;
         }
         let index = self.node_count as u32;
@@ -806,7 +906,7 @@ impl<const NODES: usize, const CONSTRAINTS: usize> EscapeScratch<NODES, CONSTRAI
             *slot = j as u8;
         }
         order[..k].sort_unstable_by_key(|&j| (core::cmp::Reverse(priority[usize::from(j)]), j));
-        self.nodes[self.node_count] = Node {
+        *self.node_mut(self.node_count) = Node {
             config,
             priority,
             order,
@@ -818,53 +918,56 @@ impl<const NODES: usize, const CONSTRAINTS: usize> EscapeScratch<NODES, CONSTRAI
         if !self.push_constraint(index as usize, Constraint::EMPTY) {
             return None;
         }
-        let mask = CONSTRAINTS - 1;
-        let mut slot = hash(&config, k) & mask;
-        while self.table[slot] != NONE {
-            slot = (slot + 1) & mask;
+        // The table has two entries a node and one a node is used: it never fills.
+        let entries = self.table_len();
+        let mut entry = hash(&config, k) % entries;
+        while self.table(entry) != NONE {
+            entry = (entry + 1) % entries;
         }
-        self.table[slot] = index;
+        self.slots[entry / SLOT_TABLE].table[entry % SLOT_TABLE] = index;
         Some(index)
     }
 
     /// The known node of `config`, if any.
     fn find(&self, config: &Config, k: usize) -> Option<u32> {
-        let mask = CONSTRAINTS - 1;
-        let mut slot = hash(config, k) & mask;
+        let entries = self.table_len();
+        let mut entry = hash(config, k) % entries;
         loop {
-            let node = self.table[slot];
+            let node = self.table(entry);
             if node == NONE {
                 return None;
             }
-            if self.nodes[node as usize].config[..k] == config[..k] {
+            if self.node(node as usize).config[..k] == config[..k] {
                 return Some(node);
             }
-            slot = (slot + 1) & mask;
+            entry = (entry + 1) % entries;
         }
     }
 
     /// Appends `constraint` to the queue of `node`; `false` when the constraints are full.
     fn push_constraint(&mut self, node: usize, constraint: Constraint) -> bool {
-        if self.constraint_count >= CONSTRAINTS {
+        if self.constraint_count >= self.constraints {
             return false;
         }
         let index = self.constraint_count as u32;
-        self.constraints[self.constraint_count] = constraint;
         self.constraint_count += 1;
-        let node = &mut self.nodes[node];
-        match self.constraints.get_mut(node.tail as usize) {
-            Some(tail) => tail.next = index,
-            None => node.head = index,
+        if let Some(slot) = self.constraint_mut(index) {
+            *slot = constraint;
         }
-        node.tail = index;
+        let tail = self.node(node).tail;
+        match self.constraint_mut(tail) {
+            Some(tail) => tail.next = index,
+            None => self.node_mut(node).head = index,
+        }
+        self.node_mut(node).tail = index;
         true
     }
 
     /// Takes the first constraint off the queue of `node`.
     fn pop_constraint(&mut self, node: usize) -> Option<u32> {
-        let node = &mut self.nodes[node];
-        let head = node.head;
-        let next = self.constraints.get(head as usize)?.next;
+        let head = self.node(node).head;
+        let next = self.constraint(head)?.next;
+        let node = self.node_mut(node);
         node.head = next;
         if next == NONE {
             node.tail = NONE;
@@ -874,7 +977,7 @@ impl<const NODES: usize, const CONSTRAINTS: usize> EscapeScratch<NODES, CONSTRAI
 
     /// The parent of `node`, if it has one.
     fn parent(&self, node: usize) -> Option<usize> {
-        let parent = self.nodes[node].parent;
+        let parent = self.node(node).parent;
         (parent != NONE).then_some(parent as usize)
     }
 }

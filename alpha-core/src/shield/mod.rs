@@ -16,7 +16,7 @@ pub mod pibt;
 pub mod preferences;
 
 pub use distributed::{MIN_RADIUS, ShieldNode, ShieldRecord};
-pub use escape::{EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, HostEscapeScratch, plan_escape};
+pub use escape::{EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, HOST_SEARCH_SLOTS, SearchSlot, plan_escape};
 pub use pibt::{
     FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, pibt_step, update_priorities,
 };
