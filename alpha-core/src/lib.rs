@@ -62,9 +62,10 @@ pub use observation::{
     path_ahead, static_graph,
 };
 pub use shield::{
-    EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, FirmwarePibtScratch, HOST_SEARCH_SLOTS, HostPibtScratch,
-    PibtScratch, PibtSlot, Preferences, SearchSlot, ShieldNode, ShieldRecord, distance_ranked, escape, pibt, pibt_step,
-    plan_escape, ranked_actions, update_priorities,
+    EscapeClaim, EscapeMessage, EscapeNode, EscapeOutcome, EscapePlan, EscapeRecord, EscapeRequest, EscapeRole,
+    EscapeScratch, FirmwarePibtScratch, HOST_SEARCH_SLOTS, HostPibtScratch, PibtScratch, PibtSlot, Preferences,
+    SearchSlot, ShieldNode, ShieldRecord, distance_ranked, escape, pibt, pibt_step, plan_escape, ranked_actions,
+    update_priorities,
 };
 pub use world::{
     Action, Blocked, Cell, CellSlot, FirmwareGrid, Grid, HostGrid, MAX_CELLS, Outcome, UNREACHABLE, ValidActions,

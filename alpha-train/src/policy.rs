@@ -11,7 +11,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::generate::shuffle_prefix;
-use crate::shield::{EscapeSettings, EscapeStats, PibtShield};
+use crate::shield::{EscapeExchangeCost, EscapeSettings, EscapeStats, PibtShield};
 use crate::sim::Simulator;
 
 /// A decision rule for the whole team, called once per joint step.
@@ -253,9 +253,21 @@ impl Pibt {
         Ok(self)
     }
 
+    /// The same PIBT with its escapes planned by the robots' message exchange
+    /// ([`PibtShield::with_escape_exchange`]).
+    pub fn with_escape_exchange(mut self) -> Self {
+        self.shield = self.shield.with_escape_exchange();
+        self
+    }
+
     /// What the escapes did this episode (`None` without escapes).
     pub fn escape_stats(&self) -> Option<EscapeStats> {
         self.shield.escape_stats()
+    }
+
+    /// What the escape exchange carried this episode (`None` unless it runs).
+    pub fn escape_exchange_cost(&self) -> Option<EscapeExchangeCost> {
+        self.shield.escape_exchange_cost()
     }
 
     /// The agents' PIBT priorities after the last step (see [`pibt_step`](alpha_core::pibt_step) for the order).

@@ -21,9 +21,9 @@ use std::fmt;
 use std::str::FromStr;
 
 use alpha_core::{
-    Action, Cell, EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, HOST_SEARCH_SLOTS, HostGrid,
-    HostPibtScratch, PibtSlot, Preferences, SearchSlot, ShieldNode, ShieldRecord, UNREACHABLE, pibt_step, plan_escape,
-    update_priorities,
+    Action, Cell, EscapeClaim, EscapeMessage, EscapeNode, EscapeOutcome, EscapePlan, EscapeRecord, EscapeRequest,
+    EscapeRole, EscapeScratch, HOST_SEARCH_SLOTS, HostGrid, HostPibtScratch, PibtSlot, Preferences, SearchSlot,
+    ShieldNode, ShieldRecord, UNREACHABLE, pibt_step, plan_escape, update_priorities,
 };
 use serde::{Deserialize, Serialize};
 
@@ -71,9 +71,26 @@ impl PibtShield {
         Ok(self)
     }
 
+    /// The same shield with its escapes planned as the robots plan them: by the message
+    /// exchange of [`alpha_core::EscapeNode`] over a simulated radio, instead of one search
+    /// after the other here. The plans are the same; [`escape_exchange_cost`](Self::escape_exchange_cost)
+    /// counts what the radio carried. Without escapes it changes nothing.
+    pub fn with_escape_exchange(mut self) -> Self {
+        if let Some(escape) = &mut self.escape {
+            escape.radio = Some(EscapeRadio::new(escape.busy.len()));
+        }
+        self
+    }
+
     /// What the escapes did so far this episode (`None` without escapes).
     pub fn escape_stats(&self) -> Option<EscapeStats> {
         self.escape.as_ref().map(|e| e.stats)
+    }
+
+    /// What the escape exchange carried so far this episode (`None` unless the escapes are
+    /// planned by messages).
+    pub fn escape_exchange_cost(&self) -> Option<EscapeExchangeCost> {
+        self.escape.as_ref().and_then(|e| e.radio.as_ref()).map(|r| r.cost)
     }
 
     /// Each agent's ranked actions for the next [`PibtShield::step`].
@@ -210,6 +227,9 @@ struct Escapes {
     busy: Vec<bool>,
     active: Vec<ActiveEscape>,
     scratch: Box<EscapeScratch>,
+    /// The robots' exchange, when the escapes are planned by messages
+    /// ([`PibtShield::with_escape_exchange`]) instead of in turn here.
+    radio: Option<EscapeRadio>,
     /// The search's memory, [`HOST_SEARCH_SLOTS`] slots on the heap.
     memory: Vec<SearchSlot>,
     plan: Box<EscapePlan>,
@@ -238,6 +258,7 @@ impl Escapes {
             busy: vec![false; n],
             active: Vec::new(),
             scratch: Box::new(EscapeScratch::new()),
+            radio: None,
             memory: vec![SearchSlot::EMPTY; HOST_SEARCH_SLOTS],
             plan: Box::new(EscapePlan::new()),
             step: 0,
@@ -255,6 +276,9 @@ impl Escapes {
         self.active.clear();
         self.step = 0;
         self.stats = EscapeStats::default();
+        if let Some(radio) = &mut self.radio {
+            radio.cost = EscapeExchangeCost::default();
+        }
     }
 
     /// Before a step: plans for the agents that are stuck (most stalled first), and gives every
@@ -281,36 +305,40 @@ impl Escapes {
             })
             .collect();
         stuck.sort_by_key(|&i| (std::cmp::Reverse(self.stalled[i]), i));
-        for agent in stuck {
-            if self.busy[agent] {
-                continue;
-            }
-            let request = EscapeRequest {
+        if let Some(radio) = &mut self.radio {
+            let searches = radio.run(
+                grid,
                 positions,
                 goals,
-                busy: &self.busy,
-                stuck: agent,
-                stuck_field: self.fields.field(agent).unwrap_or(&[]),
-                radius: self.settings.radius,
-                seed: self.step.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ agent as u64,
-            };
-            match plan_escape(grid, &request, &mut self.scratch, &mut self.memory, &mut self.plan)? {
-                EscapeOutcome::Planned => {
-                    for &m in self.plan.members() {
-                        self.busy[usize::from(m)] = true;
-                    }
-                    self.active.push(ActiveEscape {
-                        plan: self.plan.clone(),
-                        step: 0,
-                    });
-                    self.stats.planned += 1;
+                &self.busy,
+                &stuck,
+                &self.stalled,
+                self.settings.radius,
+                self.step,
+                &self.fields,
+                &mut self.scratch,
+                &mut self.memory,
+            )?;
+            for (agent, plan) in searches {
+                self.register(agent, plan);
+            }
+        } else {
+            for agent in stuck {
+                if self.busy[agent] {
+                    continue;
                 }
-                EscapeOutcome::AtTargets | EscapeOutcome::NoPlan | EscapeOutcome::OutOfMemory => {
-                    let doublings = self.failures[agent].min(MAX_BACKOFF);
-                    self.cooldown[agent] = self.settings.after.saturating_mul(1 << doublings);
-                    self.failures[agent] = self.failures[agent].saturating_add(1);
-                    self.stats.unplanned += 1;
-                }
+                let request = EscapeRequest {
+                    positions,
+                    goals,
+                    busy: &self.busy,
+                    stuck: agent,
+                    stuck_field: self.fields.field(agent).unwrap_or(&[]),
+                    radius: self.settings.radius,
+                    seed: search_seed(self.step, agent),
+                };
+                let outcome = plan_escape(grid, &request, &mut self.scratch, &mut self.memory, &mut self.plan)?;
+                let plan = (outcome == EscapeOutcome::Planned).then(|| self.plan.clone());
+                self.register(agent, plan);
             }
         }
 
@@ -321,6 +349,26 @@ impl Escapes {
             }
         }
         Ok(())
+    }
+
+    /// Takes in the result of `agent`'s search: its plan (members busy, the plan under way) or
+    /// none (the agent waits before its next search, twice as long as the last time).
+    fn register(&mut self, agent: usize, plan: Option<Box<EscapePlan>>) {
+        match plan {
+            Some(plan) => {
+                for &m in plan.members() {
+                    self.busy[usize::from(m)] = true;
+                }
+                self.active.push(ActiveEscape { plan, step: 0 });
+                self.stats.planned += 1;
+            }
+            None => {
+                let doublings = self.failures[agent].min(MAX_BACKOFF);
+                self.cooldown[agent] = self.settings.after.saturating_mul(1 << doublings);
+                self.failures[agent] = self.failures[agent].saturating_add(1);
+                self.stats.unplanned += 1;
+            }
+        }
     }
 
     /// The priorities the PIBT step orders the agents by: PIBT's own, and the highest for the
@@ -387,6 +435,149 @@ impl Escapes {
         });
         self.step += 1;
     }
+}
+
+/// The seed of the search for stuck agent `agent` at step `step`.
+fn search_seed(step: u64, agent: usize) -> u64 {
+    step.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ agent as u64
+}
+
+/// What the escape exchange carried in one episode.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct EscapeExchangeCost {
+    /// Steps in which some robot was stuck and the exchange ran.
+    pub exchanges: usize,
+    /// Rounds over those steps.
+    pub rounds: usize,
+    /// The most rounds in one step.
+    pub max_rounds: usize,
+    /// Messages broadcast.
+    pub messages: usize,
+}
+
+/// A message of the simulated escape radio, owned (a plan is copied).
+enum Broadcast {
+    Claim(EscapeClaim),
+    Record(EscapeRecord),
+    Planned(u16, Box<EscapePlan>),
+    Resolved(u16),
+}
+
+impl Broadcast {
+    fn of(message: EscapeMessage<'_>) -> Broadcast {
+        match message {
+            EscapeMessage::Claim(claim) => Broadcast::Claim(claim),
+            EscapeMessage::Record(record) => Broadcast::Record(record),
+            EscapeMessage::Planned { leader, plan } => Broadcast::Planned(leader, Box::new(plan.clone())),
+            EscapeMessage::Resolved { leader } => Broadcast::Resolved(leader),
+        }
+    }
+
+    fn message(&self) -> EscapeMessage<'_> {
+        match self {
+            Broadcast::Claim(claim) => EscapeMessage::Claim(*claim),
+            Broadcast::Record(record) => EscapeMessage::Record(*record),
+            Broadcast::Planned(leader, plan) => EscapeMessage::Planned { leader: *leader, plan },
+            Broadcast::Resolved(leader) => EscapeMessage::Resolved { leader: *leader },
+        }
+    }
+}
+
+/// One stuck agent's search: the agent, and its plan if it found one.
+type SearchResult = (usize, Option<Box<EscapePlan>>);
+
+/// The robots' escape exchange, simulated: one [`EscapeNode`] a robot and a radio that carries
+/// each broadcast to the robots that [`EscapeNode::hears`].
+#[derive(Debug, Clone)]
+struct EscapeRadio {
+    nodes: Vec<EscapeNode>,
+    cost: EscapeExchangeCost,
+}
+
+impl EscapeRadio {
+    fn new(agents: usize) -> Self {
+        EscapeRadio {
+            nodes: vec![EscapeNode::new(); agents],
+            cost: EscapeExchangeCost::default(),
+        }
+    }
+
+    /// Runs one step's exchange for the `stuck` agents (ranked) and returns each search made:
+    /// the searching agent and its plan, if it found one, in rank order.
+    #[allow(clippy::too_many_arguments)]
+    fn run(
+        &mut self,
+        grid: &HostGrid,
+        positions: &[Cell],
+        goals: &[Cell],
+        busy: &[bool],
+        stuck: &[usize],
+        stalled: &[u16],
+        radius: u16,
+        step: u64,
+        fields: &GoalFields,
+        scratch: &mut EscapeScratch,
+        memory: &mut [SearchSlot],
+    ) -> Result<Vec<SearchResult>, alpha_core::Error> {
+        if stuck.is_empty() {
+            return Ok(Vec::new());
+        }
+        for (i, node) in self.nodes.iter_mut().enumerate() {
+            let record = EscapeRecord {
+                id: agent_id(i, positions.len())?,
+                cell: positions[i],
+                goal: goals[i],
+                busy: busy[i],
+            };
+            node.start(record, radius, stuck.contains(&i).then(|| stalled[i]));
+        }
+        let mut rounds = 0;
+        let mut sent: Vec<(usize, Broadcast)> = Vec::new();
+        while !self.nodes.iter().all(EscapeNode::is_done) {
+            rounds += 1;
+            sent.clear();
+            sent.extend(
+                self.nodes
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, node)| node.message().map(|m| (i, Broadcast::of(m)))),
+            );
+            self.cost.messages += sent.len();
+            for (i, node) in self.nodes.iter_mut().enumerate() {
+                for (from, broadcast) in &sent {
+                    if *from != i && EscapeNode::hears(positions[*from], positions[i], radius) {
+                        node.receive(&broadcast.message())?;
+                    }
+                }
+                let field = fields.field(i).unwrap_or(&[]);
+                node.end_round(grid, field, search_seed(step, i), scratch, memory)?;
+            }
+        }
+        self.cost.exchanges += 1;
+        self.cost.rounds += rounds;
+        self.cost.max_rounds = self.cost.max_rounds.max(rounds);
+        Ok(stuck
+            .iter()
+            .filter_map(|&i| {
+                let node = &self.nodes[i];
+                match node.role() {
+                    EscapeRole::Member { leader } if usize::from(leader) == i => {
+                        Some((i, Some(Box::new(node.plan().clone()))))
+                    }
+                    _ if node.searched_in_vain() => Some((i, None)),
+                    _ => None,
+                }
+            })
+            .collect())
+    }
+}
+
+/// Agent index `i` of a team of `agents` as a robot id.
+fn agent_id(i: usize, agents: usize) -> Result<u16, alpha_core::Error> {
+    u16::try_from(i).map_err(|_| alpha_core::Error::TooManyAgents {
+        agents,
+        capacity: usize::from(u16::MAX),
+    })
 }
 
 /// How proposals become moves; see the [module](self).

@@ -1,6 +1,7 @@
 //! The shields: two convoys meeting head-on deadlock under the veto and pass under PIBT; a
 //! head-on meeting on a one-cell loop that PIBT never resolves, solved by an escape, and the
-//! searches for an agent no escape can free spaced out; the
+//! searches for an agent no escape can free spaced out, and the same escapes planned by the
+//! robots' messages; the
 //! decentralized PIBT step gives the centralized moves on room maps with 16 to 128 agents, and
 //! what its exchange costs (run with `--nocapture` for the table).
 
@@ -112,6 +113,47 @@ fn a_stuck_agent_that_no_plan_can_free_is_searched_for_less_and_less_often() {
     let stats = pibt.escape_stats().unwrap();
     assert_eq!(stats.planned, 0, "{stats:?}");
     assert!((1..=12).contains(&stats.unplanned), "{stats:?}");
+}
+
+#[test]
+fn escapes_planned_by_messages_equal_the_centralized_ones_move_for_move() {
+    // Dense PIBT episodes whose agents get stuck early (after 4 steps) and often, so that many
+    // stuck robots claim in one step, near each other: the exchange must give the same plans.
+    let mut exchanges = 0;
+    for (side, agents, seed) in [(20, 48, 0), (20, 96, 1), (40, 64, 2), (40, 128, 3)] {
+        let grid = generate(MapKind::Room, side, seed).unwrap();
+        let instance = sample_instance(&grid, agents, seed).unwrap();
+        let escape = EscapeSettings { after: 4, radius: 8 };
+        let run = |by_messages: bool| {
+            let mut pibt = Pibt::new(&grid, instance.goals(), seed)
+                .unwrap()
+                .with_escape(&grid, escape)
+                .unwrap();
+            if by_messages {
+                pibt = pibt.with_escape_exchange();
+            }
+            let episode = run_episode(&grid, &instance, &mut pibt, 128, true).unwrap();
+            (episode.steps, pibt.escape_stats(), pibt.escape_exchange_cost())
+        };
+        let (central_steps, central_stats, none) = run(false);
+        let (exchange_steps, exchange_stats, cost) = run(true);
+        assert_eq!(none, None);
+        let stats = central_stats.unwrap();
+        assert!(stats.planned > 0, "side {side}, {agents} agents: no escape to compare");
+        assert_eq!(exchange_stats, central_stats, "side {side}, {agents} agents");
+        assert_eq!(exchange_steps, central_steps, "side {side}, {agents} agents");
+        let cost = cost.unwrap();
+        println!(
+            "side {side}, {agents} agents: {stats}; exchange on {} steps, {:.1} rounds a step (max {}), {:.1} messages a step",
+            cost.exchanges,
+            cost.rounds as f64 / cost.exchanges.max(1) as f64,
+            cost.max_rounds,
+            cost.messages as f64 / cost.exchanges.max(1) as f64
+        );
+        assert!(cost.max_rounds >= 3, "claims, records and a resolution");
+        exchanges += cost.exchanges;
+    }
+    assert!(exchanges > 0);
 }
 
 fn mean_max(values: &[usize]) -> (f64, usize) {

@@ -148,6 +148,14 @@ impl EscapePlan {
     pub fn moves(&self, step: usize) -> Option<&[Action]> {
         (step < self.steps).then(|| &self.moves[step][..self.member_count])
     }
+
+    /// Renames every member (an index into the request's team) with `name`: the escape
+    /// exchange's planner knows its team by local index, its robots by id.
+    pub(crate) fn rename_members(&mut self, name: impl Fn(u16) -> u16) {
+        for member in &mut self.members[..self.member_count] {
+            *member = name(*member);
+        }
+    }
 }
 
 impl Default for EscapePlan {

@@ -8,15 +8,18 @@
 //! [`ranked_actions`] makes a learned policy's preference list from its probabilities (CS-PIBT),
 //! and [`distributed`] runs the same step as a message exchange between neighbouring robots
 //! ([`ShieldNode`]). [`escape`] plans a short joint way out for a group of agents that the
-//! one-step shield leaves stuck. Depends only on [`world`](crate::world).
+//! one-step shield leaves stuck, and [`escape_exchange`] lets the robots plan those escapes
+//! by messages ([`EscapeNode`]). Depends only on [`world`](crate::world).
 
 pub mod distributed;
 pub mod escape;
+pub mod escape_exchange;
 pub mod pibt;
 pub mod preferences;
 
 pub use distributed::{MIN_RADIUS, ShieldNode, ShieldRecord};
 pub use escape::{EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, HOST_SEARCH_SLOTS, SearchSlot, plan_escape};
+pub use escape_exchange::{EscapeClaim, EscapeMessage, EscapeNode, EscapeRecord, EscapeRole};
 pub use pibt::{
     FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, pibt_step, update_priorities,
 };
