@@ -5,21 +5,10 @@
 //! is in `alpha-train/tests/shield.rs`.
 
 use alpha_core::shield::escape::HOST_SEARCH_SLOTS;
-use alpha_core::{
-    Cell, EscapeClaim, EscapeMessage, EscapeNode, EscapePlan, EscapeRecord, EscapeRole, EscapeScratch, HostGrid,
-    SearchSlot,
-};
+use alpha_core::{Cell, EscapeMessage, EscapeNode, EscapeRecord, EscapeRole, EscapeScratch, HostGrid, SearchSlot};
 
 mod common;
 use common::{field, grid_from};
-
-/// What broadcast a robot sent, owned.
-enum Sent {
-    Claim(EscapeClaim),
-    Record(EscapeRecord),
-    Planned(u16, Box<EscapePlan>),
-    Resolved(u16),
-}
 
 /// Runs one exchange: robot `i` on `positions[i]`, bound for `goals[i]`, claims with `stalled[i]`
 /// if it is `Some`. Returns the nodes and the rounds it took, with the round each robot resolved
@@ -50,23 +39,13 @@ fn exchange(
     while !nodes.iter().all(EscapeNode::is_done) {
         rounds += 1;
         assert!(rounds < 50, "the exchange does not end");
-        let sent: Vec<(usize, Sent)> = nodes
+        let sent: Vec<(usize, EscapeMessage)> = nodes
             .iter()
             .enumerate()
-            .filter_map(|(i, node)| {
-                node.message().map(|m| {
-                    let owned = match m {
-                        EscapeMessage::Claim(c) => Sent::Claim(c),
-                        EscapeMessage::Record(r) => Sent::Record(r),
-                        EscapeMessage::Planned { leader, plan } => Sent::Planned(leader, Box::new(plan.clone())),
-                        EscapeMessage::Resolved { leader } => Sent::Resolved(leader),
-                    };
-                    (i, owned)
-                })
-            })
+            .filter_map(|(i, node)| node.message().map(|m| (i, m)))
             .collect();
         for (from, message) in &sent {
-            if matches!(message, Sent::Planned(..) | Sent::Resolved(_)) {
+            if matches!(message, EscapeMessage::Planned { .. } | EscapeMessage::Resolved { .. }) {
                 resolved[*from] = Some(rounds);
             }
         }
@@ -75,13 +54,7 @@ fn exchange(
                 if *from == i || !EscapeNode::hears(positions[*from], positions[i], radius) {
                     continue;
                 }
-                let message = match message {
-                    Sent::Claim(c) => EscapeMessage::Claim(*c),
-                    Sent::Record(r) => EscapeMessage::Record(*r),
-                    Sent::Planned(leader, plan) => EscapeMessage::Planned { leader: *leader, plan },
-                    Sent::Resolved(leader) => EscapeMessage::Resolved { leader: *leader },
-                };
-                node.receive(&message).unwrap();
+                node.receive(message).unwrap();
             }
             node.end_round(grid, &fields[i], 7, &mut scratch, &mut memory).unwrap();
         }

@@ -14,16 +14,17 @@
 //! Under [`Shield::Pibt`] a [`PibtShield`] can also plan escapes ([`EscapeSettings`],
 //! [`PibtShield::with_escape`]): an agent that has not come closer to its goal for a while gets
 //! a short joint plan for itself and the agents around it ([`alpha_core::plan_escape`]), which
-//! they follow with the highest PIBT priority. It is centralized: the decentralized exchange
-//! does not run it.
+//! they follow with the highest PIBT priority. The shield plans them one stuck agent after the
+//! other, or, with [`PibtShield::with_escape_exchange`], as the robots do: by the messages of
+//! [`alpha_core::EscapeNode`] over a simulated radio, with the same plans.
 
 use std::fmt;
 use std::str::FromStr;
 
 use alpha_core::{
-    Action, Cell, EscapeClaim, EscapeMessage, EscapeNode, EscapeOutcome, EscapePlan, EscapeRecord, EscapeRequest,
-    EscapeRole, EscapeScratch, HOST_SEARCH_SLOTS, HostGrid, HostPibtScratch, PibtSlot, Preferences, SearchSlot,
-    ShieldNode, ShieldRecord, UNREACHABLE, pibt_step, plan_escape, update_priorities,
+    Action, Cell, EscapeMessage, EscapeNode, EscapeOutcome, EscapePlan, EscapeRecord, EscapeRequest, EscapeRole,
+    EscapeScratch, HOST_SEARCH_SLOTS, HostGrid, HostPibtScratch, PibtSlot, Preferences, SearchSlot, ShieldNode,
+    ShieldRecord, UNREACHABLE, pibt_step, plan_escape, update_priorities,
 };
 use serde::{Deserialize, Serialize};
 
@@ -455,34 +456,6 @@ pub struct EscapeExchangeCost {
     pub messages: usize,
 }
 
-/// A message of the simulated escape radio, owned (a plan is copied).
-enum Broadcast {
-    Claim(EscapeClaim),
-    Record(EscapeRecord),
-    Planned(u16, Box<EscapePlan>),
-    Resolved(u16),
-}
-
-impl Broadcast {
-    fn of(message: EscapeMessage<'_>) -> Broadcast {
-        match message {
-            EscapeMessage::Claim(claim) => Broadcast::Claim(claim),
-            EscapeMessage::Record(record) => Broadcast::Record(record),
-            EscapeMessage::Planned { leader, plan } => Broadcast::Planned(leader, Box::new(plan.clone())),
-            EscapeMessage::Resolved { leader } => Broadcast::Resolved(leader),
-        }
-    }
-
-    fn message(&self) -> EscapeMessage<'_> {
-        match self {
-            Broadcast::Claim(claim) => EscapeMessage::Claim(*claim),
-            Broadcast::Record(record) => EscapeMessage::Record(*record),
-            Broadcast::Planned(leader, plan) => EscapeMessage::Planned { leader: *leader, plan },
-            Broadcast::Resolved(leader) => EscapeMessage::Resolved { leader: *leader },
-        }
-    }
-}
-
 /// One stuck agent's search: the agent, and its plan if it found one.
 type SearchResult = (usize, Option<Box<EscapePlan>>);
 
@@ -532,7 +505,7 @@ impl EscapeRadio {
             node.start(record, radius, stuck.contains(&i).then(|| stalled[i]));
         }
         let mut rounds = 0;
-        let mut sent: Vec<(usize, Broadcast)> = Vec::new();
+        let mut sent: Vec<(usize, EscapeMessage)> = Vec::new();
         while !self.nodes.iter().all(EscapeNode::is_done) {
             rounds += 1;
             sent.clear();
@@ -540,13 +513,13 @@ impl EscapeRadio {
                 self.nodes
                     .iter()
                     .enumerate()
-                    .filter_map(|(i, node)| node.message().map(|m| (i, Broadcast::of(m)))),
+                    .filter_map(|(i, node)| node.message().map(|m| (i, m))),
             );
             self.cost.messages += sent.len();
             for (i, node) in self.nodes.iter_mut().enumerate() {
-                for (from, broadcast) in &sent {
+                for (from, message) in &sent {
                     if *from != i && EscapeNode::hears(positions[*from], positions[i], radius) {
-                        node.receive(&broadcast.message())?;
+                        node.receive(message)?;
                     }
                 }
                 let field = fields.field(i).unwrap_or(&[]);

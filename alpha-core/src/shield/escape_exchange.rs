@@ -89,9 +89,11 @@ impl EscapeClaim {
     }
 }
 
-/// One broadcast of the exchange.
-#[derive(Debug, Clone, Copy)]
-pub enum EscapeMessage<'a> {
+/// One broadcast of the exchange. A plan travels whole (2.1 KiB), and only when one was found.
+// No heap in alpha-core to box the plan in, and the messages that carry one are rare.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone)]
+pub enum EscapeMessage {
     /// Round 1: a stuck robot claims.
     Claim(EscapeClaim),
     /// Round 2: a robot near a claimant tells its state.
@@ -101,7 +103,7 @@ pub enum EscapeMessage<'a> {
         /// The claimant.
         leader: u16,
         /// The plan.
-        plan: &'a EscapePlan,
+        plan: EscapePlan,
     },
     /// A claimant that found no plan, or became a member of another's.
     Resolved {
@@ -223,7 +225,7 @@ impl EscapeNode {
     }
 
     /// The message to broadcast this round, if any.
-    pub fn message(&self) -> Option<EscapeMessage<'_>> {
+    pub fn message(&self) -> Option<EscapeMessage> {
         match self.next {
             Outgoing::Nothing => None,
             Outgoing::Claim => self.claim.map(EscapeMessage::Claim),
@@ -231,7 +233,7 @@ impl EscapeNode {
             Outgoing::Resolution => Some(match self.role {
                 EscapeRole::Member { leader } if leader == self.own.id => EscapeMessage::Planned {
                     leader,
-                    plan: &self.plan,
+                    plan: self.plan.clone(),
                 },
                 _ => EscapeMessage::Resolved { leader: self.own.id },
             }),
@@ -242,7 +244,7 @@ impl EscapeNode {
     /// allows).
     ///
     /// Errors: more than [`MAX_AGENTS`] claims or window records ([`Error::CapacityExceeded`]).
-    pub fn receive(&mut self, message: &EscapeMessage<'_>) -> Result<(), Error> {
+    pub fn receive(&mut self, message: &EscapeMessage) -> Result<(), Error> {
         match message {
             EscapeMessage::Claim(claim) => {
                 let slot = self.claims.get_mut(self.claim_count).ok_or(Error::CapacityExceeded {
