@@ -348,7 +348,7 @@ impl Window {
 ///
 /// Cost: per group size of [`GROUP_SIZES`] tried, the window's set-up is O(team + window cells
 /// × members) and the search makes at most one [`pibt_step`] over the members per constraint
-/// node. A search that fails spends its whole budget (with [`HOST_SEARCH_SLOTS`]: about 35 ms
+/// node. A search that fails spends its whole budget (with [`HOST_SEARCH_SLOTS`]: about 17 ms
 /// for three agents on a one-cell loop, which no plan can reorder; see the `shield` bench), so
 /// callers wait before they try the same agent again.
 ///
