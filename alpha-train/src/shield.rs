@@ -306,41 +306,10 @@ impl Escapes {
             })
             .collect();
         stuck.sort_by_key(|&i| (std::cmp::Reverse(self.stalled[i]), i));
-        if let Some(radio) = &mut self.radio {
-            let searches = radio.run(
-                grid,
-                positions,
-                goals,
-                &self.busy,
-                &stuck,
-                &self.stalled,
-                self.settings.radius,
-                self.step,
-                &self.fields,
-                &mut self.scratch,
-                &mut self.memory,
-            )?;
-            for (agent, plan) in searches {
-                self.register(agent, plan);
-            }
+        if self.radio.is_some() {
+            self.search_by_messages(grid, positions, goals, &stuck)?;
         } else {
-            for agent in stuck {
-                if self.busy[agent] {
-                    continue;
-                }
-                let request = EscapeRequest {
-                    positions,
-                    goals,
-                    busy: &self.busy,
-                    stuck: agent,
-                    stuck_field: self.fields.field(agent).unwrap_or(&[]),
-                    radius: self.settings.radius,
-                    seed: search_seed(self.step, agent),
-                };
-                let outcome = plan_escape(grid, &request, &mut self.scratch, &mut self.memory, &mut self.plan)?;
-                let plan = (outcome == EscapeOutcome::Planned).then(|| self.plan.clone());
-                self.register(agent, plan);
-            }
+            self.search_in_turn(grid, positions, goals, &stuck)?;
         }
 
         for active in &self.active {
@@ -348,6 +317,110 @@ impl Escapes {
             for (&m, &action) in active.plan.members().iter().zip(moves) {
                 preferences[usize::from(m)] = [action, Action::Wait, Action::Wait, Action::Wait, Action::Wait];
             }
+        }
+        Ok(())
+    }
+
+    /// The centralized searches: one for each `stuck` agent (ranked) that no plan before it
+    /// made busy.
+    fn search_in_turn(
+        &mut self,
+        grid: &HostGrid,
+        positions: &[Cell],
+        goals: &[Cell],
+        stuck: &[usize],
+    ) -> Result<(), alpha_core::Error> {
+        for &agent in stuck {
+            if self.busy[agent] {
+                continue;
+            }
+            let request = EscapeRequest {
+                positions,
+                goals,
+                busy: &self.busy,
+                stuck: agent,
+                stuck_field: self.fields.field(agent).unwrap_or(&[]),
+                radius: self.settings.radius,
+                seed: search_seed(self.step, agent),
+            };
+            let outcome = plan_escape(grid, &request, &mut self.scratch, &mut self.memory, &mut self.plan)?;
+            let plan = (outcome == EscapeOutcome::Planned).then(|| self.plan.clone());
+            self.register(agent, plan);
+        }
+        Ok(())
+    }
+
+    /// The same searches as the robots make them: one exchange of [`EscapeNode`]s, each
+    /// broadcast carried to the robots that [`EscapeNode::hears`]. Does nothing without the
+    /// radio or without a stuck agent.
+    fn search_by_messages(
+        &mut self,
+        grid: &HostGrid,
+        positions: &[Cell],
+        goals: &[Cell],
+        stuck: &[usize],
+    ) -> Result<(), alpha_core::Error> {
+        let radius = self.settings.radius;
+        let Some(radio) = self.radio.as_mut().filter(|_| !stuck.is_empty()) else {
+            return Ok(());
+        };
+        for (i, node) in radio.nodes.iter_mut().enumerate() {
+            let record = EscapeRecord {
+                id: agent_id(i, positions.len())?,
+                cell: positions[i],
+                goal: goals[i],
+                busy: self.busy[i],
+            };
+            node.start(record, radius, stuck.contains(&i).then(|| self.stalled[i]));
+        }
+        let mut rounds = 0;
+        let mut sent: Vec<(usize, EscapeMessage)> = Vec::new();
+        while !radio.nodes.iter().all(EscapeNode::is_done) {
+            rounds += 1;
+            sent.clear();
+            sent.extend(
+                radio
+                    .nodes
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, node)| node.message().map(|m| (i, m))),
+            );
+            radio.cost.messages += sent.len();
+            for (i, node) in radio.nodes.iter_mut().enumerate() {
+                for (from, message) in &sent {
+                    if *from != i && EscapeNode::hears(positions[*from], positions[i], radius) {
+                        node.receive(message)?;
+                    }
+                }
+                let field = self.fields.field(i).unwrap_or(&[]);
+                node.end_round(
+                    grid,
+                    field,
+                    search_seed(self.step, i),
+                    &mut self.scratch,
+                    &mut self.memory,
+                )?;
+            }
+        }
+        radio.cost.exchanges += 1;
+        radio.cost.rounds += rounds;
+        radio.cost.max_rounds = radio.cost.max_rounds.max(rounds);
+        // The searches made (in rank order): a claimant that planned, or that found nothing.
+        let searches: Vec<(usize, Option<Box<EscapePlan>>)> = stuck
+            .iter()
+            .filter_map(|&agent| {
+                let node = &radio.nodes[agent];
+                match node.role() {
+                    EscapeRole::Member { leader } if usize::from(leader) == agent => {
+                        Some((agent, Some(Box::new(node.plan().clone()))))
+                    }
+                    _ if node.searched_in_vain() => Some((agent, None)),
+                    _ => None,
+                }
+            })
+            .collect();
+        for (agent, plan) in searches {
+            self.register(agent, plan);
         }
         Ok(())
     }
@@ -456,11 +529,8 @@ pub struct EscapeExchangeCost {
     pub messages: usize,
 }
 
-/// One stuck agent's search: the agent, and its plan if it found one.
-type SearchResult = (usize, Option<Box<EscapePlan>>);
-
-/// The robots' escape exchange, simulated: one [`EscapeNode`] a robot and a radio that carries
-/// each broadcast to the robots that [`EscapeNode::hears`].
+/// The robots' escape exchange, simulated: one [`EscapeNode`] a robot, and what the radio
+/// carried (see [`Escapes::search_by_messages`]).
 #[derive(Debug, Clone)]
 struct EscapeRadio {
     nodes: Vec<EscapeNode>,
@@ -473,75 +543,6 @@ impl EscapeRadio {
             nodes: vec![EscapeNode::new(); agents],
             cost: EscapeExchangeCost::default(),
         }
-    }
-
-    /// Runs one step's exchange for the `stuck` agents (ranked) and returns each search made:
-    /// the searching agent and its plan, if it found one, in rank order.
-    #[allow(clippy::too_many_arguments)]
-    fn run(
-        &mut self,
-        grid: &HostGrid,
-        positions: &[Cell],
-        goals: &[Cell],
-        busy: &[bool],
-        stuck: &[usize],
-        stalled: &[u16],
-        radius: u16,
-        step: u64,
-        fields: &GoalFields,
-        scratch: &mut EscapeScratch,
-        memory: &mut [SearchSlot],
-    ) -> Result<Vec<SearchResult>, alpha_core::Error> {
-        if stuck.is_empty() {
-            return Ok(Vec::new());
-        }
-        for (i, node) in self.nodes.iter_mut().enumerate() {
-            let record = EscapeRecord {
-                id: agent_id(i, positions.len())?,
-                cell: positions[i],
-                goal: goals[i],
-                busy: busy[i],
-            };
-            node.start(record, radius, stuck.contains(&i).then(|| stalled[i]));
-        }
-        let mut rounds = 0;
-        let mut sent: Vec<(usize, EscapeMessage)> = Vec::new();
-        while !self.nodes.iter().all(EscapeNode::is_done) {
-            rounds += 1;
-            sent.clear();
-            sent.extend(
-                self.nodes
-                    .iter()
-                    .enumerate()
-                    .filter_map(|(i, node)| node.message().map(|m| (i, m))),
-            );
-            self.cost.messages += sent.len();
-            for (i, node) in self.nodes.iter_mut().enumerate() {
-                for (from, message) in &sent {
-                    if *from != i && EscapeNode::hears(positions[*from], positions[i], radius) {
-                        node.receive(message)?;
-                    }
-                }
-                let field = fields.field(i).unwrap_or(&[]);
-                node.end_round(grid, field, search_seed(step, i), scratch, memory)?;
-            }
-        }
-        self.cost.exchanges += 1;
-        self.cost.rounds += rounds;
-        self.cost.max_rounds = self.cost.max_rounds.max(rounds);
-        Ok(stuck
-            .iter()
-            .filter_map(|&i| {
-                let node = &self.nodes[i];
-                match node.role() {
-                    EscapeRole::Member { leader } if usize::from(leader) == i => {
-                        Some((i, Some(Box::new(node.plan().clone()))))
-                    }
-                    _ if node.searched_in_vain() => Some((i, None)),
-                    _ => None,
-                }
-            })
-            .collect())
     }
 }
 
@@ -634,10 +635,7 @@ pub fn exchange(
     }
     let mut records = Vec::with_capacity(n);
     for (i, node) in nodes.iter_mut().enumerate() {
-        let id = u16::try_from(i).map_err(|_| alpha_core::Error::TooManyAgents {
-            agents: n,
-            capacity: usize::from(u16::MAX),
-        })?;
+        let id = agent_id(i, n)?;
         let record = ShieldRecord {
             id,
             cell: positions[i],

@@ -292,15 +292,6 @@ impl Default for EscapeScratch {
     }
 }
 
-/// The constraint nodes a search of `members` agents may make with `slots` search slots: all
-/// of them for two members, `2 / members` of them for more, so that each group size of
-/// [`GROUP_SIZES`] costs about the same (a constraint node costs one PIBT step over the
-/// members).
-fn search_budget(slots: usize, members: usize) -> usize {
-    let constraints = slots.min(MAX_SEARCH_SLOTS) * SLOT_CONSTRAINTS;
-    2 * constraints / members.max(2)
-}
-
 /// The group's window: its grid (the map's obstacles and every agent outside the group), where
 /// it lies on the map, the members, their cells and their targets (window cell indices).
 #[derive(Clone)]
@@ -433,7 +424,7 @@ fn attempt<const W: usize>(
     if window.start[..window.count] == window.targets[..window.count] {
         return Ok(EscapeOutcome::AtTargets);
     }
-    let mut search = Search::new(memory, search_budget(memory.len(), window.count));
+    let mut search = Search::new(memory, window.count);
     let outcome = run_search(window, request.seed, scratch, &mut search, plan);
     scratch.node_count = search.node_count;
     scratch.constraint_count = search.constraint_count;
@@ -842,16 +833,19 @@ struct Search<'m> {
 }
 
 impl<'m> Search<'m> {
-    /// A search over `memory` (at most [`MAX_SEARCH_SLOTS`] of it) with at most `constraints`
-    /// constraint nodes, its hash table emptied.
-    fn new(memory: &'m mut [SearchSlot], constraints: usize) -> Self {
+    /// A search of a group of `members` over `memory` (at most [`MAX_SEARCH_SLOTS`] of it), its
+    /// hash table emptied. It may make as many configuration nodes as slots and, of the slots'
+    /// constraint nodes, all for two members and `2 / members` of them for more, so that each
+    /// group size of [`GROUP_SIZES`] costs about the same (a constraint node costs one PIBT step
+    /// over the members).
+    fn new(memory: &'m mut [SearchSlot], members: usize) -> Self {
         let len = memory.len().min(MAX_SEARCH_SLOTS);
         let slots = &mut memory[..len];
         for slot in slots.iter_mut() {
             slot.table = [NONE; SLOT_TABLE];
         }
         Search {
-            constraints: constraints.min(len * SLOT_CONSTRAINTS),
+            constraints: 2 * len * SLOT_CONSTRAINTS / members.max(2),
             slots,
             node_count: 0,
             constraint_count: 0,

@@ -253,12 +253,12 @@ impl EscapeNode {
                 })?;
                 *slot = (*claim, false);
                 self.claim_count += 1;
-                if chebyshev(claim.cell, self.own.cell) <= u32::from(self.radius) {
+                if self.in_window(claim.cell) {
                     self.sends_record = true;
                 }
             }
             EscapeMessage::Record(record) => {
-                if self.claim.is_some() && chebyshev(record.cell, self.own.cell) <= u32::from(self.radius) {
+                if self.claim.is_some() && self.in_window(record.cell) {
                     let slot = self.records.get_mut(self.record_count).ok_or(Error::CapacityExceeded {
                         what: "escape window records",
                         capacity: MAX_AGENTS,
@@ -285,6 +285,12 @@ impl EscapeNode {
         Ok(())
     }
 
+    /// Whether `cell` lies in the window around the robot: within `radius` cells (Chebyshev
+    /// distance). Symmetric: the robot is then in the window of a robot on `cell`.
+    fn in_window(&self, cell: Cell) -> bool {
+        chebyshev(cell, self.own.cell) <= u32::from(self.radius)
+    }
+
     /// Marks the claim of `leader` resolved.
     fn settle(&mut self, leader: u16) {
         if let Some(entry) = self.claims[..self.claim_count].iter_mut().find(|(c, _)| c.id == leader) {
@@ -297,7 +303,6 @@ impl EscapeNode {
     /// whole map and `seed` the search's) and broadcasts the result next round.
     ///
     /// Errors: those of [`plan_escape`].
-    #[allow(clippy::too_many_arguments)]
     pub fn end_round<const W: usize>(
         &mut self,
         grid: &Grid<W>,
@@ -375,13 +380,12 @@ impl EscapeNode {
     /// Whether the robot's exchange has ended: its own claim and every claim heard from within
     /// `radius` have resolved and been announced.
     pub fn is_done(&self) -> bool {
-        let near = |c: &EscapeClaim| chebyshev(c.cell, self.own.cell) <= u32::from(self.radius);
         self.phase == Phase::Resolving
             && self.resolved
             && self.next == Outgoing::Nothing
             && self.claims[..self.claim_count]
                 .iter()
-                .all(|(c, resolved)| *resolved || !near(c))
+                .all(|(c, resolved)| *resolved || !self.in_window(c.cell))
     }
 
     /// What the exchange left the robot with.
