@@ -10,7 +10,8 @@
 //!    and the trainer use), runs the [`Network`], keeps the LSTM state, and chooses the action:
 //!    greedy (highest logit) or sampled from the softmax of the logits, in both cases over the
 //!    valid actions only, and ranks its actions for a PIBT shield ([`Decision::preferences`]);
-//!    a robot out of patience ([`RobotConfig::patience`]) ranks them by distance instead, and
+//!    a robot out of patience ([`RobotConfig::patience`]), or whose policy is less sure of its
+//!    choice than [`RobotConfig::confidence`], ranks them by distance instead, and
 //!    [`RobotConfig::fallback`] may rank the ones after the policy's choice by distance too.
 //! 3. The collision checker ([`veto`]) then turns a move into a wait when its target cell is
 //!    occupied (by a sensed agent, or the `cell` of a received record), or when a robot with a
@@ -101,6 +102,12 @@ pub struct RobotConfig {
     pub patience: u16,
     /// How the actions after the first choice are ranked for a PIBT shield.
     pub fallback: Fallback,
+    /// The least probability (the masked softmax of the valid actions) the policy's choice must
+    /// have to lead: below it, the robot ranks its actions this step as plain PIBT does, by
+    /// distance ([`Decision::deferred`]). A policy imitating an expert is least sure where it
+    /// has no good reason to leave the shortest path; there the heuristic decides. In [0, 1];
+    /// 0: the policy always leads.
+    pub confidence: f32,
 }
 
 /// How a robot ranks its actions after its first choice, the ones a PIBT shield falls back on
@@ -117,7 +124,8 @@ pub enum Fallback {
 }
 
 impl Default for RobotConfig {
-    /// Robot 0, int8, greedy, the default horizon, the collision checker on, no patience limit.
+    /// Robot 0, int8, greedy, the default horizon, the collision checker on, no patience limit,
+    /// the policy always leading.
     fn default() -> Self {
         RobotConfig {
             id: 0,
@@ -127,6 +135,7 @@ impl Default for RobotConfig {
             collision_checker: true,
             patience: 0,
             fallback: Fallback::Policy,
+            confidence: 0.0,
         }
     }
 }
@@ -154,11 +163,14 @@ pub struct Decision {
     pub proposed: Action,
     /// The robot's five actions, most preferred first, for the PIBT shield: the policy's choice,
     /// then the others as [`RobotConfig::fallback`] ranks them, or the shortest-path ranking
-    /// when `impatient`.
+    /// when `impatient` or `deferred`.
     pub preferences: Preferences,
     /// Whether the robot ranked its actions by distance instead of by the policy: it stood still
     /// off its goal for [`RobotConfig::patience`] steps and has not reached its goal since.
     pub impatient: bool,
+    /// Whether the policy's choice was less likely than [`RobotConfig::confidence`], so that the
+    /// robot ranked its actions by distance this step.
+    pub deferred: bool,
     /// Whether the collision checker turned `proposed` into a wait.
     pub vetoed: bool,
     /// The valid actions the policy chose from (the mask of its softmax).
@@ -266,6 +278,9 @@ impl<'a, const W: usize> Robot<'a, W> {
                     "the sampling temperature must be finite and positive",
                 ));
             }
+        }
+        if !(0.0..=1.0).contains(&config.confidence) {
+            return Err(Error::InvalidConfig("the confidence must lie in [0, 1]"));
         }
         if network.needs_full_layers() && buffers.full_layers.is_none() {
             return Err(Error::InvalidConfig(
@@ -393,14 +408,14 @@ impl<'a, const W: usize> Robot<'a, W> {
         self.impatient = position != self.goal
             && (self.impatient || (self.config.patience > 0 && self.still >= self.config.patience));
         let impatient = self.impatient;
-        let preferences = if impatient {
-            self.distance_ranked(position, observation.valid)?
-        } else {
-            let first = self.choose(&output.logits, &input.valid);
-            match self.config.fallback {
+        let first = (!impatient).then(|| self.choose(&output.logits, &input.valid));
+        let deferred = first.is_some_and(|a| probability(a, &output.logits, &input.valid) < self.config.confidence);
+        let preferences = match first {
+            Some(first) if !deferred => match self.config.fallback {
                 Fallback::Policy => ranked_actions(first, &output.logits, observation.valid),
                 Fallback::Distance => first_then(first, self.distance_ranked(position, observation.valid)?),
-            }
+            },
+            _ => self.distance_ranked(position, observation.valid)?,
         };
         let proposed = preferences[0];
         let (action, vetoed) = match forced {
@@ -418,6 +433,7 @@ impl<'a, const W: usize> Robot<'a, W> {
             proposed,
             preferences,
             impatient,
+            deferred,
             vetoed,
             valid: observation.valid,
             intent: own,
@@ -510,6 +526,22 @@ impl<'a, const W: usize> Robot<'a, W> {
     fn next_unit(&mut self) -> f32 {
         (splitmix64(&mut self.rng) >> 40) as f32 / (1u64 << 24) as f32
     }
+}
+
+/// The probability of `action` in the softmax of the `valid` actions' `logits` (temperature 1),
+/// 0 for an invalid one: 1 / Σ exp(lᵢ − l_action) over the valid i, within about
+/// 5 · [`EXP_REL_ERROR`](math::EXP_REL_ERROR) relative (five rounded exponentials summed).
+fn probability(action: Action, logits: &[f32; ACTIONS], valid: &[bool; ACTIONS]) -> f32 {
+    let (Some(own), Some(true)) = (logits.get(action.index()), valid.get(action.index())) else {
+        return 0.0;
+    };
+    let total: f32 = logits
+        .iter()
+        .zip(valid)
+        .filter(|(_, ok)| **ok)
+        .map(|(l, _)| math::exp(l - own))
+        .sum();
+    if total > 0.0 { 1.0 / total } else { 0.0 }
 }
 
 /// `ranked` with `first` moved to its front, the others kept in their order.

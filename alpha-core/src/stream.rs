@@ -136,6 +136,7 @@ impl StreamHeader {
             collision_checker: self.collision_checker,
             patience: 0,
             fallback: Fallback::Policy,
+            confidence: 0.0,
         }
     }
 }

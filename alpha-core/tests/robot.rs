@@ -550,3 +550,125 @@ fn a_distance_fallback_keeps_the_policy_choice_first_and_ranks_the_rest_by_dista
     }
     assert!(differ > 0, "the two rankings never differed: the test shows nothing");
 }
+
+/// The probability of `action` in the softmax of the valid actions' logits, in f64.
+fn choice_probability(action: Action, logits: &[f32; 5], valid: alpha_core::ValidActions) -> f64 {
+    let valid_logits = Action::ALL
+        .iter()
+        .filter(|a| valid.is_valid(**a))
+        .map(|a| f64::from(logits[a.index()]));
+    let total: f64 = valid_logits
+        .map(|l| (l - f64::from(logits[action.index()])).exp())
+        .sum();
+    1.0 / total
+}
+
+#[test]
+fn a_robot_unsure_of_its_choice_ranks_by_distance_that_step() {
+    // The threshold is the median probability a confident-free robot gives its greedy choices on
+    // a walk, so that both cases occur: below it the robot ranks as plain PIBT (its first choice
+    // steps toward the goal), at or above it the policy's ranking stands.
+    let m = map();
+    let bytes = random_blob(&NetConfig::default(), 9, Precision::F32);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let goal = Cell::new(10, 10);
+    let goal_field = field(&m.grid, goal);
+    let distance = |c: Cell| goal_field[m.grid.index(c).unwrap()];
+    let walk: Vec<Cell> = (0..10)
+        .map(|i| Cell::new(i, 2))
+        .chain((3..10).map(|c| Cell::new(9, c)))
+        .collect();
+    let config = RobotConfig {
+        precision: Precision::F32,
+        ..RobotConfig::default()
+    };
+    let mut owned = Buffers::new(m.grid.cell_count());
+    let mut sure = Robot::new(&m.grid, &m.nodes, &net, goal, config, owned.get()).unwrap();
+    let mut seen: Vec<f64> = walk
+        .iter()
+        .map(|here| {
+            let d = sure.step(*here, &[], &[]).unwrap();
+            assert!(!d.deferred, "confidence 0 never defers");
+            choice_probability(d.proposed, &d.output.logits, d.valid)
+        })
+        .collect();
+    seen.sort_by(f64::total_cmp);
+    let threshold = seen[seen.len() / 2] as f32;
+    let mut owned = Buffers::new(m.grid.cell_count());
+    let unsure_config = RobotConfig {
+        confidence: threshold,
+        ..config
+    };
+    let mut unsure = Robot::new(&m.grid, &m.nodes, &net, goal, unsure_config, owned.get()).unwrap();
+    let (mut deferred, mut led) = (0, 0);
+    for here in &walk {
+        let d = unsure.step(*here, &[], &[]).unwrap();
+        let valid = d.preferences.iter().filter(|a| d.valid.is_valid(**a)).count();
+        let greedy = Action::ALL
+            .iter()
+            .filter(|a| d.valid.is_valid(**a))
+            .max_by(|a, b| {
+                d.output.logits[a.index()]
+                    .total_cmp(&d.output.logits[b.index()])
+                    .then(b.index().cmp(&a.index()))
+            })
+            .copied()
+            .unwrap();
+        let p = choice_probability(greedy, &d.output.logits, d.valid);
+        if (p - f64::from(threshold)).abs() > 1e-5 {
+            assert_eq!(
+                d.deferred,
+                p < f64::from(threshold),
+                "{here:?}: p {p}, threshold {threshold}"
+            );
+        }
+        if d.deferred {
+            deferred += 1;
+            let reached: Vec<u16> = d.preferences[..valid]
+                .iter()
+                .map(|a| distance(a.apply(*here).unwrap()))
+                .collect();
+            assert!(
+                reached.windows(2).all(|w| w[0] <= w[1]),
+                "{here:?}: {:?}",
+                d.preferences
+            );
+            assert!(
+                reached[0] < distance(*here),
+                "{here:?}: the first choice steps toward the goal"
+            );
+        } else {
+            led += 1;
+            assert_eq!(d.proposed, greedy);
+            assert_eq!(d.preferences, ranked_actions(greedy, &d.output.logits, d.valid));
+        }
+    }
+    assert!(
+        deferred > 0 && led > 0,
+        "deferred {deferred}, led {led}: the test shows nothing"
+    );
+}
+
+#[test]
+fn a_confidence_outside_zero_to_one_is_refused() {
+    let m = map();
+    let bytes = random_blob(&NetConfig::default(), 9, Precision::F32);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    for confidence in [-0.1, 1.5, f32::NAN] {
+        let mut owned = Buffers::new(m.grid.cell_count());
+        let config = RobotConfig {
+            precision: Precision::F32,
+            confidence,
+            ..RobotConfig::default()
+        };
+        assert!(
+            matches!(
+                Robot::new(&m.grid, &m.nodes, &net, Cell::new(10, 10), config, owned.get()),
+                Err(Error::InvalidConfig(_))
+            ),
+            "confidence {confidence}"
+        );
+    }
+}

@@ -126,6 +126,9 @@ pub struct ModelSettings {
     pub patience: u16,
     /// How each robot ranks its actions after its choice ([`RobotConfig::fallback`]).
     pub fallback: Fallback,
+    /// The least probability of the policy's choice for it to lead; below, the robot ranks by
+    /// distance that step ([`RobotConfig::confidence`]); 0: the policy always leads.
+    pub confidence: f32,
     /// Under [`Shield::Pibt`]: plan escapes for stuck robots ([`PibtShield::with_escape`]).
     pub escape: Option<EscapeSettings>,
 }
@@ -140,6 +143,7 @@ impl Default for ModelSettings {
             shield: Shield::Veto,
             patience: 0,
             fallback: Fallback::Policy,
+            confidence: 0.0,
             escape: None,
         }
     }
@@ -193,6 +197,8 @@ pub struct ModelPolicy<'a> {
     received: Vec<Intent>,
     sensed: Vec<(Cell, Cell)>,
     vetoes: usize,
+    distance_ranked: usize,
+    steps: usize,
     pibt: Option<PibtShield>,
     shield_time: Duration,
 }
@@ -232,6 +238,7 @@ impl<'a> ModelPolicy<'a> {
                 collision_checker: settings.shield == Shield::Veto,
                 patience: settings.patience,
                 fallback: settings.fallback,
+                confidence: settings.confidence,
             };
             let robot = Robot::new(grid, map_nodes, network, *goal, config, robot_buffers)
                 .map_err(|source| ModelPolicyError::Robot { robot: i, source })?;
@@ -244,6 +251,8 @@ impl<'a> ModelPolicy<'a> {
             received: Vec::new(),
             sensed: Vec::new(),
             vetoes: 0,
+            distance_ranked: 0,
+            steps: 0,
             pibt: match (settings.shield, settings.escape) {
                 (Shield::Pibt, None) => Some(PibtShield::new(goals.len(), grid.cell_count())),
                 (Shield::Pibt, Some(escape)) => Some(
@@ -274,6 +283,13 @@ impl<'a> ModelPolicy<'a> {
         self.vetoes
     }
 
+    /// Of the robot decisions so far, how many ranked the actions by distance instead of by the
+    /// policy (out of patience or unsure, [`Decision::impatient`] / [`Decision::deferred`]),
+    /// and how many there were.
+    pub fn distance_ranked(&self) -> (usize, usize) {
+        (self.distance_ranked, self.steps)
+    }
+
     /// The intent records broadcast in the last step (index = robot id).
     pub fn broadcasts(&self) -> &[Intent] {
         &self.broadcasts
@@ -298,6 +314,8 @@ impl<'a> ModelPolicy<'a> {
         self.broadcasts.clear();
         self.decisions.clear();
         self.vetoes = 0;
+        self.distance_ranked = 0;
+        self.steps = 0;
         self.shield_time = Duration::ZERO;
         if let Some(pibt) = &mut self.pibt {
             pibt.reset();
@@ -350,6 +368,8 @@ impl Policy for ModelPolicy<'_> {
                     source,
                 })?;
             self.vetoes += usize::from(decision.vetoed);
+            self.distance_ranked += usize::from(decision.impatient || decision.deferred);
+            self.steps += 1;
             *action = decision.action;
             self.decisions.push(decision);
         }

@@ -635,6 +635,27 @@ fn a_fallback_parses_prints_back_and_is_checked() {
 }
 
 #[test]
+fn a_confidence_parses_prints_back_and_is_checked() {
+    let spec = PolicySpec::parse("model:a.blob@confidence:0.9@pibt@fallback:distance").unwrap();
+    let PolicySpec::Model(model) = &spec else {
+        panic!("not a model policy: {spec:?}")
+    };
+    assert_eq!(model.confidence, 0.9);
+    assert_eq!(
+        spec.to_string(),
+        "model:a.blob@int8@greedy@pibt@fallback:distance@confidence:0.9"
+    );
+    assert_eq!(PolicySpec::parse(&spec.to_string()).unwrap(), spec);
+    let plain = PolicySpec::parse("model:a.blob@pibt@confidence:0").unwrap();
+    assert_eq!(plain.to_string(), "model:a.blob@int8@greedy@pibt", "0 is the default");
+    for bad in ["1.5", "-0.1", "x", "", "NaN"] {
+        let policy = format!("model:a.blob@confidence:{bad}");
+        let e = PolicySpec::parse(&policy).unwrap_err();
+        assert!(e.contains(&policy) && e.contains("probability"), "{bad}: {e}");
+    }
+}
+
+#[test]
 fn an_escape_parses_prints_back_and_is_checked() {
     let spec = PolicySpec::parse("model:a.blob@escape:12@pibt").unwrap();
     let PolicySpec::Model(model) = &spec else {

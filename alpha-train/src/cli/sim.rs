@@ -10,7 +10,7 @@ use alpha_core::nn::Precision;
 use alpha_core::robot::{ActionChoice, Fallback};
 use alpha_core::{HostGrid, Thinning};
 use alpha_train::episode::{EpisodeRecord, run_episode};
-use alpha_train::eval::policy::parse_temperature;
+use alpha_train::eval::policy::{parse_probability, parse_temperature};
 use alpha_train::instance::{Instance, sample_instance};
 use alpha_train::model;
 use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
@@ -114,6 +114,11 @@ pub struct Args {
     /// plain PIBT ranks them). Default policy.
     #[arg(long, value_enum)]
     fallback: Option<FallbackArg>,
+    /// With `model:`: a robot whose policy gives its choice a probability below this (0 to 1)
+    /// ranks its actions by distance that step, as plain PIBT does: the heuristic decides where
+    /// the policy is unsure. Default 0: the policy always leads.
+    #[arg(long, value_parser = parse_probability)]
+    confidence: Option<f32>,
     /// With --policy pibt, or model:FILE under --shield pibt: an agent that has not come closer
     /// to its goal for this many steps is stuck, and gets an escape plan for itself and the
     /// agents around it (a small LaCAM search over the cells within --escape-radius steps), which they
@@ -215,6 +220,7 @@ impl SimModel {
                 shield: args.shield.unwrap_or(Shield::Veto),
                 patience: args.patience.unwrap_or(0),
                 fallback: args.fallback.map_or(Fallback::Policy, Fallback::from),
+                confidence: args.confidence.unwrap_or(0.0),
                 escape: escape_settings(args),
                 ..ModelSettings::default()
             },
@@ -237,9 +243,13 @@ impl SimModel {
             Fallback::Policy => "",
             Fallback::Distance => ", fallback by distance",
         };
+        let confidence = match self.settings.confidence {
+            0.0 => String::new(),
+            p => format!(", confidence {p}"),
+        };
         let escape = self.settings.escape.map_or_else(String::new, describe_escape);
         format!(
-            "{}{quantized}, {choice}, shield {}{patience}{fallback}{escape}",
+            "{}{quantized}, {choice}, shield {}{patience}{fallback}{confidence}{escape}",
             flag_name(&PrecisionArg::from(self.settings.precision)),
             self.settings.shield
         )
@@ -285,8 +295,11 @@ fn check_flags(args: &Args) -> anyhow::Result<()> {
                 || args.sample_seed.is_some()
                 || args.patience.is_some()
                 || args.fallback.is_some()
+                || args.confidence.is_some()
             {
-                bail!("--precision, --sample-seed, --patience and --fallback apply only to --policy model:FILE");
+                bail!(
+                    "--precision, --sample-seed, --patience, --fallback and --confidence apply only to --policy model:FILE"
+                );
             }
             match (name, args.shield) {
                 (_, None) | (PolicyName::ShortestPath, _) | (PolicyName::Pibt, Some(Shield::Pibt)) => {}

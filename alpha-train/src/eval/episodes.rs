@@ -90,7 +90,9 @@ pub struct EpisodeRow {
     pub shield_us_per_agent_step: f64,
     /// Wall time of an expert's planner, seconds (0 for other policies; varies between runs).
     pub planner_s: f64,
-    /// Why an episode is unsupported or a planner failed; empty otherwise.
+    /// Why an episode is unsupported or a planner failed; for a model the share of its
+    /// decisions ranked by distance (patience, confidence) and for a PIBT shield its escapes;
+    /// empty otherwise.
     pub note: String,
 }
 

@@ -70,6 +70,9 @@ pub struct ModelSpec {
     /// How the actions after the policy's choice are ranked for the PIBT shield
     /// ([`alpha_core::robot::RobotConfig::fallback`]).
     pub fallback: Fallback,
+    /// The least probability of the policy's choice for it to lead; below, the robot ranks by
+    /// distance that step ([`alpha_core::robot::RobotConfig::confidence`]); 0: always leads.
+    pub confidence: f32,
     /// Cells of the shortest path an intent record summarises: the horizon the model was
     /// trained with (default [`DEFAULT_INTENT_HORIZON`]).
     pub horizon: usize,
@@ -97,7 +100,7 @@ pub enum PolicySpec {
 pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt[@escape:N[:R]], expert:lacam, \
      expert:lacam-star, expert:lacam-lns, expert:odrm or \
      model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N][@fallback:distance]\
-     [@escape:N[:R]][@horizon:N]";
+     [@confidence:P][@escape:N[:R]][@horizon:N]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
@@ -108,7 +111,8 @@ impl PolicySpec {
     /// goal for N steps ranks its actions by distance until it reaches its goal; default 0,
     /// never), `@fallback:distance` (the actions after the policy's choice ranked by distance,
     /// as plain PIBT ranks them, instead of by probability: `@fallback:policy`, the default),
-    /// `@escape:N` or `@escape:N:R` (with `@pibt`: a robot that has not come closer to its goal
+    /// `@confidence:P` (a robot whose policy gives its choice a probability below P ranks its
+    /// actions by distance that step; default 0, the policy always leads), `@escape:N` or `@escape:N:R` (with `@pibt`: a robot that has not come closer to its goal
     /// for N steps gets an escape plan for itself and the robots within R steps, default
     /// [`DEFAULT_ESCAPE_RADIUS`]), and `@horizon:N` (the intent horizon the model was trained
     /// with, default [`DEFAULT_INTENT_HORIZON`]). `shortest-path` takes a shield too (default
@@ -143,6 +147,7 @@ impl PolicySpec {
             shield: Shield::Veto,
             patience: 0,
             fallback: Fallback::Policy,
+            confidence: 0.0,
             horizon: DEFAULT_INTENT_HORIZON,
             escape: None,
         };
@@ -161,6 +166,7 @@ impl PolicySpec {
                     None if option.starts_with("patience:") => spec.patience = parse_patience(s, option)?,
                     None if option.starts_with("horizon:") => spec.horizon = parse_horizon(s, option)?,
                     None if option.starts_with("fallback:") => spec.fallback = parse_fallback(s, option)?,
+                    None if option.starts_with("confidence:") => spec.confidence = parse_confidence(s, option)?,
                     None if option.starts_with("escape:") => spec.escape = Some(parse_escape(s, option)?),
                     None if option.is_empty() || head.is_empty() => {
                         return Err(format!("'{s}': '@{option}' is not a model option ({POLICY_HELP})"));
@@ -241,6 +247,20 @@ fn parse_fallback(policy: &str, option: &str) -> Result<Fallback, String> {
     }
 }
 
+/// Parses the `confidence:P` option of the policy `policy`: a probability P in [0, 1].
+fn parse_confidence(policy: &str, option: &str) -> Result<f32, String> {
+    let value = option.trim_start_matches("confidence:");
+    parse_probability(value).map_err(|e| format!("'{policy}': @confidence:P {e}"))
+}
+
+/// Parses a probability in [0, 1]: `@confidence:P` here and `alpha sim --confidence`.
+pub fn parse_probability(s: &str) -> Result<f32, String> {
+    s.parse()
+        .ok()
+        .filter(|p: &f32| (0.0..=1.0).contains(p))
+        .ok_or_else(|| format!("needs a probability from 0 to 1, e.g. 0.6, not '{s}'"))
+}
+
 /// Parses the `escape:N` or `escape:N:R` option of the policy `policy`: N steps from 1, a
 /// radius R from 1 to [`MAX_ESCAPE_RADIUS`](alpha_core::shield::escape::MAX_ESCAPE_RADIUS)
 /// (default [`DEFAULT_ESCAPE_RADIUS`]).
@@ -308,6 +328,9 @@ impl fmt::Display for PolicySpec {
                 }
                 if m.fallback == Fallback::Distance {
                     f.write_str("@fallback:distance")?;
+                }
+                if m.confidence > 0.0 {
+                    write!(f, "@confidence:{}", m.confidence)?;
                 }
                 if let Some(escape) = m.escape {
                     f.write_str(&escape_suffix(escape))?;

@@ -474,6 +474,7 @@ fn run_job(
                     shield: model.shield,
                     patience: model.patience,
                     fallback: model.fallback,
+                    confidence: model.confidence,
                     horizon: model.horizon,
                     escape: model.escape,
                 };
@@ -488,7 +489,7 @@ fn run_job(
                 )
                 .map_err(|e| episode_error(e.into()))?;
                 let episode = episode(&grid, &instance, &mut p, limit, record).map_err(episode_error)?;
-                row.note = escape_note(p.escape_stats());
+                row.note = model_note(&p);
                 Some((episode, p.vetoes(), p.shield_time()))
             }
         },
@@ -549,6 +550,24 @@ pub struct Recorded {
 /// The episodes table's note on a shield's escapes: empty without escapes.
 fn escape_note(stats: Option<EscapeStats>) -> String {
     stats.map_or_else(String::new, |s| format!("escapes: {s}"))
+}
+
+/// The episodes table's note on a model: the share of decisions ranked by distance, when any
+/// setting can rank so (patience or confidence), and the escapes.
+fn model_note(p: &ModelPolicy) -> String {
+    let (by_distance, decisions) = p.distance_ranked();
+    let ranked = match by_distance {
+        0 => String::new(),
+        n => format!(
+            "ranked by distance: {:.3} of decisions",
+            n as f64 / decisions.max(1) as f64
+        ),
+    };
+    let escapes = escape_note(p.escape_stats());
+    match (ranked.is_empty(), escapes.is_empty()) {
+        (false, false) => format!("{ranked}; {escapes}"),
+        _ => ranked + &escapes,
+    }
 }
 
 /// [`run_episode`] with its error as `anyhow`.
