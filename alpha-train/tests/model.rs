@@ -495,6 +495,17 @@ fn sim_runs_the_model_policy_at_both_precisions_without_collisions() {
         text.contains("shield pibt, fallback by distance") && text.contains("executed collisions 0"),
         "{text}"
     );
+    // So does a confidence; one outside [0, 1] is refused naming the flag.
+    let mut args = base.to_vec();
+    args.extend(["--shield", "pibt", "--confidence", "0.9"]);
+    let text = succeeds(&args);
+    assert!(
+        text.contains("shield pibt, confidence 0.9") && text.contains("executed collisions 0"),
+        "{text}"
+    );
+    let mut args = base.to_vec();
+    args.extend(["--confidence", "1.5"]);
+    assert!(fails(&args).contains("--confidence"));
     // So do escapes, which need the PIBT shield.
     let mut args = base.to_vec();
     args.extend(["--shield", "pibt", "--escape", "8"]);
@@ -752,6 +763,51 @@ fn robot_episode(bytes: &[u8], agents: usize, steps: usize, choice: ActionChoice
     assert_eq!(policy.vetoes(), vetoes);
     assert_eq!(sim.metrics(steps).executed_collisions, 0);
     (trajectory, vetoes, moves)
+}
+
+#[test]
+fn the_policy_counts_the_decisions_ranked_by_distance() {
+    // Confidence 1 defers every decision whose choice is less than certain; confidence 0 and no
+    // patience defer none. The count is the decisions' own flags, summed.
+    let bytes = random_blob(&NetConfig::default(), 1, Precision::Int8).unwrap();
+    let (grid, instance) = room(8);
+    let blob = Blob::read(&bytes).unwrap();
+    let network = Network::new(&blob).unwrap();
+    let map = MapFeatures::build(&grid, Thinning::MedialAxis).unwrap();
+    for confidence in [0.0, 1.0] {
+        let mut buffers = TeamBuffers::new(8, grid.cell_count(), network.needs_full_layers());
+        let settings = ModelSettings {
+            shield: alpha_train::shield::Shield::Pibt,
+            confidence,
+            ..ModelSettings::default()
+        };
+        let mut policy = ModelPolicy::new(
+            &grid,
+            map.graph.nodes(),
+            &network,
+            instance.goals(),
+            settings,
+            &mut buffers,
+        )
+        .unwrap();
+        let mut sim = Simulator::new(grid.clone(), &instance, Default::default()).unwrap();
+        let mut actions = vec![Action::Wait; 8];
+        let mut flagged = 0;
+        for _ in 0..20 {
+            policy.act(&sim, &mut actions).unwrap();
+            flagged += policy.decisions().iter().filter(|d| d.deferred || d.impatient).count();
+            sim.step(&actions).unwrap();
+        }
+        let (by_distance, decisions) = policy.distance_ranked();
+        assert_eq!((by_distance, decisions), (flagged, 160), "confidence {confidence}");
+        if confidence == 0.0 {
+            assert_eq!(by_distance, 0);
+        } else {
+            assert!(by_distance > 100, "confidence 1 deferred only {by_distance} of 160");
+        }
+        policy.reset();
+        assert_eq!(policy.distance_ranked(), (0, 0));
+    }
 }
 
 #[test]
