@@ -117,7 +117,9 @@ struct RunArgs {
     /// still off its goal for N steps ranks its actions by distance, as plain PIBT, until it
     /// reaches its goal; default never), @fallback:distance (under @pibt, the actions after the
     /// policy's choice ranked by distance, as plain PIBT, instead of by probability; default
-    /// @fallback:policy), @escape:N or @escape:N:R (under @pibt, escapes as for pibt) and
+    /// @fallback:policy), @confidence:P (a robot whose policy gives its choice a probability
+    /// below P ranks its actions by distance that step; default 0, the policy always leads),
+    /// @escape:N or @escape:N:R (under @pibt, escapes as for pibt) and
     /// @horizon:N (the intent horizon the model was trained with, the `horizon` of its
     /// training configuration; default 10), e.g. model:alpha.blob@f32@pibt@patience:3.
     #[arg(long, required = true, value_parser = PolicySpec::parse)]
