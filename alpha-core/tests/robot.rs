@@ -565,7 +565,7 @@ fn choice_probability(action: Action, logits: &[f32; 5], valid: alpha_core::Vali
 
 #[test]
 fn a_robot_unsure_of_its_choice_ranks_by_distance_that_step() {
-    // The threshold is the median probability a confident-free robot gives its greedy choices on
+    // The threshold is the median probability a robot without one gives its greedy choices on
     // a walk, so that both cases occur: below it the robot ranks as plain PIBT (its first choice
     // steps toward the goal), at or above it the policy's ranking stands.
     let m = map();

@@ -694,20 +694,21 @@ fn int8_logits_stay_close_to_f32_on_simulated_observations() {
 // ---------------------------------------------------------------------------------------------
 // The robots in whole episodes
 
-/// Runs the model policy (int8 blob `bytes`) for `steps` steps with `choice` on the fixture
-/// with `agents` agents; checks every returned move against the simulator state and the
-/// broadcast records; returns the positions after every step, the vetoes and the moves.
-fn robot_episode(bytes: &[u8], agents: usize, steps: usize, choice: ActionChoice) -> (Vec<Vec<Cell>>, usize, usize) {
+/// Runs the model policy (blob `bytes`, `settings`) for `steps` steps on the fixture with
+/// `agents` agents, calling `each(t, policy, sim, actions)` after each decision, before the
+/// simulator carries it out; returns the simulator after the last step.
+fn run_policy(
+    bytes: &[u8],
+    agents: usize,
+    steps: usize,
+    settings: ModelSettings,
+    mut each: impl FnMut(usize, &mut ModelPolicy<'_>, &Simulator, &[Action]),
+) -> Simulator {
     let (grid, instance) = room(agents);
     let blob = Blob::read(bytes).unwrap();
     let network = Network::new(&blob).unwrap();
     let map = MapFeatures::build(&grid, Thinning::MedialAxis).unwrap();
     let mut buffers = TeamBuffers::new(agents, grid.cell_count(), network.needs_full_layers());
-    let settings = ModelSettings {
-        precision: Precision::Int8,
-        choice,
-        ..ModelSettings::default()
-    };
     let mut policy = ModelPolicy::new(
         &grid,
         map.graph.nodes(),
@@ -719,11 +720,30 @@ fn robot_episode(bytes: &[u8], agents: usize, steps: usize, choice: ActionChoice
     .unwrap();
     let mut sim = Simulator::new(grid.clone(), &instance, Default::default()).unwrap();
     let mut actions = vec![Action::Wait; agents];
-    let mut trajectory = Vec::new();
-    let (mut moves, mut vetoes) = (0, 0);
     for t in 0..steps {
         policy.act(&sim, &mut actions).unwrap();
+        each(t, &mut policy, &sim, &actions);
+        sim.step(&actions).unwrap();
+    }
+    sim
+}
+
+/// Runs the model policy (int8 blob `bytes`) for `steps` steps with `choice` on the fixture
+/// with `agents` agents; checks every returned move against the simulator state and the
+/// broadcast records; returns the positions after every step, the vetoes and the moves.
+fn robot_episode(bytes: &[u8], agents: usize, steps: usize, choice: ActionChoice) -> (Vec<Vec<Cell>>, usize, usize) {
+    let settings = ModelSettings {
+        precision: Precision::Int8,
+        choice,
+        ..ModelSettings::default()
+    };
+    let mut trajectory = Vec::new();
+    let (mut moves, mut vetoes) = (0, 0);
+    let sim = run_policy(bytes, agents, steps, settings, |t, policy, sim, actions| {
         let positions = sim.positions();
+        if t > 0 {
+            trajectory.push(positions.to_vec());
+        }
         let records = policy.broadcasts();
         assert_eq!(records.len(), agents);
         for (i, action) in actions.iter().enumerate() {
@@ -757,10 +777,11 @@ fn robot_episode(bytes: &[u8], agents: usize, steps: usize, choice: ActionChoice
                 );
             }
         }
-        sim.step(&actions).unwrap();
-        trajectory.push(sim.positions().to_vec());
-    }
-    assert_eq!(policy.vetoes(), vetoes);
+        if t + 1 == steps {
+            assert_eq!(policy.vetoes(), vetoes);
+        }
+    });
+    trajectory.push(sim.positions().to_vec());
     assert_eq!(sim.metrics(steps).executed_collisions, 0);
     (trajectory, vetoes, moves)
 }
@@ -770,43 +791,28 @@ fn the_policy_counts_the_decisions_ranked_by_distance() {
     // Confidence 1 defers every decision whose choice is less than certain; confidence 0 and no
     // patience defer none. The count is the decisions' own flags, summed.
     let bytes = random_blob(&NetConfig::default(), 1, Precision::Int8).unwrap();
-    let (grid, instance) = room(8);
-    let blob = Blob::read(&bytes).unwrap();
-    let network = Network::new(&blob).unwrap();
-    let map = MapFeatures::build(&grid, Thinning::MedialAxis).unwrap();
     for confidence in [0.0, 1.0] {
-        let mut buffers = TeamBuffers::new(8, grid.cell_count(), network.needs_full_layers());
         let settings = ModelSettings {
             shield: alpha_train::shield::Shield::Pibt,
             confidence,
             ..ModelSettings::default()
         };
-        let mut policy = ModelPolicy::new(
-            &grid,
-            map.graph.nodes(),
-            &network,
-            instance.goals(),
-            settings,
-            &mut buffers,
-        )
-        .unwrap();
-        let mut sim = Simulator::new(grid.clone(), &instance, Default::default()).unwrap();
-        let mut actions = vec![Action::Wait; 8];
         let mut flagged = 0;
-        for _ in 0..20 {
-            policy.act(&sim, &mut actions).unwrap();
+        run_policy(&bytes, 8, 20, settings, |t, policy, _, _| {
             flagged += policy.decisions().iter().filter(|d| d.deferred || d.impatient).count();
-            sim.step(&actions).unwrap();
-        }
-        let (by_distance, decisions) = policy.distance_ranked();
-        assert_eq!((by_distance, decisions), (flagged, 160), "confidence {confidence}");
-        if confidence == 0.0 {
-            assert_eq!(by_distance, 0);
-        } else {
-            assert!(by_distance > 100, "confidence 1 deferred only {by_distance} of 160");
-        }
-        policy.reset();
-        assert_eq!(policy.distance_ranked(), (0, 0));
+            if t < 19 {
+                return;
+            }
+            let (by_distance, decisions) = policy.distance_ranked();
+            assert_eq!((by_distance, decisions), (flagged, 160), "confidence {confidence}");
+            if confidence == 0.0 {
+                assert_eq!(by_distance, 0);
+            } else {
+                assert!(by_distance > 100, "confidence 1 deferred only {by_distance} of 160");
+            }
+            policy.reset();
+            assert_eq!(policy.distance_ranked(), (0, 0));
+        });
     }
 }
 
