@@ -1044,6 +1044,7 @@ pub(super) fn validate(
             shield: Shield::Pibt,
             patience: 0,
             fallback: Fallback::Policy,
+            confidence: 0.0,
             horizon,
             escape: None,
         }),
