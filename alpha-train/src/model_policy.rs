@@ -198,7 +198,7 @@ pub struct ModelPolicy<'a> {
     sensed: Vec<(Cell, Cell)>,
     vetoes: usize,
     distance_ranked: usize,
-    steps: usize,
+    decision_count: usize,
     pibt: Option<PibtShield>,
     shield_time: Duration,
 }
@@ -252,7 +252,7 @@ impl<'a> ModelPolicy<'a> {
             sensed: Vec::new(),
             vetoes: 0,
             distance_ranked: 0,
-            steps: 0,
+            decision_count: 0,
             pibt: match (settings.shield, settings.escape) {
                 (Shield::Pibt, None) => Some(PibtShield::new(goals.len(), grid.cell_count())),
                 (Shield::Pibt, Some(escape)) => Some(
@@ -287,7 +287,7 @@ impl<'a> ModelPolicy<'a> {
     /// policy (out of patience or unsure, [`Decision::impatient`] / [`Decision::deferred`]),
     /// and how many there were.
     pub fn distance_ranked(&self) -> (usize, usize) {
-        (self.distance_ranked, self.steps)
+        (self.distance_ranked, self.decision_count)
     }
 
     /// The intent records broadcast in the last step (index = robot id).
@@ -315,7 +315,7 @@ impl<'a> ModelPolicy<'a> {
         self.decisions.clear();
         self.vetoes = 0;
         self.distance_ranked = 0;
-        self.steps = 0;
+        self.decision_count = 0;
         self.shield_time = Duration::ZERO;
         if let Some(pibt) = &mut self.pibt {
             pibt.reset();
@@ -369,7 +369,7 @@ impl Policy for ModelPolicy<'_> {
                 })?;
             self.vetoes += usize::from(decision.vetoed);
             self.distance_ranked += usize::from(decision.impatient || decision.deferred);
-            self.steps += 1;
+            self.decision_count += 1;
             *action = decision.action;
             self.decisions.push(decision);
         }

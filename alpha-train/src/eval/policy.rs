@@ -112,8 +112,9 @@ impl PolicySpec {
     /// never), `@fallback:distance` (the actions after the policy's choice ranked by distance,
     /// as plain PIBT ranks them, instead of by probability: `@fallback:policy`, the default),
     /// `@confidence:P` (a robot whose policy gives its choice a probability below P ranks its
-    /// actions by distance that step; default 0, the policy always leads), `@escape:N` or `@escape:N:R` (with `@pibt`: a robot that has not come closer to its goal
-    /// for N steps gets an escape plan for itself and the robots within R steps, default
+    /// actions by distance that step; default 0, the policy always leads), `@escape:N` or
+    /// `@escape:N:R` (with `@pibt`: a robot that has not come closer to its goal for N steps
+    /// gets an escape plan for itself and the robots within R steps, default
     /// [`DEFAULT_ESCAPE_RADIUS`]), and `@horizon:N` (the intent horizon the model was trained
     /// with, default [`DEFAULT_INTENT_HORIZON`]). `shortest-path` takes a shield too (default
     /// none); `shortest-path@pibt` is `pibt`, and `pibt@escape:N[:R]` is plain PIBT with escapes.
