@@ -44,6 +44,7 @@ use crate::network::config::ACTIONS;
 use crate::network::nn::Precision;
 use crate::network::nn::encoder::FullLayerScratch;
 use crate::network::nn::math;
+use crate::network::nn::norm::softmax;
 use crate::network::{LstmState, NetOutput, Network, Workspace};
 use crate::observation::intent::{Intent, intent};
 use crate::observation::{AgentState, NetworkInput, ObservationScratch, observe};
@@ -528,20 +529,19 @@ impl<'a, const W: usize> Robot<'a, W> {
     }
 }
 
-/// The probability of `action` in the softmax of the `valid` actions' `logits` (temperature 1),
-/// 0 for an invalid one: 1 / Σ exp(lᵢ − l_action) over the valid i, within about
-/// 5 · [`EXP_REL_ERROR`](math::EXP_REL_ERROR) relative (five rounded exponentials summed).
+/// The probability of `action` in the softmax of the `valid` actions' `logits` (temperature 1):
+/// the network's own [`softmax`] over the logits with the invalid ones at −∞, so 0 for an
+/// invalid action, and 0 when a NaN logit makes the softmax NaN. Error bound: the softmax's
+/// (see [`norm`](crate::network::nn::norm)).
 fn probability(action: Action, logits: &[f32; ACTIONS], valid: &[bool; ACTIONS]) -> f32 {
-    let (Some(own), Some(true)) = (logits.get(action.index()), valid.get(action.index())) else {
-        return 0.0;
-    };
-    let total: f32 = logits
-        .iter()
-        .zip(valid)
-        .filter(|(_, ok)| **ok)
-        .map(|(l, _)| math::exp(l - own))
-        .sum();
-    if total > 0.0 { 1.0 / total } else { 0.0 }
+    let mut p = [f32::NEG_INFINITY; ACTIONS];
+    for ((slot, logit), ok) in p.iter_mut().zip(logits).zip(valid) {
+        if *ok {
+            *slot = *logit;
+        }
+    }
+    softmax(&mut p);
+    p.get(action.index()).copied().filter(|v| !v.is_nan()).unwrap_or(0.0)
 }
 
 /// `ranked` with `first` moved to its front, the others kept in their order.

@@ -198,7 +198,6 @@ pub struct ModelPolicy<'a> {
     sensed: Vec<(Cell, Cell)>,
     vetoes: usize,
     distance_ranked: usize,
-    decision_count: usize,
     pibt: Option<PibtShield>,
     shield_time: Duration,
 }
@@ -252,7 +251,6 @@ impl<'a> ModelPolicy<'a> {
             sensed: Vec::new(),
             vetoes: 0,
             distance_ranked: 0,
-            decision_count: 0,
             pibt: match (settings.shield, settings.escape) {
                 (Shield::Pibt, None) => Some(PibtShield::new(goals.len(), grid.cell_count())),
                 (Shield::Pibt, Some(escape)) => Some(
@@ -283,11 +281,11 @@ impl<'a> ModelPolicy<'a> {
         self.vetoes
     }
 
-    /// Of the robot decisions so far, how many ranked the actions by distance instead of by the
-    /// policy (out of patience or unsure, [`Decision::impatient`] / [`Decision::deferred`]),
-    /// and how many there were.
-    pub fn distance_ranked(&self) -> (usize, usize) {
-        (self.distance_ranked, self.decision_count)
+    /// The robot decisions that ranked the actions by distance instead of by the policy (out of
+    /// patience or unsure, [`Decision::impatient`] / [`Decision::deferred`]), summed over every
+    /// robot and every step so far, as [`vetoes`](Self::vetoes) are.
+    pub fn distance_ranked(&self) -> usize {
+        self.distance_ranked
     }
 
     /// The intent records broadcast in the last step (index = robot id).
@@ -315,7 +313,6 @@ impl<'a> ModelPolicy<'a> {
         self.decisions.clear();
         self.vetoes = 0;
         self.distance_ranked = 0;
-        self.decision_count = 0;
         self.shield_time = Duration::ZERO;
         if let Some(pibt) = &mut self.pibt {
             pibt.reset();
@@ -369,7 +366,6 @@ impl Policy for ModelPolicy<'_> {
                 })?;
             self.vetoes += usize::from(decision.vetoed);
             self.distance_ranked += usize::from(decision.impatient || decision.deferred);
-            self.decision_count += 1;
             *action = decision.action;
             self.decisions.push(decision);
         }

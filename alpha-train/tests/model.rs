@@ -803,15 +803,15 @@ fn the_policy_counts_the_decisions_ranked_by_distance() {
             if t < 19 {
                 return;
             }
-            let (by_distance, decisions) = policy.distance_ranked();
-            assert_eq!((by_distance, decisions), (flagged, 160), "confidence {confidence}");
+            let by_distance = policy.distance_ranked();
+            assert_eq!(by_distance, flagged, "confidence {confidence}");
             if confidence == 0.0 {
                 assert_eq!(by_distance, 0);
             } else {
                 assert!(by_distance > 100, "confidence 1 deferred only {by_distance} of 160");
             }
             policy.reset();
-            assert_eq!(policy.distance_ranked(), (0, 0));
+            assert_eq!(policy.distance_ranked(), 0);
         });
     }
 }

@@ -489,7 +489,7 @@ fn run_job(
                 )
                 .map_err(|e| episode_error(e.into()))?;
                 let episode = episode(&grid, &instance, &mut p, limit, record).map_err(episode_error)?;
-                row.note = model_note(&p);
+                row.note = model_note(&p, instance.agents() * episode.metrics.steps);
                 Some((episode, p.vetoes(), p.shield_time()))
             }
         },
@@ -552,11 +552,10 @@ fn escape_note(stats: Option<EscapeStats>) -> String {
     stats.map_or_else(String::new, |s| format!("escapes: {s}"))
 }
 
-/// The episodes table's note on a model: the share of decisions ranked by distance, when any
-/// setting can rank so (patience or confidence), and the escapes.
-fn model_note(p: &ModelPolicy) -> String {
-    let (by_distance, decisions) = p.distance_ranked();
-    let ranked = match by_distance {
+/// The episodes table's note on a model that made `decisions` (agents × steps): the share of
+/// them ranked by distance, when any setting ranks so (patience or confidence), and the escapes.
+fn model_note(p: &ModelPolicy, decisions: usize) -> String {
+    let ranked = match p.distance_ranked() {
         0 => String::new(),
         n => format!(
             "ranked by distance: {:.3} of decisions",
