@@ -12,8 +12,8 @@
 //!   collision-free moves. Robots run the same step by messages ([`exchange`]).
 //!
 //! Under [`Shield::Pibt`] a [`PibtShield`] can also plan escapes ([`EscapeSettings`],
-//! [`PibtShield::with_escape`]): an agent that has not come closer to its goal for a while gets
-//! a short joint plan for itself and the agents around it ([`alpha_core::plan_escape`]), which
+//! [`PibtShield::with_escape`]): an agent that has not come closer to its goal for a while, or
+//! that has stood still off its goal for a while (a frozen deadlock), gets a short joint plan for itself and the agents around it ([`alpha_core::plan_escape`]), which
 //! they follow with the highest PIBT priority. The shield plans them one stuck agent after the
 //! other, or, with [`PibtShield::with_escape_exchange`], as the robots do: by the messages of
 //! [`alpha_core::EscapeNode`] over a simulated radio, with the same plans.
@@ -162,11 +162,21 @@ pub struct EscapeSettings {
     /// How far the window the escape plans in reaches from the stuck agent, in steps (at most
     /// [`alpha_core::shield::escape::MAX_ESCAPE_RADIUS`]).
     pub radius: u16,
+    /// Steps an agent off its goal may stand on one cell in a row before it is stuck, however
+    /// recently it came closer: a deadlock (two robots in a dead end in the wrong order, each
+    /// waiting for the other) stays frozen under PIBT, where a team that keeps moving may free
+    /// itself. 0: only `after` counts.
+    #[serde(default)]
+    pub still: u16,
 }
 
 /// The escape window's radius when none is given, in steps: room for the way round a loop of
 /// 48 cells.
 pub const DEFAULT_ESCAPE_RADIUS: u16 = 24;
+
+/// Steps an agent may stand still off its goal before it is stuck when none is given
+/// ([`EscapeSettings::still`]).
+pub const DEFAULT_ESCAPE_STILL: u16 = 0;
 
 /// Most doublings of the wait before a stuck agent is searched for again: after four searches
 /// without a plan it waits 16 × [`EscapeSettings::after`] steps between searches.
@@ -219,6 +229,8 @@ struct Escapes {
     stalled: Vec<u16>,
     /// Steps the agent has stood on its goal in a row.
     settled: Vec<u16>,
+    /// Steps the agent has stood off its goal on one cell in a row (see [`EscapeSettings::still`]).
+    standing: Vec<u16>,
     /// Steps before a stuck agent without a plan is searched for again.
     cooldown: Vec<u16>,
     /// Searches in a row that found no plan for the agent since it last came closer: each one
@@ -254,6 +266,7 @@ impl Escapes {
             best: vec![UNREACHABLE; n],
             stalled: vec![0; n],
             settled: vec![0; n],
+            standing: vec![0; n],
             cooldown: vec![0; n],
             failures: vec![0; n],
             busy: vec![false; n],
@@ -271,6 +284,7 @@ impl Escapes {
         self.best.fill(UNREACHABLE);
         self.stalled.fill(0);
         self.settled.fill(0);
+        self.standing.fill(0);
         self.cooldown.fill(0);
         self.failures.fill(0);
         self.busy.fill(false);
@@ -301,7 +315,8 @@ impl Escapes {
             .filter(|&i| {
                 !self.busy[i]
                     && self.cooldown[i] == 0
-                    && self.stalled[i] >= self.settings.after
+                    && (self.stalled[i] >= self.settings.after
+                        || (self.settings.still > 0 && self.standing[i] >= self.settings.still))
                     && positions[i] != goals[i]
             })
             .collect();
@@ -476,6 +491,11 @@ impl Escapes {
                 self.failures[agent] = 0;
             } else if distance > 0 && !self.busy[agent] {
                 self.stalled[agent] = self.stalled[agent].saturating_add(1);
+            }
+            if distance > 0 && !self.busy[agent] && positions.get(agent) == Some(cell) {
+                self.standing[agent] = self.standing[agent].saturating_add(1);
+            } else {
+                self.standing[agent] = 0;
             }
             self.cooldown[agent] = self.cooldown[agent].saturating_sub(1);
         }

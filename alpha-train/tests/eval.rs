@@ -12,7 +12,7 @@ use alpha_train::eval::outputs::{merge, write_instances};
 use alpha_train::eval::run::{EPISODES_FILE, RunOptions, Shard};
 use alpha_train::eval::{EpisodeOutcome, EpisodeRow, LoadedPolicy, PolicySpec, Suite, episodes, run};
 use alpha_train::model;
-use alpha_train::shield::{DEFAULT_ESCAPE_RADIUS, EscapeSettings, Shield};
+use alpha_train::shield::{DEFAULT_ESCAPE_RADIUS, DEFAULT_ESCAPE_STILL, EscapeSettings, Shield};
 
 mod common;
 use common::{fails, maps_dir, succeeds, write};
@@ -665,17 +665,35 @@ fn an_escape_parses_prints_back_and_is_checked() {
         model.escape,
         Some(EscapeSettings {
             after: 12,
-            radius: DEFAULT_ESCAPE_RADIUS
+            radius: DEFAULT_ESCAPE_RADIUS,
+            still: DEFAULT_ESCAPE_STILL,
         })
     );
     assert_eq!(spec.to_string(), "model:a.blob@int8@greedy@pibt@escape:12");
     assert_eq!(PolicySpec::parse(&spec.to_string()).unwrap(), spec);
 
     let pibt = PolicySpec::parse("pibt@escape:16:10").unwrap();
-    assert_eq!(pibt, PolicySpec::PibtEscape(EscapeSettings { after: 16, radius: 10 }));
+    assert_eq!(
+        pibt,
+        PolicySpec::PibtEscape(EscapeSettings {
+            after: 16,
+            radius: 10,
+            still: DEFAULT_ESCAPE_STILL
+        })
+    );
     assert_eq!(pibt.to_string(), "pibt@escape:16:10");
     assert_eq!(pibt.shield(), Some(Shield::Pibt));
     assert_eq!(PolicySpec::parse("shortest-path@pibt@escape:16:10").unwrap(), pibt);
+    let still = PolicySpec::parse("pibt@escape:16:10:4").unwrap();
+    assert_eq!(
+        still,
+        PolicySpec::PibtEscape(EscapeSettings {
+            after: 16,
+            radius: 10,
+            still: 4
+        })
+    );
+    assert_eq!(still.to_string(), "pibt@escape:16:10:4");
 
     for (bad, says) in [
         ("model:a.blob@escape:12", "@pibt"),
@@ -683,6 +701,8 @@ fn an_escape_parses_prints_back_and_is_checked() {
         ("model:a.blob@pibt@escape:0", "@escape:N"),
         ("model:a.blob@pibt@escape:8:32", "radius"),
         ("pibt@escape:x", "@escape:N"),
+        ("pibt@escape:16:10:x", "stand-still"),
+        ("pibt@escape:16:10:4:2", "at most N:R:S"),
         ("pibt@veto", "@escape"),
     ] {
         let e = PolicySpec::parse(bad).unwrap_err();

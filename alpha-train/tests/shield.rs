@@ -1,5 +1,6 @@
 //! The shields: two convoys meeting head-on deadlock under the veto and pass under PIBT; a
-//! head-on meeting on a one-cell loop that PIBT never resolves, solved by an escape, and the
+//! head-on meeting on a one-cell loop that PIBT never resolves, solved by an escape, a frozen
+//! deadlock in a dead end freed by an escape once its agents stood still, and the
 //! searches for an agent no escape can free spaced out, and the same escapes planned by the
 //! robots' messages; the
 //! decentralized PIBT step gives the centralized moves on room maps with 16 to 128 agents, and
@@ -70,7 +71,11 @@ fn a_head_on_meeting_on_a_one_cell_loop_fails_under_pibt_and_passes_with_an_esca
     let goals = vec![Cell::new(5, 1), Cell::new(2, 1)];
     let instance = Instance::new(&grid, starts, goals).unwrap();
     let limit = 200;
-    let escape = EscapeSettings { after: 16, radius: 24 };
+    let escape = EscapeSettings {
+        after: 16,
+        radius: 24,
+        still: 0,
+    };
     for seed in 0..3 {
         let mut pibt = Pibt::new(&grid, instance.goals(), seed).unwrap();
         let stuck = run_episode(&grid, &instance, &mut pibt, limit, false).unwrap();
@@ -92,6 +97,44 @@ fn a_head_on_meeting_on_a_one_cell_loop_fails_under_pibt_and_passes_with_an_esca
 }
 
 #[test]
+fn a_frozen_deadlock_in_a_dead_end_gets_an_escape_once_the_agents_stood_still() {
+    // A dead end one cell wide, its goals in the wrong order: the agent inside must come out
+    // for the other to pass. With the outer one first in PIBT's order both wait forever, and
+    // neither comes closer to its goal. An escape after 1,000 steps without progress never comes
+    // within the episode; one after 8 steps standing still does.
+    let grid = grid_from(&[".@@@@", ".@@@@", ".@@@@", ".....", "....."]);
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(0, 0), Cell::new(1, 0)],
+        vec![Cell::new(2, 0), Cell::new(0, 0)],
+    )
+    .unwrap();
+    let limit = 200;
+    let run = |still: u16, seed: u64| {
+        let escape = EscapeSettings {
+            after: 1000,
+            radius: 8,
+            still,
+        };
+        let mut pibt = Pibt::new(&grid, instance.goals(), seed)
+            .unwrap()
+            .with_escape(&grid, escape)
+            .unwrap();
+        let episode = run_episode(&grid, &instance, &mut pibt, limit, false).unwrap();
+        (episode.metrics, pibt.escape_stats().unwrap())
+    };
+    for seed in 0..4 {
+        let (waiting, _) = run(0, seed);
+        assert!(!waiting.success, "seed {seed}: plain PIBT freed the dead end");
+        let (escaped, stats) = run(8, seed);
+        assert!(escaped.success, "seed {seed}: the escape did not solve it ({stats:?})");
+        assert_eq!(escaped.executed_collisions, 0);
+        assert_eq!((stats.planned, stats.broken), (1, 0), "seed {seed}: {stats:?}");
+        assert!(escaped.makespan > 8, "seed {seed}: {}", escaped.makespan);
+    }
+}
+
+#[test]
 fn a_stuck_agent_that_no_plan_can_free_is_searched_for_less_and_less_often() {
     // Two agents on a line, each with its goal behind the other: no plan exists. The wait
     // between searches doubles, 16 steps up to 256: in 512 steps each agent is searched for at
@@ -103,7 +146,11 @@ fn a_stuck_agent_that_no_plan_can_free_is_searched_for_less_and_less_often() {
         vec![Cell::new(0, 4), Cell::new(0, 0)],
     )
     .unwrap();
-    let escape = EscapeSettings { after: 16, radius: 8 };
+    let escape = EscapeSettings {
+        after: 16,
+        radius: 8,
+        still: 0,
+    };
     let mut pibt = Pibt::new(&grid, instance.goals(), 0)
         .unwrap()
         .with_escape(&grid, escape)
@@ -123,7 +170,11 @@ fn escapes_planned_by_messages_equal_the_centralized_ones_move_for_move() {
     for (side, agents, seed) in [(20, 48, 0), (20, 96, 1), (40, 64, 2), (40, 128, 3)] {
         let grid = generate(MapKind::Room, side, seed).unwrap();
         let instance = sample_instance(&grid, agents, seed).unwrap();
-        let escape = EscapeSettings { after: 4, radius: 8 };
+        let escape = EscapeSettings {
+            after: 4,
+            radius: 8,
+            still: 0,
+        };
         let run = |by_messages: bool| {
             let mut pibt = Pibt::new(&grid, instance.goals(), seed)
                 .unwrap()

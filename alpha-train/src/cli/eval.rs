@@ -103,10 +103,11 @@ struct RunArgs {
     #[command(flatten)]
     suite: SuiteArgs,
     /// A policy to evaluate; repeat for a row per policy: shortest-path (optionally @veto, or
-    /// @pibt, which is pibt), pibt (plain PIBT), pibt@escape:N or pibt@escape:N:R (plain PIBT
-    /// that plans escapes: an agent that has not come closer to its goal for N steps gets a
+    /// @pibt, which is pibt), pibt (plain PIBT), pibt@escape:N, pibt@escape:N:R or
+    /// pibt@escape:N:R:S (plain PIBT that plans escapes: an agent that has not come closer to
+    /// its goal for N steps, or has stood on one cell off its goal for S steps in a row, gets a
     /// short LaCAM plan for itself and its neighbours within R steps, default 24, which they
-    /// follow first), expert:lacam, expert:lacam-star,
+    /// follow first; S 0 turns the stand-still trigger off), expert:lacam, expert:lacam-star,
     /// expert:lacam-lns, expert:odrm, or model:FILE with options @f32 / @int8 (default int8),
     /// @greedy / @sampled:SEED or @sampled:SEED:T (the logits divided by the temperature T
     /// before the draw, default 1; below 1 closer to greedy; default greedy) and the shield:
@@ -119,7 +120,7 @@ struct RunArgs {
     /// policy's choice ranked by distance, as plain PIBT, instead of by probability; default
     /// @fallback:policy), @confidence:P (a robot whose policy gives its choice a probability
     /// below P ranks its actions by distance that step; default 0, the policy always leads),
-    /// @escape:N or @escape:N:R (under @pibt, escapes as for pibt) and
+    /// @escape:N[:R[:S]] (under @pibt, escapes as for pibt) and
     /// @horizon:N (the intent horizon the model was trained with, the `horizon` of its
     /// training configuration; default 10), e.g. model:alpha.blob@f32@pibt@patience:3.
     #[arg(long, required = true, value_parser = PolicySpec::parse)]

@@ -16,7 +16,7 @@ use alpha_train::model;
 use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{Pibt, ShortestPath};
-use alpha_train::shield::{DEFAULT_ESCAPE_RADIUS, EscapeSettings, EscapeStats, Shield};
+use alpha_train::shield::{DEFAULT_ESCAPE_RADIUS, DEFAULT_ESCAPE_STILL, EscapeSettings, EscapeStats, Shield};
 use alpha_train::sim::{EVALUATION_STEP_LIMIT, Summary};
 use anyhow::{Context, anyhow, bail};
 use clap::ValueEnum;
@@ -131,6 +131,11 @@ pub struct Args {
     #[arg(long, requires = "escape", default_value_t = DEFAULT_ESCAPE_RADIUS,
           value_parser = clap::value_parser!(u16).range(1..=31))]
     escape_radius: u16,
+    /// With --escape: an agent that has stood on one cell off its goal for this many steps in a
+    /// row is stuck too, however recently it came closer (a frozen deadlock, which PIBT never
+    /// frees by itself). 0: off.
+    #[arg(long, requires = "escape", default_value_t = DEFAULT_ESCAPE_STILL)]
+    escape_still: u16,
     /// Step limit of an episode.
     #[arg(long, default_value_t = EVALUATION_STEP_LIMIT, value_parser = parse_count)]
     max_steps: usize,
@@ -261,6 +266,7 @@ fn escape_settings(args: &Args) -> Option<EscapeSettings> {
     args.escape.map(|after| EscapeSettings {
         after,
         radius: args.escape_radius,
+        still: args.escape_still,
     })
 }
 
@@ -273,7 +279,14 @@ fn add_escapes(total: &mut Option<EscapeStats>, episode: Option<EscapeStats>) {
 
 /// The output's words for the escapes.
 fn describe_escape(escape: EscapeSettings) -> String {
-    format!(", escape after {} steps within {} steps", escape.after, escape.radius)
+    let still = match escape.still {
+        0 => String::new(),
+        s => format!(" or {s} standing still"),
+    };
+    format!(
+        ", escape after {} steps{still} within {} steps",
+        escape.after, escape.radius
+    )
 }
 
 /// Refuses the flags that the chosen policy does not use.

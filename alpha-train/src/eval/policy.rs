@@ -12,7 +12,7 @@ use alpha_core::robot::{ActionChoice, Fallback};
 use serde::{Deserialize, Serialize};
 
 use crate::model::{self, ModelError};
-use crate::shield::{DEFAULT_ESCAPE_RADIUS, EscapeSettings, Shield};
+use crate::shield::{DEFAULT_ESCAPE_RADIUS, DEFAULT_ESCAPE_STILL, EscapeSettings, Shield};
 
 /// A planner whose plan an `expert:` policy executes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -88,7 +88,7 @@ pub enum PolicySpec {
     /// shortest-path preferences, spelled `pibt`).
     ShortestPath(Shield),
     /// Plain PIBT that plans escapes for stuck agents ([`crate::shield::PibtShield::with_escape`]),
-    /// spelled `pibt@escape:N` or `pibt@escape:N:R`.
+    /// spelled `pibt@escape:N`, `pibt@escape:N:R` or `pibt@escape:N:R:S`.
     PibtEscape(EscapeSettings),
     /// Execute an expert planner's plan, solved first within the time limit.
     Expert(Expert),
@@ -97,10 +97,10 @@ pub enum PolicySpec {
 }
 
 /// The `--policy` values, for messages.
-pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt[@escape:N[:R]], expert:lacam, \
+pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt[@escape:N[:R[:S]]], expert:lacam, \
      expert:lacam-star, expert:lacam-lns, expert:odrm or \
      model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N][@fallback:distance]\
-     [@confidence:P][@escape:N[:R]][@horizon:N]";
+     [@confidence:P][@escape:N[:R[:S]]][@horizon:N]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
@@ -112,12 +112,14 @@ impl PolicySpec {
     /// never), `@fallback:distance` (the actions after the policy's choice ranked by distance,
     /// as plain PIBT ranks them, instead of by probability: `@fallback:policy`, the default),
     /// `@confidence:P` (a robot whose policy gives its choice a probability below P ranks its
-    /// actions by distance that step; default 0, the policy always leads), `@escape:N` or
-    /// `@escape:N:R` (with `@pibt`: a robot that has not come closer to its goal for N steps
-    /// gets an escape plan for itself and the robots within R steps, default
-    /// [`DEFAULT_ESCAPE_RADIUS`]), and `@horizon:N` (the intent horizon the model was trained
-    /// with, default [`DEFAULT_INTENT_HORIZON`]). `shortest-path` takes a shield too (default
-    /// none); `shortest-path@pibt` is `pibt`, and `pibt@escape:N[:R]` is plain PIBT with escapes.
+    /// actions by distance that step; default 0, the policy always leads), `@escape:N`,
+    /// `@escape:N:R` or `@escape:N:R:S` (with `@pibt`: a robot that has not come closer to its
+    /// goal for N steps, or has stood on one cell off its goal for S steps in a row, gets an
+    /// escape plan for itself and the robots within R steps; defaults
+    /// [`DEFAULT_ESCAPE_RADIUS`] and [`DEFAULT_ESCAPE_STILL`]), and `@horizon:N` (the intent
+    /// horizon the model was trained with, default [`DEFAULT_INTENT_HORIZON`]). `shortest-path`
+    /// takes a shield too (default none); `shortest-path@pibt` is `pibt`, and
+    /// `pibt@escape:N[:R[:S]]` is plain PIBT with escapes.
     pub fn parse(s: &str) -> Result<PolicySpec, String> {
         if let Some(option) = s
             .strip_prefix("pibt@")
@@ -126,7 +128,7 @@ impl PolicySpec {
             if option.starts_with("escape:") {
                 return Ok(PolicySpec::PibtEscape(parse_escape(s, option)?));
             }
-            return Err(format!("'{s}': pibt takes only @escape:N[:R]"));
+            return Err(format!("'{s}': pibt takes only @escape:N[:R[:S]]"));
         }
         match s {
             "shortest-path" | "shortest-path@none" => return Ok(PolicySpec::ShortestPath(Shield::None)),
@@ -262,30 +264,44 @@ pub fn parse_probability(s: &str) -> Result<f32, String> {
         .ok_or_else(|| format!("needs a probability from 0 to 1, e.g. 0.6, not '{s}'"))
 }
 
-/// Parses the `escape:N` or `escape:N:R` option of the policy `policy`: N steps from 1, a
-/// radius R from 1 to [`MAX_ESCAPE_RADIUS`](alpha_core::shield::escape::MAX_ESCAPE_RADIUS)
-/// (default [`DEFAULT_ESCAPE_RADIUS`]).
+/// Parses the `escape:N`, `escape:N:R` or `escape:N:R:S` option of the policy `policy`: N
+/// steps from 1, a radius R from 1 to
+/// [`MAX_ESCAPE_RADIUS`](alpha_core::shield::escape::MAX_ESCAPE_RADIUS) (default
+/// [`DEFAULT_ESCAPE_RADIUS`]) and S stand-still steps (0: off; default [`DEFAULT_ESCAPE_STILL`]).
 fn parse_escape(policy: &str, option: &str) -> Result<EscapeSettings, String> {
     let value = option.trim_start_matches("escape:");
-    let (after, radius) = value.split_once(':').unwrap_or((value, ""));
-    let after = parse_steps(policy, "escape", after)?;
+    let mut parts = value.split(':');
+    let after = parse_steps(policy, "escape", parts.next().unwrap_or(""))?;
     let max = alpha_core::shield::escape::MAX_ESCAPE_RADIUS;
-    let radius = match radius {
-        "" => DEFAULT_ESCAPE_RADIUS,
-        r => r
+    let radius = match parts.next() {
+        None => DEFAULT_ESCAPE_RADIUS,
+        Some(r) => r
             .parse()
             .ok()
             .filter(|n: &u16| (1..=max).contains(n))
             .ok_or_else(|| format!("'{policy}': @escape:N:R needs a radius R from 1 to {max} steps, not '{r}'"))?,
     };
-    Ok(EscapeSettings { after, radius })
+    let still = match parts.next() {
+        None => DEFAULT_ESCAPE_STILL,
+        Some(s) => s.parse().map_err(|_| {
+            format!("'{policy}': @escape:N:R:S needs S, the stand-still steps, from 0 (off) to 65535, not '{s}'")
+        })?,
+    };
+    if let Some(extra) = parts.next() {
+        return Err(format!(
+            "'{policy}': @escape takes at most N:R:S, not the extra ':{extra}'"
+        ));
+    }
+    Ok(EscapeSettings { after, radius, still })
 }
 
-/// `@escape:N`, or `@escape:N:R` when R is not the default: the spelling of [`parse_escape`].
+/// `@escape:N`, `@escape:N:R` when R is not the default, `@escape:N:R:S` when S is not: the
+/// spelling of [`parse_escape`].
 fn escape_suffix(escape: EscapeSettings) -> String {
-    match escape.radius {
-        DEFAULT_ESCAPE_RADIUS => format!("@escape:{}", escape.after),
-        radius => format!("@escape:{}:{radius}", escape.after),
+    match (escape.radius, escape.still) {
+        (DEFAULT_ESCAPE_RADIUS, DEFAULT_ESCAPE_STILL) => format!("@escape:{}", escape.after),
+        (radius, DEFAULT_ESCAPE_STILL) => format!("@escape:{}:{radius}", escape.after),
+        (radius, still) => format!("@escape:{}:{radius}:{still}", escape.after),
     }
 }
 
