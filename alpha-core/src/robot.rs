@@ -38,6 +38,8 @@
 //! (6.3 + 6.8 KiB), and the choice of the nearest intent records 1.1 KiB while it builds the
 //! input.
 
+use serde::{Deserialize, Serialize};
+
 use crate::capacity::DEFAULT_INTENT_HORIZON;
 use crate::error::Error;
 use crate::network::config::ACTIONS;
@@ -112,8 +114,10 @@ pub struct RobotConfig {
 }
 
 /// How a robot ranks its actions after its first choice, the ones a PIBT shield falls back on
-/// when the first choice is taken ([`Decision::preferences`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// when the first choice is taken ([`Decision::preferences`]). Serialised as `"policy"` or
+/// `"distance"` (the host's training settings name it so).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Fallback {
     /// By the policy's probabilities (CS-PIBT, [`ranked_actions`]).
     #[default]

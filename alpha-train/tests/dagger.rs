@@ -6,8 +6,11 @@ use std::path::Path;
 use std::time::Duration;
 
 use alpha_core::nn::Precision;
+use alpha_core::robot::Fallback;
 use alpha_core::{Action, NetConfig, Thinning};
-use alpha_train::data::{BlockingScope, DataReader, Episode, Expert, GenConfig, RolloutConfig, rollout_file};
+use alpha_train::data::{
+    BlockingScope, DataReader, Episode, Expert, GenConfig, RolloutConfig, RolloutRobots, rollout_file,
+};
 use alpha_train::generate::{MapKind, generate};
 use alpha_train::instance::sample_instance;
 use alpha_train::model::random_blob;
@@ -32,6 +35,7 @@ fn rollouts(agents: usize, instances: usize, expert: Expert) -> RolloutConfig {
         shields: vec![Shield::Pibt, Shield::None],
         sampled: true,
         step_limit: 40,
+        robots: RolloutRobots::default(),
     }
 }
 
@@ -102,6 +106,30 @@ fn the_same_settings_give_the_same_file_and_episodes_end_when_solved_or_at_the_l
 }
 
 #[test]
+fn the_rollouts_run_with_the_robots_settings() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = rollouts(6, 4, Expert::Lacam);
+    config.shields = vec![Shield::Pibt];
+    config.sampled = false;
+    let random = run(&config, &dir.path().join("a.demo"));
+    // Robots that always defer rank by distance: plain PIBT, whose moves off the goal are
+    // shortest-path steps and mostly the expert's; the random network's are not.
+    config.robots = RolloutRobots {
+        confidence: 1.0,
+        fallback: Fallback::Distance,
+        ..RolloutRobots::default()
+    };
+    let deferring = run(&config, &dir.path().join("b.demo"));
+    let agreement = |r: &alpha_train::data::GenReport| r.rollout_agreed as f64 / r.rollout_off_goal.max(1) as f64;
+    assert!(
+        agreement(&deferring) > 0.6 && agreement(&deferring) > 1.5 * agreement(&random),
+        "agreement with the expert off the goal: deferring {}, random {}",
+        agreement(&deferring),
+        agreement(&random)
+    );
+}
+
+#[test]
 fn unusable_rollout_settings_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let blob = random_blob(&NetConfig::default(), 5, Precision::F32).unwrap();
@@ -109,6 +137,10 @@ fn unusable_rollout_settings_are_refused() {
     config.shields.clear();
     let err = rollout_file(&config, &blob, 1, &dir.path().join("x.demo"), &|_| {}).unwrap_err();
     assert!(err.to_string().contains("shield"), "{err}");
+    let mut config = rollouts(2, 1, Expert::Lacam);
+    config.robots.confidence = 1.5;
+    let err = rollout_file(&config, &blob, 1, &dir.path().join("x.demo"), &|_| {}).unwrap_err();
+    assert!(err.to_string().contains("confidence 1.5"), "{err}");
     let config = rollouts(2, 1, Expert::Lacam);
     let err = rollout_file(&config, b"not a blob", 1, &dir.path().join("x.demo"), &|_| {}).unwrap_err();
     assert!(err.to_string().contains("weights"), "{err}");

@@ -9,7 +9,7 @@ use alpha_core::blob::Blob;
 use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
 use alpha_core::nn::Precision;
 use alpha_core::{NetConfig, Thinning};
-use alpha_train::data::{BlockingScope, Expert, GenConfig, generate_file};
+use alpha_train::data::{BlockingScope, Expert, GenConfig, RolloutRobots, generate_file};
 use alpha_train::generate::MapKind;
 use alpha_train::run_folder::{WEIGHTS_FILE, checkpoint_dir};
 use alpha_train::shield::Shield;
@@ -131,6 +131,33 @@ fn a_stopped_and_resumed_run_reaches_the_weights_of_an_uninterrupted_one() {
     assert_eq!(weights(&straight), weights(&stopped));
 }
 
+#[test]
+fn a_run_with_init_starts_from_those_weights() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = demonstrations(dir.path(), 24);
+    let first = train(&config(data.clone(), 150), &dir.path().join("a"), &options(None, false)).unwrap();
+    let weights = checkpoint_dir(&dir.path().join("a"), 150).join(WEIGHTS_FILE);
+    let tuned = TrainConfig {
+        init: Some(weights),
+        ..config(data.clone(), 4)
+    };
+    let second = train(&tuned, &dir.path().join("b"), &options(None, false)).unwrap();
+    // One seed: both runs' first batch is the same, so the first losses compare the weights.
+    assert!(
+        second.losses[0] < 0.8 * first.losses[0],
+        "from the trained weights {} against fresh {}",
+        second.losses[0],
+        first.losses[0]
+    );
+    let ppo = TrainConfig {
+        mode: alpha_train::train::Mode::Ppo,
+        ppo: Some(alpha_train::train::PpoSpec::default()),
+        ..tuned
+    };
+    let err = train(&ppo, &dir.path().join("c"), &options(None, false)).unwrap_err();
+    assert!(err.to_string().contains("[ppo] init"), "{err}");
+}
+
 /// Two DAgger rounds, at steps 5 and 10, of three small rollouts each.
 fn dagger() -> DaggerSpec {
     DaggerSpec {
@@ -146,6 +173,7 @@ fn dagger() -> DaggerSpec {
         shields: vec![Shield::Pibt, Shield::None],
         sampled: false,
         step_limit: 30,
+        robots: RolloutRobots::default(),
         threads: 1,
     }
 }

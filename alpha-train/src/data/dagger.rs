@@ -23,7 +23,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use alpha_core::nn::Precision;
-use alpha_core::robot::ActionChoice;
+use alpha_core::robot::{ActionChoice, Fallback};
 use alpha_core::{Action, Blob, Cell, HostGrid, Network};
 use serde::{Deserialize, Serialize};
 
@@ -39,7 +39,7 @@ use crate::generate::generate;
 use crate::instance::{Instance, SampleError, sample_instance};
 use crate::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
 use crate::policy::Policy;
-use crate::shield::Shield;
+use crate::shield::{EscapeSettings, Shield};
 use crate::sim::Simulator;
 
 /// What a round of rollouts runs: the instance mix and the expert (the generator's settings),
@@ -55,6 +55,24 @@ pub struct RolloutConfig {
     pub sampled: bool,
     /// Steps of a rollout at most.
     pub step_limit: usize,
+    /// The robots' settings beyond the shield.
+    pub robots: RolloutRobots,
+}
+
+/// How the robots of a rollout rank their actions beyond the network's choice, as
+/// [`ModelSettings`] has it: rolling out with the deployed robots' settings makes the expert
+/// label the states those robots reach. Every field defaults to off.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RolloutRobots {
+    /// [`ModelSettings::patience`].
+    pub patience: u16,
+    /// [`ModelSettings::fallback`].
+    pub fallback: Fallback,
+    /// [`ModelSettings::confidence`], in [0, 1].
+    pub confidence: f32,
+    /// [`ModelSettings::escape`] (under the `pibt` shield).
+    pub escape: Option<EscapeSettings>,
 }
 
 impl RolloutConfig {
@@ -65,6 +83,12 @@ impl RolloutConfig {
             return Err(GenError::Config(
                 "a rollout needs at least one shield and a step limit of at least 1".to_owned(),
             ));
+        }
+        if !(0.0..=1.0).contains(&self.robots.confidence) {
+            return Err(GenError::Config(format!(
+                "the rollout robots' confidence {} is not in [0, 1]",
+                self.robots.confidence
+            )));
         }
         Ok(())
     }
@@ -135,7 +159,10 @@ fn rollout_inner(config: &RolloutConfig, network: &Network, spec: InstanceSpec) 
         },
         horizon: generator.horizon,
         shield: config.shield(spec.id),
-        ..ModelSettings::default()
+        patience: config.robots.patience,
+        fallback: config.robots.fallback,
+        confidence: config.robots.confidence,
+        escape: config.robots.escape,
     };
     let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count(), network.needs_full_layers());
     let mut policy = ModelPolicy::new(

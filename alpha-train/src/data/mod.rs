@@ -48,7 +48,7 @@ pub mod format;
 pub mod generate;
 pub mod stats;
 
-pub use dagger::{RolloutConfig, rollout_file, rollout_instance};
+pub use dagger::{RolloutConfig, RolloutRobots, rollout_file, rollout_instance};
 pub use format::{
     DataError, DataHeader, DataReader, DataWriter, EncodedEpisode, Episode, EpisodeEncoder, EpisodeInfo, Label, Sample,
 };

@@ -2,6 +2,7 @@
 //!
 //! ```toml
 //! seed = 1
+//! init = "fixtures/models/alpha-room-f32.blob"   # optional: fine-tune these weights
 //! steps = 20000            # optimizer steps (the learning-rate schedule spans them)
 //! batch_size = 512         # rows per step: agents of the episodes walked together
 //! learning_rate = 1e-3
@@ -23,6 +24,12 @@
 //! instances = 100
 //! expert = { odrm = { eps = 2.0 } }
 //! time_limit_s = 0.02      # per plan; LaCAM plans where the expert cannot in time
+//!
+//! [dagger.robots]          # optional: the rollout robots' settings (each off by default)
+//! patience = 1
+//! fallback = "distance"
+//! confidence = 0.9
+//! escape = { after = 128, radius = 24 }
 //!
 //! [network]                # optional: NetConfig's fields, each defaulting to NetConfig::default()
 //! max_agents = 8           # K: the network sees its own intent record and the 7 nearest others
@@ -46,7 +53,7 @@ use alpha_core::capacity::{DEFAULT_INTENT_HORIZON, MAX_INTENT_HORIZON};
 use alpha_core::{NetConfig, Thinning};
 use serde::{Deserialize, Serialize};
 
-use crate::data::{BlockingScope, Expert, GenConfig, RolloutConfig};
+use crate::data::{BlockingScope, Expert, GenConfig, RolloutConfig, RolloutRobots};
 use crate::generate::MapKind;
 use crate::shield::Shield;
 
@@ -72,6 +79,9 @@ pub enum Mode {
 pub struct TrainConfig {
     /// Imitation, PPO or both ([`Mode`]; `"il"` by default).
     pub mode: Mode,
+    /// Weights the imitation starts from (an f32 or int8 blob of the same network); fresh
+    /// weights seeded with `seed` without. The PPO phase has its own, `[ppo] init`.
+    pub init: Option<PathBuf>,
     /// Seed of the initial weights and of the episode order.
     pub seed: u64,
     /// The demonstrations, in order.
@@ -128,6 +138,7 @@ impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
             mode: Mode::Imitation,
+            init: None,
             seed: 1,
             data: Vec::new(),
             held_out: 20,
@@ -280,6 +291,11 @@ pub struct DaggerSpec {
     /// Steps of a rollout at most.
     #[serde(default = "rollout_steps")]
     pub step_limit: usize,
+    /// The robots' settings in the rollouts, so that they visit the states the deployed robots
+    /// reach: patience, fallback and confidence as [`ModelSettings`](crate::model_policy::ModelSettings)'s
+    /// (each defaulting to off).
+    #[serde(default)]
+    pub robots: RolloutRobots,
     /// Worker threads of the rollouts (0: every core; libtorch idles meanwhile).
     #[serde(default)]
     pub threads: usize,
@@ -319,6 +335,7 @@ impl DaggerSpec {
             shields: self.shields.clone(),
             sampled: self.sampled,
             step_limit: self.step_limit,
+            robots: self.robots,
         }
     }
 
@@ -622,6 +639,9 @@ impl TrainConfig {
                 "horizon = {}: DAgger and PPO run with the default intent horizon ({DEFAULT_INTENT_HORIZON}) only",
                 self.horizon
             ));
+        }
+        if self.init.is_some() && self.mode == Mode::Ppo {
+            return Err("init starts the imitation; mode \"ppo\" starts from [ppo] init".to_owned());
         }
         if let Some(dagger) = &self.dagger {
             dagger.check()?;

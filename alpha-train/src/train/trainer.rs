@@ -297,7 +297,10 @@ pub fn train(config: &TrainConfig, out: &Path, options: &TrainOptions) -> Result
     write_file(&out.join(CONFIG_FILE), &json)?;
     let (train, held_out) = load_data(config, out, options)?;
     let vs = nn::VarStore::new(Device::Cpu);
-    let net = AlphaNet::new(&vs.root(), &config.network, config.seed)?;
+    let mut net = AlphaNet::new(&vs.root(), &config.network, config.seed)?;
+    if let Some(path) = &config.init {
+        net.load_blob(&model::load(path)?)?;
+    }
     let vars: Vec<Tensor> = net.variables().map(|(_, t)| t.shallow_clone()).collect();
     let adam = Adam::new(&vars);
     let walk = Walk {
