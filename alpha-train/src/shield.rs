@@ -165,7 +165,8 @@ pub struct EscapeSettings {
     /// Steps an agent off its goal may stand on one cell in a row before it is stuck, however
     /// recently it came closer: a deadlock (two robots in a dead end in the wrong order, each
     /// waiting for the other) stays frozen under PIBT, where a team that keeps moving may free
-    /// itself. 0: only `after` counts.
+    /// itself. 0: only `after` counts (and what a settings file without the field means, as
+    /// written before the field existed).
     #[serde(default)]
     pub still: u16,
 }
@@ -175,8 +176,10 @@ pub struct EscapeSettings {
 pub const DEFAULT_ESCAPE_RADIUS: u16 = 24;
 
 /// Steps an agent may stand still off its goal before it is stuck when none is given
-/// ([`EscapeSettings::still`]).
-pub const DEFAULT_ESCAPE_STILL: u16 = 0;
+/// ([`EscapeSettings::still`]): on `paper-room` it keeps plain PIBT's sum of costs within
+/// 0.3 % of its sum without the trigger, where 16 cost up to 1.2 % and 8 up to 6 %, and it
+/// frees the learned policy's frozen dead ends up to 200 steps sooner (README, "Escapes").
+pub const DEFAULT_ESCAPE_STILL: u16 = 32;
 
 /// Most doublings of the wait before a stuck agent is searched for again: after four searches
 /// without a plan it waits 16 × [`EscapeSettings::after`] steps between searches.

@@ -672,9 +672,14 @@ fn sim_escape_solves_a_head_on_meeting_on_a_loop_and_needs_the_pibt_shield() {
     escaping.extend(["--escape", "16"]);
     let text = succeeds(&escaping);
     assert!(
-        text.contains("escape after 16 steps within 24 steps") && text.contains("escapes: 1 planned"),
+        text.contains("escape after 16 steps within 24 steps, or after 32 steps standing still")
+            && text.contains("escapes: 1 planned"),
         "{text}"
     );
+    let mut without_stand_still = escaping.clone();
+    without_stand_still.extend(["--escape-still", "0"]);
+    let text = succeeds(&without_stand_still);
+    assert!(!text.contains("standing still") && text.contains("SR 1.000"), "{text}");
     assert!(
         text.contains("SR 1.000") && text.contains("executed collisions 0"),
         "{text}"

@@ -281,10 +281,10 @@ fn add_escapes(total: &mut Option<EscapeStats>, episode: Option<EscapeStats>) {
 fn describe_escape(escape: EscapeSettings) -> String {
     let still = match escape.still {
         0 => String::new(),
-        s => format!(" or {s} standing still"),
+        s => format!(", or after {s} steps standing still"),
     };
     format!(
-        ", escape after {} steps{still} within {} steps",
+        ", escape after {} steps within {} steps{still}",
         escape.after, escape.radius
     )
 }
