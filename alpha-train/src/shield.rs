@@ -13,8 +13,9 @@
 //!
 //! Under [`Shield::Pibt`] a [`PibtShield`] can also plan escapes ([`EscapeSettings`],
 //! [`PibtShield::with_escape`]): an agent that has not come closer to its goal for a while, or
-//! that has stood still off its goal for a while (a frozen deadlock), gets a short joint plan for itself and the agents around it ([`alpha_core::plan_escape`]), which
-//! they follow with the highest PIBT priority. The shield plans them one stuck agent after the
+//! that has stood still off its goal for a while (a frozen deadlock), gets a short joint plan
+//! for itself and the agents around it ([`alpha_core::plan_escape`]), which they follow with
+//! the highest PIBT priority. The shield plans them one stuck agent after the
 //! other, or, with [`PibtShield::with_escape_exchange`], as the robots do: by the messages of
 //! [`alpha_core::EscapeNode`] over a simulated radio, with the same plans.
 
@@ -165,8 +166,8 @@ pub struct EscapeSettings {
     /// Steps an agent off its goal may stand on one cell in a row before it is stuck, however
     /// recently it came closer: a deadlock (two robots in a dead end in the wrong order, each
     /// waiting for the other) stays frozen under PIBT, where a team that keeps moving may free
-    /// itself. 0: only `after` counts (and what a settings file without the field means, as
-    /// written before the field existed).
+    /// itself. 0: only `after` counts. A settings file without the field means 0, as files
+    /// written before it existed ran; the command lines' default is [`DEFAULT_ESCAPE_STILL`].
     #[serde(default)]
     pub still: u16,
 }

@@ -29,7 +29,7 @@
 //! patience = 1
 //! fallback = "distance"
 //! confidence = 0.9
-//! escape = { after = 128, radius = 24 }
+//! escape = { after = 128, radius = 24, still = 32 }   # still: 0 when left out
 //!
 //! [network]                # optional: NetConfig's fields, each defaulting to NetConfig::default()
 //! max_agents = 8           # K: the network sees its own intent record and the 7 nearest others
@@ -292,8 +292,8 @@ pub struct DaggerSpec {
     #[serde(default = "rollout_steps")]
     pub step_limit: usize,
     /// The robots' settings in the rollouts, so that they visit the states the deployed robots
-    /// reach: patience, fallback and confidence as [`ModelSettings`](crate::model_policy::ModelSettings)'s
-    /// (each defaulting to off).
+    /// reach: patience, fallback, confidence and escapes as
+    /// [`ModelSettings`](crate::model_policy::ModelSettings) has them (each off by default).
     #[serde(default)]
     pub robots: RolloutRobots,
     /// Worker threads of the rollouts (0: every core; libtorch idles meanwhile).
