@@ -164,8 +164,9 @@ fn a_stuck_agent_that_no_plan_can_free_is_searched_for_less_and_less_often() {
 
 #[test]
 fn escapes_planned_by_messages_equal_the_centralized_ones_move_for_move() {
-    // Dense PIBT episodes whose agents get stuck early (after 4 steps) and often, so that many
-    // stuck robots claim in one step, near each other: the exchange must give the same plans.
+    // Dense PIBT episodes whose agents get stuck early (after 4 steps without progress or 3
+    // standing still) and often, so that many stuck robots claim in one step, near each other:
+    // the exchange must give the same plans.
     let mut exchanges = 0;
     for (side, agents, seed) in [(20, 48, 0), (20, 96, 1), (40, 64, 2), (40, 128, 3)] {
         let grid = generate(MapKind::Room, side, seed).unwrap();
@@ -173,7 +174,7 @@ fn escapes_planned_by_messages_equal_the_centralized_ones_move_for_move() {
         let escape = EscapeSettings {
             after: 4,
             radius: 8,
-            still: 0,
+            still: 3,
         };
         let run = |by_messages: bool| {
             let mut pibt = Pibt::new(&grid, instance.goals(), seed)
