@@ -18,9 +18,10 @@ use crate::observation::intent::Intent;
 use crate::robot::{ActionChoice, Fallback, RobotConfig};
 use crate::world::grid::{Cell, Grid};
 
-/// The first field of every stream: "ARS1" as a little-endian `u32`, so that a wrong file is
-/// refused before anything else is read.
-pub const STREAM_MAGIC: u32 = u32::from_le_bytes(*b"ARS1");
+/// The first field of every stream: "ARS2" as a little-endian `u32`, so that a wrong file is
+/// refused before anything else is read. Version 2 added the robot's patience, fallback and
+/// confidence to the header; a version-1 stream ("ARS1") is refused by its magic.
+pub const STREAM_MAGIC: u32 = u32::from_le_bytes(*b"ARS2");
 
 /// Most agents one robot senses: the others inside its `FOV_SIZE × FOV_SIZE` field of view.
 pub const MAX_SENSED: usize = FOV_SIZE * FOV_SIZE - 1;
@@ -54,6 +55,12 @@ pub struct StreamHeader {
     pub horizon: u8,
     /// Whether its collision checker runs ([`RobotConfig::collision_checker`]).
     pub collision_checker: bool,
+    /// [`RobotConfig::patience`].
+    pub patience: u16,
+    /// [`RobotConfig::fallback`].
+    pub fallback: Fallback,
+    /// [`RobotConfig::confidence`].
+    pub confidence: f32,
     /// Steps recorded after the header.
     pub steps: u32,
 }
@@ -126,7 +133,7 @@ impl StreamHeader {
         Ok(grid)
     }
 
-    /// The robot's settings for a greedy run at `precision`.
+    /// The robot's settings for a greedy run at `precision`, as recorded.
     pub fn config(&self, precision: Precision) -> RobotConfig {
         RobotConfig {
             id: self.id,
@@ -134,9 +141,9 @@ impl StreamHeader {
             choice: ActionChoice::Greedy,
             horizon: usize::from(self.horizon),
             collision_checker: self.collision_checker,
-            patience: 0,
-            fallback: Fallback::Policy,
-            confidence: 0.0,
+            patience: self.patience,
+            fallback: self.fallback,
+            confidence: self.confidence,
         }
     }
 }

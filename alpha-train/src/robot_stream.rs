@@ -98,6 +98,9 @@ pub fn record(
         goal: *goal,
         horizon: u8::try_from(settings.horizon).map_err(|_| RobotStreamError::Capacity("the horizon"))?,
         collision_checker: settings.shield == Shield::Veto,
+        patience: settings.patience,
+        fallback: settings.fallback,
+        confidence: settings.confidence,
         steps: u32::try_from(steps).map_err(|_| RobotStreamError::Capacity("the steps"))?,
     };
     let mut stream = postcard::to_allocvec(&header)?;

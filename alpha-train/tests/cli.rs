@@ -596,6 +596,18 @@ fn record_robot_reproduces_the_firmware_golden_vectors() {
     let out_path = stream.display().to_string();
     let stderr = fails(&[&common[..], &["--shield", "pibt", "-o", &out_path]].concat());
     assert!(stderr.contains("pibt shield"), "{stderr}");
+    // The robots' patience and confidence change the team's episode and go into the header.
+    let text = succeeds(
+        &[
+            &common[..],
+            &["--patience", "1", "--confidence", "0.9", "-o", &out_path],
+        ]
+        .concat(),
+    );
+    assert!(text.contains("wrote"), "{text}");
+    assert!(std::fs::read(&stream).unwrap() != golden("int8-16.stream"));
+    let stderr = fails(&[&common[..], &["--confidence", "1.5", "-o", &out_path]].concat());
+    assert!(stderr.contains("--confidence"), "{stderr}");
 }
 
 #[cfg(not(feature = "torch"))]

@@ -1,9 +1,10 @@
 //! The robot stream without QEMU: a recording replays on a firmware-sized `Robot` to the
-//! decisions of the simulation it came from, the golden stream replays to its expected file,
+//! decisions of the simulation it came from (its patience and confidence included), the golden stream replays to its expected file,
 //! and a damaged stream is refused with a typed error.
 
 use alpha_core::blob::Blob;
 use alpha_core::nn::Precision;
+use alpha_core::robot::Fallback;
 use alpha_core::stream::{StreamError, read_stream};
 use alpha_core::{NetConfig, Network, Thinning};
 use alpha_train::features::MapFeatures;
@@ -38,6 +39,20 @@ fn a_recording_replays_to_the_simulated_decisions() {
         let replayed = replay(&recording.stream, &network, Precision::Int8).expect("a replay");
         assert_eq!(replayed, recording.decisions, "shield {shield}");
     }
+    // The robot's patience, fallback and confidence travel in the header: a robot unsure of
+    // some of its choices replays them ranked by distance, as it decided them.
+    let unsure = ModelSettings {
+        shield: Shield::Veto,
+        patience: 2,
+        fallback: Fallback::Distance,
+        confidence: 0.3,
+        ..ModelSettings::default()
+    };
+    let recording = record(&grid, map.graph.nodes(), &network, &instance, unsure, 5, 30).expect("a recording");
+    let deferred = recording.decisions.iter().filter(|d| d.deferred).count();
+    assert!(deferred > 0 && deferred < 30, "{deferred} of 30 decisions deferred");
+    let replayed = replay(&recording.stream, &network, Precision::Int8).expect("a replay");
+    assert_eq!(replayed, recording.decisions);
     let pibt = ModelSettings {
         shield: Shield::Pibt,
         ..ModelSettings::default()

@@ -7,6 +7,7 @@ use alpha_core::Thinning;
 use alpha_core::blob::Blob;
 use alpha_core::network::Network;
 use alpha_core::robot::ActionChoice;
+use alpha_train::eval::policy::parse_probability;
 use alpha_train::model;
 use alpha_train::model_policy::ModelSettings;
 use alpha_train::robot_stream::{decision_line, record};
@@ -34,6 +35,16 @@ pub struct Args {
     /// so a stream cannot reproduce it).
     #[arg(long, default_value = "veto", value_parser = Shield::from_str)]
     shield: Shield,
+    /// A robot that stood still off its goal for this many steps ranks its actions by distance
+    /// until it reaches its goal (as `alpha sim --patience`); recorded in the stream's header.
+    /// Default: never.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    patience: Option<u16>,
+    /// A robot whose policy gives its choice a probability below this (0 to 1) ranks its
+    /// actions by distance that step (as `alpha sim --confidence`); recorded in the stream's
+    /// header. Default 0: the policy always leads.
+    #[arg(long, value_parser = parse_probability)]
+    confidence: Option<f32>,
     /// The stream file to write.
     #[arg(short, long)]
     output: PathBuf,
@@ -54,6 +65,8 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
         precision,
         choice: ActionChoice::Greedy,
         shield: args.shield,
+        patience: args.patience.unwrap_or(0),
+        confidence: args.confidence.unwrap_or(0.0),
         ..ModelSettings::default()
     };
     let recording = record(
