@@ -293,6 +293,63 @@ fn bad_requests_are_refused() {
     ));
 }
 
+#[test]
+fn the_stuck_agent_keeps_its_cell_from_a_member_bound_for_it() {
+    // A case the property test below found. Agent 14 is stuck at (3, 2) with its goal (6, 2)
+    // outside a window of radius 1, and member 4's goal is (3, 2): every other cell of the
+    // window but one is farther from agent 14's goal. The stuck agent's target comes first, so
+    // the plan never moves it farther from its goal to let a neighbour home.
+    let grid = grid_from(&[
+        "@.....@", "..@..@@", "@....@.", "@......", ".......", "....@@.", "@.....@",
+    ]);
+    let cells = |list: &[(u16, u16)]| -> Vec<Cell> { list.iter().map(|&(r, c)| Cell::new(r, c)).collect() };
+    let positions = cells(&[
+        (0, 3),
+        (4, 6),
+        (4, 3),
+        (1, 4),
+        (3, 1),
+        (1, 3),
+        (0, 1),
+        (3, 5),
+        (4, 0),
+        (2, 1),
+        (6, 2),
+        (5, 3),
+        (3, 6),
+        (4, 2),
+        (3, 2),
+    ]);
+    let goals = cells(&[
+        (1, 3),
+        (3, 5),
+        (2, 6),
+        (3, 3),
+        (3, 2),
+        (5, 2),
+        (5, 1),
+        (1, 1),
+        (2, 1),
+        (2, 4),
+        (4, 6),
+        (0, 4),
+        (5, 0),
+        (0, 5),
+        (6, 2),
+    ]);
+    let mut busy = [false; 15];
+    busy[7] = true;
+    busy[11] = true;
+    let (outcome, plan) = plan(&grid, &positions, &goals, &busy, 14, 1, 619868749690788095);
+    assert_eq!(outcome, EscapeOutcome::Planned);
+    // With the cell below it (agent 13's) in the group, agent 14 comes a step closer.
+    assert_eq!(plan.targets()[0], Cell::new(4, 2));
+    let end = execute(&grid, &positions, &plan);
+    let stuck_field = field(&grid, goals[14]);
+    let distance = |c: Cell| stuck_field[grid.index(c).unwrap()];
+    assert!(distance(end[14]) < distance(positions[14]));
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(128))]
 

@@ -13,10 +13,11 @@
 //!    2, 4, 8 and then [`ESCAPE_AGENTS`] in all ([`GROUP_SIZES`]), one search each until one
 //!    finds a plan; every other agent in the window, and every agent the caller marks busy, is
 //!    an obstacle where it stands.
-//! 3. **The targets**: a member whose goal lies free in the window goes to its goal. The stuck
-//!    agent whose goal lies outside goes to the window cell nearest to its goal (by the
-//!    caller's distance field). Every other member comes back to the cell it stands on, or, if
-//!    that is another member's target, to the nearest cell that nobody claims.
+//! 3. **The targets**: the stuck agent first: its goal if it lies free in the window, else the
+//!    window cell nearest to its goal (by the caller's distance field), so that it never ends
+//!    farther from its goal than it starts. Then a member whose goal lies free in the window,
+//!    unclaimed, goes to its goal. Every other member comes back to the cell it stands on, or,
+//!    if that is another member's target, to the nearest cell that nobody claims.
 //! 4. **The search**: LaCAM (Okumura, "LaCAM: Search-Based Algorithm for Quick Multi-Agent
 //!    Pathfinding", AAAI-23), written from the paper: a depth-first search over the group's
 //!    configurations whose successors come from one [`pibt_step`] on the window under the
@@ -577,25 +578,33 @@ fn assign_targets<const W: usize>(
     let mut targets: [Option<u16>; ESCAPE_AGENTS] = [None; ESCAPE_AGENTS];
     let claimed = |targets: &[Option<u16>; ESCAPE_AGENTS], index: u16| targets.contains(&Some(index));
 
-    // Goals that lie free in the window.
-    for j in 0..count {
+    // The window cell of member `j`'s goal, where it lies free in the window.
+    let goal_cell = |j: usize| -> Result<Option<u16>, Error> {
         let goal = request.goals[usize::from(window.members[j])];
-        if let Some(local) = window.local(goal).filter(|l| window.grid.is_free(*l)) {
-            let index = window.index(local)?;
-            if !claimed(&targets, index) {
-                targets[j] = Some(index);
-            }
+        match window.local(goal).filter(|l| window.grid.is_free(*l)) {
+            Some(local) => Ok(Some(window.index(local)?)),
+            None => Ok(None),
         }
-    }
-    // The stuck agent without one: the reachable unclaimed window cell nearest to its goal.
-    if targets[0].is_none() {
-        let goal_distance = |local: Cell| {
-            map.index(window.global(local))
-                .ok()
-                .and_then(|i| request.stuck_field.get(i).copied())
-                .unwrap_or(UNREACHABLE)
-        };
-        targets[0] = nearest_free(window, 0, &targets, goal_distance, scratch)?;
+    };
+    // The stuck agent first, so that it never ends farther from its goal than it starts: its
+    // goal, or else the reachable window cell nearest to it (its own cell is one).
+    targets[0] = match goal_cell(0)? {
+        Some(index) => Some(index),
+        None => {
+            let goal_distance = |local: Cell| {
+                map.index(window.global(local))
+                    .ok()
+                    .and_then(|i| request.stuck_field.get(i).copied())
+                    .unwrap_or(UNREACHABLE)
+            };
+            nearest_free(window, 0, &targets, goal_distance, scratch)?
+        }
+    };
+    // The others' goals that lie free in the window and nobody claims.
+    for j in 1..count {
+        if let Some(index) = goal_cell(j)?.filter(|&index| !claimed(&targets, index)) {
+            targets[j] = Some(index);
+        }
     }
     // The others come back to their own cell where nobody else claims it.
     for j in 0..count {
