@@ -128,6 +128,34 @@ pub enum Fallback {
     Distance,
 }
 
+impl RobotConfig {
+    /// Refuses the settings no robot can run with, whatever its network and map: an intent
+    /// horizon outside 1..=[`MAX_INTENT_HORIZON`](crate::capacity::MAX_INTENT_HORIZON), a
+    /// sampling temperature that is not finite and positive, a confidence outside [0, 1].
+    /// [`Robot::new`] checks them; a host checks them too before it starts a long run.
+    ///
+    /// Errors: [`Error::HorizonOutOfRange`], [`Error::InvalidConfig`].
+    pub fn check(&self) -> Result<(), Error> {
+        if self.horizon == 0 || self.horizon > crate::capacity::MAX_INTENT_HORIZON {
+            return Err(Error::HorizonOutOfRange {
+                horizon: self.horizon,
+                max: crate::capacity::MAX_INTENT_HORIZON,
+            });
+        }
+        if let ActionChoice::Sampled { temperature, .. } = self.choice {
+            if !(temperature.is_finite() && temperature > 0.0) {
+                return Err(Error::InvalidConfig(
+                    "the sampling temperature must be finite and positive",
+                ));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.confidence) {
+            return Err(Error::InvalidConfig("the confidence must lie in [0, 1]"));
+        }
+        Ok(())
+    }
+}
+
 impl Default for RobotConfig {
     /// Robot 0, int8, greedy, the default horizon, the collision checker on, no patience limit,
     /// the policy always leading.
@@ -271,22 +299,7 @@ impl<'a, const W: usize> Robot<'a, W> {
         if config.precision == Precision::Int8 && network.precision() == Precision::F32 {
             return Err(Error::NotQuantized("the network"));
         }
-        if config.horizon == 0 || config.horizon > crate::capacity::MAX_INTENT_HORIZON {
-            return Err(Error::HorizonOutOfRange {
-                horizon: config.horizon,
-                max: crate::capacity::MAX_INTENT_HORIZON,
-            });
-        }
-        if let ActionChoice::Sampled { temperature, .. } = config.choice {
-            if !(temperature.is_finite() && temperature > 0.0) {
-                return Err(Error::InvalidConfig(
-                    "the sampling temperature must be finite and positive",
-                ));
-            }
-        }
-        if !(0.0..=1.0).contains(&config.confidence) {
-            return Err(Error::InvalidConfig("the confidence must lie in [0, 1]"));
-        }
+        config.check()?;
         if network.needs_full_layers() && buffers.full_layers.is_none() {
             return Err(Error::InvalidConfig(
                 "more than one encoder layer: RobotBuffers::full_layers must be given",

@@ -23,7 +23,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use alpha_core::nn::Precision;
-use alpha_core::robot::{ActionChoice, Fallback};
+use alpha_core::robot::{ActionChoice, Fallback, RobotConfig};
 use alpha_core::{Action, Blob, Cell, HostGrid, Network};
 use serde::{Deserialize, Serialize};
 
@@ -84,12 +84,19 @@ impl RolloutConfig {
                 "a rollout needs at least one shield and a step limit of at least 1".to_owned(),
             ));
         }
-        if !(0.0..=1.0).contains(&self.robots.confidence) {
-            return Err(GenError::Config(format!(
-                "the rollout robots' confidence {} is not in [0, 1]",
-                self.robots.confidence
-            )));
-        }
+        let robot = RobotConfig {
+            horizon: self.generator.horizon,
+            patience: self.robots.patience,
+            fallback: self.robots.fallback,
+            confidence: self.robots.confidence,
+            ..RobotConfig::default()
+        };
+        robot.check().map_err(|e| {
+            GenError::Config(format!(
+                "the rollout robots (patience {}, confidence {}): {e:?}",
+                self.robots.patience, self.robots.confidence
+            ))
+        })?;
         Ok(())
     }
 
