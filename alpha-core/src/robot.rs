@@ -13,6 +13,8 @@
 //!    a robot out of patience ([`RobotConfig::patience`]), or whose policy is less sure of its
 //!    choice than [`RobotConfig::confidence`], ranks them by distance instead, and
 //!    [`RobotConfig::fallback`] may rank the ones after the policy's choice by distance too.
+//!    A robot standing still off its goal may draw from a flattened policy
+//!    ([`RobotConfig::unstick`]), the way out of a jam where no shield moves it.
 //! 3. The collision checker ([`veto`]) then turns a move into a wait when its target cell is
 //!    occupied (by a sensed agent, or the `cell` of a received record), or when a robot with a
 //!    lower id (or one it senses but has no record of) stands next to the target: of the robots
@@ -111,6 +113,41 @@ pub struct RobotConfig {
     /// has no good reason to leave the shortest path; there the heuristic decides. In [0, 1];
     /// 0: the policy always leads.
     pub confidence: f32,
+    /// Draws from a flattened policy for a robot that stands still off its goal
+    /// ([`Unstick`]); [`Unstick::OFF`] never does.
+    pub unstick: Unstick,
+}
+
+/// A jammed robot's way out when nothing else moves it (the paper's protocol, no shield): after
+/// standing still off its goal for `after` steps in a row, the robot draws its action from the
+/// softmax of the valid actions' logits divided by `temperature`, greedy or not, until it moves.
+/// An imitation policy is sure of the move that keeps it blocked (the expert's move, which the
+/// expert's plan made free), so it keeps proposing that move, and sampling at temperature 1
+/// rarely tries another; flattened draws try the others and dissolve the jam. The draws use the
+/// robot's own generator, so the same seed gives the same actions.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Unstick {
+    /// Steps standing still off the goal, in a row, before the draws start (1: from the first
+    /// step the robot did not move); 0: never.
+    pub after: u16,
+    /// The draws' temperature: finite and positive ([`RobotConfig::check`]); above 1 flattens
+    /// the policy's distribution.
+    pub temperature: f32,
+}
+
+impl Unstick {
+    /// Never draws: the robot keeps its [`ActionChoice`].
+    pub const OFF: Unstick = Unstick {
+        after: 0,
+        temperature: 1.0,
+    };
+}
+
+impl Default for Unstick {
+    /// [`Unstick::OFF`].
+    fn default() -> Self {
+        Unstick::OFF
+    }
 }
 
 /// How a robot ranks its actions after its first choice, the ones a PIBT shield falls back on
@@ -131,7 +168,8 @@ pub enum Fallback {
 impl RobotConfig {
     /// Refuses the settings no robot can run with, whatever its network and map: an intent
     /// horizon outside 1..=[`MAX_INTENT_HORIZON`](crate::capacity::MAX_INTENT_HORIZON), a
-    /// sampling temperature that is not finite and positive, a confidence outside [0, 1].
+    /// sampling or unstick temperature that is not finite and positive, a confidence outside
+    /// [0, 1].
     /// [`Robot::new`] checks them; a host checks them too before it starts a long run.
     ///
     /// Errors: [`Error::HorizonOutOfRange`], [`Error::InvalidConfig`].
@@ -152,13 +190,19 @@ impl RobotConfig {
         if !(0.0..=1.0).contains(&self.confidence) {
             return Err(Error::InvalidConfig("the confidence must lie in [0, 1]"));
         }
+        let t = self.unstick.temperature;
+        if self.unstick.after > 0 && !(t.is_finite() && t > 0.0) {
+            return Err(Error::InvalidConfig(
+                "the unstick temperature must be finite and positive",
+            ));
+        }
         Ok(())
     }
 }
 
 impl Default for RobotConfig {
     /// Robot 0, int8, greedy, the default horizon, the collision checker on, no patience limit,
-    /// the policy always leading.
+    /// the policy always leading, no unstick draws.
     fn default() -> Self {
         RobotConfig {
             id: 0,
@@ -169,6 +213,7 @@ impl Default for RobotConfig {
             patience: 0,
             fallback: Fallback::Policy,
             confidence: 0.0,
+            unstick: Unstick::OFF,
         }
     }
 }
@@ -475,17 +520,24 @@ impl<'a, const W: usize> Robot<'a, W> {
         }
     }
 
-    /// Picks among the valid actions (wait is always valid).
+    /// Picks among the valid actions (wait is always valid): as the [`ActionChoice`] says, or
+    /// drawn at the [`Unstick`] temperature once the robot has stood still long enough.
     fn choose(&mut self, logits: &[f32; ACTIONS], valid: &[bool; ACTIONS]) -> Action {
         let candidates = logits.iter().zip(valid).enumerate().filter(|(_, (_, ok))| **ok);
-        let index = match self.config.choice {
-            ActionChoice::Greedy => candidates
+        let unstick = self.config.unstick;
+        let temperature = match self.config.choice {
+            _ if unstick.after > 0 && self.still >= unstick.after => Some(unstick.temperature),
+            ActionChoice::Greedy => None,
+            ActionChoice::Sampled { temperature, .. } => Some(temperature),
+        };
+        let index = match temperature {
+            None => candidates
                 .fold(None, |best: Option<(usize, f32)>, (i, (l, _))| match best {
                     Some((_, b)) if b >= *l => best,
                     _ => Some((i, *l)),
                 })
                 .map_or(0, |(i, _)| i),
-            ActionChoice::Sampled { temperature, .. } => {
+            Some(temperature) => {
                 let max = candidates.clone().fold(f32::NEG_INFINITY, |m, (_, (l, _))| m.max(*l));
                 let mut weights = [0.0f32; ACTIONS];
                 let mut total = 0.0;

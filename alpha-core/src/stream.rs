@@ -15,13 +15,14 @@ use crate::capacity::{FOV_SIZE, MAX_AGENTS, MAX_MAP_NODES};
 use crate::error::Error;
 use crate::nn::Precision;
 use crate::observation::intent::Intent;
-use crate::robot::{ActionChoice, Fallback, RobotConfig};
+use crate::robot::{ActionChoice, Fallback, RobotConfig, Unstick};
 use crate::world::grid::{Cell, Grid};
 
-/// The first field of every stream: "ARS2" as a little-endian `u32`, so that a wrong file is
+/// The first field of every stream: "ARS3" as a little-endian `u32`, so that a wrong file is
 /// refused before anything else is read. Version 2 added the robot's patience, fallback and
-/// confidence to the header; a version-1 stream ("ARS1") is refused by its magic.
-pub const STREAM_MAGIC: u32 = u32::from_le_bytes(*b"ARS2");
+/// confidence to the header, version 3 its unstick draws; an older stream ("ARS1", "ARS2") is
+/// refused by its magic.
+pub const STREAM_MAGIC: u32 = u32::from_le_bytes(*b"ARS3");
 
 /// Most agents one robot senses: the others inside its `FOV_SIZE × FOV_SIZE` field of view.
 pub const MAX_SENSED: usize = FOV_SIZE * FOV_SIZE - 1;
@@ -61,6 +62,8 @@ pub struct StreamHeader {
     pub fallback: Fallback,
     /// [`RobotConfig::confidence`].
     pub confidence: f32,
+    /// [`RobotConfig::unstick`].
+    pub unstick: Unstick,
     /// Steps recorded after the header.
     pub steps: u32,
 }
@@ -144,6 +147,7 @@ impl StreamHeader {
             patience: self.patience,
             fallback: self.fallback,
             confidence: self.confidence,
+            unstick: self.unstick,
         }
     }
 }

@@ -8,7 +8,7 @@ use alpha_core::net_config::NetConfig;
 use alpha_core::network::{LstmState, Network, Workspace};
 use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
-use alpha_core::robot::{ActionChoice, Fallback, Robot, RobotBuffers, RobotConfig, veto};
+use alpha_core::robot::{ActionChoice, Fallback, Robot, RobotBuffers, RobotConfig, Unstick, veto};
 use alpha_core::shield::ranked_actions;
 use alpha_core::{
     Action, Blocked, Cell, CellSlot, Error, FirmwareGrid, HostGrid, Intent, MapGraph, Outcome, intent,
@@ -671,4 +671,102 @@ fn a_confidence_outside_zero_to_one_is_refused() {
             "confidence {confidence}"
         );
     }
+}
+
+/// The valid action with the highest logit, the lowest index on a tie: the greedy choice.
+fn greedy_choice(d: &alpha_core::robot::Decision) -> Action {
+    Action::ALL
+        .iter()
+        .filter(|a| d.valid.is_valid(**a))
+        .max_by(|a, b| {
+            d.output.logits[a.index()]
+                .total_cmp(&d.output.logits[b.index()])
+                .then(b.index().cmp(&a.index()))
+        })
+        .copied()
+        .unwrap()
+}
+
+/// The proposals of a greedy robot with `unstick` told to stand on `here` for `steps` steps.
+fn proposals_standing_still(here: Cell, goal: Cell, unstick: Unstick, steps: usize) -> Vec<(Action, Action)> {
+    let m = map();
+    let bytes = random_blob(&NetConfig::default(), 9, Precision::F32);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let config = RobotConfig {
+        precision: Precision::F32,
+        collision_checker: false,
+        unstick,
+        ..RobotConfig::default()
+    };
+    let mut owned = Buffers::new(m.grid.cell_count());
+    let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, config, owned.get()).unwrap();
+    (0..steps)
+        .map(|_| {
+            let d = robot.step(here, &[], &[]).unwrap();
+            (d.proposed, greedy_choice(&d))
+        })
+        .collect()
+}
+
+#[test]
+fn a_greedy_robot_standing_still_draws_at_the_unstick_temperature_from_the_kth_step() {
+    // Told to stand on one cell off its goal, the robot's still count is 0 at the first step
+    // and k at step k + 1: it proposes the greedy choice up to step k, then draws.
+    let unstick = Unstick {
+        after: 3,
+        temperature: 50.0,
+    };
+    let (here, goal) = (Cell::new(5, 2), Cell::new(10, 10));
+    let proposals = proposals_standing_still(here, goal, unstick, 60);
+    for (step, (proposed, greedy)) in proposals.iter().take(3).enumerate() {
+        assert_eq!(proposed, greedy, "step {step}: still below 3, greedy");
+    }
+    let drawn: Vec<Action> = proposals[3..].iter().map(|(p, _)| *p).collect();
+    let off_greedy = proposals[3..].iter().filter(|(p, g)| p != g).count();
+    let distinct = Action::ALL.iter().filter(|a| drawn.contains(a)).count();
+    assert!(
+        off_greedy > 10 && distinct >= 3,
+        "{off_greedy} of 57 draws off the greedy choice, {distinct} distinct actions"
+    );
+    assert_eq!(
+        proposals,
+        proposals_standing_still(here, goal, unstick, 60),
+        "the same settings draw the same actions"
+    );
+    let off = proposals_standing_still(here, goal, Unstick::OFF, 60);
+    assert!(off.iter().all(|(p, g)| p == g), "off: always greedy");
+}
+
+#[test]
+fn a_robot_resting_on_its_goal_never_draws() {
+    let unstick = Unstick {
+        after: 1,
+        temperature: 50.0,
+    };
+    let goal = Cell::new(5, 2);
+    let proposals = proposals_standing_still(goal, goal, unstick, 40);
+    assert!(proposals.iter().all(|(p, g)| p == g), "{proposals:?}");
+}
+
+#[test]
+fn an_unstick_temperature_that_is_not_positive_and_finite_is_refused() {
+    for temperature in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+        let config = RobotConfig {
+            unstick: Unstick { after: 2, temperature },
+            ..RobotConfig::default()
+        };
+        assert!(
+            matches!(config.check(), Err(Error::InvalidConfig(_))),
+            "temperature {temperature}"
+        );
+    }
+    let off = RobotConfig {
+        unstick: Unstick {
+            after: 0,
+            temperature: f32::NAN,
+        },
+        ..RobotConfig::default()
+    };
+    assert!(off.check().is_ok(), "a temperature that is never used is not checked");
 }

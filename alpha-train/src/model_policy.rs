@@ -45,7 +45,7 @@ use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
 use alpha_core::network::Network;
 use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
-use alpha_core::robot::{ActionChoice, Decision, Fallback, Robot, RobotBuffers, RobotConfig};
+use alpha_core::robot::{ActionChoice, Decision, Fallback, Robot, RobotBuffers, RobotConfig, Unstick};
 use alpha_core::{Action, Cell, HostGrid, Intent, MAX_CELLS};
 
 use crate::features::{received_records, visible_agents};
@@ -129,6 +129,9 @@ pub struct ModelSettings {
     /// The least probability of the policy's choice for it to lead; below, the robot ranks by
     /// distance that step ([`RobotConfig::confidence`]); 0: the policy always leads.
     pub confidence: f32,
+    /// Draws from a flattened policy for a robot standing still off its goal
+    /// ([`RobotConfig::unstick`]); [`Unstick::OFF`]: never.
+    pub unstick: Unstick,
     /// Under [`Shield::Pibt`]: plan escapes for stuck robots ([`PibtShield::with_escape`]).
     pub escape: Option<EscapeSettings>,
 }
@@ -144,6 +147,7 @@ impl Default for ModelSettings {
             patience: 0,
             fallback: Fallback::Policy,
             confidence: 0.0,
+            unstick: Unstick::OFF,
             escape: None,
         }
     }
@@ -238,6 +242,7 @@ impl<'a> ModelPolicy<'a> {
                 patience: settings.patience,
                 fallback: settings.fallback,
                 confidence: settings.confidence,
+                unstick: settings.unstick,
             };
             let robot = Robot::new(grid, map_nodes, network, *goal, config, robot_buffers)
                 .map_err(|source| ModelPolicyError::Robot { robot: i, source })?;

@@ -101,6 +101,7 @@ pub fn record(
         patience: settings.patience,
         fallback: settings.fallback,
         confidence: settings.confidence,
+        unstick: settings.unstick,
         steps: u32::try_from(steps).map_err(|_| RobotStreamError::Capacity("the steps"))?,
     };
     let mut stream = postcard::to_allocvec(&header)?;

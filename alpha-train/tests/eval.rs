@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use alpha_core::NetConfig;
 use alpha_core::nn::Precision;
-use alpha_core::robot::{ActionChoice, Fallback};
+use alpha_core::robot::{ActionChoice, Fallback, Unstick};
 use alpha_train::eval::outputs::{merge, write_instances};
 use alpha_train::eval::run::{EPISODES_FILE, RunOptions, Shard};
 use alpha_train::eval::{EpisodeOutcome, EpisodeRow, LoadedPolicy, PolicySpec, Suite, episodes, run};
@@ -652,6 +652,30 @@ fn a_confidence_parses_prints_back_and_is_checked() {
         let policy = format!("model:a.blob@confidence:{bad}");
         let e = PolicySpec::parse(&policy).unwrap_err();
         assert!(e.contains(&policy) && e.contains("probability"), "{bad}: {e}");
+    }
+}
+
+#[test]
+fn an_unstick_parses_prints_back_and_is_checked() {
+    let spec = PolicySpec::parse("model:a.blob@unstick:1:3@sampled:1@none").unwrap();
+    let PolicySpec::Model(model) = &spec else {
+        panic!("not a model policy: {spec:?}")
+    };
+    assert_eq!(
+        model.unstick,
+        Unstick {
+            after: 1,
+            temperature: 3.0
+        }
+    );
+    assert_eq!(spec.to_string(), "model:a.blob@int8@sampled:1@none@unstick:1:3");
+    assert_eq!(PolicySpec::parse(&spec.to_string()).unwrap(), spec);
+    let plain = PolicySpec::parse("model:a.blob@none").unwrap();
+    assert_eq!(plain.to_string(), "model:a.blob@int8@greedy@none", "off is the default");
+    for bad in ["0:3", "1:0", "1:-2", "1:inf", "1", "x:3", "1:3:4", ""] {
+        let policy = format!("model:a.blob@unstick:{bad}");
+        let e = PolicySpec::parse(&policy).unwrap_err();
+        assert!(e.contains(&policy) && e.contains("temperature"), "{bad}: {e}");
     }
 }
 

@@ -506,6 +506,20 @@ fn sim_runs_the_model_policy_at_both_precisions_without_collisions() {
     let mut args = base.to_vec();
     args.extend(["--confidence", "1.5"]);
     assert!(fails(&args).contains("--confidence"));
+    // So do unstick draws; a temperature of 0 is refused naming the flag, and the built-in
+    // policies refuse them.
+    let mut args = base.to_vec();
+    args.extend(["--shield", "none", "--unstick", "1:3"]);
+    let text = succeeds(&args);
+    assert!(
+        text.contains("shield none, drawing at temperature 3 after 1 steps standing still"),
+        "{text}"
+    );
+    let mut args = base.to_vec();
+    args.extend(["--unstick", "1:0"]);
+    assert!(fails(&args).contains("--unstick"));
+    let stderr = fails(&["sim", "--map", map, "--scen", scen, "--agents", "8", "--unstick", "1:3"]);
+    assert!(stderr.contains("--unstick"), "{stderr}");
     // So do escapes, which need the PIBT shield.
     let mut args = base.to_vec();
     args.extend(["--shield", "pibt", "--escape", "8"]);

@@ -4,7 +4,7 @@
 
 use alpha_core::blob::Blob;
 use alpha_core::nn::Precision;
-use alpha_core::robot::Fallback;
+use alpha_core::robot::{Fallback, Unstick};
 use alpha_core::stream::{StreamError, read_stream};
 use alpha_core::{NetConfig, Network, Thinning};
 use alpha_train::features::MapFeatures;
@@ -51,6 +51,30 @@ fn a_recording_replays_to_the_simulated_decisions() {
     let recording = record(&grid, map.graph.nodes(), &network, &instance, unsure, 5, 30).expect("a recording");
     let deferred = recording.decisions.iter().filter(|d| d.deferred).count();
     assert!(deferred > 0 && deferred < 30, "{deferred} of 30 decisions deferred");
+    let replayed = replay(&recording.stream, &network, Precision::Int8).expect("a replay");
+    assert_eq!(replayed, recording.decisions);
+    // So do its unstick draws: a robot jammed in a team of 8 draws off its greedy choice, and
+    // the replay draws the same.
+    let jammed = ModelSettings {
+        shield: Shield::Veto,
+        unstick: Unstick {
+            after: 1,
+            temperature: 20.0,
+        },
+        ..ModelSettings::default()
+    };
+    let recording = record(&grid, map.graph.nodes(), &network, &instance, jammed, 5, 30).expect("a recording");
+    let plain = record(
+        &grid,
+        map.graph.nodes(),
+        &network,
+        &instance,
+        ModelSettings::default(),
+        5,
+        30,
+    )
+    .expect("a recording");
+    assert_ne!(recording.decisions, plain.decisions, "the draws changed nothing");
     let replayed = replay(&recording.stream, &network, Precision::Int8).expect("a replay");
     assert_eq!(replayed, recording.decisions);
     let pibt = ModelSettings {

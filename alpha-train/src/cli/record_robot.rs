@@ -6,8 +6,8 @@ use std::str::FromStr;
 use alpha_core::Thinning;
 use alpha_core::blob::Blob;
 use alpha_core::network::Network;
-use alpha_core::robot::ActionChoice;
-use alpha_train::eval::policy::parse_probability;
+use alpha_core::robot::{ActionChoice, Unstick};
+use alpha_train::eval::policy::{parse_probability, parse_unstick};
 use alpha_train::model;
 use alpha_train::model_policy::ModelSettings;
 use alpha_train::robot_stream::{decision_line, record};
@@ -45,6 +45,11 @@ pub struct Args {
     /// header. Default 0: the policy always leads.
     #[arg(long, value_parser = parse_probability)]
     confidence: Option<f32>,
+    /// K:T: a robot that stood still off its goal for K steps in a row draws its action at
+    /// temperature T until it moves (as `alpha sim --unstick`); recorded in the stream's
+    /// header. Default: never.
+    #[arg(long, value_parser = parse_unstick, value_name = "K:T")]
+    unstick: Option<Unstick>,
     /// The stream file to write.
     #[arg(short, long)]
     output: PathBuf,
@@ -67,6 +72,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
         shield: args.shield,
         patience: args.patience.unwrap_or(0),
         confidence: args.confidence.unwrap_or(0.0),
+        unstick: args.unstick.unwrap_or(Unstick::OFF),
         ..ModelSettings::default()
     };
     let recording = record(

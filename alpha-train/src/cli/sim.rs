@@ -7,10 +7,10 @@ use std::time::Duration;
 use alpha_core::blob::Blob;
 use alpha_core::network::Network;
 use alpha_core::nn::Precision;
-use alpha_core::robot::{ActionChoice, Fallback};
+use alpha_core::robot::{ActionChoice, Fallback, Unstick};
 use alpha_core::{HostGrid, Thinning};
 use alpha_train::episode::{EpisodeRecord, run_episode};
-use alpha_train::eval::policy::{parse_probability, parse_temperature};
+use alpha_train::eval::policy::{parse_probability, parse_temperature, parse_unstick};
 use alpha_train::instance::{Instance, sample_instance};
 use alpha_train::model;
 use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
@@ -119,6 +119,12 @@ pub struct Args {
     /// the policy is unsure. Default 0: the policy always leads.
     #[arg(long, value_parser = parse_probability)]
     confidence: Option<f32>,
+    /// With `model:`: K:T, a robot that stood still off its goal for K steps in a row draws its
+    /// action from the policy's softmax at temperature T (greedy or not) until it moves: the way
+    /// out of a jam under --shield none, where a policy sure of its blocked move keeps trying it.
+    /// E.g. 1:3. Default: never.
+    #[arg(long, value_parser = parse_unstick, value_name = "K:T")]
+    unstick: Option<Unstick>,
     /// With --policy pibt, or model:FILE under --shield pibt: an agent that has not come closer
     /// to its goal for this many steps is stuck, and gets an escape plan for itself and the
     /// agents around it (a small LaCAM search over the cells within --escape-radius steps), which they
@@ -226,6 +232,7 @@ impl SimModel {
                 patience: args.patience.unwrap_or(0),
                 fallback: args.fallback.map_or(Fallback::Policy, Fallback::from),
                 confidence: args.confidence.unwrap_or(0.0),
+                unstick: args.unstick.unwrap_or(Unstick::OFF),
                 escape: escape_settings(args),
                 ..ModelSettings::default()
             },
@@ -252,9 +259,15 @@ impl SimModel {
             0.0 => String::new(),
             p => format!(", confidence {p}"),
         };
+        let unstick = match self.settings.unstick {
+            Unstick { after: 0, .. } => String::new(),
+            Unstick { after, temperature } => {
+                format!(", drawing at temperature {temperature} after {after} steps standing still")
+            }
+        };
         let escape = self.settings.escape.map_or_else(String::new, describe_escape);
         format!(
-            "{}{quantized}, {choice}, shield {}{patience}{fallback}{confidence}{escape}",
+            "{}{quantized}, {choice}, shield {}{patience}{fallback}{confidence}{unstick}{escape}",
             flag_name(&PrecisionArg::from(self.settings.precision)),
             self.settings.shield
         )
@@ -309,9 +322,10 @@ fn check_flags(args: &Args) -> anyhow::Result<()> {
                 || args.patience.is_some()
                 || args.fallback.is_some()
                 || args.confidence.is_some()
+                || args.unstick.is_some()
             {
                 bail!(
-                    "--precision, --sample-seed, --patience, --fallback and --confidence apply only to --policy model:FILE"
+                    "--precision, --sample-seed, --patience, --fallback, --confidence and --unstick apply only to --policy model:FILE"
                 );
             }
             match (name, args.shield) {

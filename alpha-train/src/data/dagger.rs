@@ -23,7 +23,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use alpha_core::nn::Precision;
-use alpha_core::robot::{ActionChoice, Fallback, RobotConfig};
+use alpha_core::robot::{ActionChoice, Fallback, RobotConfig, Unstick};
 use alpha_core::{Action, Blob, Cell, HostGrid, Network};
 use serde::{Deserialize, Serialize};
 
@@ -169,6 +169,7 @@ fn rollout_inner(config: &RolloutConfig, network: &Network, spec: InstanceSpec) 
         patience: config.robots.patience,
         fallback: config.robots.fallback,
         confidence: config.robots.confidence,
+        unstick: Unstick::OFF,
         escape: config.robots.escape,
     };
     let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count(), network.needs_full_layers());

@@ -8,7 +8,7 @@ use std::time::Duration;
 use alpha_core::Blob;
 use alpha_core::capacity::{DEFAULT_INTENT_HORIZON, MAX_INTENT_HORIZON};
 use alpha_core::nn::Precision;
-use alpha_core::robot::{ActionChoice, Fallback};
+use alpha_core::robot::{ActionChoice, Fallback, Unstick};
 use serde::{Deserialize, Serialize};
 
 use crate::model::{self, ModelError};
@@ -73,6 +73,9 @@ pub struct ModelSpec {
     /// The least probability of the policy's choice for it to lead; below, the robot ranks by
     /// distance that step ([`alpha_core::robot::RobotConfig::confidence`]); 0: always leads.
     pub confidence: f32,
+    /// Draws from a flattened policy for a robot standing still off its goal
+    /// ([`alpha_core::robot::RobotConfig::unstick`]); off by default.
+    pub unstick: Unstick,
     /// Cells of the shortest path an intent record summarises: the horizon the model was
     /// trained with (default [`DEFAULT_INTENT_HORIZON`]).
     pub horizon: usize,
@@ -100,7 +103,7 @@ pub enum PolicySpec {
 pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt[@escape:N[:R[:S]]], expert:lacam, \
      expert:lacam-star, expert:lacam-lns, expert:odrm or \
      model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N][@fallback:distance]\
-     [@confidence:P][@escape:N[:R[:S]]][@horizon:N]";
+     [@confidence:P][@unstick:K:T][@escape:N[:R[:S]]][@horizon:N]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
@@ -112,7 +115,9 @@ impl PolicySpec {
     /// never), `@fallback:distance` (the actions after the policy's choice ranked by distance,
     /// as plain PIBT ranks them, instead of by probability: `@fallback:policy`, the default),
     /// `@confidence:P` (a robot whose policy gives its choice a probability below P ranks its
-    /// actions by distance that step; default 0, the policy always leads), `@escape:N`,
+    /// actions by distance that step; default 0, the policy always leads), `@unstick:K:T` (a
+    /// robot that stood still off its goal for K steps in a row draws its action at temperature
+    /// T until it moves, greedy or not; default off), `@escape:N`,
     /// `@escape:N:R` or `@escape:N:R:S` (with `@pibt`: a robot that has not come closer to its
     /// goal for N steps, or has stood on one cell off its goal for S steps in a row, gets an
     /// escape plan for itself and the robots within R steps; defaults
@@ -151,6 +156,7 @@ impl PolicySpec {
             patience: 0,
             fallback: Fallback::Policy,
             confidence: 0.0,
+            unstick: Unstick::OFF,
             horizon: DEFAULT_INTENT_HORIZON,
             escape: None,
         };
@@ -171,6 +177,7 @@ impl PolicySpec {
                     None if option.starts_with("fallback:") => spec.fallback = parse_fallback(s, option)?,
                     None if option.starts_with("confidence:") => spec.confidence = parse_confidence(s, option)?,
                     None if option.starts_with("escape:") => spec.escape = Some(parse_escape(s, option)?),
+                    None if option.starts_with("unstick:") => spec.unstick = parse_unstick_option(s, option)?,
                     None if option.is_empty() || head.is_empty() => {
                         return Err(format!("'{s}': '@{option}' is not a model option ({POLICY_HELP})"));
                     }
@@ -254,6 +261,25 @@ fn parse_fallback(policy: &str, option: &str) -> Result<Fallback, String> {
 fn parse_confidence(policy: &str, option: &str) -> Result<f32, String> {
     let value = option.trim_start_matches("confidence:");
     parse_probability(value).map_err(|e| format!("'{policy}': @confidence:P {e}"))
+}
+
+/// Parses the `unstick:K:T` option of the policy `policy` ([`parse_unstick`]).
+fn parse_unstick_option(policy: &str, option: &str) -> Result<Unstick, String> {
+    parse_unstick(option.trim_start_matches("unstick:")).map_err(|e| format!("'{policy}': @unstick:K:T {e}"))
+}
+
+/// Parses `K:T`, the unstick draws of `@unstick:K:T` here and `alpha sim --unstick`: K steps
+/// standing still, from 1, and a finite positive temperature T.
+pub fn parse_unstick(s: &str) -> Result<Unstick, String> {
+    let help = || format!("needs K steps from 1 and a positive temperature T, e.g. 1:3, not '{s}'");
+    let (after, temperature) = s.split_once(':').ok_or_else(help)?;
+    let after = after.parse().ok().filter(|k: &u16| *k > 0).ok_or_else(help)?;
+    let temperature = temperature
+        .parse()
+        .ok()
+        .filter(|t: &f32| t.is_finite() && *t > 0.0)
+        .ok_or_else(help)?;
+    Ok(Unstick { after, temperature })
 }
 
 /// Parses a probability in [0, 1]: `@confidence:P` here and `alpha sim --confidence`.
@@ -348,6 +374,9 @@ impl fmt::Display for PolicySpec {
                 }
                 if m.confidence > 0.0 {
                     write!(f, "@confidence:{}", m.confidence)?;
+                }
+                if m.unstick.after > 0 {
+                    write!(f, "@unstick:{}:{}", m.unstick.after, m.unstick.temperature)?;
                 }
                 if let Some(escape) = m.escape {
                     f.write_str(&escape_suffix(escape))?;

@@ -475,6 +475,7 @@ fn run_job(
                     patience: model.patience,
                     fallback: model.fallback,
                     confidence: model.confidence,
+                    unstick: model.unstick,
                     horizon: model.horizon,
                     escape: model.escape,
                 };

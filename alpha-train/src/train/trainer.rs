@@ -41,7 +41,7 @@ use std::time::{Duration, Instant};
 use alpha_core::Action;
 use alpha_core::nn::Precision;
 use alpha_core::observation::FeatureScales;
-use alpha_core::robot::{ActionChoice, Fallback};
+use alpha_core::robot::{ActionChoice, Fallback, Unstick};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -1048,6 +1048,7 @@ pub(super) fn validate(
             patience: 0,
             fallback: Fallback::Policy,
             confidence: 0.0,
+            unstick: Unstick::OFF,
             horizon,
             escape: None,
         }),
