@@ -605,16 +605,7 @@ fn a_robot_unsure_of_its_choice_ranks_by_distance_that_step() {
     for here in &walk {
         let d = unsure.step(*here, &[], &[]).unwrap();
         let valid = d.preferences.iter().filter(|a| d.valid.is_valid(**a)).count();
-        let greedy = Action::ALL
-            .iter()
-            .filter(|a| d.valid.is_valid(**a))
-            .max_by(|a, b| {
-                d.output.logits[a.index()]
-                    .total_cmp(&d.output.logits[b.index()])
-                    .then(b.index().cmp(&a.index()))
-            })
-            .copied()
-            .unwrap();
+        let greedy = greedy_choice(&d);
         let p = choice_probability(greedy, &d.output.logits, d.valid);
         if (p - f64::from(threshold)).abs() > 1e-5 {
             assert_eq!(
