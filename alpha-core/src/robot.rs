@@ -249,6 +249,9 @@ pub struct Decision {
     /// Whether the policy's choice was less likely than [`RobotConfig::confidence`], so that the
     /// robot ranked its actions by distance this step.
     pub deferred: bool,
+    /// Whether the policy's choice was drawn at the [`RobotConfig::unstick`] temperature, the
+    /// robot having stood still long enough, instead of chosen as its [`ActionChoice`] says.
+    pub drawn: bool,
     /// Whether the collision checker turned `proposed` into a wait.
     pub vetoed: bool,
     /// The valid actions the policy chose from (the mask of its softmax).
@@ -472,6 +475,7 @@ impl<'a, const W: usize> Robot<'a, W> {
             && (self.impatient || (self.config.patience > 0 && self.still >= self.config.patience));
         let impatient = self.impatient;
         let first = (!impatient).then(|| self.choose(&output.logits, &input.valid));
+        let drawn = first.is_some() && self.unstuck();
         let deferred = first.is_some_and(|a| probability(a, &output.logits, &input.valid) < self.config.confidence);
         let preferences = match first {
             Some(first) if !deferred => match self.config.fallback {
@@ -497,6 +501,7 @@ impl<'a, const W: usize> Robot<'a, W> {
             preferences,
             impatient,
             deferred,
+            drawn,
             vetoed,
             valid: observation.valid,
             intent: own,
@@ -524,9 +529,8 @@ impl<'a, const W: usize> Robot<'a, W> {
     /// drawn at the [`Unstick`] temperature once the robot has stood still long enough.
     fn choose(&mut self, logits: &[f32; ACTIONS], valid: &[bool; ACTIONS]) -> Action {
         let candidates = logits.iter().zip(valid).enumerate().filter(|(_, (_, ok))| **ok);
-        let unstick = self.config.unstick;
         let temperature = match self.config.choice {
-            _ if unstick.after > 0 && self.still >= unstick.after => Some(unstick.temperature),
+            _ if self.unstuck() => Some(self.config.unstick.temperature),
             ActionChoice::Greedy => None,
             ActionChoice::Sampled { temperature, .. } => Some(temperature),
         };
@@ -590,6 +594,13 @@ impl<'a, const W: usize> Robot<'a, W> {
     /// its decision.
     pub fn set_executed(&mut self, action: Action) {
         self.last_action = action;
+    }
+
+    /// Whether the robot has stood still off its goal long enough to draw at the unstick
+    /// temperature ([`RobotConfig::unstick`]).
+    fn unstuck(&self) -> bool {
+        let after = self.config.unstick.after;
+        after > 0 && self.still >= after
     }
 
     /// A uniform draw in [0, 1) from the robot's SplitMix64 generator (24 random bits).

@@ -678,7 +678,9 @@ fn greedy_choice(d: &alpha_core::robot::Decision) -> Action {
         .unwrap()
 }
 
-/// The proposals of a greedy robot with `unstick` told to stand on `here` for `steps` steps.
+/// The proposals of a greedy robot with `unstick` told to stand on `here` for `steps` steps,
+/// each with the greedy choice, checking that a decision is flagged drawn exactly from step
+/// `unstick.after` on, off the goal.
 fn proposals_standing_still(here: Cell, goal: Cell, unstick: Unstick, steps: usize) -> Vec<(Action, Action)> {
     let m = map();
     let bytes = random_blob(&NetConfig::default(), 9, Precision::F32);
@@ -693,8 +695,10 @@ fn proposals_standing_still(here: Cell, goal: Cell, unstick: Unstick, steps: usi
     let mut owned = Buffers::new(m.grid.cell_count());
     let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, config, owned.get()).unwrap();
     (0..steps)
-        .map(|_| {
+        .map(|step| {
             let d = robot.step(here, &[], &[]).unwrap();
+            let drawing = unstick.after > 0 && step >= usize::from(unstick.after) && here != goal;
+            assert_eq!(d.drawn, drawing, "step {step}");
             (d.proposed, greedy_choice(&d))
         })
         .collect()

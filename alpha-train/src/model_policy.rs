@@ -202,6 +202,7 @@ pub struct ModelPolicy<'a> {
     sensed: Vec<(Cell, Cell)>,
     vetoes: usize,
     distance_ranked: usize,
+    drawn: usize,
     pibt: Option<PibtShield>,
     shield_time: Duration,
 }
@@ -256,6 +257,7 @@ impl<'a> ModelPolicy<'a> {
             sensed: Vec::new(),
             vetoes: 0,
             distance_ranked: 0,
+            drawn: 0,
             pibt: match (settings.shield, settings.escape) {
                 (Shield::Pibt, None) => Some(PibtShield::new(goals.len(), grid.cell_count())),
                 (Shield::Pibt, Some(escape)) => Some(
@@ -293,6 +295,12 @@ impl<'a> ModelPolicy<'a> {
         self.distance_ranked
     }
 
+    /// The robot decisions drawn at the unstick temperature ([`Decision::drawn`]), summed as
+    /// [`distance_ranked`](Self::distance_ranked) is.
+    pub fn drawn(&self) -> usize {
+        self.drawn
+    }
+
     /// The intent records broadcast in the last step (index = robot id).
     pub fn broadcasts(&self) -> &[Intent] {
         &self.broadcasts
@@ -318,6 +326,7 @@ impl<'a> ModelPolicy<'a> {
         self.decisions.clear();
         self.vetoes = 0;
         self.distance_ranked = 0;
+        self.drawn = 0;
         self.shield_time = Duration::ZERO;
         if let Some(pibt) = &mut self.pibt {
             pibt.reset();
@@ -371,6 +380,7 @@ impl Policy for ModelPolicy<'_> {
                 })?;
             self.vetoes += usize::from(decision.vetoed);
             self.distance_ranked += usize::from(decision.impatient || decision.deferred);
+            self.drawn += usize::from(decision.drawn);
             *action = decision.action;
             self.decisions.push(decision);
         }

@@ -333,6 +333,35 @@ fn the_veto_leaves_the_resolver_nothing_to_stop_on_dense_maps() {
 }
 
 #[test]
+fn a_model_row_notes_its_unstick_draws() {
+    let tmp = tempfile::tempdir().unwrap();
+    let blob = random_model(tmp.path());
+    let text =
+        "name = \"jam\"\nstep_limit = 30\n\n[[block]]\nkind = \"room\"\nsize = 20\ninstances = 2\nagents = [32]\n";
+    let suite = Suite::read(Path::new(&write(tmp.path(), "jam.toml", text))).unwrap();
+    let specs = [
+        format!("model:{}@none", blob.display()),
+        format!("model:{}@none@unstick:1:3", blob.display()),
+    ];
+    let policies: Vec<LoadedPolicy> = specs
+        .iter()
+        .map(|s| LoadedPolicy::load(PolicySpec::parse(s).unwrap(), Duration::ZERO).unwrap())
+        .collect();
+    let rows = run(&suite, &policies, &options(&tmp.path().join("run"), 2)).unwrap();
+    assert_eq!(rows.len(), 4);
+    for row in &rows {
+        let noted = row.note.contains("unstick draws: 0.");
+        assert_eq!(
+            noted,
+            row.policy.ends_with("@unstick:1:3"),
+            "{}: {:?}",
+            row.policy,
+            row.note
+        );
+    }
+}
+
+#[test]
 fn learned_policy_protocols() {
     let tmp = tempfile::tempdir().unwrap();
     let blob = random_model(tmp.path());

@@ -11,7 +11,7 @@ use alpha_core::net_config::{ACTIONS, NetConfig};
 use alpha_core::network::{LstmState, Network, Workspace};
 use alpha_core::nn::Precision;
 use alpha_core::observation::{IntentRecords, NetworkInput};
-use alpha_core::robot::ActionChoice;
+use alpha_core::robot::{ActionChoice, Unstick};
 use alpha_core::{Action, Cell, HostGrid, Thinning};
 use alpha_train::features::{MapFeatures, TeamObserver};
 use alpha_train::instance::Instance;
@@ -826,6 +826,41 @@ fn the_policy_counts_the_decisions_ranked_by_distance() {
             }
             policy.reset();
             assert_eq!(policy.distance_ranked(), 0);
+        });
+    }
+}
+
+#[test]
+fn the_policy_counts_the_unstick_draws() {
+    // A team of 16 under the paper's protocol jams; with draws after one step standing still
+    // some decisions are drawn, without none. The count is the decisions' own flags, summed.
+    let bytes = random_blob(&NetConfig::default(), 1, Precision::Int8).unwrap();
+    for after in [0, 1] {
+        let settings = ModelSettings {
+            shield: alpha_train::shield::Shield::None,
+            unstick: Unstick {
+                after,
+                temperature: 3.0,
+            },
+            ..ModelSettings::default()
+        };
+        let mut flagged = 0;
+        run_policy(&bytes, 16, 30, settings, |t, policy, sim, _| {
+            for (d, (cell, goal)) in policy.decisions().iter().zip(sim.positions().iter().zip(sim.goals())) {
+                assert!(!(d.drawn && cell == goal), "a robot on its goal drew");
+            }
+            flagged += policy.decisions().iter().filter(|d| d.drawn).count();
+            if t < 29 {
+                return;
+            }
+            assert_eq!(policy.drawn(), flagged, "after {after}");
+            if after == 0 {
+                assert_eq!(flagged, 0);
+            } else {
+                assert!(flagged > 10, "only {flagged} of 480 decisions drawn");
+            }
+            policy.reset();
+            assert_eq!(policy.drawn(), 0);
         });
     }
 }

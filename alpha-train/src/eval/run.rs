@@ -554,20 +554,19 @@ fn escape_note(stats: Option<EscapeStats>) -> String {
 }
 
 /// The episodes table's note on a model that made `decisions` (agents × steps): the share of
-/// them ranked by distance, when any setting ranks so (patience or confidence), and the escapes.
+/// them ranked by distance, when any setting ranks so (patience or confidence), the share drawn
+/// at the unstick temperature, and the escapes; each only where there is one.
 fn model_note(p: &ModelPolicy, decisions: usize) -> String {
-    let ranked = match p.distance_ranked() {
-        0 => String::new(),
-        n => format!(
-            "ranked by distance: {:.3} of decisions",
-            n as f64 / decisions.max(1) as f64
-        ),
-    };
-    let escapes = escape_note(p.escape_stats());
-    match (ranked.is_empty(), escapes.is_empty()) {
-        (false, false) => format!("{ranked}; {escapes}"),
-        _ => ranked + &escapes,
-    }
+    let share = |n: usize| n as f64 / decisions.max(1) as f64;
+    let ranked = (p.distance_ranked() > 0)
+        .then(|| format!("ranked by distance: {:.3} of decisions", share(p.distance_ranked())));
+    let drawn = (p.drawn() > 0).then(|| format!("unstick draws: {:.3} of decisions", share(p.drawn())));
+    let escapes = Some(escape_note(p.escape_stats())).filter(|note| !note.is_empty());
+    [ranked, drawn, escapes]
+        .into_iter()
+        .flatten()
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 /// [`run_episode`] with its error as `anyhow`.
