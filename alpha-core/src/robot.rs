@@ -180,8 +180,9 @@ impl RobotConfig {
                 max: crate::capacity::MAX_INTENT_HORIZON,
             });
         }
+        let usable = |t: f32| t.is_finite() && t > 0.0;
         if let ActionChoice::Sampled { temperature, .. } = self.choice {
-            if !(temperature.is_finite() && temperature > 0.0) {
+            if !usable(temperature) {
                 return Err(Error::InvalidConfig(
                     "the sampling temperature must be finite and positive",
                 ));
@@ -190,8 +191,7 @@ impl RobotConfig {
         if !(0.0..=1.0).contains(&self.confidence) {
             return Err(Error::InvalidConfig("the confidence must lie in [0, 1]"));
         }
-        let t = self.unstick.temperature;
-        if self.unstick.after > 0 && !(t.is_finite() && t > 0.0) {
+        if self.unstick.after > 0 && !usable(self.unstick.temperature) {
             return Err(Error::InvalidConfig(
                 "the unstick temperature must be finite and positive",
             ));
@@ -474,8 +474,8 @@ impl<'a, const W: usize> Robot<'a, W> {
         self.impatient = position != self.goal
             && (self.impatient || (self.config.patience > 0 && self.still >= self.config.patience));
         let impatient = self.impatient;
-        let first = (!impatient).then(|| self.choose(&output.logits, &input.valid));
-        let drawn = first.is_some() && self.unstuck();
+        let drawn = !impatient && self.unstuck();
+        let first = (!impatient).then(|| self.choose(&output.logits, &input.valid, drawn));
         let deferred = first.is_some_and(|a| probability(a, &output.logits, &input.valid) < self.config.confidence);
         let preferences = match first {
             Some(first) if !deferred => match self.config.fallback {
@@ -525,12 +525,12 @@ impl<'a, const W: usize> Robot<'a, W> {
         }
     }
 
-    /// Picks among the valid actions (wait is always valid): as the [`ActionChoice`] says, or
-    /// drawn at the [`Unstick`] temperature once the robot has stood still long enough.
-    fn choose(&mut self, logits: &[f32; ACTIONS], valid: &[bool; ACTIONS]) -> Action {
+    /// Picks among the valid actions (wait is always valid): as the [`ActionChoice`] says, or,
+    /// when `unstick` (the robot stood still long enough), drawn at the [`Unstick`] temperature.
+    fn choose(&mut self, logits: &[f32; ACTIONS], valid: &[bool; ACTIONS], unstick: bool) -> Action {
         let candidates = logits.iter().zip(valid).enumerate().filter(|(_, (_, ok))| **ok);
         let temperature = match self.config.choice {
-            _ if self.unstuck() => Some(self.config.unstick.temperature),
+            _ if unstick => Some(self.config.unstick.temperature),
             ActionChoice::Greedy => None,
             ActionChoice::Sampled { temperature, .. } => Some(temperature),
         };

@@ -274,11 +274,7 @@ pub fn parse_unstick(s: &str) -> Result<Unstick, String> {
     let help = || format!("needs K steps from 1 and a positive temperature T, e.g. 1:3, not '{s}'");
     let (after, temperature) = s.split_once(':').ok_or_else(help)?;
     let after = after.parse().ok().filter(|k: &u16| *k > 0).ok_or_else(help)?;
-    let temperature = temperature
-        .parse()
-        .ok()
-        .filter(|t: &f32| t.is_finite() && *t > 0.0)
-        .ok_or_else(help)?;
+    let temperature = parse_temperature(temperature).map_err(|e| format!("{}: {e}", help()))?;
     Ok(Unstick { after, temperature })
 }
 

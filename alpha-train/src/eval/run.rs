@@ -425,7 +425,7 @@ fn run_job(
                 .and_then(|p| p.with_escape(&grid, *escape))
                 .map_err(|e| episode_error(e.into()))?;
             let episode = episode(&grid, &instance, &mut p, limit, record).map_err(episode_error)?;
-            row.note = escape_note(p.escape_stats());
+            row.note = escape_note(p.escape_stats()).unwrap_or_default();
             Some((episode, 0, p.shield_time()))
         }
         PolicySpec::ShortestPath(shield) => {
@@ -548,9 +548,9 @@ pub struct Recorded {
     pub metrics: EpisodeMetrics,
 }
 
-/// The episodes table's note on a shield's escapes: empty without escapes.
-fn escape_note(stats: Option<EscapeStats>) -> String {
-    stats.map_or_else(String::new, |s| format!("escapes: {s}"))
+/// The episodes table's note on a shield's escapes: none without escapes.
+fn escape_note(stats: Option<EscapeStats>) -> Option<String> {
+    stats.map(|s| format!("escapes: {s}"))
 }
 
 /// The episodes table's note on a model that made `decisions` (agents × steps): the share of
@@ -561,8 +561,7 @@ fn model_note(p: &ModelPolicy, decisions: usize) -> String {
     let ranked = (p.distance_ranked() > 0)
         .then(|| format!("ranked by distance: {:.3} of decisions", share(p.distance_ranked())));
     let drawn = (p.drawn() > 0).then(|| format!("unstick draws: {:.3} of decisions", share(p.drawn())));
-    let escapes = Some(escape_note(p.escape_stats())).filter(|note| !note.is_empty());
-    [ranked, drawn, escapes]
+    [ranked, drawn, escape_note(p.escape_stats())]
         .into_iter()
         .flatten()
         .collect::<Vec<_>>()
