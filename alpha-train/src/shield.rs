@@ -13,12 +13,14 @@
 //!
 //! Under [`Shield::Pibt`] a [`PibtShield`] can also plan escapes ([`EscapeSettings`],
 //! [`PibtShield::with_escape`]): an agent that has not come closer to its goal for a while, or
-//! that has stood still off its goal for a while (a frozen deadlock), gets a short joint plan
+//! that has stood still off its goal for a while (a frozen deadlock), or whose moves repeat
+//! themselves off its goal (a livelock), gets a short joint plan
 //! for itself and the agents around it ([`alpha_core::plan_escape`]), which they follow with
 //! the highest PIBT priority. The shield plans them one stuck agent after the
 //! other, or, with [`PibtShield::with_escape_exchange`], as the robots do: by the messages of
 //! [`alpha_core::EscapeNode`] over a simulated radio, with the same plans.
 
+use std::collections::VecDeque;
 use std::fmt;
 use std::str::FromStr;
 
@@ -170,6 +172,16 @@ pub struct EscapeSettings {
     /// written before it existed ran; the command lines' default is [`DEFAULT_ESCAPE_STILL`].
     #[serde(default)]
     pub still: u16,
+    /// The longest period of a livelock, in steps: an agent off its goal whose cells over the
+    /// last max(2p, `period`) steps repeat with a period p from 2 to `period`, and that moved
+    /// within the period, is stuck. Two robots pushing each other back and forth along a
+    /// corridor, each reaching its goal in turn and pushed off it again, come closer to their
+    /// goals on every lap, so `after` never sees them, and PIBT repeats itself there forever.
+    /// Each agent keeps its last 2 × `period` cells. 0: off. A settings file without the field
+    /// means 0, as files written before it existed ran; the command lines' default is
+    /// [`DEFAULT_ESCAPE_PERIOD`].
+    #[serde(default)]
+    pub period: u16,
 }
 
 /// The escape window's radius when none is given, in steps: room for the way round a loop of
@@ -181,6 +193,15 @@ pub const DEFAULT_ESCAPE_RADIUS: u16 = 24;
 /// 0.3 % of its sum without the trigger, where 16 cost up to 1.2 % and 8 up to 6 %, and it
 /// frees the learned policy's frozen dead ends up to 200 steps sooner (README, "Escapes").
 pub const DEFAULT_ESCAPE_STILL: u16 = 32;
+
+/// The longest livelock period when none is given ([`EscapeSettings::period`]): on
+/// `paper-room` it moves plain PIBT's sum of costs by at most 0.3 % and brings the learned
+/// policy's side-20 livelocks to an end about a hundred steps sooner (README, "Escapes").
+pub const DEFAULT_ESCAPE_PERIOD: u16 = 32;
+
+/// The longest livelock period a setting may ask for ([`EscapeSettings::period`]): a trail of
+/// 2 × 256 cells an agent, and up to 256 × 512 comparisons an agent and step in the worst case.
+pub const MAX_ESCAPE_PERIOD: u16 = 256;
 
 /// Most doublings of the wait before a stuck agent is searched for again: after four searches
 /// without a plan it waits 16 × [`EscapeSettings::after`] steps between searches.
@@ -235,6 +256,11 @@ struct Escapes {
     settled: Vec<u16>,
     /// Steps the agent has stood off its goal on one cell in a row (see [`EscapeSettings::still`]).
     standing: Vec<u16>,
+    /// The agent's last cells, oldest first, at most 2 × [`EscapeSettings::period`]; emptied
+    /// while it is a member of a plan.
+    trail: Vec<VecDeque<Cell>>,
+    /// Whether the agent's trail repeats itself off its goal (see [`EscapeSettings::period`]).
+    looping: Vec<bool>,
     /// Steps before a stuck agent without a plan is searched for again.
     cooldown: Vec<u16>,
     /// Searches in a row that found no plan for the agent since it last came closer: each one
@@ -271,6 +297,8 @@ impl Escapes {
             stalled: vec![0; n],
             settled: vec![0; n],
             standing: vec![0; n],
+            trail: vec![VecDeque::with_capacity(2 * usize::from(settings.period)); n],
+            looping: vec![false; n],
             cooldown: vec![0; n],
             failures: vec![0; n],
             busy: vec![false; n],
@@ -289,6 +317,8 @@ impl Escapes {
         self.stalled.fill(0);
         self.settled.fill(0);
         self.standing.fill(0);
+        self.trail.iter_mut().for_each(VecDeque::clear);
+        self.looping.fill(false);
         self.cooldown.fill(0);
         self.failures.fill(0);
         self.busy.fill(false);
@@ -320,7 +350,8 @@ impl Escapes {
                 !self.busy[i]
                     && self.cooldown[i] == 0
                     && (self.stalled[i] >= self.settings.after
-                        || (self.settings.still > 0 && self.standing[i] >= self.settings.still))
+                        || (self.settings.still > 0 && self.standing[i] >= self.settings.still)
+                        || self.looping[i])
                     && positions[i] != goals[i]
             })
             .collect();
@@ -502,6 +533,17 @@ impl Escapes {
                 self.standing[agent] = 0;
             }
             self.cooldown[agent] = self.cooldown[agent].saturating_sub(1);
+            let period = usize::from(self.settings.period);
+            let trail = &mut self.trail[agent];
+            if period == 0 || self.busy[agent] {
+                trail.clear();
+            } else {
+                if trail.len() == 2 * period {
+                    trail.pop_front();
+                }
+                trail.push_back(*cell);
+            }
+            self.looping[agent] = distance > 0 && repeats(trail, period);
         }
         let (busy, stalled, failures, stats) = (&mut self.busy, &mut self.stalled, &mut self.failures, &mut self.stats);
         self.active.retain_mut(|active| {
@@ -533,6 +575,19 @@ impl Escapes {
         });
         self.step += 1;
     }
+}
+
+/// Whether the last max(2p, `longest`) cells of `trail` (oldest first) repeat with a period p
+/// from 2 to `longest`, and the agent moved within the period: a livelock
+/// ([`EscapeSettings::period`]). Cost: for each period, comparisons until the first mismatch,
+/// usually one; at most `longest` × 2 `longest`.
+fn repeats(trail: &VecDeque<Cell>, longest: usize) -> bool {
+    let len = trail.len();
+    let back = |k: usize| trail.get(len - 1 - k);
+    (2..=longest).any(|p| {
+        let span = (2 * p).max(longest);
+        span <= len && (0..span - p).all(|k| back(k) == back(k + p)) && (1..p).any(|k| back(k) != back(0))
+    })
 }
 
 /// The seed of the search for stuck agent `agent` at step `step`.
@@ -692,4 +747,43 @@ pub fn exchange(
         *action = node.decide(grid, cells)?;
     }
     Ok(cost)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A trail along row 0 through the columns `cols`.
+    fn trail(cols: impl IntoIterator<Item = u16>) -> VecDeque<Cell> {
+        cols.into_iter().map(|c| Cell::new(0, c)).collect()
+    }
+
+    /// Columns 0..=4 and back, `laps` times: a period of 8 steps.
+    fn back_and_forth(laps: usize) -> Vec<u16> {
+        [0, 1, 2, 3, 4, 3, 2, 1].repeat(laps)
+    }
+
+    #[test]
+    fn a_trail_that_goes_back_and_forth_repeats_once_it_has_for_the_span() {
+        // Periods up to 32 are seen over 32 steps at least: 4 laps of 8, not 3.
+        assert!(repeats(&trail(back_and_forth(4)), 32));
+        assert!(!repeats(&trail(back_and_forth(3)), 32));
+        // Periods up to 8 over 16 steps: two laps are enough.
+        assert!(repeats(&trail(back_and_forth(2)), 8));
+        // A period longer than the longest asked for is not seen.
+        assert!(!repeats(&trail(back_and_forth(4)), 7));
+    }
+
+    #[test]
+    fn a_trail_that_makes_progress_or_stands_still_does_not_repeat() {
+        assert!(!repeats(&trail(0..64), 32), "a straight walk");
+        assert!(
+            !repeats(&trail([5; 64]), 32),
+            "standing still is the stand-still trigger's"
+        );
+        let mut broken = back_and_forth(4);
+        broken[20] = 9;
+        assert!(!repeats(&trail(broken), 32), "one step off the pattern");
+        assert!(!repeats(&trail(back_and_forth(8)), 0), "the trigger off");
+    }
 }

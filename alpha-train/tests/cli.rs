@@ -684,8 +684,9 @@ fn sim_escape_solves_a_head_on_meeting_on_a_loop_and_needs_the_pibt_shield() {
     escaping.extend(["--escape", "16"]);
     let text = succeeds(&escaping);
     assert!(
-        text.contains("escape after 16 steps within 24 steps, or after 32 steps standing still")
-            && text.contains("escapes: 1 planned"),
+        text.contains(
+            "escape after 16 steps within 24 steps, or after 32 steps standing still, or in a loop of at most 32 steps"
+        ) && text.contains("escapes: 1 planned"),
         "{text}"
     );
     let mut without_stand_still = escaping.clone();
@@ -696,6 +697,25 @@ fn sim_escape_solves_a_head_on_meeting_on_a_loop_and_needs_the_pibt_shield() {
         text.contains("SR 1.000") && text.contains("executed collisions 0"),
         "{text}"
     );
+    // The agents go round in a loop of 8 steps: without progress for 1,000 steps the escape
+    // comes from the livelock trigger alone, and without that one never.
+    let mut by_loop = plain.clone();
+    by_loop.extend(["--escape", "1000", "--escape-still", "0", "--escape-period", "16"]);
+    let text = succeeds(&by_loop);
+    assert!(
+        text.contains("or in a loop of at most 16 steps") && text.contains("SR 1.000"),
+        "{text}"
+    );
+    let mut without_loop = plain.clone();
+    without_loop.extend(["--escape", "1000", "--escape-still", "0", "--escape-period", "0"]);
+    let text = succeeds(&without_loop);
+    assert!(!text.contains("in a loop") && text.contains("SR 0.000"), "{text}");
+    for bad in ["1", "257", "x"] {
+        let mut wrong = plain.clone();
+        wrong.extend(["--escape", "16", "--escape-period", bad]);
+        let stderr = fails(&wrong);
+        assert!(stderr.contains("livelock period"), "{bad}: {stderr}");
+    }
 
     let mut unshielded = base.to_vec();
     unshielded.extend(["--escape", "16"]);

@@ -12,7 +12,7 @@ use alpha_train::eval::outputs::{merge, write_instances};
 use alpha_train::eval::run::{EPISODES_FILE, RunOptions, Shard};
 use alpha_train::eval::{EpisodeOutcome, EpisodeRow, LoadedPolicy, PolicySpec, Suite, episodes, run};
 use alpha_train::model;
-use alpha_train::shield::{DEFAULT_ESCAPE_RADIUS, DEFAULT_ESCAPE_STILL, EscapeSettings, Shield};
+use alpha_train::shield::{DEFAULT_ESCAPE_PERIOD, DEFAULT_ESCAPE_RADIUS, DEFAULT_ESCAPE_STILL, EscapeSettings, Shield};
 
 mod common;
 use common::{fails, maps_dir, succeeds, write};
@@ -720,6 +720,7 @@ fn an_escape_parses_prints_back_and_is_checked() {
             after: 12,
             radius: DEFAULT_ESCAPE_RADIUS,
             still: DEFAULT_ESCAPE_STILL,
+            period: DEFAULT_ESCAPE_PERIOD,
         })
     );
     assert_eq!(spec.to_string(), "model:a.blob@int8@greedy@pibt@escape:12");
@@ -731,7 +732,8 @@ fn an_escape_parses_prints_back_and_is_checked() {
         PolicySpec::PibtEscape(EscapeSettings {
             after: 16,
             radius: 10,
-            still: DEFAULT_ESCAPE_STILL
+            still: DEFAULT_ESCAPE_STILL,
+            period: DEFAULT_ESCAPE_PERIOD,
         })
     );
     assert_eq!(pibt.to_string(), "pibt@escape:16:10");
@@ -743,10 +745,23 @@ fn an_escape_parses_prints_back_and_is_checked() {
         PolicySpec::PibtEscape(EscapeSettings {
             after: 16,
             radius: 10,
-            still: 4
+            still: 4,
+            period: DEFAULT_ESCAPE_PERIOD,
         })
     );
     assert_eq!(still.to_string(), "pibt@escape:16:10:4");
+    let period = PolicySpec::parse("pibt@escape:16:24:32:0").unwrap();
+    assert_eq!(
+        period,
+        PolicySpec::PibtEscape(EscapeSettings {
+            after: 16,
+            radius: DEFAULT_ESCAPE_RADIUS,
+            still: DEFAULT_ESCAPE_STILL,
+            period: 0,
+        })
+    );
+    assert_eq!(period.to_string(), "pibt@escape:16:24:32:0");
+    assert_eq!(PolicySpec::parse(&period.to_string()).unwrap(), period);
 
     for (bad, says) in [
         ("model:a.blob@escape:12", "@pibt"),
@@ -755,7 +770,10 @@ fn an_escape_parses_prints_back_and_is_checked() {
         ("model:a.blob@pibt@escape:8:32", "radius"),
         ("pibt@escape:x", "@escape:N"),
         ("pibt@escape:16:10:x", "stand-still"),
-        ("pibt@escape:16:10:4:2", "at most N:R:S"),
+        ("pibt@escape:16:10:4:1", "livelock period"),
+        ("pibt@escape:16:10:4:257", "livelock period"),
+        ("pibt@escape:16:10:4:x", "livelock period"),
+        ("pibt@escape:16:10:4:8:1", "at most N:R:S:P"),
         ("pibt@veto", "@escape"),
     ] {
         let e = PolicySpec::parse(bad).unwrap_err();

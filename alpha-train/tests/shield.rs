@@ -1,5 +1,6 @@
 //! The shields: two convoys meeting head-on deadlock under the veto and pass under PIBT; a
-//! head-on meeting on a one-cell loop that PIBT never resolves, solved by an escape, a frozen
+//! head-on meeting on a one-cell loop that PIBT never resolves, solved by an escape after a
+//! while without progress and by one once its moves repeat (a livelock), a frozen
 //! deadlock in a dead end freed by an escape once its agents stood still, and the
 //! searches for an agent no escape can free spaced out, and the same escapes planned by the
 //! robots' messages; the
@@ -75,6 +76,7 @@ fn a_head_on_meeting_on_a_one_cell_loop_fails_under_pibt_and_passes_with_an_esca
         after: 16,
         radius: 24,
         still: 0,
+        period: 0,
     };
     for seed in 0..3 {
         let mut pibt = Pibt::new(&grid, instance.goals(), seed).unwrap();
@@ -97,6 +99,48 @@ fn a_head_on_meeting_on_a_one_cell_loop_fails_under_pibt_and_passes_with_an_esca
 }
 
 #[test]
+fn a_livelock_on_a_one_cell_loop_gets_an_escape_once_its_moves_repeat() {
+    // The head-on meeting above under plain PIBT is a livelock: each agent reaches its goal in
+    // turn and is pushed off it again, up and down the left side, 8 steps a lap. Every lap
+    // brings both back to their goals, so a trigger on progress (here after 1,000 steps) never
+    // fires; one on repeating moves (periods up to 32, seen over 32 steps) does.
+    let grid = MovingAiMap::read(ONE_CELL_LOOP_MAP.as_ref())
+        .and_then(|m| m.grid())
+        .unwrap();
+    let instance = Instance::new(
+        &grid,
+        vec![Cell::new(3, 1), Cell::new(4, 1)],
+        vec![Cell::new(5, 1), Cell::new(2, 1)],
+    )
+    .unwrap();
+    let run = |period: u16, seed: u64| {
+        let escape = EscapeSettings {
+            after: 1000,
+            radius: 24,
+            still: 0,
+            period,
+        };
+        let mut pibt = Pibt::new(&grid, instance.goals(), seed)
+            .unwrap()
+            .with_escape(&grid, escape)
+            .unwrap();
+        let episode = run_episode(&grid, &instance, &mut pibt, 200, false).unwrap();
+        (episode.metrics, pibt.escape_stats().unwrap())
+    };
+    for seed in 0..3 {
+        let (looping, stats) = run(0, seed);
+        assert!(!looping.success, "seed {seed}: plain PIBT left the loop");
+        assert_eq!(stats.planned, 0, "seed {seed}: {stats:?}");
+        let (escaped, stats) = run(32, seed);
+        assert!(escaped.success, "seed {seed}: the escape did not solve it ({stats:?})");
+        assert_eq!(escaped.executed_collisions, 0);
+        assert_eq!((stats.planned, stats.broken), (1, 0), "seed {seed}: {stats:?}");
+        // Not before 32 steps of repeating moves, then the long way round for one of them.
+        assert!(escaped.makespan > 32 + 13, "seed {seed}: {}", escaped.makespan);
+    }
+}
+
+#[test]
 fn a_frozen_deadlock_in_a_dead_end_gets_an_escape_once_the_agents_stood_still() {
     // A dead end one cell wide, its goals in the wrong order: the agent inside must come out
     // for the other to pass. With the outer one first in PIBT's order both wait forever, and
@@ -115,6 +159,7 @@ fn a_frozen_deadlock_in_a_dead_end_gets_an_escape_once_the_agents_stood_still() 
             after: 1000,
             radius: 8,
             still,
+            period: 0,
         };
         let mut pibt = Pibt::new(&grid, instance.goals(), seed)
             .unwrap()
@@ -150,6 +195,7 @@ fn a_stuck_agent_that_no_plan_can_free_is_searched_for_less_and_less_often() {
         after: 16,
         radius: 8,
         still: 0,
+        period: 0,
     };
     let mut pibt = Pibt::new(&grid, instance.goals(), 0)
         .unwrap()
@@ -175,6 +221,7 @@ fn escapes_planned_by_messages_equal_the_centralized_ones_move_for_move() {
             after: 4,
             radius: 8,
             still: 3,
+            period: 8,
         };
         let run = |by_messages: bool| {
             let mut pibt = Pibt::new(&grid, instance.goals(), seed)

@@ -103,11 +103,13 @@ struct RunArgs {
     #[command(flatten)]
     suite: SuiteArgs,
     /// A policy to evaluate; repeat for a row per policy: shortest-path (optionally @veto, or
-    /// @pibt, which is pibt), pibt (plain PIBT), pibt@escape:N, pibt@escape:N:R or
-    /// pibt@escape:N:R:S (plain PIBT that plans escapes: an agent that has not come closer to
-    /// its goal for N steps, or has stood on one cell off its goal for S steps in a row, gets a
-    /// short LaCAM plan for itself and its neighbours within R steps, default 24, which they
-    /// follow first; S 0 turns the stand-still trigger off), expert:lacam, expert:lacam-star,
+    /// @pibt, which is pibt), pibt (plain PIBT), pibt@escape:N, pibt@escape:N:R,
+    /// pibt@escape:N:R:S or pibt@escape:N:R:S:P (plain PIBT that plans escapes: an agent that
+    /// has not come closer to its goal for N steps, has stood on one cell off its goal for S
+    /// steps in a row (default 32), or whose cells repeat with a period of at most P steps off
+    /// its goal, a livelock (default 32), gets a short LaCAM plan for itself and its neighbours
+    /// within R steps, default 24, which they follow first; S or P 0 turns that trigger off),
+    /// expert:lacam, expert:lacam-star,
     /// expert:lacam-lns, expert:odrm, or model:FILE with options @f32 / @int8 (default int8),
     /// @greedy / @sampled:SEED or @sampled:SEED:T (the logits divided by the temperature T
     /// before the draw, default 1; below 1 closer to greedy; default greedy) and the shield:
@@ -122,7 +124,7 @@ struct RunArgs {
     /// below P ranks its actions by distance that step; default 0, the policy always leads),
     /// @unstick:K:T (a robot that stood still off its goal for K steps in a row draws its
     /// action at temperature T until it moves, greedy or not: the way out of a jam under @none;
-    /// default never), @escape:N[:R[:S]] (under @pibt, escapes as for pibt) and
+    /// default never), @escape:N[:R[:S[:P]]] (under @pibt, escapes as for pibt) and
     /// @horizon:N (the intent horizon the model was trained with, the `horizon` of its
     /// training configuration; default 10), e.g. model:alpha.blob@f32@pibt@patience:3.
     #[arg(long, required = true, value_parser = PolicySpec::parse)]

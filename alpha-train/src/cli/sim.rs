@@ -10,13 +10,15 @@ use alpha_core::nn::Precision;
 use alpha_core::robot::{ActionChoice, Fallback, Unstick};
 use alpha_core::{HostGrid, Thinning};
 use alpha_train::episode::{EpisodeRecord, run_episode};
-use alpha_train::eval::policy::{parse_probability, parse_temperature, parse_unstick};
+use alpha_train::eval::policy::{parse_escape_period, parse_probability, parse_temperature, parse_unstick};
 use alpha_train::instance::{Instance, sample_instance};
 use alpha_train::model;
 use alpha_train::model_policy::{ModelPolicy, ModelSettings, TeamBuffers};
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{Pibt, ShortestPath};
-use alpha_train::shield::{DEFAULT_ESCAPE_RADIUS, DEFAULT_ESCAPE_STILL, EscapeSettings, EscapeStats, Shield};
+use alpha_train::shield::{
+    DEFAULT_ESCAPE_PERIOD, DEFAULT_ESCAPE_RADIUS, DEFAULT_ESCAPE_STILL, EscapeSettings, EscapeStats, Shield,
+};
 use alpha_train::sim::{EVALUATION_STEP_LIMIT, Summary};
 use anyhow::{Context, anyhow, bail};
 use clap::ValueEnum;
@@ -142,6 +144,12 @@ pub struct Args {
     /// frees by itself). 0: off.
     #[arg(long, requires = "escape", default_value_t = DEFAULT_ESCAPE_STILL)]
     escape_still: u16,
+    /// With --escape: an agent whose cells off its goal repeat with a period of at most this
+    /// many steps is stuck too (a livelock: two agents pushing each other back and forth along a
+    /// corridor, each reaching its goal in turn, which come closer on every lap and so never
+    /// trip --escape). 0: off, else 2 to 256.
+    #[arg(long, requires = "escape", default_value_t = DEFAULT_ESCAPE_PERIOD, value_parser = parse_escape_period)]
+    escape_period: u16,
     /// Step limit of an episode.
     #[arg(long, default_value_t = EVALUATION_STEP_LIMIT, value_parser = parse_count)]
     max_steps: usize,
@@ -274,12 +282,13 @@ impl SimModel {
     }
 }
 
-/// The escapes of `--escape` and `--escape-radius`.
+/// The escapes of `--escape` and its `--escape-…` flags.
 fn escape_settings(args: &Args) -> Option<EscapeSettings> {
     args.escape.map(|after| EscapeSettings {
         after,
         radius: args.escape_radius,
         still: args.escape_still,
+        period: args.escape_period,
     })
 }
 
@@ -296,8 +305,12 @@ fn describe_escape(escape: EscapeSettings) -> String {
         0 => String::new(),
         s => format!(", or after {s} steps standing still"),
     };
+    let period = match escape.period {
+        0 => String::new(),
+        p => format!(", or in a loop of at most {p} steps"),
+    };
     format!(
-        ", escape after {} steps within {} steps{still}",
+        ", escape after {} steps within {} steps{still}{period}",
         escape.after, escape.radius
     )
 }

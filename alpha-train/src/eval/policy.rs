@@ -12,7 +12,9 @@ use alpha_core::robot::{ActionChoice, Fallback, Unstick};
 use serde::{Deserialize, Serialize};
 
 use crate::model::{self, ModelError};
-use crate::shield::{DEFAULT_ESCAPE_RADIUS, DEFAULT_ESCAPE_STILL, EscapeSettings, Shield};
+use crate::shield::{
+    DEFAULT_ESCAPE_PERIOD, DEFAULT_ESCAPE_RADIUS, DEFAULT_ESCAPE_STILL, EscapeSettings, MAX_ESCAPE_PERIOD, Shield,
+};
 
 /// A planner whose plan an `expert:` policy executes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -91,7 +93,7 @@ pub enum PolicySpec {
     /// shortest-path preferences, spelled `pibt`).
     ShortestPath(Shield),
     /// Plain PIBT that plans escapes for stuck agents ([`crate::shield::PibtShield::with_escape`]),
-    /// spelled `pibt@escape:N`, `pibt@escape:N:R` or `pibt@escape:N:R:S`.
+    /// spelled `pibt@escape:N`, `pibt@escape:N:R`, `pibt@escape:N:R:S` or `pibt@escape:N:R:S:P`.
     PibtEscape(EscapeSettings),
     /// Execute an expert planner's plan, solved first within the time limit.
     Expert(Expert),
@@ -100,10 +102,10 @@ pub enum PolicySpec {
 }
 
 /// The `--policy` values, for messages.
-pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt[@escape:N[:R[:S]]], expert:lacam, \
+pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt[@escape:N[:R[:S[:P]]]], expert:lacam, \
      expert:lacam-star, expert:lacam-lns, expert:odrm or \
      model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N][@fallback:distance]\
-     [@confidence:P][@unstick:K:T][@escape:N[:R[:S]]][@horizon:N]";
+     [@confidence:P][@unstick:K:T][@escape:N[:R[:S[:P]]]][@horizon:N]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
@@ -117,14 +119,15 @@ impl PolicySpec {
     /// `@confidence:P` (a robot whose policy gives its choice a probability below P ranks its
     /// actions by distance that step; default 0, the policy always leads), `@unstick:K:T` (a
     /// robot that stood still off its goal for K steps in a row draws its action at temperature
-    /// T until it moves, greedy or not; default off), `@escape:N`,
-    /// `@escape:N:R` or `@escape:N:R:S` (with `@pibt`: a robot that has not come closer to its
-    /// goal for N steps, or has stood on one cell off its goal for S steps in a row, gets an
-    /// escape plan for itself and the robots within R steps; defaults
-    /// [`DEFAULT_ESCAPE_RADIUS`] and [`DEFAULT_ESCAPE_STILL`]), and `@horizon:N` (the intent
+    /// T until it moves, greedy or not; default off), `@escape:N`, `@escape:N:R`,
+    /// `@escape:N:R:S` or `@escape:N:R:S:P` (with `@pibt`: a robot that has not come closer to
+    /// its goal for N steps, has stood on one cell off its goal for S steps in a row, or whose
+    /// cells repeat with a period of at most P steps, gets an escape plan for itself and the
+    /// robots within R steps; defaults [`DEFAULT_ESCAPE_RADIUS`], [`DEFAULT_ESCAPE_STILL`] and
+    /// [`DEFAULT_ESCAPE_PERIOD`]), and `@horizon:N` (the intent
     /// horizon the model was trained with, default [`DEFAULT_INTENT_HORIZON`]). `shortest-path`
     /// takes a shield too (default none); `shortest-path@pibt` is `pibt`, and
-    /// `pibt@escape:N[:R[:S]]` is plain PIBT with escapes.
+    /// `pibt@escape:N[:R[:S[:P]]]` is plain PIBT with escapes.
     pub fn parse(s: &str) -> Result<PolicySpec, String> {
         if let Some(option) = s
             .strip_prefix("pibt@")
@@ -133,7 +136,7 @@ impl PolicySpec {
             if option.starts_with("escape:") {
                 return Ok(PolicySpec::PibtEscape(parse_escape(s, option)?));
             }
-            return Err(format!("'{s}': pibt takes only @escape:N[:R[:S]]"));
+            return Err(format!("'{s}': pibt takes only @escape:N[:R[:S[:P]]]"));
         }
         match s {
             "shortest-path" | "shortest-path@none" => return Ok(PolicySpec::ShortestPath(Shield::None)),
@@ -286,10 +289,12 @@ pub fn parse_probability(s: &str) -> Result<f32, String> {
         .ok_or_else(|| format!("needs a probability from 0 to 1, e.g. 0.6, not '{s}'"))
 }
 
-/// Parses the `escape:N`, `escape:N:R` or `escape:N:R:S` option of the policy `policy`: N
-/// steps from 1, a radius R from 1 to
+/// Parses the `escape:N`, `escape:N:R`, `escape:N:R:S` or `escape:N:R:S:P` option of the
+/// policy `policy`: N steps from 1, a radius R from 1 to
 /// [`MAX_ESCAPE_RADIUS`](alpha_core::shield::escape::MAX_ESCAPE_RADIUS) (default
-/// [`DEFAULT_ESCAPE_RADIUS`]) and S stand-still steps (0: off; default [`DEFAULT_ESCAPE_STILL`]).
+/// [`DEFAULT_ESCAPE_RADIUS`]), S stand-still steps (0: off; default [`DEFAULT_ESCAPE_STILL`])
+/// and the longest livelock period P (0: off, else 2 to [`MAX_ESCAPE_PERIOD`]; default
+/// [`DEFAULT_ESCAPE_PERIOD`]).
 fn parse_escape(policy: &str, option: &str) -> Result<EscapeSettings, String> {
     let value = option.trim_start_matches("escape:");
     let mut parts = value.split(':');
@@ -309,21 +314,48 @@ fn parse_escape(policy: &str, option: &str) -> Result<EscapeSettings, String> {
             format!("'{policy}': @escape:N:R:S needs S, the stand-still steps, from 0 (off) to 65535, not '{s}'")
         })?,
     };
+    let period = match parts.next() {
+        None => DEFAULT_ESCAPE_PERIOD,
+        Some(p) => parse_escape_period(p).map_err(|e| format!("'{policy}': @escape:N:R:S:P {e}"))?,
+    };
     if let Some(extra) = parts.next() {
         return Err(format!(
-            "'{policy}': @escape takes at most N:R:S, not the extra ':{extra}'"
+            "'{policy}': @escape takes at most N:R:S:P, not the extra ':{extra}'"
         ));
     }
-    Ok(EscapeSettings { after, radius, still })
+    Ok(EscapeSettings {
+        after,
+        radius,
+        still,
+        period,
+    })
+}
+
+/// Parses the longest livelock period of the escapes ([`EscapeSettings::period`]): 0 (off) or
+/// 2 to [`MAX_ESCAPE_PERIOD`] steps; `@escape:N:R:S:P` here and `alpha sim --escape-period`.
+pub fn parse_escape_period(s: &str) -> Result<u16, String> {
+    s.parse()
+        .ok()
+        .filter(|p: &u16| *p == 0 || (2..=MAX_ESCAPE_PERIOD).contains(p))
+        .ok_or_else(|| {
+            format!("needs the longest livelock period P, 0 (off) or 2 to {MAX_ESCAPE_PERIOD} steps, not '{s}'")
+        })
 }
 
 /// `@escape:N`, `@escape:N:R` when R is not the default, `@escape:N:R:S` when S is not: the
 /// spelling of [`parse_escape`].
 fn escape_suffix(escape: EscapeSettings) -> String {
-    match (escape.radius, escape.still) {
-        (DEFAULT_ESCAPE_RADIUS, DEFAULT_ESCAPE_STILL) => format!("@escape:{}", escape.after),
-        (radius, DEFAULT_ESCAPE_STILL) => format!("@escape:{}:{radius}", escape.after),
-        (radius, still) => format!("@escape:{}:{radius}:{still}", escape.after),
+    let EscapeSettings {
+        after,
+        radius,
+        still,
+        period,
+    } = escape;
+    match (radius, still, period) {
+        (DEFAULT_ESCAPE_RADIUS, DEFAULT_ESCAPE_STILL, DEFAULT_ESCAPE_PERIOD) => format!("@escape:{after}"),
+        (radius, DEFAULT_ESCAPE_STILL, DEFAULT_ESCAPE_PERIOD) => format!("@escape:{after}:{radius}"),
+        (radius, still, DEFAULT_ESCAPE_PERIOD) => format!("@escape:{after}:{radius}:{still}"),
+        (radius, still, period) => format!("@escape:{after}:{radius}:{still}:{period}"),
     }
 }
 

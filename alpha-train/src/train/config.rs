@@ -29,7 +29,7 @@
 //! patience = 1
 //! fallback = "distance"
 //! confidence = 0.9
-//! escape = { after = 128, radius = 24, still = 32 }   # still: 0 when left out
+//! escape = { after = 128, radius = 24, still = 32, period = 32 }   # still, period: 0 when left out
 //!
 //! [network]                # optional: NetConfig's fields, each defaulting to NetConfig::default()
 //! max_agents = 8           # K: the network sees its own intent record and the 7 nearest others
