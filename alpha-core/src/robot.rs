@@ -13,8 +13,8 @@
 //!    a robot out of patience ([`RobotConfig::patience`]), or whose policy is less sure of its
 //!    choice than [`RobotConfig::confidence`], ranks them by distance instead, and
 //!    [`RobotConfig::fallback`] may rank the ones after the policy's choice by distance too.
-//!    A robot standing still off its goal may draw from a flattened policy
-//!    ([`RobotConfig::unstick`]), the way out of a jam where no shield moves it.
+//!    A robot standing still off its goal, or no longer coming closer to it, may draw from a
+//!    flattened policy ([`RobotConfig::unstick`]), the way out of a jam where no shield moves it.
 //! 3. The collision checker ([`veto`]) then turns a move into a wait when its target cell is
 //!    occupied (by a sensed agent, or the `cell` of a received record), or when a robot with a
 //!    lower id (or one it senses but has no record of) stands next to the target: of the robots
@@ -53,7 +53,7 @@ use crate::network::{LstmState, NetOutput, Network, Workspace};
 use crate::observation::intent::{Intent, intent};
 use crate::observation::{AgentState, NetworkInput, ObservationScratch, observe};
 use crate::shield::{Preferences, distance_ranked, ranked_actions};
-use crate::world::distance_field::distance_field;
+use crate::world::distance_field::{UNREACHABLE, distance_field};
 use crate::world::grid::{Action, Cell, Grid};
 use crate::world::random::splitmix64;
 use crate::world::valid_actions::ValidActions;
@@ -113,14 +113,15 @@ pub struct RobotConfig {
     /// has no good reason to leave the shortest path; there the heuristic decides. In [0, 1];
     /// 0: the policy always leads.
     pub confidence: f32,
-    /// Draws from a flattened policy for a robot that stands still off its goal
-    /// ([`Unstick`]); [`Unstick::OFF`] never does.
+    /// Draws from a flattened policy for a robot that stands still off its goal, or no longer
+    /// comes closer to it ([`Unstick`]); [`Unstick::OFF`] never does.
     pub unstick: Unstick,
 }
 
 /// A jammed robot's way out when nothing else moves it (the paper's protocol, no shield): after
 /// standing still off its goal for `after` steps in a row, the robot draws its action from the
-/// softmax of the valid actions' logits divided by `temperature`, greedy or not, until it moves.
+/// softmax of the valid actions' logits divided by `temperature`, greedy or not, until it moves;
+/// and after `stalled` steps off its goal without coming closer to it, until it does.
 /// An imitation policy is sure of the move that keeps it blocked (the expert's move, which the
 /// expert's plan made free), so it keeps proposing that move, and sampling at temperature 1
 /// rarely tries another; flattened draws try the others and dissolve the jam. The draws use the
@@ -133,6 +134,12 @@ pub struct Unstick {
     /// The draws' temperature: finite and positive ([`RobotConfig::check`]); above 1 flattens
     /// the policy's distribution.
     pub temperature: f32,
+    /// Steps off the goal without coming closer to it than the robot has been since it last
+    /// stood on it (or since its first step) before it draws too, until it does: the way out
+    /// of a livelock, two robots stepping round each other in a doorway that never stand still
+    /// long enough for `after`. 0: never. A settings file without the field means 0.
+    #[serde(default)]
+    pub stalled: u16,
 }
 
 impl Unstick {
@@ -140,7 +147,13 @@ impl Unstick {
     pub const OFF: Unstick = Unstick {
         after: 0,
         temperature: 1.0,
+        stalled: 0,
     };
+
+    /// Whether the robot ever draws.
+    pub fn is_on(&self) -> bool {
+        self.after > 0 || self.stalled > 0
+    }
 }
 
 impl Default for Unstick {
@@ -191,7 +204,7 @@ impl RobotConfig {
         if !(0.0..=1.0).contains(&self.confidence) {
             return Err(Error::InvalidConfig("the confidence must lie in [0, 1]"));
         }
-        if self.unstick.after > 0 && !usable(self.unstick.temperature) {
+        if self.unstick.is_on() && !usable(self.unstick.temperature) {
             return Err(Error::InvalidConfig(
                 "the unstick temperature must be finite and positive",
             ));
@@ -250,7 +263,8 @@ pub struct Decision {
     /// robot ranked its actions by distance this step.
     pub deferred: bool,
     /// Whether the policy's choice was drawn at the [`RobotConfig::unstick`] temperature, the
-    /// robot having stood still long enough, instead of chosen as its [`ActionChoice`] says.
+    /// robot having stood still or gone without progress long enough, instead of chosen as its
+    /// [`ActionChoice`] says.
     pub drawn: bool,
     /// Whether the collision checker turned `proposed` into a wait.
     pub vetoed: bool,
@@ -325,6 +339,11 @@ pub struct Robot<'a, const W: usize> {
     still: u16,
     /// Out of patience: ranking by distance until the goal.
     impatient: bool,
+    /// The smallest goal distance since the robot last stood on its goal (or since its first
+    /// step); 0 on the goal.
+    closest: u16,
+    /// Consecutive steps off the goal without a new `closest`, this one included.
+    stalled: u16,
     rng: u64,
 }
 
@@ -379,6 +398,8 @@ impl<'a, const W: usize> Robot<'a, W> {
             last_action: Action::Wait,
             still: 0,
             impatient: false,
+            closest: UNREACHABLE,
+            stalled: 0,
             rng: initial_rng(&config),
         })
     }
@@ -415,6 +436,8 @@ impl<'a, const W: usize> Robot<'a, W> {
         self.last_action = Action::Wait;
         self.still = 0;
         self.impatient = false;
+        self.closest = UNREACHABLE;
+        self.stalled = 0;
     }
 
     /// One decision at `position`. `sensed`: the (cell, goal) of the other agents the robot
@@ -471,6 +494,7 @@ impl<'a, const W: usize> Robot<'a, W> {
         } else {
             0
         };
+        self.track_progress(position);
         self.impatient = position != self.goal
             && (self.impatient || (self.config.patience > 0 && self.still >= self.config.patience));
         let impatient = self.impatient;
@@ -596,11 +620,31 @@ impl<'a, const W: usize> Robot<'a, W> {
         self.last_action = action;
     }
 
-    /// Whether the robot has stood still off its goal long enough to draw at the unstick
-    /// temperature ([`RobotConfig::unstick`]).
+    /// Moves the robot's progress on to `position`: a new smallest goal distance, or one more
+    /// step without one (see [`Unstick::stalled`]).
+    fn track_progress(&mut self, position: Cell) {
+        let distance = self
+            .grid
+            .index(position)
+            .ok()
+            .and_then(|i| self.goal_field.get(i).copied())
+            .unwrap_or(UNREACHABLE);
+        if position == self.goal {
+            self.closest = 0;
+            self.stalled = 0;
+        } else if distance < self.closest {
+            self.closest = distance;
+            self.stalled = 0;
+        } else {
+            self.stalled = self.stalled.saturating_add(1);
+        }
+    }
+
+    /// Whether the robot has stood still off its goal, or gone without coming closer to it,
+    /// long enough to draw at the unstick temperature ([`RobotConfig::unstick`]).
     fn unstuck(&self) -> bool {
-        let after = self.config.unstick.after;
-        after > 0 && self.still >= after
+        let Unstick { after, stalled, .. } = self.config.unstick;
+        (after > 0 && self.still >= after) || (stalled > 0 && self.stalled >= stalled)
     }
 
     /// A uniform draw in [0, 1) from the robot's SplitMix64 generator (24 random bits).

@@ -18,11 +18,11 @@ use crate::observation::intent::Intent;
 use crate::robot::{ActionChoice, Fallback, RobotConfig, Unstick};
 use crate::world::grid::{Cell, Grid};
 
-/// The first field of every stream: "ARS3" as a little-endian `u32`, so that a wrong file is
+/// The first field of every stream: "ARS4" as a little-endian `u32`, so that a wrong file is
 /// refused before anything else is read. Version 2 added the robot's patience, fallback and
-/// confidence to the header, version 3 its unstick draws; an older stream ("ARS1", "ARS2") is
-/// refused by its magic.
-pub const STREAM_MAGIC: u32 = u32::from_le_bytes(*b"ARS3");
+/// confidence to the header, version 3 its unstick draws, version 4 their trigger without
+/// progress ([`Unstick::stalled`]); an older stream ("ARS1" to "ARS3") is refused by its magic.
+pub const STREAM_MAGIC: u32 = u32::from_le_bytes(*b"ARS4");
 
 /// Most agents one robot senses: the others inside its `FOV_SIZE × FOV_SIZE` field of view.
 pub const MAX_SENSED: usize = FOV_SIZE * FOV_SIZE - 1;

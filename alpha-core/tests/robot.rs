@@ -711,6 +711,7 @@ fn a_greedy_robot_standing_still_draws_at_the_unstick_temperature_from_the_kth_s
     let unstick = Unstick {
         after: 3,
         temperature: 50.0,
+        stalled: 0,
     };
     let (here, goal) = (Cell::new(5, 2), Cell::new(10, 10));
     let proposals = proposals_standing_still(here, goal, unstick, 60);
@@ -738,6 +739,7 @@ fn a_robot_resting_on_its_goal_never_draws() {
     let unstick = Unstick {
         after: 1,
         temperature: 50.0,
+        stalled: 1,
     };
     let goal = Cell::new(5, 2);
     let proposals = proposals_standing_still(goal, goal, unstick, 40);
@@ -748,20 +750,106 @@ fn a_robot_resting_on_its_goal_never_draws() {
 fn an_unstick_temperature_that_is_not_positive_and_finite_is_refused() {
     for temperature in [0.0, -1.0, f32::NAN, f32::INFINITY] {
         let config = RobotConfig {
-            unstick: Unstick { after: 2, temperature },
+            unstick: Unstick {
+                after: 2,
+                temperature,
+                stalled: 0,
+            },
             ..RobotConfig::default()
         };
         assert!(
             matches!(config.check(), Err(Error::InvalidConfig(_))),
             "temperature {temperature}"
         );
+        let stalled_only = RobotConfig {
+            unstick: Unstick {
+                after: 0,
+                temperature,
+                stalled: 8,
+            },
+            ..RobotConfig::default()
+        };
+        assert!(
+            matches!(stalled_only.check(), Err(Error::InvalidConfig(_))),
+            "temperature {temperature}, drawing after 8 steps without progress"
+        );
     }
     let off = RobotConfig {
         unstick: Unstick {
             after: 0,
             temperature: f32::NAN,
+            stalled: 0,
         },
         ..RobotConfig::default()
     };
     assert!(off.check().is_ok(), "a temperature that is never used is not checked");
+}
+
+/// The decisions of a robot bound for `goal` that is told it stands on `cells`, one a step,
+/// with a random network and no other robot, and each one's greedy choice.
+fn decisions_along(cells: &[Cell], goal: Cell, unstick: Unstick) -> Vec<(bool, Action, Action)> {
+    let m = map();
+    let bytes = random_blob(&NetConfig::default(), 9, Precision::F32);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let config = RobotConfig {
+        precision: Precision::F32,
+        collision_checker: false,
+        unstick,
+        ..RobotConfig::default()
+    };
+    let mut owned = Buffers::new(m.grid.cell_count());
+    let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, config, owned.get()).unwrap();
+    cells
+        .iter()
+        .map(|cell| {
+            let d = robot.step(*cell, &[], &[]).unwrap();
+            (d.drawn, d.proposed, greedy_choice(&d))
+        })
+        .collect()
+}
+
+#[test]
+fn a_robot_going_back_and_forth_without_progress_draws_from_the_mth_step() {
+    // Two cells side by side, far from the goal, one a step: the robot never stands still, so
+    // the stand-still count never draws; it comes no closer after its first two steps, so from
+    // step 2 its count without progress is at least step − 1, and at M = 4 it draws from step 5
+    // on at the latest, and never before step 4.
+    let goal = Cell::new(10, 10);
+    let cells: Vec<Cell> = (0..40).map(|i| Cell::new(1, 1 + (i % 2))).collect();
+    let unstick = Unstick {
+        after: 1,
+        temperature: 50.0,
+        stalled: 4,
+    };
+    let decisions = decisions_along(&cells, goal, unstick);
+    assert!(
+        decisions[..4].iter().all(|(drawn, p, g)| !drawn && p == g),
+        "{decisions:?}"
+    );
+    assert!(decisions[5..].iter().all(|(drawn, ..)| *drawn), "{decisions:?}");
+    let off_greedy = decisions[5..].iter().filter(|(_, p, g)| p != g).count();
+    assert!(off_greedy > 10, "{off_greedy} of 35 draws off the greedy choice");
+
+    let standing_only = Unstick { stalled: 0, ..unstick };
+    let never = decisions_along(&cells, goal, standing_only);
+    assert!(
+        never.iter().all(|(drawn, p, g)| !drawn && p == g),
+        "it never stood still"
+    );
+}
+
+#[test]
+fn a_robot_that_keeps_coming_closer_or_rests_on_its_goal_never_draws_without_progress() {
+    // Along row 1 toward its goal, then resting on it: every step off the goal is a new
+    // smallest distance, and on the goal nothing draws.
+    let goal = Cell::new(1, 10);
+    let cells: Vec<Cell> = (1..=10).map(|c| Cell::new(1, c)).chain([goal; 20]).collect();
+    let unstick = Unstick {
+        after: 1,
+        temperature: 50.0,
+        stalled: 1,
+    };
+    let decisions = decisions_along(&cells, goal, unstick);
+    assert!(decisions.iter().all(|(drawn, ..)| !drawn), "{decisions:?}");
 }

@@ -694,14 +694,24 @@ fn an_unstick_parses_prints_back_and_is_checked() {
         model.unstick,
         Unstick {
             after: 1,
-            temperature: 3.0
+            temperature: 3.0,
+            stalled: 0,
         }
     );
     assert_eq!(spec.to_string(), "model:a.blob@int8@sampled:1@none@unstick:1:3");
     assert_eq!(PolicySpec::parse(&spec.to_string()).unwrap(), spec);
+    let stalled = PolicySpec::parse("model:a.blob@unstick:1:3:32@sampled:1@none").unwrap();
+    let PolicySpec::Model(model) = &stalled else {
+        panic!("not a model policy: {stalled:?}")
+    };
+    assert_eq!(model.unstick.stalled, 32);
+    assert_eq!(stalled.to_string(), "model:a.blob@int8@sampled:1@none@unstick:1:3:32");
+    assert_eq!(PolicySpec::parse(&stalled.to_string()).unwrap(), stalled);
     let plain = PolicySpec::parse("model:a.blob@none").unwrap();
     assert_eq!(plain.to_string(), "model:a.blob@int8@greedy@none", "off is the default");
-    for bad in ["0:3", "1:0", "1:-2", "1:inf", "1", "x:3", "1:3:4", ""] {
+    for bad in [
+        "0:3", "1:0", "1:-2", "1:inf", "1", "x:3", "1:3:x", "1:3:-1", "1:3:4:5", "",
+    ] {
         let policy = format!("model:a.blob@unstick:{bad}");
         let e = PolicySpec::parse(&policy).unwrap_err();
         assert!(e.contains(&policy) && e.contains("temperature"), "{bad}: {e}");

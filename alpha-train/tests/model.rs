@@ -516,6 +516,13 @@ fn sim_runs_the_model_policy_at_both_precisions_without_collisions() {
         "{text}"
     );
     let mut args = base.to_vec();
+    args.extend(["--shield", "none", "--unstick", "1:3:32"]);
+    let text = succeeds(&args);
+    assert!(
+        text.contains("drawing at temperature 3 after 1 steps standing still or 32 without progress"),
+        "{text}"
+    );
+    let mut args = base.to_vec();
     args.extend(["--unstick", "1:0"]);
     assert!(fails(&args).contains("--unstick"));
     let stderr = fails(&["sim", "--map", map, "--scen", scen, "--agents", "8", "--unstick", "1:3"]);
@@ -841,6 +848,7 @@ fn the_policy_counts_the_unstick_draws() {
             unstick: Unstick {
                 after,
                 temperature: 3.0,
+                stalled: 0,
             },
             ..ModelSettings::default()
         };

@@ -60,6 +60,7 @@ fn a_recording_replays_to_the_simulated_decisions() {
         unstick: Unstick {
             after: 1,
             temperature: 20.0,
+            stalled: 0,
         },
         ..ModelSettings::default()
     };
@@ -75,6 +76,21 @@ fn a_recording_replays_to_the_simulated_decisions() {
     )
     .expect("a recording");
     assert_ne!(recording.decisions, plain.decisions, "the draws changed nothing");
+    let replayed = replay(&recording.stream, &network, Precision::Int8).expect("a replay");
+    assert_eq!(replayed, recording.decisions);
+    // And the draws after steps without progress: never standing still long enough for the
+    // first trigger, the robot draws by the second alone, and the replay draws the same.
+    let stalled = ModelSettings {
+        unstick: Unstick {
+            after: 1000,
+            stalled: 2,
+            ..jammed.unstick
+        },
+        ..jammed
+    };
+    let recording = record(&grid, map.graph.nodes(), &network, &instance, stalled, 5, 30).expect("a recording");
+    let drawn = recording.decisions.iter().filter(|d| d.drawn).count();
+    assert!(drawn > 0, "no draw without progress");
     let replayed = replay(&recording.stream, &network, Precision::Int8).expect("a replay");
     assert_eq!(replayed, recording.decisions);
     let pibt = ModelSettings {

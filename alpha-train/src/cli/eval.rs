@@ -122,9 +122,10 @@ struct RunArgs {
     /// policy's choice ranked by distance, as plain PIBT, instead of by probability; default
     /// @fallback:policy), @confidence:P (a robot whose policy gives its choice a probability
     /// below P ranks its actions by distance that step; default 0, the policy always leads),
-    /// @unstick:K:T (a robot that stood still off its goal for K steps in a row draws its
-    /// action at temperature T until it moves, greedy or not: the way out of a jam under @none;
-    /// default never), @escape:N[:R[:S[:P]]] (under @pibt, escapes as for pibt) and
+    /// @unstick:K:T or @unstick:K:T:M (a robot that stood still off its goal for K steps in a
+    /// row draws its action at temperature T until it moves, greedy or not: the way out of a jam
+    /// under @none; with M, also one that went M steps off its goal without coming closer, until
+    /// it does; default never), @escape:N[:R[:S[:P]]] (under @pibt, escapes as for pibt) and
     /// @horizon:N (the intent horizon the model was trained with, the `horizon` of its
     /// training configuration; default 10), e.g. model:alpha.blob@f32@pibt@patience:3.
     #[arg(long, required = true, value_parser = PolicySpec::parse)]

@@ -45,10 +45,10 @@ pub struct Args {
     /// header. Default 0: the policy always leads.
     #[arg(long, value_parser = parse_probability)]
     confidence: Option<f32>,
-    /// K:T: a robot that stood still off its goal for K steps in a row draws its action at
-    /// temperature T until it moves (as `alpha sim --unstick`); recorded in the stream's
-    /// header. Default: never.
-    #[arg(long, value_parser = parse_unstick, value_name = "K:T")]
+    /// K:T or K:T:M: a robot that stood still off its goal for K steps in a row, or went M
+    /// steps without coming closer to it, draws its action at temperature T until it moves or
+    /// comes closer (as `alpha sim --unstick`); recorded in the stream's header. Default: never.
+    #[arg(long, value_parser = parse_unstick, value_name = "K:T[:M]")]
     unstick: Option<Unstick>,
     /// The stream file to write.
     #[arg(short, long)]

@@ -121,11 +121,13 @@ pub struct Args {
     /// the policy is unsure. Default 0: the policy always leads.
     #[arg(long, value_parser = parse_probability)]
     confidence: Option<f32>,
-    /// With `model:`: K:T, a robot that stood still off its goal for K steps in a row draws its
-    /// action from the policy's softmax at temperature T (greedy or not) until it moves: the way
-    /// out of a jam under --shield none, where a policy sure of its blocked move keeps trying it.
-    /// E.g. 1:3. Default: never.
-    #[arg(long, value_parser = parse_unstick, value_name = "K:T")]
+    /// With `model:`: K:T or K:T:M, a robot that stood still off its goal for K steps in a row
+    /// draws its action from the policy's softmax at temperature T (greedy or not) until it
+    /// moves: the way out of a jam under --shield none, where a policy sure of its blocked move
+    /// keeps trying it; with M, one that has gone M steps off its goal without coming closer to
+    /// it draws too, until it does (two robots stepping round each other in a doorway). E.g. 1:3
+    /// or 1:3:32. Default: never.
+    #[arg(long, value_parser = parse_unstick, value_name = "K:T[:M]")]
     unstick: Option<Unstick>,
     /// With --policy pibt, or model:FILE under --shield pibt: an agent that has not come closer
     /// to its goal for this many steps is stuck, and gets an escape plan for itself and the
@@ -269,9 +271,18 @@ impl SimModel {
         };
         let unstick = match self.settings.unstick {
             Unstick { after: 0, .. } => String::new(),
-            Unstick { after, temperature } => {
-                format!(", drawing at temperature {temperature} after {after} steps standing still")
-            }
+            Unstick {
+                after,
+                temperature,
+                stalled: 0,
+            } => format!(", drawing at temperature {temperature} after {after} steps standing still"),
+            Unstick {
+                after,
+                temperature,
+                stalled,
+            } => format!(
+                ", drawing at temperature {temperature} after {after} steps standing still or {stalled} without progress"
+            ),
         };
         let escape = self.settings.escape.map_or_else(String::new, describe_escape);
         format!(

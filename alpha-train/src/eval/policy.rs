@@ -105,7 +105,7 @@ pub enum PolicySpec {
 pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt[@escape:N[:R[:S[:P]]]], expert:lacam, \
      expert:lacam-star, expert:lacam-lns, expert:odrm or \
      model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N][@fallback:distance]\
-     [@confidence:P][@unstick:K:T][@escape:N[:R[:S[:P]]]][@horizon:N]";
+     [@confidence:P][@unstick:K:T[:M]][@escape:N[:R[:S[:P]]]][@horizon:N]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
@@ -117,9 +117,10 @@ impl PolicySpec {
     /// never), `@fallback:distance` (the actions after the policy's choice ranked by distance,
     /// as plain PIBT ranks them, instead of by probability: `@fallback:policy`, the default),
     /// `@confidence:P` (a robot whose policy gives its choice a probability below P ranks its
-    /// actions by distance that step; default 0, the policy always leads), `@unstick:K:T` (a
-    /// robot that stood still off its goal for K steps in a row draws its action at temperature
-    /// T until it moves, greedy or not; default off), `@escape:N`, `@escape:N:R`,
+    /// actions by distance that step; default 0, the policy always leads), `@unstick:K:T` or
+    /// `@unstick:K:T:M` (a robot that stood still off its goal for K steps in a row draws its
+    /// action at temperature T until it moves, greedy or not, and with M one that went M steps
+    /// off its goal without coming closer, until it does; default off), `@escape:N`, `@escape:N:R`,
     /// `@escape:N:R:S` or `@escape:N:R:S:P` (with `@pibt`: a robot that has not come closer to
     /// its goal for N steps, has stood on one cell off its goal for S steps in a row, or whose
     /// cells repeat with a period of at most P steps, gets an escape plan for itself and the
@@ -266,19 +267,38 @@ fn parse_confidence(policy: &str, option: &str) -> Result<f32, String> {
     parse_probability(value).map_err(|e| format!("'{policy}': @confidence:P {e}"))
 }
 
-/// Parses the `unstick:K:T` option of the policy `policy` ([`parse_unstick`]).
+/// Parses the `unstick:K:T[:M]` option of the policy `policy` ([`parse_unstick`]).
 fn parse_unstick_option(policy: &str, option: &str) -> Result<Unstick, String> {
-    parse_unstick(option.trim_start_matches("unstick:")).map_err(|e| format!("'{policy}': @unstick:K:T {e}"))
+    parse_unstick(option.trim_start_matches("unstick:")).map_err(|e| format!("'{policy}': @unstick:K:T[:M] {e}"))
 }
 
-/// Parses `K:T`, the unstick draws of `@unstick:K:T` here and `alpha sim --unstick`: K steps
-/// standing still, from 1, and a finite positive temperature T.
+/// Parses `K:T` or `K:T:M`, the unstick draws of `@unstick:K:T[:M]` here and `alpha sim
+/// --unstick`: K steps standing still, from 1, a finite positive temperature T, and M steps
+/// without coming closer to the goal (0, the default: never; [`Unstick::stalled`]).
 pub fn parse_unstick(s: &str) -> Result<Unstick, String> {
-    let help = || format!("needs K steps from 1 and a positive temperature T, e.g. 1:3, not '{s}'");
-    let (after, temperature) = s.split_once(':').ok_or_else(help)?;
+    let help = || {
+        format!(
+            "needs K steps from 1, a positive temperature T and optionally M steps without progress, e.g. 1:3 or 1:3:32, not '{s}'"
+        )
+    };
+    let mut parts = s.split(':');
+    let (Some(after), Some(temperature)) = (parts.next(), parts.next()) else {
+        return Err(help());
+    };
     let after = after.parse().ok().filter(|k: &u16| *k > 0).ok_or_else(help)?;
     let temperature = parse_temperature(temperature).map_err(|e| format!("{}: {e}", help()))?;
-    Ok(Unstick { after, temperature })
+    let stalled = match parts.next() {
+        None => 0,
+        Some(m) => m.parse().map_err(|_| help())?,
+    };
+    if parts.next().is_some() {
+        return Err(help());
+    }
+    Ok(Unstick {
+        after,
+        temperature,
+        stalled,
+    })
 }
 
 /// Parses a probability in [0, 1]: `@confidence:P` here and `alpha sim --confidence`.
@@ -405,6 +425,9 @@ impl fmt::Display for PolicySpec {
                 }
                 if m.unstick.after > 0 {
                     write!(f, "@unstick:{}:{}", m.unstick.after, m.unstick.temperature)?;
+                    if m.unstick.stalled > 0 {
+                        write!(f, ":{}", m.unstick.stalled)?;
+                    }
                 }
                 if let Some(escape) = m.escape {
                     f.write_str(&escape_suffix(escape))?;
