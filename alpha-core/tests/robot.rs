@@ -682,24 +682,13 @@ fn greedy_choice(d: &alpha_core::robot::Decision) -> Action {
 /// each with the greedy choice, checking that a decision is flagged drawn exactly from step
 /// `unstick.after` on, off the goal.
 fn proposals_standing_still(here: Cell, goal: Cell, unstick: Unstick, steps: usize) -> Vec<(Action, Action)> {
-    let m = map();
-    let bytes = random_blob(&NetConfig::default(), 9, Precision::F32);
-    let blob = Blob::read(&bytes).unwrap();
-    let net = Network::new(&blob).unwrap();
-    let config = RobotConfig {
-        precision: Precision::F32,
-        collision_checker: false,
-        unstick,
-        ..RobotConfig::default()
-    };
-    let mut owned = Buffers::new(m.grid.cell_count());
-    let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, config, owned.get()).unwrap();
-    (0..steps)
-        .map(|step| {
-            let d = robot.step(here, &[], &[]).unwrap();
+    decisions_along(&vec![here; steps], goal, unstick)
+        .into_iter()
+        .enumerate()
+        .map(|(step, (drawn, proposed, greedy))| {
             let drawing = unstick.after > 0 && step >= usize::from(unstick.after) && here != goal;
-            assert_eq!(d.drawn, drawing, "step {step}");
-            (d.proposed, greedy_choice(&d))
+            assert_eq!(drawn, drawing, "step {step}");
+            (proposed, greedy)
         })
         .collect()
 }
