@@ -27,14 +27,14 @@
 //! # Memory (a 64 × 64 map, 50 nodes, 128 agents)
 //! | what | bytes | where |
 //! |---|---|---|
-//! | `Robot<'_, 64>` itself: [`Workspace`] (43.3 KiB), LSTM state, references, memory of the last step | 45 488 on x86-64 (`size_of`, see `tests/robot.rs`) | the robot |
+//! | `Robot<'_, 64>` itself: [`Workspace`] (43.3 KiB), LSTM state, references, memory of the last step and of its progress | 45 512 on x86-64 (`size_of`, see `tests/robot.rs`) | the robot |
 //! | [`RobotBuffers`]: goal field, BFS field and queue, 2 bytes a cell each | 6 × 4 096 = 24 576 | the caller |
 //! | the map: [`FirmwareGrid`](crate::FirmwareGrid) and [`MapGraph`](crate::MapGraph) nodes | 516 + 4 104 | the caller, shared by every robot of the process |
 //! | the network | the blob's bytes | flash |
 //!
 //! | [`FullLayerScratch`], only for a network with more than one encoder layer | 52 480 | the caller |
 //!
-//! For the default network that is 74 688 bytes (72.9 KiB); `tests/robot.rs` adds these up and
+//! For the default network that is 74 712 bytes (73.0 KiB); `tests/robot.rs` adds these up and
 //! checks the 128 KiB budget. A step also puts the
 //! [`Observation`](crate::observation::Observation) and the [`NetworkInput`] on the stack
 //! (6.3 + 6.8 KiB), and the choice of the nearest intent records 1.1 KiB while it builds the
