@@ -257,10 +257,9 @@ struct Escapes {
     /// Steps the agent has stood off its goal on one cell in a row (see [`EscapeSettings::still`]).
     standing: Vec<u16>,
     /// The agent's last cells, oldest first, at most 2 × [`EscapeSettings::period`]; emptied
-    /// while it is a member of a plan.
+    /// while it is a member of a plan. It repeats itself in a livelock
+    /// ([`EscapeSettings::period`]).
     trail: Vec<VecDeque<Cell>>,
-    /// Whether the agent's trail repeats itself off its goal (see [`EscapeSettings::period`]).
-    looping: Vec<bool>,
     /// Steps before a stuck agent without a plan is searched for again.
     cooldown: Vec<u16>,
     /// Searches in a row that found no plan for the agent since it last came closer: each one
@@ -298,7 +297,6 @@ impl Escapes {
             settled: vec![0; n],
             standing: vec![0; n],
             trail: vec![VecDeque::with_capacity(2 * usize::from(settings.period)); n],
-            looping: vec![false; n],
             cooldown: vec![0; n],
             failures: vec![0; n],
             busy: vec![false; n],
@@ -318,7 +316,6 @@ impl Escapes {
         self.settled.fill(0);
         self.standing.fill(0);
         self.trail.iter_mut().for_each(VecDeque::clear);
-        self.looping.fill(false);
         self.cooldown.fill(0);
         self.failures.fill(0);
         self.busy.fill(false);
@@ -349,10 +346,10 @@ impl Escapes {
             .filter(|&i| {
                 !self.busy[i]
                     && self.cooldown[i] == 0
+                    && positions[i] != goals[i]
                     && (self.stalled[i] >= self.settings.after
                         || (self.settings.still > 0 && self.standing[i] >= self.settings.still)
-                        || self.looping[i])
-                    && positions[i] != goals[i]
+                        || repeats(&self.trail[i], usize::from(self.settings.period)))
             })
             .collect();
         stuck.sort_by_key(|&i| (std::cmp::Reverse(self.stalled[i]), i));
@@ -543,7 +540,6 @@ impl Escapes {
                 }
                 trail.push_back(*cell);
             }
-            self.looping[agent] = distance > 0 && repeats(trail, period);
         }
         let (busy, stalled, failures, stats) = (&mut self.busy, &mut self.stalled, &mut self.failures, &mut self.stats);
         self.active.retain_mut(|active| {

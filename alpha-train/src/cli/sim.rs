@@ -274,15 +274,14 @@ impl SimModel {
             Unstick {
                 after,
                 temperature,
-                stalled: 0,
-            } => format!(", drawing at temperature {temperature} after {after} steps standing still"),
-            Unstick {
-                after,
-                temperature,
                 stalled,
-            } => format!(
-                ", drawing at temperature {temperature} after {after} steps standing still or {stalled} without progress"
-            ),
+            } => {
+                let stalled = match stalled {
+                    0 => String::new(),
+                    m => format!(" or {m} without progress"),
+                };
+                format!(", drawing at temperature {temperature} after {after} steps standing still{stalled}")
+            }
         };
         let escape = self.settings.escape.map_or_else(String::new, describe_escape);
         format!(
