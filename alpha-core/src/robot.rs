@@ -40,6 +40,10 @@
 //! (6.3 + 6.8 KiB), and the choice of the nearest intent records 1.1 KiB while it builds the
 //! input.
 
+mod jam_clock;
+
+pub use jam_clock::JamClock;
+
 use serde::{Deserialize, Serialize};
 
 use crate::capacity::DEFAULT_INTENT_HORIZON;
@@ -335,15 +339,10 @@ pub struct Robot<'a, const W: usize> {
     workspace: Workspace,
     last_position: Option<Cell>,
     last_action: Action,
-    /// Consecutive steps the robot stood on one cell off its goal, this one included.
-    still: u16,
+    /// Steps standing still and without progress off the goal (patience, unstick draws).
+    jam: JamClock,
     /// Out of patience: ranking by distance until the goal.
     impatient: bool,
-    /// The smallest goal distance since the robot last stood on its goal (or since its first
-    /// step); 0 on the goal.
-    closest: u16,
-    /// Consecutive steps off the goal without a new `closest`, this one included.
-    stalled: u16,
     rng: u64,
 }
 
@@ -396,10 +395,8 @@ impl<'a, const W: usize> Robot<'a, W> {
             workspace: Workspace::default(),
             last_position: None,
             last_action: Action::Wait,
-            still: 0,
+            jam: JamClock::NEW,
             impatient: false,
-            closest: UNREACHABLE,
-            stalled: 0,
             rng: initial_rng(&config),
         })
     }
@@ -434,10 +431,8 @@ impl<'a, const W: usize> Robot<'a, W> {
         self.lstm = LstmState::default();
         self.last_position = None;
         self.last_action = Action::Wait;
-        self.still = 0;
+        self.jam = JamClock::NEW;
         self.impatient = false;
-        self.closest = UNREACHABLE;
-        self.stalled = 0;
     }
 
     /// One decision at `position`. `sensed`: the (cell, goal) of the other agents the robot
@@ -489,16 +484,18 @@ impl<'a, const W: usize> Robot<'a, W> {
         )?;
         let input = observation.normalise(self.network.feature_scales(), self.network.intent_records());
         let output = self.decide(&input)?;
-        self.still = if self.last_position == Some(position) && position != self.goal {
-            self.still.saturating_add(1)
-        } else {
-            0
-        };
-        self.track_progress(position);
+        let distance = self
+            .grid
+            .index(position)
+            .ok()
+            .and_then(|i| self.goal_field.get(i).copied())
+            .unwrap_or(UNREACHABLE);
+        self.jam
+            .tick(position == self.goal, self.last_position == Some(position), distance);
         self.impatient = position != self.goal
-            && (self.impatient || (self.config.patience > 0 && self.still >= self.config.patience));
+            && (self.impatient || (self.config.patience > 0 && self.jam.still() >= self.config.patience));
         let impatient = self.impatient;
-        let drawn = !impatient && self.unstuck();
+        let drawn = !impatient && self.jam.draws(&self.config.unstick);
         let first = (!impatient).then(|| self.choose(&output.logits, &input.valid, drawn));
         let deferred = first.is_some_and(|a| probability(a, &output.logits, &input.valid) < self.config.confidence);
         let preferences = match first {
@@ -618,33 +615,6 @@ impl<'a, const W: usize> Robot<'a, W> {
     /// its decision.
     pub fn set_executed(&mut self, action: Action) {
         self.last_action = action;
-    }
-
-    /// Moves the robot's progress on to `position`: a new smallest goal distance, or one more
-    /// step without one (see [`Unstick::stalled`]).
-    fn track_progress(&mut self, position: Cell) {
-        let distance = self
-            .grid
-            .index(position)
-            .ok()
-            .and_then(|i| self.goal_field.get(i).copied())
-            .unwrap_or(UNREACHABLE);
-        if position == self.goal {
-            self.closest = 0;
-            self.stalled = 0;
-        } else if distance < self.closest {
-            self.closest = distance;
-            self.stalled = 0;
-        } else {
-            self.stalled = self.stalled.saturating_add(1);
-        }
-    }
-
-    /// Whether the robot has stood still off its goal, or gone without coming closer to it,
-    /// long enough to draw at the unstick temperature ([`RobotConfig::unstick`]).
-    fn unstuck(&self) -> bool {
-        let Unstick { after, stalled, .. } = self.config.unstick;
-        (after > 0 && self.still >= after) || (stalled > 0 && self.stalled >= stalled)
     }
 
     /// A uniform draw in [0, 1) from the robot's SplitMix64 generator (24 random bits).

@@ -11,6 +11,7 @@
 use std::time::Duration;
 
 use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
+use alpha_core::robot::Unstick;
 use alpha_core::{NetConfig, Thinning};
 use alpha_train::data::{BlockingScope, Expert, GenConfig};
 use alpha_train::generate::MapKind;
@@ -50,6 +51,7 @@ fn main() {
             lambda: 0.95,
             threads,
             shield: Shield::None,
+            unstick: Unstick::OFF,
         };
         collect(&net, &settings).expect("warm-up rollout");
         let (mut steps, mut wall, mut observe, mut forward) = (0, 0.0, 0.0, 0.0);

@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use alpha_core::capacity::DEFAULT_INTENT_HORIZON;
+use alpha_core::robot::Unstick;
 use alpha_core::{Action, NetConfig, Thinning};
 use alpha_train::data::{BlockingScope, Expert, GenConfig};
 use alpha_train::features::TeamObserver;
@@ -16,7 +17,9 @@ use alpha_train::sim::{Rewards, Simulator};
 use alpha_train::train::ppo::gae::{Step, advantages};
 use alpha_train::train::ppo::loss::{LossWeights, PpoTargets, ppo_loss};
 use alpha_train::train::ppo::rollout::{RolloutSettings, collect};
-use alpha_train::train::{AlphaNet, Mode, PpoSpec, TrainConfig, TrainOptions, ValidationSpec, train_ppo};
+use alpha_train::train::{
+    AlphaNet, Batch, LstmBatch, Mode, PpoSpec, TrainConfig, TrainOptions, ValidationSpec, train_ppo,
+};
 use tch::{Device, Tensor, nn};
 
 fn close(a: f64, b: f64, what: &str) {
@@ -69,6 +72,7 @@ fn the_five_losses_match_hand_computed_values() {
     let blocking_logits = Tensor::from_slice(&[0f32, 2.0]);
     let targets = PpoTargets {
         action: Tensor::from_slice(&[1i64, 0]),
+        temperature: Tensor::from_slice(&[1f32, 1.]),
         old_log_prob: Tensor::from_slice(&[-1.2f32, -0.4]),
         old_value: Tensor::from_slice(&[0f32, 0.]),
         advantage: Tensor::from_slice(&[3f32, 1.]),
@@ -171,6 +175,7 @@ fn rollout_rows_are_alpha_core_observations_of_the_replayed_episode() {
         lambda: 0.95,
         threads: 2,
         shield: Shield::None,
+        unstick: Unstick::OFF,
     };
     let rollout = collect(&net, &settings).unwrap();
     assert_eq!(rollout.stats.envs, 3);
@@ -236,6 +241,7 @@ fn under_the_pibt_shield_no_rollout_move_collides() {
         lambda: 0.95,
         threads: 1,
         shield,
+        unstick: Unstick::OFF,
     };
     // Table I: a failed move pays −2; off the blocking labels a shielded agent pays 0 or −0.3.
     let collisions = |shield| {
@@ -254,6 +260,98 @@ fn under_the_pibt_shield_no_rollout_move_collides() {
     );
     assert_eq!(collisions(Shield::Pibt), 0);
     assert!(collect(&net, &settings(Shield::Veto)).is_err());
+}
+
+#[test]
+fn unstick_draws_are_sampled_and_scored_at_their_temperature() {
+    // The shipped imitation model: confident, so a draw at temperature 4 often picks what it
+    // would not, and a ratio taken at the wrong temperature is far from 1.
+    let blob =
+        std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/models/alpha-room-f32.blob")).unwrap();
+    let vs = nn::VarStore::new(Device::Cpu);
+    let net = AlphaNet::from_blob(&vs.root(), &blob).unwrap();
+    let mut mix = tiny_mix(13);
+    mix.agents = vec![8];
+    let unstick = Unstick {
+        after: 1,
+        temperature: 4.0,
+        stalled: 6,
+    };
+    let settings = RolloutSettings {
+        mix,
+        update: 0,
+        envs: 4,
+        step_limit: 24,
+        gamma: 0.95,
+        lambda: 0.95,
+        threads: 1,
+        shield: Shield::None,
+        unstick,
+    };
+    let rollout = collect(&net, &settings).unwrap();
+    let rows = rollout.inputs.len();
+    let drawn = rollout.temperatures.iter().filter(|t| **t == 4.0).count();
+    assert_eq!(drawn, rollout.stats.drawn);
+    assert!(rollout.temperatures.iter().all(|t| *t == 1.0 || *t == 4.0));
+    assert!(drawn > 0 && drawn < rows, "{drawn} of {rows} rows drawn");
+    // No agent has stood still or stalled at its first step (the first 4 × 8 rows).
+    assert!(rollout.temperatures[..32].iter().all(|t| *t == 1.0));
+    let off = collect(
+        &net,
+        &RolloutSettings {
+            unstick: Unstick::OFF,
+            ..settings.clone()
+        },
+    )
+    .unwrap();
+    assert_eq!(off.stats.drawn, 0);
+    assert!(off.temperatures.iter().all(|t| *t == 1.0));
+
+    // Scored by the weights that sampled them, every ratio is 1 when the loss takes each row's
+    // temperature, and the drawn rows' are not when it takes 1.
+    let batch = Batch::new(rollout.inputs.iter(), Device::Cpu).unwrap();
+    let state = LstmBatch {
+        h: rollout.h.shallow_clone(),
+        c: rollout.c.shallow_clone(),
+    };
+    let out = tch::no_grad(|| net.forward(&batch, &state)).unwrap();
+    let zeros = || Tensor::zeros([rows as i64], (tch::Kind::Float, Device::Cpu));
+    let targets = |temperature: Tensor| PpoTargets {
+        action: Tensor::from_slice(&rollout.actions),
+        temperature,
+        old_log_prob: Tensor::from_slice(&rollout.log_probs),
+        old_value: Tensor::from_slice(&rollout.values),
+        advantage: Tensor::from_slice(&rollout.advantages),
+        returns: Tensor::from_slice(&rollout.returns),
+        blocking: zeros(),
+        blocking_mask: zeros(),
+    };
+    let weights = LossWeights {
+        policy: 1.0,
+        value: 0.08,
+        entropy: 0.01,
+        blocking: 0.5,
+        valid: 0.5,
+        anchor: 0.0,
+        clip: 0.2,
+    };
+    let score = |temperature: Tensor| {
+        ppo_loss(
+            &out.logits,
+            &out.value,
+            &out.blocking,
+            &batch.valid,
+            &targets(temperature),
+            None,
+            &weights,
+        )
+        .unwrap()
+    };
+    let right = score(Tensor::from_slice(&rollout.temperatures));
+    assert_eq!(right.clip_fraction, 0.0);
+    assert!(right.approx_kl.abs() < 1e-5, "{}", right.approx_kl);
+    let wrong = score(Tensor::ones([rows as i64], (tch::Kind::Float, Device::Cpu)));
+    assert!(wrong.clip_fraction > 0.0, "{}", wrong.clip_fraction);
 }
 
 /// A PPO configuration on the tiny mix, from fresh weights, without validation.

@@ -50,6 +50,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use alpha_core::capacity::{DEFAULT_INTENT_HORIZON, MAX_INTENT_HORIZON};
+use alpha_core::robot::Unstick;
 use alpha_core::{NetConfig, Thinning};
 use serde::{Deserialize, Serialize};
 
@@ -444,6 +445,12 @@ pub struct PpoSpec {
     /// Minutes between two validations, log lines and checkpoints (a checkpoint also ends the
     /// phase).
     pub validate_every_min: f64,
+    /// The robots' unstick draws inside the rollouts (`alpha eval`'s `@unstick:K:T:M`): an
+    /// agent that stood still off its goal for `after` steps, or went `stalled` steps without
+    /// progress, samples at `temperature`, and the loss's ratio uses the same tempered
+    /// distribution for its row, so PPO optimises the policy the robots run with the draws.
+    /// Off (the default, the paper): every row is sampled at temperature 1.
+    pub unstick: Unstick,
 }
 
 impl Default for PpoSpec {
@@ -481,6 +488,7 @@ impl Default for PpoSpec {
             time_limit_s: 1.0,
             threads: 0,
             validate_every_min: 5.0,
+            unstick: Unstick::OFF,
         }
     }
 }
@@ -539,6 +547,10 @@ impl PpoSpec {
         }
         if self.imitation_probability > 0.0 && self.imitation_instances == 0 {
             return Err("[ppo] imitation_instances must be at least 1 when imitation_probability > 0".to_owned());
+        }
+        let temperature = self.unstick.temperature;
+        if self.unstick.is_on() && !(temperature.is_finite() && temperature > 0.0) {
+            return Err("[ppo] unstick.temperature must be finite and positive".to_owned());
         }
         self.gen_config(self.envs, self.seed)
             .check()

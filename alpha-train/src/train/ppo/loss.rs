@@ -13,7 +13,9 @@
 //!   (0 without anchor logits).
 //!
 //! The log-probabilities are those of the masked softmax over the valid actions
-//! ([`masked_log_softmax`]), the distribution the rollouts sampled from.
+//! ([`masked_log_softmax`]), the distribution the rollouts sampled from; the ratio's are taken at
+//! each row's sampling temperature (1, or the unstick draws' temperature: the softmax of
+//! logits / T), the entropy's and the anchor's at temperature 1.
 
 use tch::{Kind, Tensor};
 
@@ -47,6 +49,8 @@ pub struct LossWeights {
 pub struct PpoTargets {
     /// The action taken, as [`Action::index`](alpha_core::Action::index) (i64).
     pub action: Tensor,
+    /// The temperature it was sampled at (f32, positive).
+    pub temperature: Tensor,
     /// Its log-probability under the rollout's weights.
     pub old_log_prob: Tensor,
     /// The critic's value under the rollout's weights.
@@ -99,7 +103,10 @@ pub fn ppo_loss(
 ) -> Result<PpoLoss, tch::TchError> {
     let eps = weights.clip;
     let log_p = masked_log_softmax(logits, valid);
-    let new_log_prob = log_p.gather(1, &targets.action.unsqueeze(1), false).squeeze_dim(1);
+    let sampled_log_p = masked_log_softmax(&(logits / targets.temperature.unsqueeze(1)), valid);
+    let new_log_prob = sampled_log_p
+        .gather(1, &targets.action.unsqueeze(1), false)
+        .squeeze_dim(1);
     let ratio = (&new_log_prob - &targets.old_log_prob).exp();
     let advantage = &targets.advantage - targets.advantage.mean(Kind::Float);
     let advantage = &advantage / (advantage.square().mean(Kind::Float).sqrt() + NORM_EPS);

@@ -76,6 +76,10 @@ pub struct PpoRow {
     pub rollout_steps_per_s: f64,
     /// Fraction of this rollout's environments solved (paper protocol, sampled actions).
     pub rollout_sr: f64,
+    /// Fraction of this rollout's agent-steps drawn at the unstick temperature (0 without the
+    /// draws; absent from older logs).
+    #[serde(default)]
+    pub drawn_share: f64,
     /// Mean undiscounted return of an agent's episode in this rollout.
     pub mean_return: f64,
     /// Mean clipped policy loss over the update's minibatches.
@@ -365,6 +369,7 @@ impl Phase<'_> {
             agent_steps: self.agent_steps,
             rollout_steps_per_s: nan,
             rollout_sr: nan,
+            drawn_share: nan,
             mean_return: nan,
             policy_loss: nan,
             value_loss: nan,
@@ -408,6 +413,7 @@ impl Phase<'_> {
                 lambda: spec.lambda,
                 threads: self.threads(),
                 shield: spec.shield,
+                unstick: spec.unstick,
             };
             let rollout = collect(&self.net, &settings)?;
             let stats: RolloutStats = rollout.stats.clone();
@@ -417,6 +423,7 @@ impl Phase<'_> {
             row.agent_steps = self.agent_steps;
             row.rollout_steps_per_s = stats.agent_steps as f64 / stats.wall.as_secs_f64().max(1e-9);
             row.rollout_sr = stats.solved as f64 / stats.envs.max(1) as f64;
+            row.drawn_share = stats.drawn as f64 / stats.agent_steps.max(1) as f64;
             row.mean_return = stats.mean_return;
             row.policy_loss = sums.policy / n;
             row.value_loss = sums.value / n;
@@ -470,6 +477,7 @@ impl Phase<'_> {
                 let pick = |v: &[f32]| Tensor::from_slice(&chunk.iter().map(|&r| v[r]).collect::<Vec<f32>>());
                 let targets = PpoTargets {
                     action: Tensor::from_slice(&chunk.iter().map(|&r| rollout.actions[r]).collect::<Vec<i64>>()),
+                    temperature: pick(&rollout.temperatures),
                     old_log_prob: pick(&rollout.log_probs),
                     old_value: pick(&rollout.values),
                     advantage: pick(&rollout.advantages),

@@ -11,7 +11,9 @@
 //!    values and the new LSTM states (each agent's state starts at zero with its episode);
 //! 3. each agent samples its action from the masked softmax over its valid actions
 //!    ([`masked_log_softmax`]), with the environment's own seeded generator, so the rollout does
-//!    not depend on the threads;
+//!    not depend on the threads; with [`RolloutSettings::unstick`] on, an agent whose
+//!    [`JamClock`] fires (the robot's own counts) samples at the unstick temperature instead, and
+//!    its row keeps that temperature;
 //! 4. under [`Shield::None`] (the paper's protocol) the simulator executes the sampled actions
 //!    through its resolver (colliding agents stay); under [`Shield::Pibt`] (CS-PIBT, as the
 //!    robots are deployed) each agent's actions ranked by [`ranked_actions`] (the sampled one,
@@ -27,14 +29,15 @@
 //! ([`advantages`]) runs along each agent's trajectory.
 //!
 //! Every agent-step is a row: its network input, the LSTM state it was decided with, the
-//! action, its log-probability and value, the reward, the blocking label, the advantage and the
+//! action, its temperature and its log-probability at that temperature, its value, the reward, the blocking label, the advantage and the
 //! return, in the order (step, environment, agent).
 
 use std::time::{Duration, Instant};
 
 use alpha_core::observation::{FeatureScales, IntentRecords, NetworkInput};
+use alpha_core::robot::{JamClock, Unstick};
 use alpha_core::shield::ranked_actions;
-use alpha_core::{Action, Outcome, ValidActions};
+use alpha_core::{Action, Cell, Outcome, ValidActions};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tch::{Device, Tensor};
@@ -102,6 +105,9 @@ pub struct RolloutSettings {
     /// How the sampled actions become moves: [`Shield::None`] or [`Shield::Pibt`] (a
     /// [`Shield::Veto`] rollout is refused).
     pub shield: Shield,
+    /// The robots' unstick draws ([`PpoSpec::unstick`](crate::train::config::PpoSpec::unstick));
+    /// [`Unstick::OFF`]: every row at temperature 1.
+    pub unstick: Unstick,
 }
 
 /// The totals of a rollout.
@@ -115,6 +121,8 @@ pub struct RolloutStats {
     pub solved: usize,
     /// Agent-steps (rows).
     pub agent_steps: usize,
+    /// Of them, the rows drawn at the unstick temperature.
+    pub drawn: usize,
     /// Sum over agents of their undiscounted episode return, divided by the agents: the mean
     /// return of an agent's episode.
     pub mean_return: f64,
@@ -137,7 +145,9 @@ pub struct Rollout {
     pub c: Tensor,
     /// Sampled actions, as [`Action::index`].
     pub actions: Vec<i64>,
-    /// Their log-probabilities.
+    /// The temperature each was sampled at (1, or the unstick temperature).
+    pub temperatures: Vec<f32>,
+    /// Their log-probabilities at that temperature.
     pub log_probs: Vec<f32>,
     /// The critic's values.
     pub values: Vec<f32>,
@@ -165,6 +175,10 @@ struct Env {
     running: bool,
     /// The PIBT shield (under [`Shield::Pibt`]).
     pibt: Option<PibtShield>,
+    /// Each agent's jam counts, for the unstick draws.
+    clocks: Vec<JamClock>,
+    /// Each agent's cell at the previous step (none before the first).
+    previous: Vec<Option<Cell>>,
 }
 
 /// The environments of a rollout, the unplaceable instances counted.
@@ -199,6 +213,8 @@ fn environments(settings: &RolloutSettings, hidden: i64) -> Result<(Vec<Env>, us
             rows: vec![Vec::new(); agents],
             running: true,
             pibt,
+            clocks: vec![JamClock::NEW; agents],
+            previous: vec![None; agents],
         });
     }
     Ok((envs, unplaceable))
@@ -285,6 +301,32 @@ fn sample(log_p: &[f32], rng: &mut ChaCha8Rng) -> usize {
     last_valid
 }
 
+/// `log_p` (the log-softmax of the valid actions at temperature 1; −∞ for the invalid ones) at
+/// `temperature`: the log-softmax of `log_p / temperature` over the finite entries (`log_p`
+/// itself at temperature 1).
+fn tempered(log_p: &[f32], temperature: f32) -> [f32; 5] {
+    let mut out = [f32::NEG_INFINITY; 5];
+    if temperature == 1.0 {
+        for (slot, lp) in out.iter_mut().zip(log_p) {
+            *slot = *lp;
+        }
+        return out;
+    }
+    let max = log_p.iter().copied().fold(f32::NEG_INFINITY, f32::max) / temperature;
+    let total: f32 = log_p
+        .iter()
+        .filter(|lp| lp.is_finite())
+        .map(|lp| (lp / temperature - max).exp())
+        .sum();
+    let log_total = max + total.ln();
+    for (slot, lp) in out.iter_mut().zip(log_p) {
+        if lp.is_finite() {
+            *slot = lp / temperature - log_total;
+        }
+    }
+    out
+}
+
 /// Runs one rollout of `net`; see the [module docs](self).
 pub fn collect(net: &AlphaNet, settings: &RolloutSettings) -> Result<Rollout, RolloutError> {
     if settings.shield == Shield::Veto {
@@ -301,6 +343,8 @@ pub fn collect(net: &AlphaNet, settings: &RolloutSettings) -> Result<Rollout, Ro
     let table = Rewards::default();
     let scope = BlockingScope::default();
     let (mut inputs, mut actions, mut log_probs, mut values) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut temperatures = Vec::new();
+    let mut drawn = 0;
     let (mut rewards, mut blocking) = (Vec::new(), Vec::new());
     let (mut h_parts, mut c_parts) = (Vec::new(), Vec::new());
     let (mut observe_time, mut forward_time) = (Duration::ZERO, Duration::ZERO);
@@ -332,10 +376,27 @@ pub fn collect(net: &AlphaNet, settings: &RolloutSettings) -> Result<Rollout, Ro
             for (agent, (_, valid)) in env_inputs.iter().enumerate() {
                 let row = offset + agent;
                 let row_log_p = &log_p[row * 5..row * 5 + 5];
-                let a = sample(row_log_p, &mut env.rng);
+                let cell = env.sim.positions()[agent];
+                let clock = &mut env.clocks[agent];
+                let distance = env.observer.fields.distance(env.sim.grid(), agent, cell);
+                clock.tick(
+                    cell == env.sim.goals()[agent],
+                    env.previous[agent] == Some(cell),
+                    distance,
+                );
+                env.previous[agent] = Some(cell);
+                let temperature = if clock.draws(&settings.unstick) {
+                    drawn += 1;
+                    settings.unstick.temperature
+                } else {
+                    1.0
+                };
+                let sampled_from = tempered(row_log_p, temperature);
+                let a = sample(&sampled_from, &mut env.rng);
                 actions_of.push(Action::ALL[a]);
                 actions.push(a as i64);
-                log_probs.push(log_p[row * 5 + a]);
+                temperatures.push(temperature);
+                log_probs.push(sampled_from[a]);
                 values.push(value[row]);
                 env.rows[agent].push(inputs.len() + agent);
                 if let Some(pibt) = &mut env.pibt {
@@ -413,6 +474,7 @@ pub fn collect(net: &AlphaNet, settings: &RolloutSettings) -> Result<Rollout, Ro
         unplaceable,
         solved: envs.iter().filter(|e| e.sim.solved()).count(),
         agent_steps: rows,
+        drawn,
         mean_return: total_return / agents.max(1) as f64,
         wall: start.elapsed(),
         observe: observe_time,
@@ -431,6 +493,7 @@ pub fn collect(net: &AlphaNet, settings: &RolloutSettings) -> Result<Rollout, Ro
             Tensor::cat(&c_parts, 0)
         },
         actions,
+        temperatures,
         log_probs,
         values,
         rewards,
