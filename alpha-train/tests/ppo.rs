@@ -22,6 +22,17 @@ use alpha_train::train::{
 };
 use tch::{Device, Tensor, nn};
 
+/// The paper's loss weights and clip range, and an anchor weight (used only with anchor logits).
+const WEIGHTS: LossWeights = LossWeights {
+    policy: 1.0,
+    value: 0.08,
+    entropy: 0.01,
+    blocking: 0.5,
+    valid: 0.5,
+    anchor: 0.7,
+    clip: 0.2,
+};
+
 fn close(a: f64, b: f64, what: &str) {
     assert!((a - b).abs() < 1e-5, "{what}: {a} vs {b}");
 }
@@ -80,16 +91,7 @@ fn the_five_losses_match_hand_computed_values() {
         blocking: Tensor::from_slice(&[1f32, 0.]),
         blocking_mask: Tensor::from_slice(&[1f32, 0.]),
     };
-    let weights = LossWeights {
-        policy: 1.0,
-        value: 0.08,
-        entropy: 0.01,
-        blocking: 0.5,
-        valid: 0.5,
-        anchor: 0.7,
-        clip: 0.2,
-    };
-    let loss = ppo_loss(&logits, &value, &blocking_logits, &valid, &targets, None, &weights).unwrap();
+    let loss = ppo_loss(&logits, &value, &blocking_logits, &valid, &targets, None, &WEIGHTS).unwrap();
     // Advantages 3, 1 normalise to +1, −1. Ratios: e^(−ln 5 + 1.2) = 0.664 (below 0.8: the clipped
     // term 0.8 is not the minimum of a positive advantage), e^(ln 0.75 + 0.4) = 1.119 (inside).
     let (r0, r1) = ((1.2 - 5f64.ln()).exp(), (0.4 + 0.75f64.ln()).exp());
@@ -126,7 +128,7 @@ fn the_five_losses_match_hand_computed_values() {
         &valid,
         &targets,
         Some(&anchor_logits),
-        &weights,
+        &WEIGHTS,
     )
     .unwrap();
     let kl0 = 0.5 * (0.5f64 / 0.2).ln() + 0.5 * (0.125f64 / 0.2).ln();
@@ -226,14 +228,12 @@ fn rollout_rows_are_alpha_core_observations_of_the_replayed_episode() {
     assert_eq!(row, rollout.inputs.len());
 }
 
-#[test]
-fn under_the_pibt_shield_no_rollout_move_collides() {
-    let vs = nn::VarStore::new(Device::Cpu);
-    let net = AlphaNet::new(&vs.root(), &NetConfig::default(), 5).unwrap();
+/// Short rollouts of 4 environments with 8 agents on the tiny mix's crowded 10 × 10 maps.
+fn crowded_rollouts(shield: Shield, unstick: Unstick) -> RolloutSettings {
     let mut mix = tiny_mix(13);
     mix.agents = vec![8];
-    let settings = |shield| RolloutSettings {
-        mix: mix.clone(),
+    RolloutSettings {
+        mix,
         update: 0,
         envs: 4,
         step_limit: 24,
@@ -241,8 +241,15 @@ fn under_the_pibt_shield_no_rollout_move_collides() {
         lambda: 0.95,
         threads: 1,
         shield,
-        unstick: Unstick::OFF,
-    };
+        unstick,
+    }
+}
+
+#[test]
+fn under_the_pibt_shield_no_rollout_move_collides() {
+    let vs = nn::VarStore::new(Device::Cpu);
+    let net = AlphaNet::new(&vs.root(), &NetConfig::default(), 5).unwrap();
+    let settings = |shield| crowded_rollouts(shield, Unstick::OFF);
     // Table I: a failed move pays −2; off the blocking labels a shielded agent pays 0 or −0.3.
     let collisions = |shield| {
         let rollout = collect(&net, &settings(shield)).unwrap();
@@ -270,24 +277,12 @@ fn unstick_draws_are_sampled_and_scored_at_their_temperature() {
         std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/models/alpha-room-f32.blob")).unwrap();
     let vs = nn::VarStore::new(Device::Cpu);
     let net = AlphaNet::from_blob(&vs.root(), &blob).unwrap();
-    let mut mix = tiny_mix(13);
-    mix.agents = vec![8];
     let unstick = Unstick {
         after: 1,
         temperature: 4.0,
         stalled: 6,
     };
-    let settings = RolloutSettings {
-        mix,
-        update: 0,
-        envs: 4,
-        step_limit: 24,
-        gamma: 0.95,
-        lambda: 0.95,
-        threads: 1,
-        shield: Shield::None,
-        unstick,
-    };
+    let settings = crowded_rollouts(Shield::None, unstick);
     let rollout = collect(&net, &settings).unwrap();
     let rows = rollout.inputs.len();
     let drawn = rollout.temperatures.iter().filter(|t| **t == 4.0).count();
@@ -296,14 +291,7 @@ fn unstick_draws_are_sampled_and_scored_at_their_temperature() {
     assert!(drawn > 0 && drawn < rows, "{drawn} of {rows} rows drawn");
     // No agent has stood still or stalled at its first step (the first 4 × 8 rows).
     assert!(rollout.temperatures[..32].iter().all(|t| *t == 1.0));
-    let off = collect(
-        &net,
-        &RolloutSettings {
-            unstick: Unstick::OFF,
-            ..settings.clone()
-        },
-    )
-    .unwrap();
+    let off = collect(&net, &crowded_rollouts(Shield::None, Unstick::OFF)).unwrap();
     assert_eq!(off.stats.drawn, 0);
     assert!(off.temperatures.iter().all(|t| *t == 1.0));
 
@@ -326,15 +314,6 @@ fn unstick_draws_are_sampled_and_scored_at_their_temperature() {
         blocking: zeros(),
         blocking_mask: zeros(),
     };
-    let weights = LossWeights {
-        policy: 1.0,
-        value: 0.08,
-        entropy: 0.01,
-        blocking: 0.5,
-        valid: 0.5,
-        anchor: 0.0,
-        clip: 0.2,
-    };
     let score = |temperature: Tensor| {
         ppo_loss(
             &out.logits,
@@ -343,7 +322,7 @@ fn unstick_draws_are_sampled_and_scored_at_their_temperature() {
             &batch.valid,
             &targets(temperature),
             None,
-            &weights,
+            &WEIGHTS,
         )
         .unwrap()
     };
