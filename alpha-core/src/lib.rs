@@ -69,5 +69,5 @@ pub use shield::{
 };
 pub use world::{
     Action, Blocked, Cell, CellSlot, FirmwareGrid, Grid, HostGrid, MAX_CELLS, Outcome, UNREACHABLE, ValidActions,
-    descend, distance_field, grid, joint_move, resolve_joint_move, valid_actions,
+    descend, distance_at, distance_field, grid, joint_move, resolve_joint_move, valid_actions,
 };

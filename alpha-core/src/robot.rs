@@ -57,7 +57,7 @@ use crate::network::{LstmState, NetOutput, Network, Workspace};
 use crate::observation::intent::{Intent, intent};
 use crate::observation::{AgentState, NetworkInput, ObservationScratch, observe};
 use crate::shield::{Preferences, distance_ranked, ranked_actions};
-use crate::world::distance_field::{UNREACHABLE, distance_field};
+use crate::world::distance_field::{distance_at, distance_field};
 use crate::world::grid::{Action, Cell, Grid};
 use crate::world::random::splitmix64;
 use crate::world::valid_actions::ValidActions;
@@ -158,6 +158,17 @@ impl Unstick {
     pub fn is_on(&self) -> bool {
         self.after > 0 || self.stalled > 0
     }
+
+    /// Refuses draws whose temperature is not finite and positive ([`Error::InvalidConfig`]);
+    /// the temperature of draws that are off is not looked at.
+    pub fn check(&self) -> Result<(), Error> {
+        if self.is_on() && !usable_temperature(self.temperature) {
+            return Err(Error::InvalidConfig(
+                "the unstick temperature must be finite and positive",
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl Default for Unstick {
@@ -197,9 +208,8 @@ impl RobotConfig {
                 max: crate::capacity::MAX_INTENT_HORIZON,
             });
         }
-        let usable = |t: f32| t.is_finite() && t > 0.0;
         if let ActionChoice::Sampled { temperature, .. } = self.choice {
-            if !usable(temperature) {
+            if !usable_temperature(temperature) {
                 return Err(Error::InvalidConfig(
                     "the sampling temperature must be finite and positive",
                 ));
@@ -208,12 +218,7 @@ impl RobotConfig {
         if !(0.0..=1.0).contains(&self.confidence) {
             return Err(Error::InvalidConfig("the confidence must lie in [0, 1]"));
         }
-        if self.unstick.is_on() && !usable(self.unstick.temperature) {
-            return Err(Error::InvalidConfig(
-                "the unstick temperature must be finite and positive",
-            ));
-        }
-        Ok(())
+        self.unstick.check()
     }
 }
 
@@ -484,12 +489,7 @@ impl<'a, const W: usize> Robot<'a, W> {
         )?;
         let input = observation.normalise(self.network.feature_scales(), self.network.intent_records());
         let output = self.decide(&input)?;
-        let distance = self
-            .grid
-            .index(position)
-            .ok()
-            .and_then(|i| self.goal_field.get(i).copied())
-            .unwrap_or(UNREACHABLE);
+        let distance = distance_at(self.grid, self.goal_field, position);
         self.jam
             .tick(position == self.goal, self.last_position == Some(position), distance);
         self.impatient = position != self.goal
@@ -621,6 +621,11 @@ impl<'a, const W: usize> Robot<'a, W> {
     fn next_unit(&mut self) -> f32 {
         (splitmix64(&mut self.rng) >> 40) as f32 / (1u64 << 24) as f32
     }
+}
+
+/// Whether `temperature` can divide logits: finite and positive.
+fn usable_temperature(temperature: f32) -> bool {
+    temperature.is_finite() && temperature > 0.0
 }
 
 /// The probability of `action` in the softmax of the `valid` actions' `logits` (temperature 1):

@@ -737,41 +737,30 @@ fn a_robot_resting_on_its_goal_never_draws() {
 
 #[test]
 fn an_unstick_temperature_that_is_not_positive_and_finite_is_refused() {
-    for temperature in [0.0, -1.0, f32::NAN, f32::INFINITY] {
-        let config = RobotConfig {
-            unstick: Unstick {
-                after: 2,
-                temperature,
-                stalled: 0,
-            },
-            ..RobotConfig::default()
-        };
-        assert!(
-            matches!(config.check(), Err(Error::InvalidConfig(_))),
-            "temperature {temperature}"
-        );
-        let stalled_only = RobotConfig {
-            unstick: Unstick {
-                after: 0,
-                temperature,
-                stalled: 8,
-            },
-            ..RobotConfig::default()
-        };
-        assert!(
-            matches!(stalled_only.check(), Err(Error::InvalidConfig(_))),
-            "temperature {temperature}, drawing after 8 steps without progress"
-        );
-    }
-    let off = RobotConfig {
+    let config = |after, temperature, stalled| RobotConfig {
         unstick: Unstick {
-            after: 0,
-            temperature: f32::NAN,
-            stalled: 0,
+            after,
+            temperature,
+            stalled,
         },
         ..RobotConfig::default()
     };
-    assert!(off.check().is_ok(), "a temperature that is never used is not checked");
+    for temperature in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+        // Standing still for 2 steps, and 8 steps without progress alone.
+        for (after, stalled) in [(2, 0), (0, 8)] {
+            assert!(
+                matches!(
+                    config(after, temperature, stalled).check(),
+                    Err(Error::InvalidConfig(_))
+                ),
+                "temperature {temperature}, after {after}, stalled {stalled}"
+            );
+        }
+    }
+    assert!(
+        config(0, f32::NAN, 0).check().is_ok(),
+        "a temperature that is never used is not checked"
+    );
 }
 
 /// The decisions of a robot bound for `goal` that is told it stands on `cells`, one a step,

@@ -4,7 +4,8 @@ use std::time::{Duration, Instant};
 
 use alpha_core::robot::veto;
 use alpha_core::{
-    Action, Cell, HostGrid, Intent, Preferences, UNREACHABLE, descend, distance_field, distance_ranked, valid_actions,
+    Action, Cell, HostGrid, Intent, Preferences, UNREACHABLE, descend, distance_at, distance_field, distance_ranked,
+    valid_actions,
 };
 
 use rand::SeedableRng;
@@ -97,11 +98,9 @@ impl GoalFields {
     /// Distance from `cell` of `grid` (the grid the fields were computed on) to agent `agent`'s
     /// goal ([`UNREACHABLE`] if none, or for a cell off the map).
     pub fn distance(&self, grid: &HostGrid, agent: usize, cell: Cell) -> u16 {
-        let field = self.fields.get(agent);
-        grid.index(cell)
-            .ok()
-            .and_then(|i| field?.get(i).copied())
-            .unwrap_or(UNREACHABLE)
+        self.fields
+            .get(agent)
+            .map_or(UNREACHABLE, |field| distance_at(grid, field, cell))
     }
 
     /// The length of a shortest path from each agent's cell in `cells` (its start, say) to its

@@ -43,7 +43,7 @@
 use crate::error::Error;
 use crate::shield::pibt::{PibtScratch, PibtSlot, Preferences, pibt_step};
 use crate::shield::preferences::distance_ranked;
-use crate::world::distance_field::{UNREACHABLE, distance_field};
+use crate::world::distance_field::{UNREACHABLE, distance_at, distance_field};
 use crate::world::grid::{Action, Cell, Grid};
 use crate::world::random::shuffle;
 use crate::world::valid_actions::valid_actions;
@@ -591,12 +591,7 @@ fn assign_targets<const W: usize>(
     targets[0] = match goal_cell(0)? {
         Some(index) => Some(index),
         None => {
-            let goal_distance = |local: Cell| {
-                map.index(window.global(local))
-                    .ok()
-                    .and_then(|i| request.stuck_field.get(i).copied())
-                    .unwrap_or(UNREACHABLE)
-            };
+            let goal_distance = |local: Cell| distance_at(map, request.stuck_field, window.global(local));
             nearest_free(window, 0, &targets, goal_distance, scratch)?
         }
     };

@@ -4,7 +4,7 @@
 
 use crate::error::Error;
 use crate::shield::pibt::Preferences;
-use crate::world::distance_field::UNREACHABLE;
+use crate::world::distance_field::distance_at;
 use crate::world::grid::{Action, Cell, Grid};
 use crate::world::valid_actions::ValidActions;
 
@@ -39,12 +39,7 @@ pub fn distance_ranked<const W: usize>(
     let mut keyed = [(0u32, 0usize, Action::Wait); 5];
     for (rank, (slot, action)) in keyed.iter_mut().zip(order).enumerate() {
         let distance = match action.apply(cell).filter(|_| valid.is_valid(action)) {
-            Some(target) => u32::from(
-                grid.index(target)
-                    .ok()
-                    .and_then(|i| goal_field.get(i).copied())
-                    .unwrap_or(UNREACHABLE),
-            ),
+            Some(target) => u32::from(distance_at(grid, goal_field, target)),
             None => u32::MAX,
         };
         *slot = (distance, rank, action);

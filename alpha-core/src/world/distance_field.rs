@@ -117,19 +117,23 @@ impl Columns {
     }
 }
 
+/// The distance in `field` (a field from [`distance_field`] on `grid`) of `cell`:
+/// [`UNREACHABLE`] for a cell off the map, or when `field` is too short for the grid.
+pub fn distance_at<const W: usize>(grid: &Grid<W>, field: &[u16], cell: Cell) -> u16 {
+    grid.index(cell)
+        .ok()
+        .and_then(|i| field.get(i))
+        .copied()
+        .unwrap_or(UNREACHABLE)
+}
+
 /// The first move of a shortest path from `cell` to the source of `field` (a field from
 /// [`distance_field`] on the same grid): the first of up, down, left, right (the
 /// [`Action::MOVES`] order, the one tie-break used everywhere) whose cell is one step closer.
 /// [`Action::Wait`] on the source itself, where the source is unreachable, or when `field` is
 /// too short for the grid or `cell` is off the map.
 pub fn descend<const W: usize>(grid: &Grid<W>, field: &[u16], cell: Cell) -> Action {
-    let distance = |c: Cell| {
-        grid.index(c)
-            .ok()
-            .and_then(|i| field.get(i))
-            .copied()
-            .unwrap_or(UNREACHABLE)
-    };
+    let distance = |c: Cell| distance_at(grid, field, c);
     let here = distance(cell);
     if here == 0 || here == UNREACHABLE {
         return Action::Wait;

@@ -9,7 +9,7 @@ pub(crate) mod random;
 pub mod valid_actions;
 
 pub use cell::{Action, Cell};
-pub use distance_field::{UNREACHABLE, descend, distance_field};
+pub use distance_field::{UNREACHABLE, descend, distance_at, distance_field};
 pub use grid::{FirmwareGrid, Grid, HostGrid, MAX_CELLS};
 pub use joint_move::{Blocked, CellSlot, Outcome, resolve_joint_move};
 pub use valid_actions::{ValidActions, valid_actions};

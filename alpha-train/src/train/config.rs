@@ -548,10 +548,7 @@ impl PpoSpec {
         if self.imitation_probability > 0.0 && self.imitation_instances == 0 {
             return Err("[ppo] imitation_instances must be at least 1 when imitation_probability > 0".to_owned());
         }
-        let temperature = self.unstick.temperature;
-        if self.unstick.is_on() && !(temperature.is_finite() && temperature > 0.0) {
-            return Err("[ppo] unstick.temperature must be finite and positive".to_owned());
-        }
+        self.unstick.check().map_err(|e| format!("[ppo] unstick: {e}"))?;
         self.gen_config(self.envs, self.seed)
             .check()
             .map_err(|e| format!("[ppo] {e}"))

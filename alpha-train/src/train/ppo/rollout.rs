@@ -29,8 +29,8 @@
 //! ([`advantages`]) runs along each agent's trajectory.
 //!
 //! Every agent-step is a row: its network input, the LSTM state it was decided with, the
-//! action, its temperature and its log-probability at that temperature, its value, the reward, the blocking label, the advantage and the
-//! return, in the order (step, environment, agent).
+//! action, its temperature and its log-probability at that temperature, its value, the reward,
+//! the blocking label, the advantage and the return, in the order (step, environment, agent).
 
 use std::time::{Duration, Instant};
 
