@@ -64,8 +64,8 @@ pub use observation::{
 pub use shield::{
     EscapeClaim, EscapeMessage, EscapeNode, EscapeOutcome, EscapePlan, EscapeRecord, EscapeRequest, EscapeRole,
     EscapeScratch, FirmwarePibtScratch, HOST_SEARCH_SLOTS, HostPibtScratch, PibtScratch, PibtSlot, Preferences,
-    SearchSlot, ShieldNode, ShieldRecord, distance_ranked, escape, pibt, pibt_step, plan_escape, ranked_actions,
-    update_priorities,
+    SearchSlot, ShieldNode, ShieldRecord, Ties, distance_ranked, escape, free_first, pibt, pibt_step, plan_escape,
+    ranked_actions, update_priorities,
 };
 pub use world::{
     Action, Blocked, Cell, CellSlot, FirmwareGrid, Grid, HostGrid, MAX_CELLS, Outcome, UNREACHABLE, ValidActions,

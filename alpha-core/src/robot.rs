@@ -56,7 +56,7 @@ use crate::network::nn::norm::softmax;
 use crate::network::{LstmState, NetOutput, Network, Workspace};
 use crate::observation::intent::{Intent, intent};
 use crate::observation::{AgentState, NetworkInput, ObservationScratch, observe};
-use crate::shield::{Preferences, distance_ranked, ranked_actions};
+use crate::shield::{Preferences, Ties, distance_ranked, free_first, ranked_actions};
 use crate::world::distance_field::{distance_at, distance_field};
 use crate::world::grid::{Action, Cell, Grid};
 use crate::world::random::splitmix64;
@@ -111,6 +111,10 @@ pub struct RobotConfig {
     pub patience: u16,
     /// How the actions after the first choice are ranked for a PIBT shield.
     pub fallback: Fallback,
+    /// How the robot's rankings by distance (out of patience, deferred, or its fallback by
+    /// distance) order the actions whose cells lie equally far from its goal: at random, as
+    /// plain PIBT, or the cells it senses free first ([`Ties::Free`]).
+    pub ties: Ties,
     /// The least probability (the masked softmax of the valid actions) the policy's choice must
     /// have to lead: below it, the robot ranks its actions this step as plain PIBT does, by
     /// distance ([`Decision::deferred`]). A policy imitating an expert is least sure where it
@@ -224,7 +228,7 @@ impl RobotConfig {
 
 impl Default for RobotConfig {
     /// Robot 0, int8, greedy, the default horizon, the collision checker on, no patience limit,
-    /// the policy always leading, no unstick draws.
+    /// ties at random, the policy always leading, no unstick draws.
     fn default() -> Self {
         RobotConfig {
             id: 0,
@@ -234,6 +238,7 @@ impl Default for RobotConfig {
             collision_checker: true,
             patience: 0,
             fallback: Fallback::Policy,
+            ties: Ties::Random,
             confidence: 0.0,
             unstick: Unstick::OFF,
         }
@@ -501,9 +506,9 @@ impl<'a, const W: usize> Robot<'a, W> {
         let preferences = match first {
             Some(first) if !deferred => match self.config.fallback {
                 Fallback::Policy => ranked_actions(first, &output.logits, observation.valid),
-                Fallback::Distance => first_then(first, self.distance_ranked(position, observation.valid)?),
+                Fallback::Distance => first_then(first, self.distance_ranked(position, observation.valid, sensed)?),
             },
-            _ => self.distance_ranked(position, observation.valid)?,
+            _ => self.distance_ranked(position, observation.valid, sensed)?,
         };
         let proposed = preferences[0];
         let (action, vetoed) = match forced {
@@ -592,10 +597,16 @@ impl<'a, const W: usize> Robot<'a, W> {
     }
 
     /// The five actions ranked as plain PIBT ranks them ([`distance_ranked`]), equal distances in
-    /// a random order from the robot's generator (five draws).
+    /// a random order from the robot's generator (five draws), with [`Ties::Free`] the cells of
+    /// the `sensed` agents after the free ones.
     ///
     /// Errors: a cell off the map (not for a position `observe` accepted).
-    fn distance_ranked(&mut self, position: Cell, valid: ValidActions) -> Result<Preferences, Error> {
+    fn distance_ranked(
+        &mut self,
+        position: Cell,
+        valid: ValidActions,
+        sensed: &[(Cell, Cell)],
+    ) -> Result<Preferences, Error> {
         let mut drawn = [(0.0f32, Action::Wait); ACTIONS];
         for (slot, action) in drawn.iter_mut().zip(Action::ALL) {
             *slot = (self.next_unit(), action);
@@ -604,6 +615,9 @@ impl<'a, const W: usize> Robot<'a, W> {
         let mut order = Action::ALL;
         for (slot, (_, action)) in order.iter_mut().zip(drawn) {
             *slot = action;
+        }
+        if self.config.ties == Ties::Free {
+            order = free_first(order, position, |cell| sensed.iter().any(|(other, _)| *other == cell));
         }
         distance_ranked(self.grid, self.goal_field, position, valid, order)
     }

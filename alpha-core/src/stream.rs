@@ -16,13 +16,15 @@ use crate::error::Error;
 use crate::nn::Precision;
 use crate::observation::intent::Intent;
 use crate::robot::{ActionChoice, Fallback, RobotConfig, Unstick};
+use crate::shield::Ties;
 use crate::world::grid::{Cell, Grid};
 
-/// The first field of every stream: "ARS4" as a little-endian `u32`, so that a wrong file is
+/// The first field of every stream: "ARS5" as a little-endian `u32`, so that a wrong file is
 /// refused before anything else is read. Version 2 added the robot's patience, fallback and
 /// confidence to the header, version 3 its unstick draws, version 4 their trigger without
-/// progress ([`Unstick::stalled`]); an older stream ("ARS1" to "ARS3") is refused by its magic.
-pub const STREAM_MAGIC: u32 = u32::from_le_bytes(*b"ARS4");
+/// progress ([`Unstick::stalled`]), version 5 its ties ([`RobotConfig::ties`]); an older stream
+/// ("ARS1" to "ARS4") is refused by its magic.
+pub const STREAM_MAGIC: u32 = u32::from_le_bytes(*b"ARS5");
 
 /// Most agents one robot senses: the others inside its `FOV_SIZE × FOV_SIZE` field of view.
 pub const MAX_SENSED: usize = FOV_SIZE * FOV_SIZE - 1;
@@ -60,6 +62,8 @@ pub struct StreamHeader {
     pub patience: u16,
     /// [`RobotConfig::fallback`].
     pub fallback: Fallback,
+    /// [`RobotConfig::ties`].
+    pub ties: Ties,
     /// [`RobotConfig::confidence`].
     pub confidence: f32,
     /// [`RobotConfig::unstick`].
@@ -146,6 +150,7 @@ impl StreamHeader {
             collision_checker: self.collision_checker,
             patience: self.patience,
             fallback: self.fallback,
+            ties: self.ties,
             confidence: self.confidence,
             unstick: self.unstick,
         }

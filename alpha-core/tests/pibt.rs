@@ -1,9 +1,10 @@
 //! The PIBT shield: hand-drawn chains and head-on meetings, PIBT's priority rule, the refused
-//! inputs, and property tests of its guarantees on random maps, teams and preference lists.
+//! inputs, and property tests of its guarantees on random maps, teams and preference lists, and
+//! of the distance ranking with free cells first among equal distances.
 
 use alpha_core::{
     Action, Cell, CellSlot, Error, FirmwarePibtScratch, HostGrid, HostPibtScratch, Outcome, PibtScratch, PibtSlot,
-    Preferences, pibt_step, resolve_joint_move, update_priorities,
+    Preferences, distance_ranked, free_first, pibt_step, resolve_joint_move, update_priorities, valid_actions,
 };
 use proptest::prelude::*;
 
@@ -240,6 +241,45 @@ proptest! {
                 prop_assert_eq!(actions[i], preferences[i][0], "agent {}", i);
             }
         }
+    }
+
+    #[test]
+    fn free_first_ties_keep_the_distance_order_and_rank_free_cells_first_among_equals(
+        (grid, _) in arb_grid(2),
+        seed in any::<u64>(),
+    ) {
+        // A random cell, goal, tie order and set of occupied cells (obstacles among them): the
+        // ranking is by distance as before; among equal distances the free cells come first, and
+        // within each part the tie order stands.
+        let free: Vec<Cell> = (0..grid.cell_count()).filter_map(|i| grid.cell(i)).filter(|c| grid.is_free(*c)).collect();
+        prop_assume!(!free.is_empty());
+        let mut state = seed | 1;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let cell = free[next() as usize % free.len()];
+        let goal = free[next() as usize % free.len()];
+        let goal_field = field(&grid, goal);
+        let occupied: Vec<bool> = (0..grid.cell_count()).map(|_| next() % 2 == 0).collect();
+        let taken = |c: Cell| grid.index(c).is_ok_and(|i| occupied[i]);
+        let mut order = Action::ALL;
+        for i in (1..order.len()).rev() {
+            order.swap(i, next() as usize % (i + 1));
+        }
+        let valid = valid_actions(&grid, cell, None).unwrap();
+        let ranked = distance_ranked(&grid, &goal_field, cell, valid, free_first(order, cell, taken)).unwrap();
+        let key = |a: Action| {
+            let target = grid.step(cell, a).filter(|_| valid.is_valid(a));
+            let distance = target.map_or(u32::MAX, |t| u32::from(goal_field[grid.index(t).unwrap()]));
+            let on_other = a.apply(cell).is_some_and(|t| t != cell && taken(t));
+            let rank = order.iter().position(|o| *o == a).unwrap();
+            (distance, on_other, rank)
+        };
+        let keys: Vec<_> = ranked.iter().map(|a| key(*a)).collect();
+        prop_assert!(keys.windows(2).all(|w| w[0] < w[1]), "{:?}: {:?}", ranked, keys);
     }
 
     #[test]

@@ -11,7 +11,7 @@ use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::{ActionChoice, Fallback, Robot, RobotBuffers, RobotConfig, Unstick, veto};
 use alpha_core::shield::ranked_actions;
 use alpha_core::{
-    Action, Blocked, Cell, CellSlot, Error, FirmwareGrid, HostGrid, Intent, MapGraph, Outcome, intent,
+    Action, Blocked, Cell, CellSlot, Error, FirmwareGrid, HostGrid, Intent, MapGraph, Outcome, Ties, intent,
     resolve_joint_move,
 };
 use common::{field, random_blob};
@@ -549,6 +549,52 @@ fn a_distance_fallback_keeps_the_policy_choice_first_and_ranks_the_rest_by_dista
         differ += usize::from(d.preferences != p.preferences);
     }
     assert!(differ > 0, "the two rankings never differed: the test shows nothing");
+}
+
+#[test]
+fn free_ties_rank_a_free_cell_before_an_occupied_one_of_equal_distance() {
+    // On (1, 1) with its goal at (10, 10), down and right bring a robot equally close; another
+    // robot stands below. Ranking by distance every step (confidence 1), robots of different ids
+    // (different tie draws) with random ties put down first now and then, with free ties never,
+    // and down still comes before every move away from the goal. With nobody sensed, free ties
+    // rank as random ones (the same draws).
+    let m = map();
+    let bytes = random_blob(&NetConfig::default(), 13, Precision::F32);
+    let blob = Blob::read(&bytes).unwrap();
+    let net = Network::new(&blob).unwrap();
+    let (here, goal) = (Cell::new(1, 1), Cell::new(10, 10));
+    let below = [(Cell::new(2, 1), Cell::new(0, 0))];
+    let first_of = |id: u16, ties: Ties, sensed: &[(Cell, Cell)]| {
+        let config = RobotConfig {
+            id,
+            precision: Precision::F32,
+            confidence: 1.0,
+            ties,
+            ..RobotConfig::default()
+        };
+        let mut owned = Buffers::new(m.grid.cell_count());
+        let mut robot = Robot::new(&m.grid, &m.nodes, &net, goal, config, owned.get()).unwrap();
+        let decision = robot.step(here, sensed, &[]).unwrap();
+        assert!(decision.deferred, "confidence 1 ranks by distance");
+        decision.preferences
+    };
+    let mut random_down_first = 0;
+    for id in 0..32 {
+        let random = first_of(id, Ties::Random, &below);
+        let free = first_of(id, Ties::Free, &below);
+        random_down_first += usize::from(random[0] == Action::Down);
+        assert_eq!(free[..2], [Action::Right, Action::Down], "robot {id}: {free:?}");
+        assert_eq!(free[2], random[2], "robot {id}: the rest keeps its order");
+        assert_eq!(
+            first_of(id, Ties::Free, &[]),
+            first_of(id, Ties::Random, &[]),
+            "robot {id}"
+        );
+    }
+    assert!(
+        random_down_first > 0 && random_down_first < 32,
+        "random ties put down first {random_down_first} times in 32: the test shows nothing"
+    );
 }
 
 /// The probability of `action` in the softmax of the valid actions' logits, in f64.

@@ -48,7 +48,7 @@ fn shield(c: &mut Criterion) {
         let preferences: Vec<Preferences> = positions
             .iter()
             .enumerate()
-            .map(|(i, cell)| shortest_path_preferences(&grid, &fields, i, *cell, &mut rng))
+            .map(|(i, cell)| shortest_path_preferences(&grid, &fields, i, *cell, &mut rng, |_| false))
             .collect();
         let priorities = policy.priorities().to_vec();
         println!(

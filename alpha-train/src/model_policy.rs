@@ -46,7 +46,7 @@ use alpha_core::network::Network;
 use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::{ActionChoice, Decision, Fallback, Robot, RobotBuffers, RobotConfig, Unstick};
-use alpha_core::{Action, Cell, HostGrid, Intent, MAX_CELLS};
+use alpha_core::{Action, Cell, HostGrid, Intent, MAX_CELLS, Ties};
 
 use crate::features::{received_records, visible_agents};
 use crate::policy::{Policy, PolicyError};
@@ -126,6 +126,8 @@ pub struct ModelSettings {
     pub patience: u16,
     /// How each robot ranks its actions after its choice ([`RobotConfig::fallback`]).
     pub fallback: Fallback,
+    /// How each robot's rankings by distance break ties ([`RobotConfig::ties`]).
+    pub ties: Ties,
     /// The least probability of the policy's choice for it to lead; below, the robot ranks by
     /// distance that step ([`RobotConfig::confidence`]); 0: the policy always leads.
     pub confidence: f32,
@@ -146,6 +148,7 @@ impl Default for ModelSettings {
             shield: Shield::Veto,
             patience: 0,
             fallback: Fallback::Policy,
+            ties: Ties::Random,
             confidence: 0.0,
             unstick: Unstick::OFF,
             escape: None,
@@ -242,6 +245,7 @@ impl<'a> ModelPolicy<'a> {
                 collision_checker: settings.shield == Shield::Veto,
                 patience: settings.patience,
                 fallback: settings.fallback,
+                ties: settings.ties,
                 confidence: settings.confidence,
                 unstick: settings.unstick,
             };

@@ -4,8 +4,8 @@ use std::time::{Duration, Instant};
 
 use alpha_core::robot::veto;
 use alpha_core::{
-    Action, Cell, HostGrid, Intent, Preferences, UNREACHABLE, descend, distance_at, distance_field, distance_ranked,
-    valid_actions,
+    Action, Cell, HostGrid, Intent, Preferences, Ties, UNREACHABLE, descend, distance_at, distance_field,
+    distance_ranked, free_first, valid_actions,
 };
 
 use rand::SeedableRng;
@@ -200,16 +200,19 @@ impl Policy for ShortestPath {
 /// the agent's goal, shortest first: waiting is ranked by the distance of `cell` itself, like any
 /// other candidate cell, a cell cut off from the goal comes after every reachable one, and a move
 /// off the map or into an obstacle comes last. Ties are broken by a uniformly random order of the
-/// five actions, drawn from `rng` (five draws a call).
+/// five actions, drawn from `rng` (five draws a call), the moves into a cell for which `taken`
+/// says yes after the others ([`free_first`]; `|_| false` for plain PIBT's ties).
 pub fn shortest_path_preferences(
     grid: &HostGrid,
     fields: &GoalFields,
     agent: usize,
     cell: Cell,
     rng: &mut ChaCha8Rng,
+    taken: impl Fn(Cell) -> bool,
 ) -> Preferences {
     let mut order = Action::ALL;
     shuffle_prefix(rng, &mut order, Action::ALL.len());
+    let order = free_first(order, cell, taken);
     let field = fields.field(agent).unwrap_or(&[]);
     // An agent stands on a free cell of the map; were it not, the random order stands.
     valid_actions(grid, cell, None)
@@ -228,6 +231,9 @@ pub struct Pibt {
     fields: GoalFields,
     goals: Vec<Cell>,
     rng: ChaCha8Rng,
+    ties: Ties,
+    /// With [`Ties::Free`]: whether an agent stands on each cell this step (row-major).
+    occupied: Vec<bool>,
     shield: PibtShield,
     shield_time: Duration,
 }
@@ -240,9 +246,20 @@ impl Pibt {
             fields: GoalFields::new(grid, goals)?,
             goals: goals.to_vec(),
             rng: ChaCha8Rng::seed_from_u64(seed),
+            ties: Ties::Random,
+            occupied: Vec::new(),
             shield: PibtShield::new(n, grid.cell_count()),
             shield_time: Duration::ZERO,
         })
+    }
+
+    /// The same PIBT with its ties ordered by `ties`: with [`Ties::Free`] an agent ranks the
+    /// cells another agent stands on after the free ones of equal distance, as a robot with
+    /// [`RobotConfig::ties`](alpha_core::robot::RobotConfig::ties) does (the tie draws stay
+    /// those of plain PIBT).
+    pub fn with_ties(mut self, ties: Ties) -> Self {
+        self.ties = ties;
+        self
     }
 
     /// The same PIBT planning escapes for stuck agents ([`PibtShield::with_escape`]). Errors:
@@ -293,8 +310,19 @@ impl Policy for Pibt {
             });
         }
         let grid = sim.grid();
+        if self.ties == Ties::Free {
+            self.occupied.clear();
+            self.occupied.resize(grid.cell_count(), false);
+            for cell in positions {
+                if let Some(slot) = grid.index(*cell).ok().and_then(|i| self.occupied.get_mut(i)) {
+                    *slot = true;
+                }
+            }
+        }
+        let occupied = &self.occupied;
+        let taken = |cell: Cell| grid.index(cell).ok().and_then(|i| occupied.get(i)).is_some_and(|o| *o);
         for (agent, (preferences, cell)) in self.shield.preferences_mut().iter_mut().zip(positions).enumerate() {
-            *preferences = shortest_path_preferences(grid, &self.fields, agent, *cell, &mut self.rng);
+            *preferences = shortest_path_preferences(grid, &self.fields, agent, *cell, &mut self.rng, taken);
         }
         let start = Instant::now();
         self.shield

@@ -100,6 +100,7 @@ pub fn record(
         collision_checker: settings.shield == Shield::Veto,
         patience: settings.patience,
         fallback: settings.fallback,
+        ties: settings.ties,
         confidence: settings.confidence,
         unstick: settings.unstick,
         steps: u32::try_from(steps).map_err(|_| RobotStreamError::Capacity("the steps"))?,

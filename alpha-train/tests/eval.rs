@@ -5,12 +5,12 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use alpha_core::NetConfig;
 use alpha_core::nn::Precision;
 use alpha_core::robot::{ActionChoice, Fallback, Unstick};
+use alpha_core::{NetConfig, Ties};
 use alpha_train::eval::outputs::{merge, write_instances};
 use alpha_train::eval::run::{EPISODES_FILE, RunOptions, Shard};
-use alpha_train::eval::{EpisodeOutcome, EpisodeRow, LoadedPolicy, PolicySpec, Suite, episodes, run};
+use alpha_train::eval::{EpisodeOutcome, EpisodeRow, LoadedPolicy, PibtOptions, PolicySpec, Suite, episodes, run};
 use alpha_train::model;
 use alpha_train::shield::{DEFAULT_ESCAPE_PERIOD, DEFAULT_ESCAPE_RADIUS, DEFAULT_ESCAPE_STILL, EscapeSettings, Shield};
 
@@ -664,6 +664,42 @@ fn a_fallback_parses_prints_back_and_is_checked() {
 }
 
 #[test]
+fn ties_parse_print_back_and_are_checked() {
+    let spec = PolicySpec::parse("model:a.blob@ties:free@pibt@fallback:distance").unwrap();
+    let PolicySpec::Model(model) = &spec else {
+        panic!("not a model policy: {spec:?}")
+    };
+    assert_eq!(model.ties, Ties::Free);
+    assert_eq!(
+        spec.to_string(),
+        "model:a.blob@int8@greedy@pibt@fallback:distance@ties:free"
+    );
+    assert_eq!(PolicySpec::parse(&spec.to_string()).unwrap(), spec);
+    let plain = PolicySpec::parse("model:a.blob@pibt@ties:random").unwrap();
+    assert_eq!(
+        plain.to_string(),
+        "model:a.blob@int8@greedy@pibt",
+        "the default is not written"
+    );
+    let pibt = PolicySpec::parse("pibt@ties:free").unwrap();
+    assert_eq!(
+        pibt,
+        PolicySpec::Pibt(PibtOptions {
+            escape: None,
+            ties: Ties::Free
+        })
+    );
+    assert_eq!(pibt.to_string(), "pibt@ties:free");
+    let both = PolicySpec::parse("pibt@ties:free@escape:128").unwrap();
+    assert_eq!(both.to_string(), "pibt@escape:128@ties:free");
+    assert_eq!(PolicySpec::parse(&both.to_string()).unwrap(), both);
+    for bad in ["model:a.blob@ties:vacant", "pibt@ties:vacant", "pibt@ties:free@veto"] {
+        let e = PolicySpec::parse(bad).unwrap_err();
+        assert!(e.contains(bad) && e.contains("ties"), "{bad}: {e}");
+    }
+}
+
+#[test]
 fn a_confidence_parses_prints_back_and_is_checked() {
     let spec = PolicySpec::parse("model:a.blob@confidence:0.9@pibt@fallback:distance").unwrap();
     let PolicySpec::Model(model) = &spec else {
@@ -739,11 +775,14 @@ fn an_escape_parses_prints_back_and_is_checked() {
     let pibt = PolicySpec::parse("pibt@escape:16:10").unwrap();
     assert_eq!(
         pibt,
-        PolicySpec::PibtEscape(EscapeSettings {
-            after: 16,
-            radius: 10,
-            still: DEFAULT_ESCAPE_STILL,
-            period: DEFAULT_ESCAPE_PERIOD,
+        PolicySpec::Pibt(PibtOptions {
+            escape: Some(EscapeSettings {
+                after: 16,
+                radius: 10,
+                still: DEFAULT_ESCAPE_STILL,
+                period: DEFAULT_ESCAPE_PERIOD,
+            }),
+            ties: Ties::Random,
         })
     );
     assert_eq!(pibt.to_string(), "pibt@escape:16:10");
@@ -752,22 +791,28 @@ fn an_escape_parses_prints_back_and_is_checked() {
     let still = PolicySpec::parse("pibt@escape:16:10:4").unwrap();
     assert_eq!(
         still,
-        PolicySpec::PibtEscape(EscapeSettings {
-            after: 16,
-            radius: 10,
-            still: 4,
-            period: DEFAULT_ESCAPE_PERIOD,
+        PolicySpec::Pibt(PibtOptions {
+            escape: Some(EscapeSettings {
+                after: 16,
+                radius: 10,
+                still: 4,
+                period: DEFAULT_ESCAPE_PERIOD,
+            }),
+            ties: Ties::Random,
         })
     );
     assert_eq!(still.to_string(), "pibt@escape:16:10:4");
     let period = PolicySpec::parse("pibt@escape:16:24:32:0").unwrap();
     assert_eq!(
         period,
-        PolicySpec::PibtEscape(EscapeSettings {
-            after: 16,
-            radius: DEFAULT_ESCAPE_RADIUS,
-            still: DEFAULT_ESCAPE_STILL,
-            period: 0,
+        PolicySpec::Pibt(PibtOptions {
+            escape: Some(EscapeSettings {
+                after: 16,
+                radius: DEFAULT_ESCAPE_RADIUS,
+                still: DEFAULT_ESCAPE_STILL,
+                period: 0,
+            }),
+            ties: Ties::Random,
         })
     );
     assert_eq!(period.to_string(), "pibt@escape:16:24:32:0");

@@ -2,7 +2,7 @@
 //! 32-agent instance that shortest-path following does not solve as fast, never collides, and
 //! replays the same episode from the same seed.
 
-use alpha_core::{Action, Cell, HostGrid};
+use alpha_core::{Action, Cell, HostGrid, Ties};
 use alpha_train::episode::{Episode, run_episode};
 use alpha_train::instance::Instance;
 use alpha_train::movingai::{MovingAiMap, Scenario};
@@ -68,7 +68,7 @@ fn preferences_rank_cells_by_distance_and_invalid_moves_last() {
     let fields = GoalFields::new(&grid, &[goal]).unwrap();
     for seed in 0..20 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let ranked = shortest_path_preferences(&grid, &fields, 0, Cell::new(1, 1), &mut rng);
+        let ranked = shortest_path_preferences(&grid, &fields, 0, Cell::new(1, 1), &mut rng, |_| false);
         // Right (distance 0), wait (1), left (2); then up (an obstacle) and down (off the map)
         // in a random order.
         assert_eq!(ranked[..3], [Action::Right, Action::Wait, Action::Left], "seed {seed}");
@@ -80,7 +80,7 @@ fn preferences_rank_cells_by_distance_and_invalid_moves_last() {
     let thirds: Vec<Action> = (0..20)
         .map(|seed| {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            let ranked = shortest_path_preferences(&grid, &fields, 0, Cell::new(0, 1), &mut rng);
+            let ranked = shortest_path_preferences(&grid, &fields, 0, Cell::new(0, 1), &mut rng, |_| false);
             assert_eq!(
                 [ranked[0], ranked[1], ranked[4]],
                 [Action::Down, Action::Wait, Action::Up]
@@ -91,6 +91,59 @@ fn preferences_rank_cells_by_distance_and_invalid_moves_last() {
     assert!(
         thirds.contains(&Action::Left) && thirds.contains(&Action::Right),
         "{thirds:?}"
+    );
+}
+
+#[test]
+fn free_ties_rank_a_free_cell_before_an_occupied_one_and_keep_the_episode_collision_free() {
+    // Above the goal's row, left and right are equally far: with the cell on the right taken,
+    // free ties put left first whatever the draws; random ties put either first.
+    let grid = grid_from(&["...", "..."]);
+    let fields = GoalFields::new(&grid, &[Cell::new(1, 1)]).unwrap();
+    let taken = |c: Cell| c == Cell::new(0, 2);
+    let mut random_right_first = 0;
+    for seed in 0..20 {
+        let free = shortest_path_preferences(
+            &grid,
+            &fields,
+            0,
+            Cell::new(0, 1),
+            &mut ChaCha8Rng::seed_from_u64(seed),
+            taken,
+        );
+        assert_eq!(
+            free[..4],
+            [Action::Down, Action::Wait, Action::Left, Action::Right],
+            "seed {seed}"
+        );
+        let random = shortest_path_preferences(
+            &grid,
+            &fields,
+            0,
+            Cell::new(0, 1),
+            &mut ChaCha8Rng::seed_from_u64(seed),
+            |_| false,
+        );
+        random_right_first += usize::from(random[2] == Action::Right);
+    }
+    assert!(
+        random_right_first > 0,
+        "random ties never put right first: the test shows nothing"
+    );
+    // A whole episode with free ties: solved without a collision, and seeded.
+    let (grid, instance) = fixture(32);
+    let run = |seed| {
+        let mut policy = Pibt::new(&grid, instance.goals(), seed).unwrap().with_ties(Ties::Free);
+        run_episode(&grid, &instance, &mut policy, EVALUATION_STEP_LIMIT, true).unwrap()
+    };
+    let (a, b) = (run(3), run(3));
+    assert!(a.metrics.success, "AR {}", a.metrics.arrival_rate);
+    assert_eq!(a.metrics.attempted_collisions, 0);
+    assert_eq!(a.steps, b.steps, "the same seed gives the same episode");
+    assert_ne!(
+        a.steps,
+        pibt_episode(&grid, &instance, 3).steps,
+        "free ties changed nothing"
     );
 }
 

@@ -277,7 +277,7 @@ fn decentralized_episodes(agents: usize, instances: u64, steps: usize, radius: u
         let (mut central, mut local) = (vec![Action::Wait; agents], vec![Action::Wait; agents]);
         for step in 0..steps {
             let preferences: Vec<_> = (0..agents)
-                .map(|i| shortest_path_preferences(&grid, &fields, i, positions[i], &mut rng))
+                .map(|i| shortest_path_preferences(&grid, &fields, i, positions[i], &mut rng, |_| false))
                 .collect();
             pibt_step(
                 &grid,

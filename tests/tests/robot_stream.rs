@@ -1,12 +1,12 @@
 //! The robot stream without QEMU: a recording replays on a firmware-sized `Robot` to the
-//! decisions of the simulation it came from (its patience and confidence included), the golden stream replays to its expected file,
+//! decisions of the simulation it came from (its patience, confidence and ties included), the golden stream replays to its expected file,
 //! and a damaged stream is refused with a typed error.
 
 use alpha_core::blob::Blob;
 use alpha_core::nn::Precision;
 use alpha_core::robot::{Fallback, Unstick};
 use alpha_core::stream::{StreamError, read_stream};
-use alpha_core::{NetConfig, Network, Thinning};
+use alpha_core::{NetConfig, Network, Thinning, Ties};
 use alpha_train::features::MapFeatures;
 use alpha_train::model::random_blob;
 use alpha_train::model_policy::ModelSettings;
@@ -51,6 +51,16 @@ fn a_recording_replays_to_the_simulated_decisions() {
     let recording = record(&grid, map.graph.nodes(), &network, &instance, unsure, 5, 30).expect("a recording");
     let deferred = recording.decisions.iter().filter(|d| d.deferred).count();
     assert!(deferred > 0 && deferred < 30, "{deferred} of 30 decisions deferred");
+    let replayed = replay(&recording.stream, &network, Precision::Int8).expect("a replay");
+    assert_eq!(replayed, recording.decisions);
+    // And its ties: the header says free, and the replay ranks equal distances as the robot did.
+    let free = ModelSettings {
+        ties: Ties::Free,
+        ..unsure
+    };
+    let recording = record(&grid, map.graph.nodes(), &network, &instance, free, 5, 30).expect("a recording");
+    let (header, _) = read_stream(&recording.stream).expect("a stream");
+    assert_eq!(header.ties, Ties::Free);
     let replayed = replay(&recording.stream, &network, Precision::Int8).expect("a replay");
     assert_eq!(replayed, recording.decisions);
     // So do its unstick draws: a robot jammed in a team of 8 draws off its greedy choice, and

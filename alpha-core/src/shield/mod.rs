@@ -23,4 +23,4 @@ pub use escape_exchange::{EscapeClaim, EscapeMessage, EscapeNode, EscapeRecord, 
 pub use pibt::{
     FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, pibt_step, update_priorities,
 };
-pub use preferences::{distance_ranked, ranked_actions};
+pub use preferences::{Ties, distance_ranked, free_first, ranked_actions};

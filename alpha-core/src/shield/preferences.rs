@@ -1,6 +1,9 @@
 //! Preference lists for the shield: a learned policy's actions ranked by its probabilities
 //! (CS-PIBT, Veerapaneni et al., "Improving Learnt Local MAPF Policies with Heuristic Search",
-//! ICAPS 2024), and plain PIBT's ranking by the distance to the goal.
+//! ICAPS 2024), plain PIBT's ranking by the distance to the goal, and the order of that
+//! ranking's ties.
+
+use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 use crate::shield::pibt::Preferences;
@@ -88,4 +91,49 @@ pub fn ranked_actions(first: Action, logits: &[f32; 5], valid: ValidActions) -> 
             .then(ka.3.cmp(&kb.3))
     });
     ranked
+}
+
+/// How a ranking by distance ([`distance_ranked`]) orders the actions whose cells lie equally
+/// far from the goal. Serialised as `"random"` or `"free"` (the host's settings name it so).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Ties {
+    /// In a random order, as plain PIBT breaks them.
+    #[default]
+    Random,
+    /// The moves into a cell no other robot stands on first, then the moves into a cell one
+    /// stands on, in a random order within each ([`free_first`]). Under a PIBT shield a robot
+    /// then pushes another (priority inheritance moves the one standing there) only where no
+    /// free cell brings it as close, and a pushed robot steps into a free cell before it pushes
+    /// a third.
+    Free,
+}
+
+/// `order` with the moves from `cell` into a cell that `occupied` says another robot stands on
+/// after the other actions, keeping `order` within each part: given to [`distance_ranked`] as
+/// the tie order, equal distances rank the free cells first ([`Ties::Free`]). Waiting keeps the
+/// robot on `cell`, so it counts as free; a move off the map counts as free too (the ranking
+/// puts it last anyway).
+///
+/// ```
+/// use alpha_core::shield::free_first;
+/// use alpha_core::{Action, Cell};
+///
+/// let occupied = |c: Cell| c == Cell::new(0, 1); // a robot stands above (1, 1)
+/// let order = [Action::Up, Action::Right, Action::Wait, Action::Down, Action::Left];
+/// let tied = free_first(order, Cell::new(1, 1), occupied);
+/// assert_eq!(tied, [Action::Right, Action::Wait, Action::Down, Action::Left, Action::Up]);
+/// ```
+pub fn free_first(order: Preferences, cell: Cell, occupied: impl Fn(Cell) -> bool) -> Preferences {
+    let taken = |action: &&Action| {
+        action
+            .apply(cell)
+            .is_some_and(|target| target != cell && occupied(target))
+    };
+    let free = order.iter().filter(|a| !taken(a));
+    let mut tied = order;
+    for (slot, action) in tied.iter_mut().zip(free.chain(order.iter().filter(|a| taken(a)))) {
+        *slot = *action;
+    }
+    tied
 }

@@ -109,7 +109,9 @@ struct RunArgs {
     /// steps in a row (default 32), or whose cells repeat with a period of at most P steps off
     /// its goal, a livelock (default 32), gets a short LaCAM plan for itself and its neighbours
     /// within R steps, default 24, which they follow first; S or P 0 turns that trigger off),
-    /// expert:lacam, expert:lacam-star,
+    /// pibt@ties:free (among moves equally close to the goal, those into a cell no other agent
+    /// stands on first, so that an agent pushes another only where no free cell is as close;
+    /// combines with @escape), expert:lacam, expert:lacam-star,
     /// expert:lacam-lns, expert:odrm, or model:FILE with options @f32 / @int8 (default int8),
     /// @greedy / @sampled:SEED or @sampled:SEED:T (the logits divided by the temperature T
     /// before the draw, default 1; below 1 closer to greedy; default greedy) and the shield:
@@ -120,7 +122,9 @@ struct RunArgs {
     /// still off its goal for N steps ranks its actions by distance, as plain PIBT, until it
     /// reaches its goal; default never), @fallback:distance (under @pibt, the actions after the
     /// policy's choice ranked by distance, as plain PIBT, instead of by probability; default
-    /// @fallback:policy), @confidence:P (a robot whose policy gives its choice a probability
+    /// @fallback:policy), @ties:free (those rankings by distance put the cells another robot
+    /// stands on after the free ones of equal distance; default @ties:random, as plain PIBT),
+    /// @confidence:P (a robot whose policy gives its choice a probability
     /// below P ranks its actions by distance that step; default 0, the policy always leads),
     /// @unstick:K:T or @unstick:K:T:M (a robot that stood still off its goal for K steps in a
     /// row draws its action at temperature T until it moves, greedy or not: the way out of a jam

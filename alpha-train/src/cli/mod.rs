@@ -236,6 +236,26 @@ impl From<Precision> for PrecisionArg {
     }
 }
 
+/// How a ranking by distance orders the actions of equal distance, as a flag value
+/// ([`alpha_core::Ties`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum TiesArg {
+    /// In a random order, as plain PIBT.
+    Random,
+    /// The moves into a cell no other robot stands on first, then the others, at random within
+    /// each: a robot pushes another only where no free cell brings it as close.
+    Free,
+}
+
+impl From<TiesArg> for alpha_core::Ties {
+    fn from(t: TiesArg) -> alpha_core::Ties {
+        match t {
+            TiesArg::Random => alpha_core::Ties::Random,
+            TiesArg::Free => alpha_core::Ties::Free,
+        }
+    }
+}
+
 /// Skeleton thinning, as a flag value.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum SkeletonArg {

@@ -14,7 +14,7 @@ use alpha_train::robot_stream::{decision_line, record};
 use alpha_train::shield::Shield;
 use anyhow::{Context, anyhow};
 
-use super::{InstanceArgs, PrecisionArg, flag_name, map_features, parse_count};
+use super::{InstanceArgs, PrecisionArg, TiesArg, flag_name, map_features, parse_count};
 
 /// The arguments of `record-robot`.
 #[derive(clap::Args, Debug)]
@@ -45,6 +45,11 @@ pub struct Args {
     /// header. Default 0: the policy always leads.
     #[arg(long, value_parser = parse_probability)]
     confidence: Option<f32>,
+    /// How the robot's rankings by distance order equal distances: random or free (the cells
+    /// no other robot stands on first; as `alpha sim --ties`); recorded in the stream's header.
+    /// Default random.
+    #[arg(long, value_enum)]
+    ties: Option<TiesArg>,
     /// K:T or K:T:M: a robot that stood still off its goal for K steps in a row, or went M
     /// steps without coming closer to it, draws its action at temperature T until it moves or
     /// comes closer (as `alpha sim --unstick`); recorded in the stream's header. Default: never.
@@ -72,6 +77,7 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
         shield: args.shield,
         patience: args.patience.unwrap_or(0),
         confidence: args.confidence.unwrap_or(0.0),
+        ties: args.ties.map_or(alpha_core::Ties::Random, alpha_core::Ties::from),
         unstick: args.unstick.unwrap_or(Unstick::OFF),
         ..ModelSettings::default()
     };

@@ -8,7 +8,7 @@ use alpha_core::blob::Blob;
 use alpha_core::network::Network;
 use alpha_core::nn::Precision;
 use alpha_core::robot::{ActionChoice, Fallback, Unstick};
-use alpha_core::{HostGrid, Thinning};
+use alpha_core::{HostGrid, Thinning, Ties};
 use alpha_train::episode::{EpisodeRecord, run_episode};
 use alpha_train::eval::policy::{parse_escape_period, parse_probability, parse_temperature, parse_unstick};
 use alpha_train::instance::{Instance, sample_instance};
@@ -24,7 +24,7 @@ use anyhow::{Context, anyhow, bail};
 use clap::ValueEnum;
 
 use super::{
-    DEFAULT_PLANNING_TIME, PolicyName, PrecisionArg, check_time_limit, flag_name, make_policy, map_features,
+    DEFAULT_PLANNING_TIME, PolicyName, PrecisionArg, TiesArg, check_time_limit, flag_name, make_policy, map_features,
     parse_count, parse_duration, progress_bar, read_grid,
 };
 
@@ -116,6 +116,13 @@ pub struct Args {
     /// plain PIBT ranks them). Default policy.
     #[arg(long, value_enum)]
     fallback: Option<FallbackArg>,
+    /// With `model:`, or --policy pibt: how a ranking by distance (a robot out of patience,
+    /// below its confidence, or its fallback by distance; every agent of plain PIBT) orders the
+    /// actions whose cells lie equally far from the goal: random (as plain PIBT) or free (the
+    /// moves into a cell no other robot stands on first, so that under the PIBT shield a robot
+    /// pushes another only where no free cell brings it as close). Default random.
+    #[arg(long, value_enum)]
+    ties: Option<TiesArg>,
     /// With `model:`: a robot whose policy gives its choice a probability below this (0 to 1)
     /// ranks its actions by distance that step, as plain PIBT does: the heuristic decides where
     /// the policy is unsure. Default 0: the policy always leads.
@@ -241,6 +248,7 @@ impl SimModel {
                 shield: args.shield.unwrap_or(Shield::Veto),
                 patience: args.patience.unwrap_or(0),
                 fallback: args.fallback.map_or(Fallback::Policy, Fallback::from),
+                ties: args.ties.map_or(Ties::Random, Ties::from),
                 confidence: args.confidence.unwrap_or(0.0),
                 unstick: args.unstick.unwrap_or(Unstick::OFF),
                 escape: escape_settings(args),
@@ -265,6 +273,10 @@ impl SimModel {
             Fallback::Policy => "",
             Fallback::Distance => ", fallback by distance",
         };
+        let ties = match self.settings.ties {
+            Ties::Random => "",
+            Ties::Free => ", free cells first among equal distances",
+        };
         let confidence = match self.settings.confidence {
             0.0 => String::new(),
             p => format!(", confidence {p}"),
@@ -285,7 +297,7 @@ impl SimModel {
         };
         let escape = self.settings.escape.map_or_else(String::new, describe_escape);
         format!(
-            "{}{quantized}, {choice}, shield {}{patience}{fallback}{confidence}{unstick}{escape}",
+            "{}{quantized}, {choice}, shield {}{patience}{fallback}{ties}{confidence}{unstick}{escape}",
             flag_name(&PrecisionArg::from(self.settings.precision)),
             self.settings.shield
         )
@@ -336,6 +348,9 @@ fn check_flags(args: &Args) -> anyhow::Result<()> {
     };
     if args.escape.is_some() && !pibt {
         bail!("--escape needs the PIBT shield: --policy pibt, or model:FILE with --shield pibt");
+    }
+    if args.ties.is_some() && matches!(args.policy, PolicyArg::Builtin(_)) && !pibt {
+        bail!("--ties applies only to --policy pibt and model:FILE");
     }
     match &args.policy {
         PolicyArg::Model(_) => check_time_limit(&policy_name(&args.policy), args.time_limit),
@@ -420,10 +435,12 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
                 add_escapes(&mut escapes, policy.escape_stats());
                 (episode, Some(policy.vetoes()), None)
             }
-            (PolicyArg::Builtin(_), ..) if args.escape.is_some() => {
-                let escape = escape_settings(&args).context("internal error: no escape settings")?;
-                let mut policy = Pibt::new(&grid, instance.goals(), args.seed.wrapping_add(k as u64))
-                    .and_then(|p| p.with_escape(&grid, escape))?;
+            (PolicyArg::Builtin(_), ..) if args.escape.is_some() || args.ties.is_some() => {
+                let ties = args.ties.map_or(Ties::Random, Ties::from);
+                let mut policy = Pibt::new(&grid, instance.goals(), args.seed.wrapping_add(k as u64))?.with_ties(ties);
+                if let Some(escape) = escape_settings(&args) {
+                    policy = policy.with_escape(&grid, escape)?;
+                }
                 let episode =
                     run_episode(&grid, instance, &mut policy, args.max_steps, record).with_context(|| label.clone())?;
                 add_escapes(&mut escapes, policy.escape_stats());

@@ -24,7 +24,7 @@ use std::time::{Duration, Instant};
 
 use alpha_core::nn::Precision;
 use alpha_core::robot::{ActionChoice, Fallback, RobotConfig, Unstick};
-use alpha_core::{Action, Blob, Cell, HostGrid, Network};
+use alpha_core::{Action, Blob, Cell, HostGrid, Network, Ties};
 use serde::{Deserialize, Serialize};
 
 use super::format::DataHeader;
@@ -69,6 +69,8 @@ pub struct RolloutRobots {
     pub patience: u16,
     /// [`ModelSettings::fallback`].
     pub fallback: Fallback,
+    /// [`ModelSettings::ties`] (`"random"` or `"free"`).
+    pub ties: Ties,
     /// [`ModelSettings::confidence`], in [0, 1].
     pub confidence: f32,
     /// [`ModelSettings::escape`] (under the `pibt` shield).
@@ -168,6 +170,7 @@ fn rollout_inner(config: &RolloutConfig, network: &Network, spec: InstanceSpec) 
         shield: config.shield(spec.id),
         patience: config.robots.patience,
         fallback: config.robots.fallback,
+        ties: config.robots.ties,
         confidence: config.robots.confidence,
         unstick: Unstick::OFF,
         escape: config.robots.escape,

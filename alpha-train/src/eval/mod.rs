@@ -17,6 +17,6 @@ pub mod suite;
 pub mod summary;
 
 pub use episodes::{EpisodeOutcome, EpisodeRow};
-pub use policy::{LoadedPolicy, PolicySpec};
+pub use policy::{LoadedPolicy, PibtOptions, PolicySpec};
 pub use run::{EvalError, RunInfo, RunOptions, Shard, run};
 pub use suite::{Block, EpisodeSpec, MapSource, Suite, SuiteError};

@@ -5,10 +5,10 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use alpha_core::Blob;
 use alpha_core::capacity::{DEFAULT_INTENT_HORIZON, MAX_INTENT_HORIZON};
 use alpha_core::nn::Precision;
 use alpha_core::robot::{ActionChoice, Fallback, Unstick};
+use alpha_core::{Blob, Ties};
 use serde::{Deserialize, Serialize};
 
 use crate::model::{self, ModelError};
@@ -72,6 +72,8 @@ pub struct ModelSpec {
     /// How the actions after the policy's choice are ranked for the PIBT shield
     /// ([`alpha_core::robot::RobotConfig::fallback`]).
     pub fallback: Fallback,
+    /// How the robots' rankings by distance break ties ([`alpha_core::robot::RobotConfig::ties`]).
+    pub ties: Ties,
     /// The least probability of the policy's choice for it to lead; below, the robot ranks by
     /// distance that step ([`alpha_core::robot::RobotConfig::confidence`]); 0: always leads.
     pub confidence: f32,
@@ -92,20 +94,30 @@ pub enum PolicySpec {
     /// stops collisions), `veto` (a blocked agent waits) or `pibt` (plain PIBT with
     /// shortest-path preferences, spelled `pibt`).
     ShortestPath(Shield),
-    /// Plain PIBT that plans escapes for stuck agents ([`crate::shield::PibtShield::with_escape`]),
-    /// spelled `pibt@escape:N`, `pibt@escape:N:R`, `pibt@escape:N:R:S` or `pibt@escape:N:R:S:P`.
-    PibtEscape(EscapeSettings),
+    /// Plain PIBT with options: escapes for stuck agents ([`crate::shield::PibtShield::with_escape`]),
+    /// spelled `pibt@escape:N`, `pibt@escape:N:R`, `pibt@escape:N:R:S` or `pibt@escape:N:R:S:P`,
+    /// and its ties, `pibt@ties:free` ([`crate::policy::Pibt::with_ties`]).
+    Pibt(PibtOptions),
     /// Execute an expert planner's plan, solved first within the time limit.
     Expert(Expert),
     /// The learned policy.
     Model(ModelSpec),
 }
 
+/// What `pibt@…` adds to plain PIBT.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PibtOptions {
+    /// Plan escapes for stuck agents.
+    pub escape: Option<EscapeSettings>,
+    /// How equal distances are ranked.
+    pub ties: Ties,
+}
+
 /// The `--policy` values, for messages.
-pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt[@escape:N[:R[:S[:P]]]], expert:lacam, \
-     expert:lacam-star, expert:lacam-lns, expert:odrm or \
+pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt[@escape:N[:R[:S[:P]]]][@ties:free], \
+     expert:lacam, expert:lacam-star, expert:lacam-lns, expert:odrm or \
      model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N][@fallback:distance]\
-     [@confidence:P][@unstick:K:T[:M]][@escape:N[:R[:S[:P]]]][@horizon:N]";
+     [@ties:free][@confidence:P][@unstick:K:T[:M]][@escape:N[:R[:S[:P]]]][@horizon:N]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
@@ -116,7 +128,8 @@ impl PolicySpec {
     /// goal for N steps ranks its actions by distance until it reaches its goal; default 0,
     /// never), `@fallback:distance` (the actions after the policy's choice ranked by distance,
     /// as plain PIBT ranks them, instead of by probability: `@fallback:policy`, the default),
-    /// `@confidence:P` (a robot whose policy gives its choice a probability below P ranks its
+    /// `@ties:free` (those rankings by distance put the cells another robot stands on after the
+    /// free ones of equal distance: `@ties:random`, the default, as plain PIBT), `@confidence:P` (a robot whose policy gives its choice a probability below P ranks its
     /// actions by distance that step; default 0, the policy always leads), `@unstick:K:T` or
     /// `@unstick:K:T:M` (a robot that stood still off its goal for K steps in a row draws its
     /// action at temperature T until it moves, greedy or not, and with M one that went M steps
@@ -128,16 +141,22 @@ impl PolicySpec {
     /// [`DEFAULT_ESCAPE_PERIOD`]), and `@horizon:N` (the intent
     /// horizon the model was trained with, default [`DEFAULT_INTENT_HORIZON`]). `shortest-path`
     /// takes a shield too (default none); `shortest-path@pibt` is `pibt`, and
-    /// `pibt@escape:N[:R[:S[:P]]]` is plain PIBT with escapes.
+    /// `pibt@escape:N[:R[:S[:P]]]` and `pibt@ties:free` are plain PIBT with escapes and with
+    /// free cells first among equal distances.
     pub fn parse(s: &str) -> Result<PolicySpec, String> {
         if let Some(option) = s
             .strip_prefix("pibt@")
             .or_else(|| s.strip_prefix("shortest-path@pibt@"))
         {
-            if option.starts_with("escape:") {
-                return Ok(PolicySpec::PibtEscape(parse_escape(s, option)?));
+            let mut options = PibtOptions::default();
+            for option in option.split('@') {
+                match option {
+                    "ties:random" | "ties:free" => options.ties = parse_ties(s, option)?,
+                    _ if option.starts_with("escape:") => options.escape = Some(parse_escape(s, option)?),
+                    _ => return Err(format!("'{s}': pibt takes only @escape:N[:R[:S[:P]]] and @ties:free")),
+                }
             }
-            return Err(format!("'{s}': pibt takes only @escape:N[:R[:S[:P]]]"));
+            return Ok(PolicySpec::Pibt(options));
         }
         match s {
             "shortest-path" | "shortest-path@none" => return Ok(PolicySpec::ShortestPath(Shield::None)),
@@ -159,6 +178,7 @@ impl PolicySpec {
             shield: Shield::Veto,
             patience: 0,
             fallback: Fallback::Policy,
+            ties: Ties::Random,
             confidence: 0.0,
             unstick: Unstick::OFF,
             horizon: DEFAULT_INTENT_HORIZON,
@@ -179,6 +199,7 @@ impl PolicySpec {
                     None if option.starts_with("patience:") => spec.patience = parse_patience(s, option)?,
                     None if option.starts_with("horizon:") => spec.horizon = parse_horizon(s, option)?,
                     None if option.starts_with("fallback:") => spec.fallback = parse_fallback(s, option)?,
+                    None if option.starts_with("ties:") => spec.ties = parse_ties(s, option)?,
                     None if option.starts_with("confidence:") => spec.confidence = parse_confidence(s, option)?,
                     None if option.starts_with("escape:") => spec.escape = Some(parse_escape(s, option)?),
                     None if option.starts_with("unstick:") => spec.unstick = parse_unstick_option(s, option)?,
@@ -209,7 +230,7 @@ impl PolicySpec {
     pub fn shield(&self) -> Option<Shield> {
         match self {
             PolicySpec::ShortestPath(shield) => Some(*shield),
-            PolicySpec::PibtEscape(_) => Some(Shield::Pibt),
+            PolicySpec::Pibt(_) => Some(Shield::Pibt),
             PolicySpec::Model(m) => Some(m.shield),
             PolicySpec::Expert(_) => None,
         }
@@ -257,6 +278,17 @@ fn parse_fallback(policy: &str, option: &str) -> Result<Fallback, String> {
         "fallback:distance" => Ok(Fallback::Distance),
         _ => Err(format!(
             "'{policy}': '@{option}' is not a fallback: use @fallback:policy or @fallback:distance"
+        )),
+    }
+}
+
+/// Parses the `ties:random` or `ties:free` option of the policy `policy`.
+fn parse_ties(policy: &str, option: &str) -> Result<Ties, String> {
+    match option {
+        "ties:random" => Ok(Ties::Random),
+        "ties:free" => Ok(Ties::Free),
+        _ => Err(format!(
+            "'{policy}': '@{option}' is not a tie order: use @ties:random or @ties:free"
         )),
     }
 }
@@ -400,7 +432,13 @@ impl fmt::Display for PolicySpec {
             PolicySpec::ShortestPath(Shield::None) => f.write_str("shortest-path"),
             PolicySpec::ShortestPath(Shield::Veto) => f.write_str("shortest-path@veto"),
             PolicySpec::ShortestPath(Shield::Pibt) => f.write_str("pibt"),
-            PolicySpec::PibtEscape(escape) => write!(f, "pibt{}", escape_suffix(*escape)),
+            PolicySpec::Pibt(options) => {
+                f.write_str("pibt")?;
+                if let Some(escape) = options.escape {
+                    f.write_str(&escape_suffix(escape))?;
+                }
+                f.write_str(ties_suffix(options.ties))
+            }
             PolicySpec::Expert(e) => write!(f, "expert:{}", e.as_str()),
             PolicySpec::Model(m) => {
                 let precision = match m.precision {
@@ -420,6 +458,7 @@ impl fmt::Display for PolicySpec {
                 if m.fallback == Fallback::Distance {
                     f.write_str("@fallback:distance")?;
                 }
+                f.write_str(ties_suffix(m.ties))?;
                 if m.confidence > 0.0 {
                     write!(f, "@confidence:{}", m.confidence)?;
                 }
@@ -438,6 +477,14 @@ impl fmt::Display for PolicySpec {
                 Ok(())
             }
         }
+    }
+}
+
+/// The `@ties:` option of a policy's name: nothing for the default, random ties.
+fn ties_suffix(ties: Ties) -> &'static str {
+    match ties {
+        Ties::Random => "",
+        Ties::Free => "@ties:free",
     }
 }
 

@@ -420,10 +420,13 @@ fn run_job(
             let episode = episode(&grid, &instance, &mut p, limit, record).map_err(episode_error)?;
             Some((episode, 0, p.shield_time()))
         }
-        PolicySpec::PibtEscape(escape) => {
+        PolicySpec::Pibt(options) => {
             let mut p = Pibt::new(&grid, instance.goals(), spec.index as u64)
-                .and_then(|p| p.with_escape(&grid, *escape))
+                .map(|p| p.with_ties(options.ties))
                 .map_err(|e| episode_error(e.into()))?;
+            if let Some(escape) = options.escape {
+                p = p.with_escape(&grid, escape).map_err(|e| episode_error(e.into()))?;
+            }
             let episode = episode(&grid, &instance, &mut p, limit, record).map_err(episode_error)?;
             row.note = escape_note(p.escape_stats()).unwrap_or_default();
             Some((episode, 0, p.shield_time()))
@@ -474,6 +477,7 @@ fn run_job(
                     shield: model.shield,
                     patience: model.patience,
                     fallback: model.fallback,
+                    ties: model.ties,
                     confidence: model.confidence,
                     unstick: model.unstick,
                     horizon: model.horizon,

@@ -38,10 +38,10 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use alpha_core::Action;
 use alpha_core::nn::Precision;
 use alpha_core::observation::FeatureScales;
 use alpha_core::robot::{ActionChoice, Fallback, Unstick};
+use alpha_core::{Action, Ties};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -1047,6 +1047,7 @@ pub(super) fn validate(
             shield: Shield::Pibt,
             patience: 0,
             fallback: Fallback::Policy,
+            ties: Ties::Random,
             confidence: 0.0,
             unstick: Unstick::OFF,
             horizon,
