@@ -129,8 +129,9 @@ impl PolicySpec {
     /// never), `@fallback:distance` (the actions after the policy's choice ranked by distance,
     /// as plain PIBT ranks them, instead of by probability: `@fallback:policy`, the default),
     /// `@ties:free` (those rankings by distance put the cells another robot stands on after the
-    /// free ones of equal distance: `@ties:random`, the default, as plain PIBT), `@confidence:P` (a robot whose policy gives its choice a probability below P ranks its
-    /// actions by distance that step; default 0, the policy always leads), `@unstick:K:T` or
+    /// free ones of equal distance: `@ties:random`, the default, as plain PIBT), `@confidence:P`
+    /// (a robot whose policy gives its choice a probability below P ranks its actions by
+    /// distance that step; default 0, the policy always leads), `@unstick:K:T` or
     /// `@unstick:K:T:M` (a robot that stood still off its goal for K steps in a row draws its
     /// action at temperature T until it moves, greedy or not, and with M one that went M steps
     /// off its goal without coming closer, until it does; default off), `@escape:N`, `@escape:N:R`,
@@ -151,7 +152,7 @@ impl PolicySpec {
             let mut options = PibtOptions::default();
             for option in option.split('@') {
                 match option {
-                    "ties:random" | "ties:free" => options.ties = parse_ties(s, option)?,
+                    _ if option.starts_with("ties:") => options.ties = parse_ties(s, option)?,
                     _ if option.starts_with("escape:") => options.escape = Some(parse_escape(s, option)?),
                     _ => return Err(format!("'{s}': pibt takes only @escape:N[:R[:S[:P]]] and @ties:free")),
                 }
