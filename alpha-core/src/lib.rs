@@ -63,9 +63,9 @@ pub use observation::{
 };
 pub use shield::{
     EscapeClaim, EscapeMessage, EscapeNode, EscapeOutcome, EscapePlan, EscapeRecord, EscapeRequest, EscapeRole,
-    EscapeScratch, FirmwarePibtScratch, HOST_SEARCH_SLOTS, HostPibtScratch, PibtScratch, PibtSlot, Preferences,
-    SearchSlot, ShieldNode, ShieldRecord, Ties, distance_ranked, escape, free_first, pibt, pibt_step, plan_escape,
-    ranked_actions, update_priorities,
+    EscapeScratch, FirmwarePibtScratch, HOST_SEARCH_SLOTS, HostPibtScratch, PRIORITY_STEP, PibtScratch, PibtSlot,
+    Preferences, PriorityTieBreak, SearchSlot, ShieldNode, ShieldRecord, Ties, distance_ranked, escape, free_first,
+    pibt, pibt_step, plan_escape, ranked_actions, start_priorities, update_priorities,
 };
 pub use world::{
     Action, Blocked, Cell, CellSlot, FirmwareGrid, Grid, HostGrid, MAX_CELLS, Outcome, UNREACHABLE, ValidActions,

@@ -3,8 +3,9 @@
 //! of the distance ranking with free cells first among equal distances.
 
 use alpha_core::{
-    Action, Cell, CellSlot, Error, FirmwarePibtScratch, HostGrid, HostPibtScratch, Outcome, PibtScratch, PibtSlot,
-    Preferences, distance_ranked, free_first, pibt_step, resolve_joint_move, update_priorities, valid_actions,
+    Action, Cell, CellSlot, Error, FirmwarePibtScratch, HostGrid, HostPibtScratch, Outcome, PRIORITY_STEP, PibtScratch,
+    PibtSlot, Preferences, PriorityTieBreak, distance_ranked, free_first, pibt_step, resolve_joint_move,
+    start_priorities, update_priorities, valid_actions,
 };
 use proptest::prelude::*;
 
@@ -94,20 +95,49 @@ fn head_on_in_a_corridor_with_a_side_pocket_resolves_with_shortest_path_preferen
 
 #[test]
 fn priorities_count_the_steps_off_the_goal() {
+    let step = PRIORITY_STEP;
     let goals = [Cell::new(0, 0), Cell::new(1, 1)];
     let mut priorities = [0, 0];
     update_priorities(&[Cell::new(0, 1), Cell::new(1, 1)], &goals, &mut priorities).unwrap();
-    assert_eq!(priorities, [1, 0]);
+    assert_eq!(priorities, [step, 0]);
     update_priorities(&[Cell::new(0, 1), Cell::new(1, 0)], &goals, &mut priorities).unwrap();
-    assert_eq!(priorities, [2, 1]);
+    assert_eq!(priorities, [2 * step, step]);
     update_priorities(&[Cell::new(0, 0), Cell::new(1, 0)], &goals, &mut priorities).unwrap();
-    assert_eq!(priorities, [0, 2]);
-    let mut top = [u32::MAX];
+    assert_eq!(priorities, [0, 2 * step]);
+    let mut top = [u32::from(u16::MAX) * step + 7];
     update_priorities(&[Cell::new(0, 1)], &goals[..1], &mut top).unwrap();
-    assert_eq!(top, [u32::MAX], "saturates");
+    assert_eq!(
+        top,
+        [u32::from(u16::MAX) * step + 7],
+        "saturates, keeping the tie-break"
+    );
     assert_eq!(
         update_priorities(&[Cell::new(0, 1)], &goals, &mut top),
         Err(Error::LengthMismatch { agents: 1, got: 2 })
+    );
+}
+
+#[test]
+fn start_distances_break_ties_for_the_whole_way() {
+    let goals = [Cell::new(0, 0), Cell::new(5, 5)];
+    let mut priorities = [9, 9];
+    start_priorities(PriorityTieBreak::Index, &[3, 8], &mut priorities).unwrap();
+    assert_eq!(priorities, [0, 0]);
+    start_priorities(PriorityTieBreak::StartDistance, &[3, u16::MAX], &mut priorities).unwrap();
+    assert_eq!(priorities, [3, u32::from(u16::MAX)]);
+    start_priorities(PriorityTieBreak::StartDistance, &[3, 8], &mut priorities).unwrap();
+    // Off their goals for as many steps, the agent with the longer way stays first.
+    for _ in 0..5 {
+        update_priorities(&[Cell::new(0, 1), Cell::new(1, 1)], &goals, &mut priorities).unwrap();
+        assert!(priorities[1] > priorities[0], "{priorities:?}");
+    }
+    assert_eq!(priorities, [5 * PRIORITY_STEP + 3, 5 * PRIORITY_STEP + 8]);
+    // On its goal an agent keeps only its tie-break, below every agent still on its way.
+    update_priorities(&[Cell::new(0, 1), Cell::new(5, 5)], &goals, &mut priorities).unwrap();
+    assert_eq!(priorities, [6 * PRIORITY_STEP + 3, 8]);
+    assert_eq!(
+        start_priorities(PriorityTieBreak::StartDistance, &[3], &mut priorities),
+        Err(Error::LengthMismatch { agents: 2, got: 1 })
     );
 }
 

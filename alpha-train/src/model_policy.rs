@@ -46,7 +46,7 @@ use alpha_core::network::Network;
 use alpha_core::nn::Precision;
 use alpha_core::nn::encoder::FullLayerScratch;
 use alpha_core::robot::{ActionChoice, Decision, Fallback, Robot, RobotBuffers, RobotConfig, Unstick};
-use alpha_core::{Action, Cell, HostGrid, Intent, MAX_CELLS, Ties};
+use alpha_core::{Action, Cell, HostGrid, Intent, MAX_CELLS, PriorityTieBreak, Ties};
 
 use crate::features::{received_records, visible_agents};
 use crate::policy::{Policy, PolicyError};
@@ -136,6 +136,9 @@ pub struct ModelSettings {
     pub unstick: Unstick,
     /// Under [`Shield::Pibt`]: plan escapes for stuck robots ([`PibtShield::with_escape`]).
     pub escape: Option<EscapeSettings>,
+    /// Under [`Shield::Pibt`]: how robots of equal PIBT priority are ordered
+    /// ([`PibtShield::with_tie_break`]).
+    pub priority: PriorityTieBreak,
 }
 
 impl Default for ModelSettings {
@@ -152,6 +155,7 @@ impl Default for ModelSettings {
             confidence: 0.0,
             unstick: Unstick::OFF,
             escape: None,
+            priority: PriorityTieBreak::Index,
         }
     }
 }
@@ -263,9 +267,12 @@ impl<'a> ModelPolicy<'a> {
             distance_ranked: 0,
             drawn: 0,
             pibt: match (settings.shield, settings.escape) {
-                (Shield::Pibt, None) => Some(PibtShield::new(goals.len(), grid.cell_count())),
+                (Shield::Pibt, None) => {
+                    Some(PibtShield::new(goals.len(), grid.cell_count()).with_tie_break(settings.priority))
+                }
                 (Shield::Pibt, Some(escape)) => Some(
                     PibtShield::new(goals.len(), grid.cell_count())
+                        .with_tie_break(settings.priority)
                         .with_escape(grid, goals, escape)
                         .map_err(ModelPolicyError::Escape)?,
                 ),

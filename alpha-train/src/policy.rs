@@ -4,8 +4,8 @@ use std::time::{Duration, Instant};
 
 use alpha_core::robot::veto;
 use alpha_core::{
-    Action, Cell, HostGrid, Intent, Preferences, Ties, UNREACHABLE, descend, distance_at, distance_field,
-    distance_ranked, free_first, valid_actions,
+    Action, Cell, HostGrid, Intent, Preferences, PriorityTieBreak, Ties, UNREACHABLE, descend, distance_at,
+    distance_field, distance_ranked, free_first, valid_actions,
 };
 
 use rand::SeedableRng;
@@ -259,6 +259,13 @@ impl Pibt {
     /// those of plain PIBT).
     pub fn with_ties(mut self, ties: Ties) -> Self {
         self.ties = ties;
+        self
+    }
+
+    /// The same PIBT ordering agents of equal priority by `tie_break`
+    /// ([`PibtShield::with_tie_break`]; by index by default, as plain PIBT).
+    pub fn with_tie_break(mut self, tie_break: PriorityTieBreak) -> Self {
+        self.shield = self.shield.with_tie_break(tie_break);
         self
     }
 

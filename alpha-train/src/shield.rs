@@ -26,8 +26,9 @@ use std::str::FromStr;
 
 use alpha_core::{
     Action, Cell, EscapeMessage, EscapeNode, EscapeOutcome, EscapePlan, EscapeRecord, EscapeRequest, EscapeRole,
-    EscapeScratch, HOST_SEARCH_SLOTS, HostGrid, HostPibtScratch, PibtSlot, Preferences, SearchSlot, ShieldNode,
-    ShieldRecord, UNREACHABLE, pibt_step, plan_escape, update_priorities,
+    EscapeScratch, HOST_SEARCH_SLOTS, HostGrid, HostPibtScratch, PibtSlot, Preferences, PriorityTieBreak, SearchSlot,
+    ShieldNode, ShieldRecord, UNREACHABLE, distance_at, distance_field, pibt_step, plan_escape, start_priorities,
+    update_priorities,
 };
 use serde::{Deserialize, Serialize};
 
@@ -36,7 +37,7 @@ use crate::policy::GoalFields;
 /// The centralized PIBT shield of a team across the steps of an episode: each agent's ranked
 /// actions ([`PibtShield::preferences_mut`]) go through one [`pibt_step`] with PIBT's priorities,
 /// which [`update_priorities`] then moves on to the cells the agents step to (every priority
-/// starts at 0). The one host form of the step, for plain PIBT, the model policy and PPO's
+/// starts at its tie-break, [`PibtShield::with_tie_break`]). The one host form of the step, for plain PIBT, the model policy and PPO's
 /// rollouts.
 #[derive(Debug, Clone)]
 pub struct PibtShield {
@@ -47,6 +48,9 @@ pub struct PibtShield {
     scratch: Box<HostPibtScratch>,
     escape: Option<Escapes>,
     order: Vec<u32>,
+    tie_break: PriorityTieBreak,
+    /// Whether this episode's first step set the priorities ([`start_priorities`]).
+    started: bool,
 }
 
 impl PibtShield {
@@ -60,7 +64,17 @@ impl PibtShield {
             scratch: Box::new(HostPibtScratch::new()),
             escape: None,
             order: vec![0; agents],
+            tie_break: PriorityTieBreak::Index,
+            started: false,
         }
+    }
+
+    /// The same shield ordering agents of equal priority by `tie_break`
+    /// ([`PriorityTieBreak::StartDistance`]: the agent whose goal is farther at the episode's
+    /// first step goes first, as LaCAM orders them; by index by default, as plain PIBT).
+    pub fn with_tie_break(mut self, tie_break: PriorityTieBreak) -> Self {
+        self.tie_break = tie_break;
+        self
     }
 
     /// The same shield planning escapes for the agents of `goals` on `grid` (one goal field an
@@ -107,19 +121,21 @@ impl PibtShield {
         &self.priorities
     }
 
-    /// Every priority back to 0, for a new episode.
+    /// Every priority back to its start, for a new episode (set again at its first step).
     pub fn reset(&mut self) {
         self.priorities.fill(0);
+        self.started = false;
         if let Some(escape) = &mut self.escape {
             escape.reset();
         }
     }
 
     /// One PIBT step of the agents on `positions` (goals `goals`) over their preferences: writes
-    /// the collision-free moves into `actions` and updates the priorities.
+    /// the collision-free moves into `actions` and updates the priorities. The first step of an
+    /// episode sets the priorities' tie-breaks from `positions`, the agents' starts.
     ///
-    /// Errors: alpha-core's, for lengths that differ from the team's or a map larger than the
-    /// shield's cells.
+    /// Errors: alpha-core's, for lengths that differ from the team's, a map larger than the
+    /// shield's cells, or a goal off the map or on an obstacle.
     pub fn step(
         &mut self,
         grid: &HostGrid,
@@ -127,6 +143,14 @@ impl PibtShield {
         goals: &[Cell],
         actions: &mut [Action],
     ) -> Result<(), alpha_core::Error> {
+        if !self.started {
+            let distances = match self.tie_break {
+                PriorityTieBreak::Index => vec![0; goals.len()],
+                PriorityTieBreak::StartDistance => start_distances(grid, positions, goals)?,
+            };
+            start_priorities(self.tie_break, &distances, &mut self.priorities)?;
+            self.started = true;
+        }
         let order = match &mut self.escape {
             Some(escape) => {
                 escape.prepare(grid, positions, goals, &mut self.preferences)?;
@@ -152,6 +176,26 @@ impl PibtShield {
         }
         update_priorities(&self.next, goals, &mut self.priorities)
     }
+}
+
+/// Each agent's distance from its cell in `positions` to its goal in `goals` (one BFS from
+/// each goal, [`UNREACHABLE`] where no path leads). Errors: mismatched lengths, a goal off the
+/// map or on an obstacle.
+fn start_distances(grid: &HostGrid, positions: &[Cell], goals: &[Cell]) -> Result<Vec<u16>, alpha_core::Error> {
+    if positions.len() != goals.len() {
+        return Err(alpha_core::Error::LengthMismatch {
+            agents: goals.len(),
+            got: positions.len(),
+        });
+    }
+    let mut field = vec![0; grid.cell_count()];
+    let mut queue = vec![0; grid.cell_count()];
+    let mut distances = Vec::with_capacity(goals.len());
+    for (cell, goal) in positions.iter().zip(goals) {
+        distance_field(grid, *goal, &mut field, &mut queue)?;
+        distances.push(distance_at(grid, &field, *cell));
+    }
+    Ok(distances)
 }
 
 /// When an agent counts as stuck, and how far around it an escape plans.

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use alpha_core::nn::Precision;
 use alpha_core::robot::{ActionChoice, Fallback, Unstick};
-use alpha_core::{NetConfig, Ties};
+use alpha_core::{NetConfig, PriorityTieBreak, Ties};
 use alpha_train::eval::outputs::{merge, write_instances};
 use alpha_train::eval::run::{EPISODES_FILE, RunOptions, Shard};
 use alpha_train::eval::{EpisodeOutcome, EpisodeRow, LoadedPolicy, PibtOptions, PolicySpec, Suite, episodes, run};
@@ -686,7 +686,8 @@ fn ties_parse_print_back_and_are_checked() {
         pibt,
         PolicySpec::Pibt(PibtOptions {
             escape: None,
-            ties: Ties::Free
+            ties: Ties::Free,
+            priority: PriorityTieBreak::Index,
         })
     );
     assert_eq!(pibt.to_string(), "pibt@ties:free");
@@ -696,6 +697,43 @@ fn ties_parse_print_back_and_are_checked() {
     for bad in ["model:a.blob@ties:vacant", "pibt@ties:vacant", "pibt@ties:free@veto"] {
         let e = PolicySpec::parse(bad).unwrap_err();
         assert!(e.contains(bad) && e.contains("ties"), "{bad}: {e}");
+    }
+}
+
+#[test]
+fn priority_orders_parse_print_back_and_need_the_pibt_shield() {
+    let pibt = PolicySpec::parse("pibt@priority:distance@ties:free").unwrap();
+    assert_eq!(
+        pibt,
+        PolicySpec::Pibt(PibtOptions {
+            escape: None,
+            ties: Ties::Free,
+            priority: PriorityTieBreak::StartDistance,
+        })
+    );
+    assert_eq!(pibt.to_string(), "pibt@ties:free@priority:distance");
+    assert_eq!(
+        PolicySpec::parse("pibt@priority:index").unwrap(),
+        PolicySpec::Pibt(PibtOptions::default())
+    );
+    let model = PolicySpec::parse("model:a.blob@pibt@priority:distance@escape:128").unwrap();
+    let PolicySpec::Model(spec) = &model else {
+        panic!("{model:?} is not a model");
+    };
+    assert_eq!(spec.priority, PriorityTieBreak::StartDistance);
+    assert_eq!(
+        model.to_string(),
+        "model:a.blob@int8@greedy@pibt@escape:128@priority:distance"
+    );
+    assert_eq!(PolicySpec::parse(&model.to_string()).unwrap(), model);
+    for (bad, says) in [
+        ("pibt@priority:far", "priority"),
+        ("model:a.blob@pibt@priority:far", "priority"),
+        ("model:a.blob@priority:distance", "@pibt"),
+        ("model:a.blob@none@priority:distance", "@pibt"),
+    ] {
+        let e = PolicySpec::parse(bad).unwrap_err();
+        assert!(e.contains(bad) && e.contains(says), "{bad}: {e}");
     }
 }
 
@@ -783,6 +821,7 @@ fn an_escape_parses_prints_back_and_is_checked() {
                 period: DEFAULT_ESCAPE_PERIOD,
             }),
             ties: Ties::Random,
+            priority: PriorityTieBreak::Index,
         })
     );
     assert_eq!(pibt.to_string(), "pibt@escape:16:10");
@@ -799,6 +838,7 @@ fn an_escape_parses_prints_back_and_is_checked() {
                 period: DEFAULT_ESCAPE_PERIOD,
             }),
             ties: Ties::Random,
+            priority: PriorityTieBreak::Index,
         })
     );
     assert_eq!(still.to_string(), "pibt@escape:16:10:4");
@@ -813,6 +853,7 @@ fn an_escape_parses_prints_back_and_is_checked() {
                 period: 0,
             }),
             ties: Ties::Random,
+            priority: PriorityTieBreak::Index,
         })
     );
     assert_eq!(period.to_string(), "pibt@escape:16:24:32:0");

@@ -2,11 +2,12 @@
 //! 32-agent instance that shortest-path following does not solve as fast, never collides, and
 //! replays the same episode from the same seed.
 
-use alpha_core::{Action, Cell, HostGrid, Ties};
+use alpha_core::{Action, Cell, HostGrid, PRIORITY_STEP, PriorityTieBreak, Ties};
 use alpha_train::episode::{Episode, run_episode};
 use alpha_train::instance::Instance;
 use alpha_train::movingai::{MovingAiMap, Scenario};
 use alpha_train::policy::{GoalFields, Pibt, Policy, PolicyError, ShortestPath, shortest_path_preferences};
+use alpha_train::shield::PibtShield;
 use alpha_train::sim::{EVALUATION_STEP_LIMIT, Simulator};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -144,6 +145,57 @@ fn free_ties_rank_a_free_cell_before_an_occupied_one_and_keep_the_episode_collis
         a.steps,
         pibt_episode(&grid, &instance, 3).steps,
         "free ties changed nothing"
+    );
+}
+
+#[test]
+fn start_distances_order_equal_priorities_and_keep_the_episode_collision_free() {
+    use Action::{Down, Left, Right, Up, Wait};
+    // A corridor: agent 0 is one step from its goal, agent 1 two steps from its own, coming the
+    // other way; both want the middle cell. By index agent 0 takes it, by start distance agent 1.
+    let grid = grid_from(&["..."]);
+    let goals = [Cell::new(0, 1), Cell::new(0, 0)];
+    let positions = [Cell::new(0, 0), Cell::new(0, 2)];
+    let first_step = |tie_break| {
+        let mut shield = PibtShield::new(2, grid.cell_count()).with_tie_break(tie_break);
+        shield
+            .preferences_mut()
+            .copy_from_slice(&[[Right, Wait, Left, Up, Down], [Left, Wait, Right, Up, Down]]);
+        let mut actions = [Wait; 2];
+        shield.step(&grid, &positions, &goals, &mut actions).unwrap();
+        (actions, shield.priorities().to_vec())
+    };
+    assert_eq!(
+        first_step(PriorityTieBreak::Index),
+        ([Right, Wait], vec![0, PRIORITY_STEP])
+    );
+    assert_eq!(
+        first_step(PriorityTieBreak::StartDistance),
+        ([Wait, Left], vec![PRIORITY_STEP + 1, PRIORITY_STEP + 2])
+    );
+
+    // A whole episode: solved without a collision, seeded, and every agent ends with its start
+    // distance as its priority (on its goal, only the tie-break is left).
+    let (grid, instance) = fixture(32);
+    let run = |seed| {
+        let mut policy = Pibt::new(&grid, instance.goals(), seed)
+            .unwrap()
+            .with_tie_break(PriorityTieBreak::StartDistance);
+        let episode = run_episode(&grid, &instance, &mut policy, EVALUATION_STEP_LIMIT, true).unwrap();
+        (episode, policy.priorities().to_vec())
+    };
+    let ((a, priorities), (b, _)) = (run(3), run(3));
+    assert!(a.metrics.success, "AR {}", a.metrics.arrival_rate);
+    assert_eq!(a.metrics.attempted_collisions, 0);
+    assert_eq!(a.steps, b.steps, "the same seed gives the same episode");
+    let starts = GoalFields::new(&grid, instance.goals())
+        .unwrap()
+        .path_lengths(&grid, instance.starts());
+    assert_eq!(priorities, starts.into_iter().map(u32::from).collect::<Vec<_>>());
+    assert_ne!(
+        a.steps,
+        pibt_episode(&grid, &instance, 3).steps,
+        "the start distances changed nothing"
     );
 }
 

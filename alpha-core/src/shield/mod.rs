@@ -4,7 +4,8 @@
 //! [`resolve_joint_move`](crate::resolve_joint_move) keeps colliding agents in place (the paper's
 //! environment), the shield plans the joint move so that no collision arises: [`pibt_step`] is one
 //! step of PIBT (priority inheritance with backtracking, Okumura et al., IJCAI 2019) over the
-//! agents' preference lists, and [`update_priorities`] is PIBT's priority rule.
+//! agents' preference lists, and [`update_priorities`] is PIBT's priority rule (with
+//! [`start_priorities`], its tie-break: by index or [`PriorityTieBreak::StartDistance`]).
 //! [`ranked_actions`] makes a learned policy's preference list from its probabilities (CS-PIBT),
 //! and [`distributed`] runs the same step as a message exchange between neighbouring robots
 //! ([`ShieldNode`]). [`escape`] plans a short joint way out for a group of agents that the
@@ -21,6 +22,7 @@ pub use distributed::{MIN_RADIUS, ShieldNode, ShieldRecord};
 pub use escape::{EscapeOutcome, EscapePlan, EscapeRequest, EscapeScratch, HOST_SEARCH_SLOTS, SearchSlot, plan_escape};
 pub use escape_exchange::{EscapeClaim, EscapeMessage, EscapeNode, EscapeRecord, EscapeRole};
 pub use pibt::{
-    FirmwarePibtScratch, HostPibtScratch, PibtScratch, PibtSlot, Preferences, pibt_step, update_priorities,
+    FirmwarePibtScratch, HostPibtScratch, PRIORITY_STEP, PibtScratch, PibtSlot, Preferences, PriorityTieBreak,
+    pibt_step, start_priorities, update_priorities,
 };
 pub use preferences::{Ties, distance_ranked, free_first, ranked_actions};

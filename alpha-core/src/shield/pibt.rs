@@ -104,8 +104,10 @@ impl<const AGENTS: usize> Default for PibtScratch<AGENTS> {
 /// Inputs, one entry per agent: `positions` (free, distinct cells), `preferences` and
 /// `priorities`. Priority order: agent i goes before agent j when `priorities[i] >
 /// priorities[j]`, or when they are equal and `i < j`. This is the paper's comparison of
-/// `η + ε` (η the priority, ε ∈ [0, 1) a distinct tie-break per agent) with `ε_i = (n − i) / (n + 1)`,
-/// in integers: no rounding. Output: `actions`, each a wait or a move to a free 4-neighbour.
+/// `η + ε` (η the steps off the goal, ε ∈ [0, 1) a distinct tie-break per agent) in integers,
+/// no rounding: [`update_priorities`] keeps η in a priority's upper bits and a tie-break
+/// ([`PriorityTieBreak`]) in its lower ones, and the index settles what is left, as
+/// `ε_i = (n − i) / (n + 1)` would. Output: `actions`, each a wait or a move to a free 4-neighbour.
 /// `cells` needs at least `grid.cell_count()` slots (`vec![PibtSlot::EMPTY; n]` on a host).
 ///
 /// Cost: O(n log n) for the priority sort, then at most five candidate cells per agent; only the
@@ -260,10 +262,60 @@ fn decide<const W: usize, const AGENTS: usize>(
     Ok(())
 }
 
-/// PIBT's priority rule, applied after a step: an agent standing on its goal gets priority 0
-/// (left with only its tie-break by index, see [`pibt_step`]); every other agent's priority grows
-/// by one, so that it counts the steps since the agent last stood on its goal. Start an episode
-/// with every priority 0. Integer arithmetic, saturating at `u32::MAX` (4 × 10⁹ steps).
+/// One step off the goal in a priority: the priority's upper 16 bits count the steps since
+/// the agent last stood on its goal (PIBT's η), the lower 16 bits hold its tie-break
+/// ([`PriorityTieBreak`]), which [`update_priorities`] keeps. Comparing two priorities as
+/// integers compares η first, then the tie-break.
+pub const PRIORITY_STEP: u32 = 1 << 16;
+
+/// The tie-break bits of a priority (see [`PRIORITY_STEP`]).
+const TIE_BREAK_MASK: u32 = PRIORITY_STEP - 1;
+
+/// How PIBT orders agents that have been off their goals for as many steps: the tie-break in
+/// the lower bits of each priority, set once by [`start_priorities`]. Agents that have not yet
+/// reached their goals all count the same steps, so the tie-break orders them for the whole
+/// episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PriorityTieBreak {
+    /// No tie-break bits: equal priorities go by index, the lower first (plain PIBT).
+    #[default]
+    Index,
+    /// The agent whose goal was farther at the start first (its start distance, up to 65 535
+    /// steps, in the tie-break bits), then by index: LaCAM's order (Okumura, AAAI 2023). The
+    /// agent with the longest way goes first among those that waited as long, so the last
+    /// arrival comes sooner.
+    StartDistance,
+}
+
+/// The priorities of a team at the start of an episode: the tie-break of `tie_break` from each
+/// agent's distance to its goal in `start_distances` (a shortest path's length,
+/// [`UNREACHABLE`](crate::UNREACHABLE) or anything above 65 535 counting as 65 535), and no
+/// step off the goal yet. Errors: mismatched slice lengths.
+pub fn start_priorities(
+    tie_break: PriorityTieBreak,
+    start_distances: &[u16],
+    priorities: &mut [u32],
+) -> Result<(), Error> {
+    if start_distances.len() != priorities.len() {
+        return Err(Error::LengthMismatch {
+            agents: priorities.len(),
+            got: start_distances.len(),
+        });
+    }
+    for (priority, distance) in priorities.iter_mut().zip(start_distances) {
+        *priority = match tie_break {
+            PriorityTieBreak::Index => 0,
+            PriorityTieBreak::StartDistance => u32::from(*distance),
+        };
+    }
+    Ok(())
+}
+
+/// PIBT's priority rule, applied after a step: an agent standing on its goal gets η = 0 (left
+/// with its tie-break, see [`PRIORITY_STEP`]); every other agent's η grows by one, so that it
+/// counts the steps since the agent last stood on its goal. Start an episode with
+/// [`start_priorities`] (or every priority 0: ties by index). η saturates at 65 535 steps; the
+/// tie-break never changes.
 ///
 /// `positions` are the agents' cells after the step, one entry per agent as `goals` and
 /// `priorities`. Errors: mismatched slice lengths.
@@ -275,7 +327,13 @@ pub fn update_priorities(positions: &[Cell], goals: &[Cell], priorities: &mut [u
         }
     }
     for ((priority, here), goal) in priorities.iter_mut().zip(positions).zip(goals) {
-        *priority = if here == goal { 0 } else { priority.saturating_add(1) };
+        let tie_break = *priority & TIE_BREAK_MASK;
+        let steps = if here == goal {
+            0
+        } else {
+            (*priority / PRIORITY_STEP).saturating_add(1).min(u32::from(u16::MAX))
+        };
+        *priority = steps * PRIORITY_STEP + tie_break;
     }
     Ok(())
 }

@@ -111,7 +111,10 @@ struct RunArgs {
     /// within R steps, default 24, which they follow first; S or P 0 turns that trigger off),
     /// pibt@ties:free (among moves equally close to the goal, those into a cell no other agent
     /// stands on first, so that an agent pushes another only where no free cell is as close;
-    /// combines with @escape), expert:lacam, expert:lacam-star,
+    /// combines with @escape), pibt@priority:distance (among agents off their goals for as
+    /// many steps, the one whose goal was farther at the start goes first, as LaCAM orders
+    /// them, instead of the lower index: the last arrival comes sooner; combines with the
+    /// others), expert:lacam, expert:lacam-star,
     /// expert:lacam-lns, expert:odrm, or model:FILE with options @f32 / @int8 (default int8),
     /// @greedy / @sampled:SEED or @sampled:SEED:T (the logits divided by the temperature T
     /// before the draw, default 1; below 1 closer to greedy; default greedy) and the shield:
@@ -129,8 +132,8 @@ struct RunArgs {
     /// @unstick:K:T or @unstick:K:T:M (a robot that stood still off its goal for K steps in a
     /// row draws its action at temperature T until it moves, greedy or not: the way out of a jam
     /// under @none; with M, also one that went M steps off its goal without coming closer, until
-    /// it does; default never), @escape:N[:R[:S[:P]]] (under @pibt, escapes as for pibt) and
-    /// @horizon:N (the intent horizon the model was trained with, the `horizon` of its
+    /// it does; default never), @escape:N[:R[:S[:P]]] (under @pibt, escapes as for pibt),
+    /// @priority:distance (under @pibt, as for pibt; default @priority:index) and @horizon:N (the intent horizon the model was trained with, the `horizon` of its
     /// training configuration; default 10), e.g. model:alpha.blob@f32@pibt@patience:3.
     #[arg(long, required = true, value_parser = PolicySpec::parse)]
     policy: Vec<PolicySpec>,

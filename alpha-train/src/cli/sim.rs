@@ -8,7 +8,7 @@ use alpha_core::blob::Blob;
 use alpha_core::network::Network;
 use alpha_core::nn::Precision;
 use alpha_core::robot::{ActionChoice, Fallback, Unstick};
-use alpha_core::{HostGrid, Thinning, Ties};
+use alpha_core::{HostGrid, PriorityTieBreak, Thinning, Ties};
 use alpha_train::episode::{EpisodeRecord, run_episode};
 use alpha_train::eval::policy::{parse_escape_period, parse_probability, parse_temperature, parse_unstick};
 use alpha_train::instance::{Instance, sample_instance};
@@ -123,6 +123,12 @@ pub struct Args {
     /// pushes another only where no free cell brings it as close). Default random.
     #[arg(long, value_enum)]
     ties: Option<TiesArg>,
+    /// With --policy pibt, or model:FILE under --shield pibt: how PIBT orders the agents that
+    /// have been off their goals for as many steps: index (the lower index first, as plain
+    /// PIBT) or distance (the agent whose goal was farther at the start first, as LaCAM orders
+    /// them, so that the last arrival comes sooner). Default index.
+    #[arg(long, value_enum)]
+    priority: Option<PriorityArg>,
     /// With `model:`: a robot whose policy gives its choice a probability below this (0 to 1)
     /// ranks its actions by distance that step, as plain PIBT does: the heuristic decides where
     /// the policy is unsure. Default 0: the policy always leads.
@@ -171,6 +177,24 @@ pub struct Args {
     /// Print the summary and every episode's metrics as JSON instead of text.
     #[arg(long)]
     json: bool,
+}
+
+/// The values of `--priority`.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum PriorityArg {
+    /// By index, as plain PIBT.
+    Index,
+    /// The farthest from its goal at the start first.
+    Distance,
+}
+
+impl From<PriorityArg> for PriorityTieBreak {
+    fn from(arg: PriorityArg) -> PriorityTieBreak {
+        match arg {
+            PriorityArg::Index => PriorityTieBreak::Index,
+            PriorityArg::Distance => PriorityTieBreak::StartDistance,
+        }
+    }
 }
 
 /// The values of `--fallback`.
@@ -252,6 +276,7 @@ impl SimModel {
                 confidence: args.confidence.unwrap_or(0.0),
                 unstick: args.unstick.unwrap_or(Unstick::OFF),
                 escape: escape_settings(args),
+                priority: args.priority.map_or(PriorityTieBreak::Index, PriorityTieBreak::from),
                 ..ModelSettings::default()
             },
             quantized,
@@ -296,8 +321,12 @@ impl SimModel {
             }
         };
         let escape = self.settings.escape.map_or_else(String::new, describe_escape);
+        let priority = match self.settings.priority {
+            PriorityTieBreak::Index => "",
+            PriorityTieBreak::StartDistance => ", the farthest start first among equal priorities",
+        };
         format!(
-            "{}{quantized}, {choice}, shield {}{patience}{fallback}{ties}{confidence}{unstick}{escape}",
+            "{}{quantized}, {choice}, shield {}{patience}{fallback}{ties}{confidence}{unstick}{escape}{priority}",
             flag_name(&PrecisionArg::from(self.settings.precision)),
             self.settings.shield
         )
@@ -351,6 +380,9 @@ fn check_flags(args: &Args) -> anyhow::Result<()> {
     }
     if args.ties.is_some() && matches!(args.policy, PolicyArg::Builtin(_)) && !pibt {
         bail!("--ties applies only to --policy pibt and model:FILE");
+    }
+    if args.priority.is_some() && !pibt {
+        bail!("--priority needs the PIBT shield: --policy pibt, or model:FILE with --shield pibt");
     }
     match &args.policy {
         PolicyArg::Model(_) => check_time_limit(&policy_name(&args.policy), args.time_limit),
@@ -435,9 +467,12 @@ pub fn run(args: Args, out: &mut String) -> anyhow::Result<()> {
                 add_escapes(&mut escapes, policy.escape_stats());
                 (episode, Some(policy.vetoes()), None)
             }
-            (PolicyArg::Builtin(_), ..) if args.escape.is_some() || args.ties.is_some() => {
+            (PolicyArg::Builtin(_), ..) if args.escape.is_some() || args.ties.is_some() || args.priority.is_some() => {
                 let ties = args.ties.map_or(Ties::Random, Ties::from);
-                let mut policy = Pibt::new(&grid, instance.goals(), args.seed.wrapping_add(k as u64))?.with_ties(ties);
+                let priority = args.priority.map_or(PriorityTieBreak::Index, PriorityTieBreak::from);
+                let mut policy = Pibt::new(&grid, instance.goals(), args.seed.wrapping_add(k as u64))?
+                    .with_ties(ties)
+                    .with_tie_break(priority);
                 if let Some(escape) = escape_settings(&args) {
                     policy = policy.with_escape(&grid, escape)?;
                 }

@@ -24,7 +24,7 @@ use std::time::{Duration, Instant};
 
 use alpha_core::nn::Precision;
 use alpha_core::robot::{ActionChoice, Fallback, RobotConfig, Unstick};
-use alpha_core::{Action, Blob, Cell, HostGrid, Network, Ties};
+use alpha_core::{Action, Blob, Cell, HostGrid, Network, PriorityTieBreak, Ties};
 use serde::{Deserialize, Serialize};
 
 use super::format::DataHeader;
@@ -174,6 +174,7 @@ fn rollout_inner(config: &RolloutConfig, network: &Network, spec: InstanceSpec) 
         confidence: config.robots.confidence,
         unstick: Unstick::OFF,
         escape: config.robots.escape,
+        priority: PriorityTieBreak::Index,
     };
     let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count(), network.needs_full_layers());
     let mut policy = ModelPolicy::new(

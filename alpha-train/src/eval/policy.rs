@@ -8,7 +8,7 @@ use std::time::Duration;
 use alpha_core::capacity::{DEFAULT_INTENT_HORIZON, MAX_INTENT_HORIZON};
 use alpha_core::nn::Precision;
 use alpha_core::robot::{ActionChoice, Fallback, Unstick};
-use alpha_core::{Blob, Ties};
+use alpha_core::{Blob, PriorityTieBreak, Ties};
 use serde::{Deserialize, Serialize};
 
 use crate::model::{self, ModelError};
@@ -85,6 +85,9 @@ pub struct ModelSpec {
     pub horizon: usize,
     /// Under the PIBT shield: plan escapes for stuck robots ([`crate::shield::PibtShield::with_escape`]).
     pub escape: Option<EscapeSettings>,
+    /// Under the PIBT shield: how robots of equal priority are ordered
+    /// ([`crate::shield::PibtShield::with_tie_break`]).
+    pub priority: PriorityTieBreak,
 }
 
 /// One `--policy` of `alpha eval`.
@@ -96,7 +99,8 @@ pub enum PolicySpec {
     ShortestPath(Shield),
     /// Plain PIBT with options: escapes for stuck agents ([`crate::shield::PibtShield::with_escape`]),
     /// spelled `pibt@escape:N`, `pibt@escape:N:R`, `pibt@escape:N:R:S` or `pibt@escape:N:R:S:P`,
-    /// and its ties, `pibt@ties:free` ([`crate::policy::Pibt::with_ties`]).
+    /// its ties, `pibt@ties:free` ([`crate::policy::Pibt::with_ties`]), and the order of equal
+    /// priorities, `pibt@priority:distance` ([`crate::policy::Pibt::with_tie_break`]).
     Pibt(PibtOptions),
     /// Execute an expert planner's plan, solved first within the time limit.
     Expert(Expert),
@@ -111,13 +115,16 @@ pub struct PibtOptions {
     pub escape: Option<EscapeSettings>,
     /// How equal distances are ranked.
     pub ties: Ties,
+    /// How agents of equal priority are ordered.
+    pub priority: PriorityTieBreak,
 }
 
 /// The `--policy` values, for messages.
-pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], pibt[@escape:N[:R[:S[:P]]]][@ties:free], \
+pub const POLICY_HELP: &str = "shortest-path[@none|@veto|@pibt], \
+     pibt[@escape:N[:R[:S[:P]]]][@ties:free][@priority:distance], \
      expert:lacam, expert:lacam-star, expert:lacam-lns, expert:odrm or \
      model:FILE[@f32|@int8][@greedy|@sampled:SEED[:T]][@none|@veto|@pibt][@patience:N][@fallback:distance]\
-     [@ties:free][@confidence:P][@unstick:K:T[:M]][@escape:N[:R[:S[:P]]]][@horizon:N]";
+     [@ties:free][@confidence:P][@unstick:K:T[:M]][@escape:N[:R[:S[:P]]]][@priority:distance][@horizon:N]";
 
 impl PolicySpec {
     /// Parses a `--policy` value. A model's options follow the file name, each after an `@`,
@@ -139,11 +146,14 @@ impl PolicySpec {
     /// its goal for N steps, has stood on one cell off its goal for S steps in a row, or whose
     /// cells repeat with a period of at most P steps, gets an escape plan for itself and the
     /// robots within R steps; defaults [`DEFAULT_ESCAPE_RADIUS`], [`DEFAULT_ESCAPE_STILL`] and
-    /// [`DEFAULT_ESCAPE_PERIOD`]), and `@horizon:N` (the intent
+    /// [`DEFAULT_ESCAPE_PERIOD`]), `@priority:distance` (with `@pibt`: among robots off their
+    /// goals for as many steps, the one whose goal was farther at the start goes first, as
+    /// LaCAM orders them; `@priority:index`, the default, as plain PIBT), and `@horizon:N` (the intent
     /// horizon the model was trained with, default [`DEFAULT_INTENT_HORIZON`]). `shortest-path`
     /// takes a shield too (default none); `shortest-path@pibt` is `pibt`, and
-    /// `pibt@escape:N[:R[:S[:P]]]` and `pibt@ties:free` are plain PIBT with escapes and with
-    /// free cells first among equal distances.
+    /// `pibt@escape:N[:R[:S[:P]]]`, `pibt@ties:free` and `pibt@priority:distance` are plain PIBT
+    /// with escapes, with free cells first among equal distances and with the start distance
+    /// breaking equal priorities.
     pub fn parse(s: &str) -> Result<PolicySpec, String> {
         if let Some(option) = s
             .strip_prefix("pibt@")
@@ -154,7 +164,12 @@ impl PolicySpec {
                 match option {
                     _ if option.starts_with("ties:") => options.ties = parse_ties(s, option)?,
                     _ if option.starts_with("escape:") => options.escape = Some(parse_escape(s, option)?),
-                    _ => return Err(format!("'{s}': pibt takes only @escape:N[:R[:S[:P]]] and @ties:free")),
+                    _ if option.starts_with("priority:") => options.priority = parse_priority(s, option)?,
+                    _ => {
+                        return Err(format!(
+                            "'{s}': pibt takes only @escape:N[:R[:S[:P]]], @ties:free and @priority:distance"
+                        ));
+                    }
                 }
             }
             return Ok(PolicySpec::Pibt(options));
@@ -184,6 +199,7 @@ impl PolicySpec {
             unstick: Unstick::OFF,
             horizon: DEFAULT_INTENT_HORIZON,
             escape: None,
+            priority: PriorityTieBreak::Index,
         };
         // Options are taken from the end, so that a file name may itself hold an `@`.
         let mut path = rest;
@@ -203,6 +219,7 @@ impl PolicySpec {
                     None if option.starts_with("ties:") => spec.ties = parse_ties(s, option)?,
                     None if option.starts_with("confidence:") => spec.confidence = parse_confidence(s, option)?,
                     None if option.starts_with("escape:") => spec.escape = Some(parse_escape(s, option)?),
+                    None if option.starts_with("priority:") => spec.priority = parse_priority(s, option)?,
                     None if option.starts_with("unstick:") => spec.unstick = parse_unstick_option(s, option)?,
                     None if option.is_empty() || head.is_empty() => {
                         return Err(format!("'{s}': '@{option}' is not a model option ({POLICY_HELP})"));
@@ -217,6 +234,9 @@ impl PolicySpec {
         }
         if spec.escape.is_some() && spec.shield != Shield::Pibt {
             return Err(format!("'{s}': @escape needs the PIBT shield: add @pibt"));
+        }
+        if spec.priority != PriorityTieBreak::Index && spec.shield != Shield::Pibt {
+            return Err(format!("'{s}': @priority needs the PIBT shield: add @pibt"));
         }
         spec.path = PathBuf::from(path);
         Ok(PolicySpec::Model(spec))
@@ -290,6 +310,17 @@ fn parse_ties(policy: &str, option: &str) -> Result<Ties, String> {
         "ties:free" => Ok(Ties::Free),
         _ => Err(format!(
             "'{policy}': '@{option}' is not a tie order: use @ties:random or @ties:free"
+        )),
+    }
+}
+
+/// Parses the `priority:index` or `priority:distance` option of the policy `policy`.
+fn parse_priority(policy: &str, option: &str) -> Result<PriorityTieBreak, String> {
+    match option {
+        "priority:index" => Ok(PriorityTieBreak::Index),
+        "priority:distance" => Ok(PriorityTieBreak::StartDistance),
+        _ => Err(format!(
+            "'{policy}': '@{option}' is not a priority order: use @priority:index or @priority:distance"
         )),
     }
 }
@@ -438,7 +469,8 @@ impl fmt::Display for PolicySpec {
                 if let Some(escape) = options.escape {
                     f.write_str(&escape_suffix(escape))?;
                 }
-                f.write_str(ties_suffix(options.ties))
+                f.write_str(ties_suffix(options.ties))?;
+                f.write_str(priority_suffix(options.priority))
             }
             PolicySpec::Expert(e) => write!(f, "expert:{}", e.as_str()),
             PolicySpec::Model(m) => {
@@ -472,6 +504,7 @@ impl fmt::Display for PolicySpec {
                 if let Some(escape) = m.escape {
                     f.write_str(&escape_suffix(escape))?;
                 }
+                f.write_str(priority_suffix(m.priority))?;
                 if m.horizon != DEFAULT_INTENT_HORIZON {
                     write!(f, "@horizon:{}", m.horizon)?;
                 }
@@ -486,6 +519,14 @@ fn ties_suffix(ties: Ties) -> &'static str {
     match ties {
         Ties::Random => "",
         Ties::Free => "@ties:free",
+    }
+}
+
+/// The `@priority:` option of a policy's name: nothing for the default, ties by index.
+fn priority_suffix(priority: PriorityTieBreak) -> &'static str {
+    match priority {
+        PriorityTieBreak::Index => "",
+        PriorityTieBreak::StartDistance => "@priority:distance",
     }
 }
 

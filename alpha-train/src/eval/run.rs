@@ -422,7 +422,7 @@ fn run_job(
         }
         PolicySpec::Pibt(options) => {
             let mut p = Pibt::new(&grid, instance.goals(), spec.index as u64)
-                .map(|p| p.with_ties(options.ties))
+                .map(|p| p.with_ties(options.ties).with_tie_break(options.priority))
                 .map_err(|e| episode_error(e.into()))?;
             if let Some(escape) = options.escape {
                 p = p.with_escape(&grid, escape).map_err(|e| episode_error(e.into()))?;
@@ -482,6 +482,7 @@ fn run_job(
                     unstick: model.unstick,
                     horizon: model.horizon,
                     escape: model.escape,
+                    priority: model.priority,
                 };
                 let mut buffers = TeamBuffers::new(instance.agents(), grid.cell_count(), network.needs_full_layers());
                 let mut p = ModelPolicy::new(

@@ -41,7 +41,7 @@ use std::time::{Duration, Instant};
 use alpha_core::nn::Precision;
 use alpha_core::observation::FeatureScales;
 use alpha_core::robot::{ActionChoice, Fallback, Unstick};
-use alpha_core::{Action, Ties};
+use alpha_core::{Action, PriorityTieBreak, Ties};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -1052,6 +1052,7 @@ pub(super) fn validate(
             unstick: Unstick::OFF,
             horizon,
             escape: None,
+            priority: PriorityTieBreak::Index,
         }),
         Duration::ZERO,
     )?;
