@@ -37,8 +37,8 @@ use crate::policy::GoalFields;
 /// The centralized PIBT shield of a team across the steps of an episode: each agent's ranked
 /// actions ([`PibtShield::preferences_mut`]) go through one [`pibt_step`] with PIBT's priorities,
 /// which [`update_priorities`] then moves on to the cells the agents step to (every priority
-/// starts at its tie-break, [`PibtShield::with_tie_break`]). The one host form of the step, for plain PIBT, the model policy and PPO's
-/// rollouts.
+/// starts at its tie-break, [`PibtShield::with_tie_break`]). The one host form of the step, for
+/// plain PIBT, the model policy and PPO's rollouts.
 #[derive(Debug, Clone)]
 pub struct PibtShield {
     priorities: Vec<u32>,
