@@ -266,16 +266,16 @@ impl<'a> ModelPolicy<'a> {
             vetoes: 0,
             distance_ranked: 0,
             drawn: 0,
-            pibt: match (settings.shield, settings.escape) {
-                (Shield::Pibt, None) => {
-                    Some(PibtShield::new(goals.len(), grid.cell_count()).with_tie_break(settings.priority))
+            pibt: match settings.shield {
+                Shield::Pibt => {
+                    let shield = PibtShield::new(goals.len(), grid.cell_count()).with_tie_break(settings.priority);
+                    Some(match settings.escape {
+                        Some(escape) => shield
+                            .with_escape(grid, goals, escape)
+                            .map_err(ModelPolicyError::Escape)?,
+                        None => shield,
+                    })
                 }
-                (Shield::Pibt, Some(escape)) => Some(
-                    PibtShield::new(goals.len(), grid.cell_count())
-                        .with_tie_break(settings.priority)
-                        .with_escape(grid, goals, escape)
-                        .map_err(ModelPolicyError::Escape)?,
-                ),
                 _ => None,
             },
             shield_time: Duration::ZERO,

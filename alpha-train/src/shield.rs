@@ -27,8 +27,7 @@ use std::str::FromStr;
 use alpha_core::{
     Action, Cell, EscapeMessage, EscapeNode, EscapeOutcome, EscapePlan, EscapeRecord, EscapeRequest, EscapeRole,
     EscapeScratch, HOST_SEARCH_SLOTS, HostGrid, HostPibtScratch, PibtSlot, Preferences, PriorityTieBreak, SearchSlot,
-    ShieldNode, ShieldRecord, UNREACHABLE, distance_at, distance_field, pibt_step, plan_escape, start_priorities,
-    update_priorities,
+    ShieldNode, ShieldRecord, UNREACHABLE, pibt_step, plan_escape, start_priorities, update_priorities,
 };
 use serde::{Deserialize, Serialize};
 
@@ -146,7 +145,7 @@ impl PibtShield {
         if !self.started {
             let distances = match self.tie_break {
                 PriorityTieBreak::Index => vec![0; goals.len()],
-                PriorityTieBreak::StartDistance => start_distances(grid, positions, goals)?,
+                PriorityTieBreak::StartDistance => GoalFields::new(grid, goals)?.path_lengths(grid, positions),
             };
             start_priorities(self.tie_break, &distances, &mut self.priorities)?;
             self.started = true;
@@ -176,26 +175,6 @@ impl PibtShield {
         }
         update_priorities(&self.next, goals, &mut self.priorities)
     }
-}
-
-/// Each agent's distance from its cell in `positions` to its goal in `goals` (one BFS from
-/// each goal, [`UNREACHABLE`] where no path leads). Errors: mismatched lengths, a goal off the
-/// map or on an obstacle.
-fn start_distances(grid: &HostGrid, positions: &[Cell], goals: &[Cell]) -> Result<Vec<u16>, alpha_core::Error> {
-    if positions.len() != goals.len() {
-        return Err(alpha_core::Error::LengthMismatch {
-            agents: goals.len(),
-            got: positions.len(),
-        });
-    }
-    let mut field = vec![0; grid.cell_count()];
-    let mut queue = vec![0; grid.cell_count()];
-    let mut distances = Vec::with_capacity(goals.len());
-    for (cell, goal) in positions.iter().zip(goals) {
-        distance_field(grid, *goal, &mut field, &mut queue)?;
-        distances.push(distance_at(grid, &field, *cell));
-    }
-    Ok(distances)
 }
 
 /// When an agent counts as stuck, and how far around it an escape plans.

@@ -133,7 +133,8 @@ struct RunArgs {
     /// row draws its action at temperature T until it moves, greedy or not: the way out of a jam
     /// under @none; with M, also one that went M steps off its goal without coming closer, until
     /// it does; default never), @escape:N[:R[:S[:P]]] (under @pibt, escapes as for pibt),
-    /// @priority:distance (under @pibt, as for pibt; default @priority:index) and @horizon:N (the intent horizon the model was trained with, the `horizon` of its
+    /// @priority:distance (under @pibt, as for pibt; default @priority:index) and @horizon:N
+    /// (the intent horizon the model was trained with, the `horizon` of its
     /// training configuration; default 10), e.g. model:alpha.blob@f32@pibt@patience:3.
     #[arg(long, required = true, value_parser = PolicySpec::parse)]
     policy: Vec<PolicySpec>,

@@ -148,9 +148,9 @@ impl PolicySpec {
     /// robots within R steps; defaults [`DEFAULT_ESCAPE_RADIUS`], [`DEFAULT_ESCAPE_STILL`] and
     /// [`DEFAULT_ESCAPE_PERIOD`]), `@priority:distance` (with `@pibt`: among robots off their
     /// goals for as many steps, the one whose goal was farther at the start goes first, as
-    /// LaCAM orders them; `@priority:index`, the default, as plain PIBT), and `@horizon:N` (the intent
-    /// horizon the model was trained with, default [`DEFAULT_INTENT_HORIZON`]). `shortest-path`
-    /// takes a shield too (default none); `shortest-path@pibt` is `pibt`, and
+    /// LaCAM orders them; `@priority:index`, the default, as plain PIBT), and `@horizon:N` (the
+    /// intent horizon the model was trained with, default [`DEFAULT_INTENT_HORIZON`]).
+    /// `shortest-path` takes a shield too (default none); `shortest-path@pibt` is `pibt`, and
     /// `pibt@escape:N[:R[:S[:P]]]`, `pibt@ties:free` and `pibt@priority:distance` are plain PIBT
     /// with escapes, with free cells first among equal distances and with the start distance
     /// breaking equal priorities.
